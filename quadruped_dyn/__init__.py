@@ -8,10 +8,13 @@ The public API, by the paper's pipeline (equation numbers are Kimura, Shimoyama 
 * :func:`solve_torques` (one sample) and :func:`solve_sequence` (warm-started), with the
   ``"lagrange"`` solver (eq. 27) or the ``"proxsuite"`` QP (contact conditions b.1, b.2, centre of
   pressure, torque limits, torque or Joule objective);
-* :class:`Trajectory` files (DESIGN.md section 4) and the energies of eq. (20)-(22);
+* :class:`Trajectory` files (docs/trajectory-file.md) and the energies of eq. (20)-(22);
 * modules loaded on demand: :mod:`quadruped_dyn.viz` (meshcat), :mod:`quadruped_dyn.replay`
-  (Pinocchio forward dynamics), :mod:`quadruped_dyn.mujoco_sim` (MuJoCo),
-  :mod:`quadruped_dyn.sweep`, :mod:`quadruped_dyn.report`, :mod:`quadruped_dyn.criteria`.
+  (Pinocchio forward dynamics), :mod:`quadruped_dyn.mujoco_sim` (MuJoCo).
+
+Layers (docs/architecture.md), each importing only the ones below it, checked by import-linter:
+the engine core (this package's modules) <- :mod:`planners` (motion) <-
+:mod:`quadruped_dyn.analysis` (criteria, sweeps, report) <- :mod:`quadruped_dyn.cli`.
 """
 
 from quadruped_dyn.contact import ContactSettings, Violation

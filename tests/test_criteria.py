@@ -10,7 +10,7 @@ import pytest
 
 from planners.pendulum import PACE_XI1_LIMIT_PAPER, swing_leg_inertia
 from planners.swing import max_speed_analysis
-from quadruped_dyn.criteria.energy_fit import (
+from quadruped_dyn.analysis.criteria.energy_fit import (
     COEFFICIENTS,
     constancy_check,
     energy_model_features,
@@ -18,7 +18,7 @@ from quadruped_dyn.criteria.energy_fit import (
     t_opt_grid,
     t_opt_model,
 )
-from quadruped_dyn.criteria.max_speed import (
+from quadruped_dyn.analysis.criteria.max_speed import (
     analytic_max_speed,
     hip_pitch_joint,
     leg_length,
@@ -28,7 +28,7 @@ from quadruped_dyn.criteria.max_speed import (
     robot_speed_parameters,
     swing_torque_limit,
 )
-from quadruped_dyn.criteria.stability import (
+from quadruped_dyn.analysis.criteria.stability import (
     TROT_CAP_RULE_POINT_FEET,
     gait_stability,
     pace_stability,
@@ -269,7 +269,7 @@ def test_bisection_limits_and_edge_cases():
 
 def test_max_stride_of_the_full_dynamics(robot):
     # Pace at T = 0.6 s: the bisection's stride is feasible, its upper end is not.
-    from quadruped_dyn.sweep import evaluate_walk, walk_params
+    from quadruped_dyn.analysis.sweep import evaluate_walk, walk_params
 
     walk = walk_params(
         robot="collie2",

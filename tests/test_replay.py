@@ -154,12 +154,11 @@ def test_bad_inputs(robot, walks):
 
 
 def test_cli_simulate_replay(robot, walks, tmp_path, capsys):
-    from quadruped_dyn import cli_simulate
-    from quadruped_dyn.cli import _positive
+    from quadruped_dyn.cli import simulate
 
     path = walks["trot"].save(tmp_path / "trot.npz")
     parser = argparse.ArgumentParser()
-    cli_simulate.register(parser.add_subparsers(dest="command"), _positive)
+    simulate.register(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["simulate", str(path), "--out", str(tmp_path / "sim.npz")])
     assert args.func(args) == 0
     text = capsys.readouterr().out

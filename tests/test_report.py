@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 
@@ -10,10 +9,10 @@ import numpy as np
 import pytest
 
 from planners.swing import max_speed_analysis
-from quadruped_dyn.criteria.max_speed import robot_speed_parameters
-from quadruped_dyn.criteria.stability import pace_stability, trot_stability
+from quadruped_dyn.analysis.criteria.max_speed import robot_speed_parameters
+from quadruped_dyn.analysis.criteria.stability import pace_stability, trot_stability
+from quadruped_dyn.analysis.report import CONCLUSIONS, ReportSettings, build_report
 from quadruped_dyn.exceptions import InvalidInput, UnknownGait
-from quadruped_dyn.report import CONCLUSIONS, ReportSettings, build_report
 
 NUMBER = (int, float)
 
@@ -203,12 +202,9 @@ def test_settings_are_validated():
 
 
 def parser():
-    from quadruped_dyn.cli import _positive
-    from quadruped_dyn.cli_report import register
+    from quadruped_dyn.cli.main import parser
 
-    p = argparse.ArgumentParser(prog="quadruped-dyn")
-    register(p.add_subparsers(dest="command", required=True), _positive)
-    return p
+    return parser()
 
 
 def test_cli_report_and_sweep(out, report, tmp_path, capsys):

@@ -16,12 +16,10 @@ import pytest
 from planners.pendulum import PACE_XI1_LIMIT_PAPER
 from planners.swing import max_speed_analysis
 from planners.wholebody import leg_length, pace_pendulum, standing_configuration
-from quadruped_dyn.criteria.compare import format_table
-from quadruped_dyn.criteria.max_speed import robot_speed_parameters
-from quadruped_dyn.criteria.stability import TROT_CAP_RULE_POINT_FEET, gait_stability
-from quadruped_dyn.exceptions import InvalidInput, UnknownRobot
-from quadruped_dyn.registry import get_robot
-from quadruped_dyn.report import (
+from quadruped_dyn.analysis.criteria.compare import format_table
+from quadruped_dyn.analysis.criteria.max_speed import robot_speed_parameters
+from quadruped_dyn.analysis.criteria.stability import TROT_CAP_RULE_POINT_FEET, gait_stability
+from quadruped_dyn.analysis.report import (
     CONCLUSIONS,
     L_REF,
     ReportSettings,
@@ -29,6 +27,8 @@ from quadruped_dyn.report import (
     grid_scale,
     scaled_settings,
 )
+from quadruped_dyn.exceptions import InvalidInput, UnknownRobot
+from quadruped_dyn.registry import get_robot
 
 NUMBER = (int, float)
 FIGURES = {"energy", "max_speed", "pace_phase", "trot_T_max", "gait_selection"}

@@ -29,7 +29,7 @@ from quadruped_dyn import (
     get_robot,
     solve_torques,
 )
-from quadruped_dyn.criteria.compare import _fit_t_opt, compare_robots, format_table
+from quadruped_dyn.analysis.criteria.compare import _fit_t_opt, compare_robots, format_table
 from quadruped_dyn.registry import FAILED_ROBOTS, PENDING, ROBOTS
 from quadruped_dyn.robots_erd import example_robot_data_robot, example_robot_data_share
 

@@ -9,8 +9,7 @@ import sys
 
 import pytest
 
-from quadruped_dyn.exceptions import InvalidInput, UnknownGait
-from quadruped_dyn.sweep import (
+from quadruped_dyn.analysis.sweep import (
     RESULTS_FILE,
     SORTED_FILE,
     load_results,
@@ -20,6 +19,7 @@ from quadruped_dyn.sweep import (
     walk_params,
     walk_point,
 )
+from quadruped_dyn.exceptions import InvalidInput, UnknownGait
 
 
 def cheap(params: dict) -> dict:

@@ -13,14 +13,14 @@ import time
 
 import pytest
 
-from quadruped_dyn.sweep import RESULTS_FILE, SORTED_FILE, load_results
+from quadruped_dyn.analysis.sweep import RESULTS_FILE, SORTED_FILE, load_results
 
 N_POINTS = 24
 
 SCRIPT = textwrap.dedent(
     """
     import math, os, sys, time
-    from quadruped_dyn.sweep import run_sweep
+    from quadruped_dyn.analysis.sweep import run_sweep
 
     def point(params):
         time.sleep(float(os.environ.get("SWEEP_TEST_SLEEP", "0")))  # not a parameter

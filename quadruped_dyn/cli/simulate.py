@@ -2,7 +2,7 @@
 
 ``quadruped-dyn simulate TRAJ.npz [--engine pinocchio|mujoco] [--cycles N] [--out SIM.npz]``
 prints the tracking errors (exact replay) or the walking figures (contact simulation) and can
-write the simulated motion in the trajectory file format (DESIGN.md section 4).
+write the simulated motion in the trajectory file format (docs/trajectory-file.md).
 """
 
 from __future__ import annotations
@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+
+from quadruped_dyn.cli.args import count, positive
 
 __all__ = ["register"]
 
@@ -24,7 +26,7 @@ def _robot_for(traj):
     return get_robot(name, base=traj.meta.get("base", "paper"))
 
 
-def _cmd_simulate(args) -> int:
+def _cmd_simulate(args: argparse.Namespace) -> int:
     """Run the replay or the contact simulation of a trajectory file and print the figures.
 
     Returns 0, or 1 when the MuJoCo walk fell.
@@ -82,23 +84,8 @@ def _cmd_simulate(args) -> int:
     return 1 if fell else 0
 
 
-def register(subparsers, positive) -> None:
-    """Add the ``simulate`` subcommand.
-
-    Args:
-        subparsers: The ``argparse`` sub-parsers of the ``quadruped-dyn`` command.
-        positive: Factory of argparse types accepting finite values > 0 (``positive(float)``).
-    """
-
-    def count(text: str) -> int:
-        try:
-            val = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if val < 1:
-            raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
-        return val
-
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``simulate`` subcommand to the ``quadruped-dyn`` sub-parsers."""
     s = subparsers.add_parser(
         "simulate",
         help="replay a trajectory's torques in forward dynamics (exact) or in MuJoCo (contacts)",

@@ -373,16 +373,17 @@ def engine_fingerprint() -> str:
     Part of every walk point's parameters: the same code gives the same key on any machine, any
     other code gives other keys.
     """
-    root = Path(__file__).resolve().parent.parent
+    import planners
+    from quadruped_dyn.registry import get_robot_spec
+
     h = hashlib.sha256()
-    files = sorted(
-        [*root.joinpath("quadruped_dyn").rglob("*.py"), *root.joinpath("planners").rglob("*.py")]
-    )
-    files.append(root / "urdf" / "collie2.urdf")
-    for f in files:
-        if f.is_file():
-            h.update(f.relative_to(root).as_posix().encode())
+    for pkg in (Path(__file__).resolve().parents[1], Path(planners.__file__).resolve().parent):
+        for f in sorted(pkg.rglob("*.py")):
+            h.update(f.relative_to(pkg.parent).as_posix().encode())
             h.update(f.read_bytes())
+    urdf = Path(get_robot_spec("collie2").urdf())
+    h.update(urdf.name.encode())
+    h.update(urdf.read_bytes())
     return h.hexdigest()[:16]
 
 

@@ -18,7 +18,7 @@ hip pitch axis to the sole), :math:`U_{limit}` that joint's effort limit
 **Numeric.** For a gait and period, the largest stride whose whole-body walk is feasible: the QP
 torques of every sample stay within the torque limits with all contact conditions holding
 (``plan_and_solve(...).summary.feasible``), and the period is stable for that stride
-(:class:`~quadruped_dyn.criteria.stability.GaitStability`). It is found by bisection on the
+(:class:`~quadruped_dyn.analysis.criteria.stability.GaitStability`). It is found by bisection on the
 stride. Bisection assumes that feasibility is monotone in the stride (a longer stride asks for
 larger swing accelerations and larger support-leg moments); that is the physics of eq. (12) and
 App. D (c), but it is not proven for the full dynamics: a non-monotone feasibility set would make
@@ -262,7 +262,8 @@ def max_stride_params(walk: dict, *, s_max: float, tol: float, s_stable: float =
     """The parameters of a max-stride sweep point (see :func:`max_stride_point`).
 
     Args:
-        walk: The walk parameters (``quadruped_dyn.sweep.walk_params``); their stride is ignored.
+        walk: The walk parameters (:func:`quadruped_dyn.analysis.sweep.walk_params`); their
+            stride is ignored.
         s_max: Top of the search bracket [m], > 0.
         tol: Width of the final bracket [m], > 0.
         s_stable: Largest stable stride [m] (capped at ``s_max``; negative if none).
@@ -286,8 +287,8 @@ def max_stride_point(params: dict) -> dict:
         [J/m], the energy consumption (eq. 22) of the walk at ``stride`` (NaN at stride 0).
     """
     from planners.gaits import make_gait, walking_speed
+    from quadruped_dyn.analysis.sweep import cached_robot, describe_failure, evaluate_walk
     from quadruped_dyn.energy import cycle_energy
-    from quadruped_dyn.sweep import cached_robot, describe_failure, evaluate_walk
 
     energies: dict[float, float] = {}
 

@@ -1,25 +1,21 @@
-"""Subcommands beyond ``stance``: each module's ``register(subparsers, positive)`` adds its own.
-
-Adding a subcommand: a module with a ``register`` function and one entry in :data:`MODULES`.
-"""
+"""The ``plan`` subcommand: plan one walk, solve its torques, write the file (docs/cli.md)."""
 
 from __future__ import annotations
 
-import importlib
+import argparse
 
 import numpy as np
 
-__all__ = ["MODULES", "register"]
+from quadruped_dyn.cli.args import count, load_robot, positive
 
-#: Modules whose ``register(subparsers, positive)`` adds subcommands, in help order.
-MODULES = ("quadruped_dyn.cli_commands", "quadruped_dyn.cli_report", "quadruped_dyn.cli_simulate")
+__all__ = ["register"]
 
 
-def _cmd_plan(args) -> int:
+def _cmd_plan(args: argparse.Namespace) -> int:
+    """Plan, solve and summarise one walk; 0 when every sample is feasible, else 1."""
     from planners.wholebody import WalkSpec, plan_and_solve
-    from quadruped_dyn.cli import _load_robot
 
-    robot = _load_robot(args.robot)
+    robot = load_robot(args.robot)
     spec = WalkSpec(
         gait=args.gait,
         period=args.period,
@@ -58,16 +54,16 @@ def _cmd_plan(args) -> int:
     return 0 if s.feasible else 1
 
 
-def register(sub, positive) -> None:
-    """Add the ``plan`` subcommand (and those of the other command modules)."""
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``plan`` subcommand to the ``quadruped-dyn`` sub-parsers ``sub``."""
     p = sub.add_parser("plan", help="plan one steady walk, compute its torques, write the file")
     p.add_argument("--gait", required=True, choices=["trot", "pace", "crawl", "bound"])
     p.add_argument("--period", type=positive(float), required=True, help="period T [s]")
     p.add_argument("--stride", type=float, required=True, help="stride S relative to the body [m]")
     p.add_argument("--robot", default="collie2", help="registered robot name (default collie2)")
     p.add_argument("--duty-factor", type=positive(float), default=None, help="duty factor alpha")
-    p.add_argument("--samples-per-cycle", type=positive(int), default=100)
-    p.add_argument("--cycles", type=positive(int), default=2)
+    p.add_argument("--samples-per-cycle", type=count, default=100)
+    p.add_argument("--cycles", type=count, default=2)
     p.add_argument("--mu", type=positive(float), default=0.6, help="friction coefficient")
     p.add_argument("--objective", choices=["torque", "joule"], default="torque")
     p.add_argument("--solver", choices=["proxsuite", "lagrange"], default="proxsuite")
@@ -80,5 +76,3 @@ def register(sub, positive) -> None:
     )
     p.add_argument("--out", default=None, help="trajectory file to write (.npz)")
     p.set_defaults(func=_cmd_plan)
-    for name in MODULES[1:]:
-        importlib.import_module(name).register(sub, positive)

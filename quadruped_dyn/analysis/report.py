@@ -5,19 +5,20 @@ r"""The reproduction report: sec. 4-8 of the paper from the engine's own computa
 * **stability** (sec. 4): pace :math:`T_{max}` by eq. (10) and by the exact pendulum solution from
   the input :math:`\xi_{1limit}`; trot :math:`T_{max}(S)` of the diagonal pendulum calibrated on
   the input :math:`T_{max}(S = 0)` and predicted elsewhere
-  (:mod:`quadruped_dyn.criteria.stability`);
+  (:mod:`quadruped_dyn.analysis.criteria.stability`);
 * **maximum speed** (sec. 5): eq. (14)-(19) from the robot's J, l, U_limit, and from the full
   dynamics the largest feasible and stable stride of every gait and period, by bisection
-  (:mod:`quadruped_dyn.criteria.max_speed`);
+  (:mod:`quadruped_dyn.analysis.criteria.max_speed`);
 * **energy** (sec. 6-7): for every gait, period and speed the Joule loss (eq. 21) of the
   Joule-optimal QP torques, the positive work (eq. 20) and :math:`P` (eq. 22), the fit of eq. (23)
   with its goodness and constancy check, and :math:`T_{opt}` per speed
-  (:mod:`quadruped_dyn.criteria.energy_fit`);
+  (:mod:`quadruped_dyn.analysis.criteria.energy_fit`);
 * the **gait selection** (sec. 8.3.3) and the five **conclusions** of the abstract, each with
   whether it holds for this model and the computed evidence;
 
 and writes ``DIR/report.md``, PNG figures and ``DIR/report.json`` (DESIGN.md sec. 6). The
-whole-body points run as a resumable sweep cached in ``DIR/sweep`` (:mod:`quadruped_dyn.sweep`).
+whole-body points run as a resumable sweep cached in ``DIR/sweep``
+(:mod:`quadruped_dyn.analysis.sweep`).
 
 The paper's **experimental inputs** (:math:`\xi_{1limit} = 10°`, trot :math:`T_{max} = 0.8` s at
 S = 0) are parameters of :class:`ReportSettings`, marked as inputs in the report. The paper's
@@ -31,7 +32,8 @@ is reported with the same recipe; the robot-specific parts are:
 * the trot diagonal pendulum needs soles (its tolerance is the sole's width, calibrated on the
   measured :math:`T_{max}(S = 0)`): for point feet its :math:`T_{max}` is not defined by the model
   (``null`` in report.json with a ``reason``), and trot's stability cap is the pace
-  :math:`T_{max}` of eq. (10) (:data:`quadruped_dyn.criteria.stability.TROT_CAP_RULE_POINT_FEET`),
+  :math:`T_{max}` of eq. (10)
+  (:data:`quadruped_dyn.analysis.criteria.stability.TROT_CAP_RULE_POINT_FEET`),
   which is also the :math:`T_{max}` of eq. (14);
 * where :math:`\xi_{1limit} \ge b/a` (eq. 9 violated), the exact pace :math:`T_{max}` is ``null``
   with a reason (eq. 10, the limit used, exists);
@@ -45,7 +47,7 @@ is reported with the same recipe; the robot-specific parts are:
   size, unchanged (:func:`scaled_settings`).
 
 **Comparison across robots.** ``build_report(..., compare=...)`` adds the table of
-:func:`quadruped_dyn.criteria.compare.compare_robots` (pendulum :math:`T_{max}`, analytic
+:func:`quadruped_dyn.analysis.criteria.compare.compare_robots` (pendulum :math:`T_{max}`, analytic
 :math:`V_{Gmax}`, :math:`T_{opt}` and :math:`P` at a common Froude number) for Collie-2 and the
 reported robot, or for any list of robots (``"all"``: every registered one). It is computed as a
 resumable sweep in ``DIR/compare`` (one point per robot, the quick recipe with the quick preset)
@@ -215,7 +217,7 @@ def grid_scale(robot) -> float:
         UnknownRobot: If a name is not registered.
     """
     from planners.wholebody import leg_length
-    from quadruped_dyn.sweep import cached_robot
+    from quadruped_dyn.analysis.sweep import cached_robot
 
     if isinstance(robot, str):
         robot = cached_robot(robot)
@@ -266,14 +268,14 @@ def report_point(params: dict) -> dict:
     """Sweep point function of the report: dispatches on ``params["task"]``.
 
     Args:
-        params: A walk point (``quadruped_dyn.sweep.walk_params``, task ``"walk"``) or a
+        params: A walk point (``quadruped_dyn.analysis.sweep.walk_params``, task ``"walk"``) or a
             max-stride point (``criteria.max_speed.max_stride_params``, task ``"max_stride"``).
 
     Raises:
         InvalidInput: On an unknown task.
     """
-    from quadruped_dyn.criteria.max_speed import max_stride_point
-    from quadruped_dyn.sweep import walk_point
+    from quadruped_dyn.analysis.criteria.max_speed import max_stride_point
+    from quadruped_dyn.analysis.sweep import walk_point
 
     task = params.get("task")
     if task == "walk":
@@ -292,13 +294,13 @@ def compare_point(params: dict) -> dict:
         params: ``{"task": "compare", "engine": fingerprint, "robot": name, "quick": bool}``.
 
     Returns:
-        :func:`quadruped_dyn.criteria.compare.robot_criteria` of the robot.
+        :func:`quadruped_dyn.analysis.criteria.compare.robot_criteria` of the robot.
 
     Raises:
         UnknownRobot: If the robot is not registered.
     """
-    from quadruped_dyn.criteria.compare import robot_criteria
-    from quadruped_dyn.sweep import cached_robot
+    from quadruped_dyn.analysis.criteria.compare import robot_criteria
+    from quadruped_dyn.analysis.sweep import cached_robot
 
     return robot_criteria(cached_robot(params["robot"]), quick=bool(params["quick"]))
 
@@ -399,7 +401,8 @@ def build_report(
         compare: Robots of the comparison table (module docstring): None for Collie-2 and the
             reported robot, ``"all"`` for every registered robot, ``"none"`` for no table, or
             registry names (a sequence or a comma-separated string). The quick recipe of
-            :func:`~quadruped_dyn.criteria.compare.robot_criteria` is used with the quick preset.
+            :func:`~quadruped_dyn.analysis.criteria.compare.robot_criteria` is used with the quick
+            preset.
 
     Returns:
         The content of ``report.json``.
@@ -409,13 +412,13 @@ def build_report(
         UnknownRobot: If the robot, or a robot to compare, is not registered.
     """
     from planners.gaits import make_gait
-    from quadruped_dyn.criteria.max_speed import (
+    from quadruped_dyn.analysis.criteria.max_speed import (
         analytic_max_speed,
         max_stride_params,
         robot_speed_parameters,
     )
-    from quadruped_dyn.criteria.stability import gait_stability
-    from quadruped_dyn.sweep import cached_robot, run_sweep, walk_params
+    from quadruped_dyn.analysis.criteria.stability import gait_stability
+    from quadruped_dyn.analysis.sweep import cached_robot, run_sweep, walk_params
 
     settings = settings or ReportSettings.default()
     t_start = time.perf_counter()
@@ -471,7 +474,7 @@ def build_report(
         progress=progress,
         desc="report sweep",
     )
-    from quadruped_dyn.sweep import point_key
+    from quadruped_dyn.analysis.sweep import point_key
 
     by_key = dict(zip(sweep.keys, sweep.results, strict=True))
     stride_res = {k: by_key[point_key(p)] for k, p in stride_points.items()}
@@ -546,8 +549,8 @@ def build_report(
 
 def _comparison(names, *, quick, directory, workers, scheduler, progress) -> dict:
     """The comparison table's rows, as a resumable sweep (one point per robot)."""
-    from quadruped_dyn.criteria.compare import FROUDE, format_table
-    from quadruped_dyn.sweep import engine_fingerprint, run_sweep
+    from quadruped_dyn.analysis.criteria.compare import FROUDE, format_table
+    from quadruped_dyn.analysis.sweep import engine_fingerprint, run_sweep
 
     recipe = (
         "criteria.compare.robot_criteria, the same recipe for every robot: standing posture "
@@ -594,7 +597,7 @@ def _assemble(
     *, settings, robot, stab, speed_par, analytic, periods, speeds, stride_res, grids, alpha
 ) -> dict:
     from planners.swing import max_speed_analysis, speed_limit_torque, stride_limit_torque
-    from quadruped_dyn.criteria.energy_fit import (
+    from quadruped_dyn.analysis.criteria.energy_fit import (
         constancy_check,
         fit_energy_model,
         t_opt_grid,

@@ -1,0 +1,85 @@
+"""Argument types and loaders shared by every subcommand (docs/cli.md).
+
+Each parser turns one command-line word into a checked value or raises
+``argparse.ArgumentTypeError`` with a message naming what was wrong and what is valid; argparse then
+prints ``quadruped-dyn CMD: error: ...`` and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+from quadruped_dyn.robot import Robot
+
+__all__ = ["count", "list_of", "load_robot", "positive"]
+
+
+def positive(kind: type[float] | type[int]) -> Callable[[str], float]:
+    """An argparse type accepting a finite number of ``kind`` that is > 0."""
+
+    def parse(text: str) -> float:
+        try:
+            val = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not math.isfinite(val) or val <= 0:
+            raise argparse.ArgumentTypeError(f"{text!r} must be finite and > 0")
+        return val
+
+    return parse
+
+
+def count(text: str) -> int:
+    """An argparse type accepting a whole number >= 1 (workers, cycles, samples, iterations)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return n
+
+
+def list_of(
+    kind: type[float] | type[int], name: str, *, allow_zero: bool = False
+) -> Callable[[str], tuple[float, ...]]:
+    """An argparse type for a comma-separated list of finite numbers > 0 (>= 0 with allow_zero)."""
+
+    def parse(text: str) -> tuple[float, ...]:
+        out = []
+        for item in text.split(","):
+            item = item.strip()
+            if not item:
+                continue
+            try:
+                val = kind(item)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"{item!r} in {name} is not a number") from None
+            if not math.isfinite(val) or val < 0 or (val == 0 and not allow_zero):
+                bound = ">= 0" if allow_zero else "> 0"
+                raise argparse.ArgumentTypeError(f"{item!r} in {name} must be finite and {bound}")
+            out.append(val)
+        if not out:
+            raise argparse.ArgumentTypeError(f"{name} needs at least one value")
+        return tuple(out)
+
+    return parse
+
+
+def load_robot(name: str, base: str | None = None) -> Robot:
+    """A registered robot by name, or a quadruped URDF file with its legs found automatically.
+
+    Raises:
+        UnknownRobot: ``name`` is neither a registered robot nor a ``.urdf`` path.
+    """
+    from quadruped_dyn.exceptions import UnknownRobot
+    from quadruped_dyn.registry import ROBOTS, get_robot, robot_from_urdf_path
+
+    if name in ROBOTS:
+        return get_robot(name, base=base)
+    if Path(name).suffix == ".urdf":
+        return robot_from_urdf_path(name, base=base or "free_flyer")
+    raise UnknownRobot(name, [*sorted(ROBOTS), "<path to a .urdf file>"])
