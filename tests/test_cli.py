@@ -119,3 +119,34 @@ def test_plan_with_a_user_urdf_and_bad_files(tmp_path, capsys):
         assert main(["plan", "--robot", str(path), *args]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) >= 1 and pattern in err[-1]
+
+
+@pytest.mark.parametrize(
+    ("error", "status", "pattern"),
+    [
+        (RuntimeError("boom\nsecond line"), 3, r"internal error \(RuntimeError: boom\); rerun"),
+        (FileNotFoundError(2, "No such file or directory", "/x/y.npz"), 2, "cannot use /x/y.npz"),
+        (MemoryError(), 2, "out of memory"),
+    ],
+)
+def test_every_failure_is_one_line_with_its_status(monkeypatch, capsys, error, status, pattern):
+    import re
+
+    from quadruped_dyn.cli import stance
+
+    def fail(args):
+        raise error
+
+    monkeypatch.setattr(stance, "_cmd_stance", fail)
+    assert main(["stance"]) == status
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("quadruped-dyn stance: error: ")
+    assert re.search(pattern, err[0]), err[0]
+    assert main(["stance", "--debug"]) == status  # the traceback, then the same line
+    err = capsys.readouterr().err
+    assert "Traceback (most recent call last)" in err and re.search(pattern, err)
+
+
+def test_version():
+    out = run("--version")
+    assert out.returncode == 0 and out.stdout.strip().startswith("quadruped-dyn 0.")
