@@ -150,3 +150,24 @@ def test_every_failure_is_one_line_with_its_status(monkeypatch, capsys, error, s
 def test_version():
     out = run("--version")
     assert out.returncode == 0 and out.stdout.strip().startswith("quadruped-dyn 0.")
+
+
+def test_docs_cli_page_names_every_subcommand_and_option():
+    """docs/cli.md is the user's reference: it must keep up with the parser."""
+    import argparse
+    from pathlib import Path
+
+    from quadruped_dyn.cli.main import parser
+
+    text = (Path(__file__).parents[1] / "docs" / "cli.md").read_text()
+    sub = next(a for a in parser()._actions if isinstance(a, argparse._SubParsersAction))
+    missing = []
+    for name, command in sub.choices.items():
+        if f"## `quadruped-dyn {name}`" not in text:
+            missing.append(name)
+        for action in command._actions:
+            for flag in action.option_strings:
+                if flag.startswith("--") and flag not in ("--help", "--debug"):
+                    if f"`{flag}" not in text:
+                        missing.append(f"{name} {flag}")
+    assert missing == []
