@@ -20,6 +20,7 @@ __all__ = [
     "UnknownGait",
     "UnknownJoint",
     "UnknownLeg",
+    "UnknownMetaKey",
     "UnknownName",
     "UnknownRobot",
     "UnreachableTarget",
@@ -102,6 +103,12 @@ class UnknownGait(UnknownName):
     """A gait name that the planners do not know."""
 
     kind = "gait"
+
+
+class UnknownMetaKey(UnknownName):
+    """A key that a trajectory's metadata does not hold."""
+
+    kind = "meta key"
 
 
 class UnknownRobot(UnknownName):
