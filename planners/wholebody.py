@@ -30,9 +30,9 @@ of the whole robot:
   to round-off (no finite differences of q anywhere).
 
 :func:`plan_and_solve` then computes the torques of every sample with the engine (ProxSuite QP by
-default) and returns a :class:`~quadruped_dyn.trajectory.Trajectory` of DESIGN.md section 4 and a
-:class:`WalkSummary` saying whether the walk is feasible and, for each infeasible sample, which
-condition on which leg fails by how much.
+default) and returns a :class:`~quadruped_dyn.trajectory.Trajectory` (``docs/trajectory-file.md``)
+and a :class:`WalkSummary` saying whether the walk is feasible and, for each infeasible sample,
+which condition on which leg fails by how much.
 """
 
 from __future__ import annotations
@@ -51,6 +51,7 @@ from quadruped_dyn.robot import Robot, repository_root
 from quadruped_dyn.solvers import TorqueSolver
 from quadruped_dyn.torques import SequenceSolution, solve_sequence
 from quadruped_dyn.trajectory import Trajectory
+from quadruped_dyn.trajectory_meta import SampleViolation, TrajectoryMeta
 
 __all__ = [
     "ROLL_MODES",
@@ -212,7 +213,7 @@ class WalkResult:
 
     Attributes:
         plan: The motion.
-        trajectory: The trajectory file content (DESIGN.md section 4).
+        trajectory: The trajectory file content (``docs/trajectory-file.md``).
         solution: Per-sample torque solutions.
         summary: Feasibility and failures.
     """
@@ -924,37 +925,40 @@ def plan_and_solve(
     )
     from quadruped_dyn.solvers import objective_weights
 
-    meta = {
-        "urdf": _urdf_meta(robot),
-        "robot": robot.name,
-        "base": robot.base,
-        "contact_model": robot.contact_model,
-        "legs": list(robot.legs),
-        "foot_frames": list(robot.foot_frames),
-        "actuated_joints": list(robot.actuated_joints),
-        "mu": settings.mu,
-        "friction_facets": settings.friction_facets,
-        "sole": list(settings.sole or robot.sole) if (settings.sole or robot.sole) else None,
-        "coriolis": coriolis,
-        "objective": objective,
-        "weights": objective_weights(robot, objective).tolist(),
-        "gait": plan.gait.name,
-        "period": spec.period,
-        "stride": spec.stride,
-        "duty_factor": plan.gait.duty_factor,
-        "solver": solver if isinstance(solver, str) else solver.name,
-        "speed": plan.speed,
-        "roll": spec.roll,
-        "samples_per_cycle": spec.samples_per_cycle,
-        "cycles": spec.cycles,
-        "swing_height": spec.swing_height,
-        "hip_height": spec.hip_height,
-        "support": spec.support,
-        "feasible": summary.feasible,
-        "infeasible": [
-            {k: f[k] for k in ("sample", "condition", "leg", "joint", "value")} for f in failures
-        ],
-    }
+    meta = TrajectoryMeta(
+        urdf=_urdf_meta(robot),
+        robot=robot.name,
+        base=robot.base,
+        contact_model=robot.contact_model,
+        legs=tuple(robot.legs),
+        foot_frames=tuple(robot.foot_frames),
+        actuated_joints=tuple(robot.actuated_joints),
+        mu=settings.mu,
+        friction_facets=settings.friction_facets,
+        sole=settings.sole or robot.sole or None,
+        coriolis=coriolis,
+        objective=objective,
+        weights=tuple(objective_weights(robot, objective).tolist()),
+        gait=plan.gait.name,
+        period=spec.period,
+        stride=spec.stride,
+        duty_factor=plan.gait.duty_factor,
+        solver=solver if isinstance(solver, str) else solver.name,
+        speed=plan.speed,
+        roll=spec.roll,
+        samples_per_cycle=spec.samples_per_cycle,
+        cycles=spec.cycles,
+        swing_height=spec.swing_height,
+        hip_height=spec.hip_height,
+        support=spec.support,
+        feasible=summary.feasible,
+        infeasible=tuple(
+            SampleViolation(f["sample"], f["condition"], f["leg"], f["value"], f["joint"])
+            for f in failures
+        ),
+        # null: the planner's default height (0.85 × leg length), as files have always said
+        null_keys=frozenset({"hip_height"}) if spec.hip_height is None else frozenset(),
+    )
     traj = Trajectory(
         t=plan.t,
         q=plan.q,

@@ -8,7 +8,8 @@ The public API, by the paper's pipeline (equation numbers are Kimura, Shimoyama 
 * :func:`solve_torques` (one sample) and :func:`solve_sequence` (warm-started), with the
   ``"lagrange"`` solver (eq. 27) or the ``"proxsuite"`` QP (contact conditions b.1, b.2, centre of
   pressure, torque limits, torque or Joule objective);
-* :class:`Trajectory` files (DESIGN.md section 4) and the energies of eq. (20)-(22);
+* :class:`Trajectory` files with their typed :class:`TrajectoryMeta` (``docs/trajectory-file.md``)
+  and the energies of eq. (20)-(22);
 * modules loaded on demand: :mod:`quadruped_dyn.viz` (meshcat), :mod:`quadruped_dyn.replay`
   (Pinocchio forward dynamics), :mod:`quadruped_dyn.mujoco_sim` (MuJoCo),
   :mod:`quadruped_dyn.sweep`, :mod:`quadruped_dyn.report`, :mod:`quadruped_dyn.criteria`.
@@ -44,6 +45,7 @@ from quadruped_dyn.solvers import (
 )
 from quadruped_dyn.torques import SequenceSolution, solve_sequence, solve_torques
 from quadruped_dyn.trajectory import Trajectory
+from quadruped_dyn.trajectory_meta import SampleViolation, TrajectoryMeta
 
 __version__ = "0.1.0"
 
@@ -59,12 +61,14 @@ __all__ = [
     "ProxQPSolver",
     "QuadrupedDynError",
     "Robot",
+    "SampleViolation",
     "SequenceSolution",
     "SingularConfiguration",
     "SolverError",
     "TorqueProblem",
     "TorqueSolution",
     "Trajectory",
+    "TrajectoryMeta",
     "UnknownFrame",
     "UnknownGait",
     "UnknownJoint",

@@ -39,11 +39,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quadruped_dyn.exceptions import InvalidInput
+
+if TYPE_CHECKING:
+    from quadruped_dyn.robot import Robot
+    from quadruped_dyn.trajectory import Trajectory
 
 __all__ = [
     "CycleEnergy",
@@ -222,41 +227,37 @@ class CycleEnergy:
     feasible: bool
 
 
-def cycle_energy(robot, trajectory) -> CycleEnergy:
+def cycle_energy(robot: Robot, trajectory: Trajectory) -> CycleEnergy:
     r"""Energies of one steady cycle of a trajectory with the robot's motors (eq. 20-22).
 
-    The period, stride and duty factor are read from ``trajectory.meta`` (DESIGN.md sec. 4); the
-    speed is :math:`V_G = S/(\alpha T)` (eq. 11 generalised). The joint rates of eq. (20) are the
-    actuated joints' velocities ``trajectory.v[:, robot.actuated_v_idx]``.
+    The period, stride and duty factor are ``trajectory.meta``'s (``docs/trajectory-file.md``);
+    the speed is :math:`V_G = S/(\alpha T)` (eq. 11 generalised). The joint rates of eq. (20) are
+    the actuated joints' velocities ``trajectory.v[:, robot.actuated_v_idx]``.
 
     Args:
         robot: The :class:`~quadruped_dyn.robot.Robot` the trajectory was computed for (its
-            ``actuated_joints`` must match ``meta["actuated_joints"]``).
+            ``actuated_joints`` must match ``meta.actuated_joints``).
         trajectory: A :class:`~quadruped_dyn.trajectory.Trajectory` sampled uniformly over whole
-            cycles of ``meta["period"]``.
+            cycles of ``meta.period``.
 
     Returns:
         The cycle's energies; NaN energies (``feasible`` False) if a sample is infeasible.
 
     Raises:
-        InvalidInput: If meta lacks period, stride or duty factor, the joints do not match the
-            robot, or the samples are not uniform over whole cycles.
+        InvalidInput: If the joints do not match the robot, or the samples are not uniform over
+            whole cycles.
     """
     meta = trajectory.meta
-    for key in ("period", "stride", "duty_factor"):
-        if meta.get(key) is None:
-            raise InvalidInput("trajectory.meta", f"needs {key!r} to integrate over a cycle")
-    joints = meta.get("actuated_joints")
-    if joints is not None and tuple(joints) != tuple(robot.actuated_joints):
+    if meta.actuated_joints != tuple(robot.actuated_joints):
         raise InvalidInput(
             "trajectory.meta",
-            f"actuated joints {joints} differ from the robot's {list(robot.actuated_joints)}",
+            f"actuated joints {list(meta.actuated_joints)} differ from the robot's "
+            f"{list(robot.actuated_joints)}",
         )
-    T = _period(meta["period"])
-    S = float(meta["stride"])
-    alpha = float(meta["duty_factor"])
-    if not (math.isfinite(S) and S >= 0.0 and 0.0 < alpha < 1.0):
-        raise InvalidInput("trajectory.meta", f"stride {S!r} m, duty factor {alpha!r}")
+    # period > 0, stride >= 0 and 0 < duty factor < 1, all finite: checked by TrajectoryMeta
+    T = meta.period
+    S = meta.stride
+    alpha = meta.duty_factor
     t = trajectory.t
     u = trajectory.u
     n, c = _samples_per_cycle(np.asarray(t, dtype=float), T)

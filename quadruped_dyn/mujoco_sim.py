@@ -34,7 +34,7 @@ spent in simulation next to the plan's prediction.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -42,6 +42,7 @@ from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.replay import PlannedMotion, TrackingErrors, extend_trajectory, tracking_errors
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
+from quadruped_dyn.trajectory_meta import MujocoSimulationMeta
 
 __all__ = [
     "MUJOCO_BASES",
@@ -430,7 +431,7 @@ def simulate_mujoco(
         u: Feed-forward torques [N·m], shape (N, k), instead of ``trajectory.u`` (e.g. the
             solver's closest torques of an infeasible walk, ``SequenceSolution.u_closest``).
         base: MuJoCo base, ``"paper"`` (5 DoF, as planned) or ``"free"`` (6 DoF, yaw free).
-        mu: Friction coefficient; default the trajectory's ``meta["mu"]``.
+        mu: Friction coefficient; default the trajectory's ``meta.mu``.
         timestep: Simulation step [s].
         criteria: Fall criteria; default :class:`FallCriteria`.
         progress: Show a progress bar.
@@ -462,9 +463,9 @@ def simulate_mujoco(
             "trajectory", "NaN torques (infeasible samples): pass u= (e.g. the closest torques)"
         )
     plan = extend_trajectory(robot, trajectory, cycles=int(cycles))
-    T = float(plan.meta["period"])
+    T = plan.meta.period
     motion = PlannedMotion.from_trajectory(robot, plan)
-    mu = float(plan.meta.get("mu", 0.6) if mu is None else mu)
+    mu = plan.meta.mu if mu is None else float(mu)
     mj = build_mujoco_model(robot, base=base, mu=mu, timestep=timestep)
     m = mj.model
     d = mujoco.MjData(m)
@@ -608,10 +609,9 @@ def simulate_mujoco(
     sim_traj = Trajectory(
         t=plan.t[idx], q=Q, v=V, a=acc, u=np.array(rec_u), wrench=np.array(rec_w),
         contact=plan.contact[idx],
-        meta={**plan.meta, "simulation": {
-            "engine": "mujoco", "mujoco_version": mujoco.__version__, "base": base,
-            "timestep": timestep, "mu": mu, "kp": kp.tolist(), "kd": kd.tolist(),
-            "fell": fell, "fall_reason": reason}},
+        meta=replace(plan.meta, simulation=MujocoSimulationMeta(
+            mujoco_version=mujoco.__version__, base=base, timestep=timestep, mu=mu,
+            kp=tuple(kp.tolist()), kd=tuple(kd.tolist()), fell=fell, fall_reason=reason)),
     )  # fmt: skip
     return SimulationReport(
         cycles=int(cycles),

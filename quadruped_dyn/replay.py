@@ -47,7 +47,7 @@ solver's tolerance, which gives the error floor.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
@@ -56,6 +56,7 @@ from quadruped_dyn.dynamics import compute_terms
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
+from quadruped_dyn.trajectory_meta import PinocchioReplayMeta
 
 __all__ = [
     "REPLAY_METHODS",
@@ -99,12 +100,12 @@ def _check_robot(robot: Robot, traj: Trajectory) -> None:
             f"u has {traj.u.shape[1]} columns and contact {traj.contact.shape[1]}; the robot has "
             f"k = {robot.k} and {len(robot.legs)} legs",
         )
-    joints = traj.meta.get("actuated_joints")
-    if joints is not None and tuple(joints) != robot.actuated_joints:
+    if traj.meta.actuated_joints != robot.actuated_joints:
         raise InvalidInput("trajectory", "meta actuated_joints differ from the robot's")
-    legs = traj.meta.get("legs")
-    if legs is not None and tuple(legs) != robot.legs:
-        raise InvalidInput("trajectory", f"meta legs {legs} differ from the robot's {robot.legs}")
+    if traj.meta.legs != robot.legs:
+        raise InvalidInput(
+            "trajectory", f"meta legs {list(traj.meta.legs)} differ from the robot's {robot.legs}"
+        )
 
 
 def extend_trajectory(robot: Robot, traj: Trajectory, *, cycles: int) -> Trajectory:
@@ -114,27 +115,24 @@ def extend_trajectory(robot: Robot, traj: Trajectory, *, cycles: int) -> Traject
     joints, velocities, accelerations, torques, wrenches and stance flags repeat with the period
     T, and the base (and the footholds) advance by ``V_G T`` each cycle. The advance is measured
     from the samples when the trajectory holds more than one cycle, else taken from
-    ``meta["speed"]`` (or ``stride / duty_factor``, gaits.py).
+    ``meta.speed`` (or ``stride / (duty_factor period)``, gaits.py).
 
     Args:
         robot: The robot of the trajectory.
-        traj: A trajectory of whole cycles, ``t_j = j T / n`` (the planners' convention), with
-            ``meta["period"]``.
+        traj: A trajectory of whole cycles of ``T = meta.period``, ``t_j = j T / n`` (the
+            planners' convention).
         cycles: Number of cycles of the result, >= 1 (fewer than the trajectory's truncates).
 
     Returns:
         The trajectory over ``cycles`` periods (same meta, with ``cycles`` updated).
 
     Raises:
-        InvalidInput: No period in meta, samples that do not cover whole uniform cycles, bad
-            ``cycles``.
+        InvalidInput: Samples that do not cover whole uniform cycles, bad ``cycles``.
     """
     _check_robot(robot, traj)
     if int(cycles) != cycles or cycles < 1:
         raise InvalidInput("cycles", f"{cycles!r}; integer >= 1")
-    T = traj.meta.get("period")
-    if not isinstance(T, int | float) or not np.isfinite(T) or T <= 0:
-        raise InvalidInput("trajectory", "meta 'period' is needed to extend a walk")
+    T = traj.meta.period  # finite and > 0 (TrajectoryMeta)
     ds = _uniform_spacing(traj.t)
     n = int(round(T / ds))
     N = traj.n_samples
@@ -143,21 +141,19 @@ def extend_trajectory(robot: Robot, traj: Trajectory, *, cycles: int) -> Traject
             "trajectory", f"samples do not cover whole cycles of T = {T} s from t = 0 (N = {N})"
         )
     have = N // n
+    meta = replace(traj.meta, cycles=int(cycles))
     if cycles <= have:
         sl = slice(0, cycles * n)
         return Trajectory(
             t=traj.t[sl], q=traj.q[sl], v=traj.v[sl], a=traj.a[sl], u=traj.u[sl],
-            wrench=traj.wrench[sl], contact=traj.contact[sl], meta={**traj.meta, "cycles": cycles},
+            wrench=traj.wrench[sl], contact=traj.contact[sl], meta=meta,
         )  # fmt: skip
     if have >= 2:
         shift = traj.q[n, :3] - traj.q[0, :3]
     else:
-        speed = traj.meta.get("speed")
+        speed = traj.meta.speed
         if speed is None:
-            stride, alpha = traj.meta.get("stride"), traj.meta.get("duty_factor")
-            if stride is None or alpha is None:
-                raise InvalidInput("trajectory", "meta needs 'speed' or 'stride' and 'duty_factor'")
-            speed = stride / (alpha * T)
+            speed = traj.meta.stride / (traj.meta.duty_factor * T)
         shift = np.array([float(speed) * T, 0.0, 0.0])
     if robot.base == "fixed":
         shift = np.zeros(3)
@@ -169,7 +165,7 @@ def extend_trajectory(robot: Robot, traj: Trajectory, *, cycles: int) -> Traject
         q[:, :3] += k[:, None] * shift[None, :]
     return Trajectory(
         t=idx * (T / n), q=q, v=traj.v[src], a=traj.a[src], u=traj.u[src],
-        wrench=traj.wrench[src], contact=traj.contact[src], meta={**traj.meta, "cycles": cycles},
+        wrench=traj.wrench[src], contact=traj.contact[src], meta=meta,
     )  # fmt: skip
 
 
@@ -488,13 +484,12 @@ class ReplayResult:
     def to_trajectory(self) -> Trajectory:
         """The replayed motion at the planned sample times, in the trajectory file format.
 
-        The meta is the plan's, with ``"simulation"`` describing the replay.
+        The meta is the plan's, with ``simulation`` describing the replay.
         """
         on = self.plan_index >= 0
-        meta = {
-            **self.plan.meta,
-            "simulation": {"engine": "pinocchio", "method": self.method, "dt": self.dt},
-        }
+        meta = replace(
+            self.plan.meta, simulation=PinocchioReplayMeta(method=self.method, dt=self.dt)
+        )
         return Trajectory(
             t=self.t[on], q=self.q[on], v=self.v[on], a=self.a[on], u=self.u[on],
             wrench=self.wrench[on], contact=self.contact[on], meta=meta,
@@ -594,7 +589,7 @@ def replay(
     motion = PlannedMotion.from_trajectory(robot, plan)
     ds = motion.spacing
     _check_step(dt, ds, method)
-    cm = plan.meta.get("contact_model") or robot.contact_model
+    cm = plan.meta.contact_model
     dyn = _Dynamics(robot, cm)
     model = robot.model
     q = plan.q[0].copy()

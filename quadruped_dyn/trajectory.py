@@ -1,49 +1,32 @@
-"""Trajectory files: the ``.npz`` contract of DESIGN.md section 4.
+"""Trajectory files: the ``.npz`` contract of ``docs/trajectory-file.md``.
 
 One file holds exactly the arrays ``t, q, v, a, u, wrench, contact, meta``. ``meta`` is a 0-d
-string holding JSON. Files are read without pickle (``allow_pickle=False``) and every array's
-shape and dtype is checked, so a file cannot smuggle in code or mismatched data. Writing is
-deterministic: the same trajectory gives a bitwise identical file.
+string holding JSON, read and written as a :class:`~quadruped_dyn.trajectory_meta.TrajectoryMeta`.
+Files are read without pickle (``allow_pickle=False``) and every array's shape and dtype is
+checked, so a file cannot smuggle in code or mismatched data. Writing is deterministic: the same
+trajectory gives a bitwise identical file.
 
 Infeasible samples carry NaN torques and wrenches (never torques presented as valid); their
-indices and violated conditions are listed in ``meta["infeasible"]``.
+indices and violated conditions are listed in ``meta.infeasible``.
 """
 
 from __future__ import annotations
 
-import json
 import zipfile
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.trajectory_meta import REQUIRED_META_KEYS, TrajectoryMeta
 
-__all__ = ["META_KEYS", "TRAJECTORY_KEYS", "Trajectory"]
+__all__ = ["META_KEYS", "TRAJECTORY_KEYS", "Trajectory", "TrajectoryMeta"]
 
 TRAJECTORY_KEYS = ("t", "q", "v", "a", "u", "wrench", "contact", "meta")
 
-#: Keys that ``meta`` holds at least (DESIGN.md section 4).
-META_KEYS = (
-    "urdf",
-    "base",
-    "contact_model",
-    "legs",
-    "foot_frames",
-    "actuated_joints",
-    "mu",
-    "friction_facets",
-    "sole",
-    "coriolis",
-    "objective",
-    "weights",
-    "gait",
-    "period",
-    "stride",
-    "duty_factor",
-    "solver",
-)
+#: Keys that ``meta`` holds at least (``docs/trajectory-file.md``).
+META_KEYS = REQUIRED_META_KEYS
 
 #: Largest trajectory file read [bytes] (a 10-cycle, 1000-samples-per-cycle walk is ~20 MB).
 MAX_TRAJECTORY_BYTES = 512 * 1024 * 1024
@@ -58,11 +41,17 @@ class Trajectory:
         q: Pinocchio configurations, shape (N, nq).
         v: Velocities [m/s, rad/s], shape (N, nv).
         a: Accelerations [m/s², rad/s²], shape (N, nv).
-        u: Actuated joint torques [N·m], shape (N, k), order ``meta["actuated_joints"]``.
+        u: Actuated joint torques [N·m], shape (N, k), order ``meta.actuated_joints``; NaN on
+            infeasible samples.
         wrench: Floor wrench per leg [N, N·m], shape (N, L, 6), world-aligned axes at the sole
-            centre (DESIGN.md section 3).
+            centre, legs in the order ``meta.legs``; NaN on infeasible samples.
         contact: Stance flag per leg, shape (N, L) bool.
-        meta: JSON-serialisable metadata (at least :data:`META_KEYS`).
+        meta: What the trajectory is (robot, contact model, solver, walk).
+
+    Raises:
+        InvalidInput: Arrays of wrong shapes or dtypes, non-finite ``t, q, v, a``, times not
+            increasing, a meta that is not a :class:`TrajectoryMeta` or whose ``legs`` and
+            ``actuated_joints`` do not match L and k.
     """
 
     t: np.ndarray
@@ -72,9 +61,9 @@ class Trajectory:
     u: np.ndarray
     wrench: np.ndarray
     contact: np.ndarray
-    meta: dict = field(default_factory=dict)
+    meta: TrajectoryMeta
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _validate(
             {k: getattr(self, k) for k in TRAJECTORY_KEYS if k != "meta"}, self.meta, "trajectory"
         )
@@ -108,7 +97,7 @@ class Trajectory:
         path = Path(path)
         if path.suffix != ".npz":
             raise InvalidInput("path", f"{path}: trajectory files end in .npz")
-        meta = json.dumps(self.meta, sort_keys=True, allow_nan=True)
+        meta = self.meta.to_json_str()
         path.parent.mkdir(parents=True, exist_ok=True)
         np.savez(
             path,
@@ -129,7 +118,8 @@ class Trajectory:
 
         Raises:
             InvalidInput: Missing file, not an npz, missing or extra arrays, wrong shapes or
-                dtypes, object arrays, bad meta JSON.
+                dtypes, object arrays, a meta that is not JSON or fails
+                :meth:`TrajectoryMeta.from_json` (the message names the key).
         """
         path = Path(path)
         if not path.is_file():
@@ -147,21 +137,21 @@ class Trajectory:
                         f"{path}: arrays {sorted(keys)}, expected exactly {list(TRAJECTORY_KEYS)}",
                     )
                 arrays = {k: npz[k] for k in TRAJECTORY_KEYS}
+        except InvalidInput:
+            raise
         except ValueError as exc:  # object arrays need pickle: refused
             raise InvalidInput("trajectory file", f"{path}: {exc}") from exc
         meta_arr = arrays.pop("meta")
         if meta_arr.shape != () or meta_arr.dtype.kind != "U":
             raise InvalidInput("meta", f"{path}: must be a 0-d string, got {meta_arr.dtype}")
         try:
-            meta = json.loads(str(meta_arr))
-        except json.JSONDecodeError as exc:
-            raise InvalidInput("meta", f"{path}: not JSON ({exc})") from exc
-        if not isinstance(meta, dict):
-            raise InvalidInput("meta", f"{path}: JSON must be an object")
-        return cls(**arrays, meta=meta)
+            meta = TrajectoryMeta.from_json_str(str(meta_arr))
+            return cls(**arrays, meta=meta)
+        except InvalidInput as exc:
+            raise InvalidInput(exc.name, f"{path}: {exc.problem}") from None
 
 
-def _validate(arrays: dict, meta: dict, where: str) -> None:
+def _validate(arrays: dict[str, np.ndarray], meta: TrajectoryMeta, where: str) -> None:
     t = arrays["t"]
     for name, arr in arrays.items():
         if not isinstance(arr, np.ndarray):
@@ -188,11 +178,10 @@ def _validate(arrays: dict, meta: dict, where: str) -> None:
     L = c.shape[1]
     if w.shape != (N, L, 6) or w.dtype.kind != "f":
         raise InvalidInput("wrench", f"shape {w.shape}, expected ({N}, {L}, 6) float")
-    if not isinstance(meta, dict):
-        raise InvalidInput("meta", "must be a dict")
-    legs = meta.get("legs")
-    if legs is not None and len(legs) != L:
-        raise InvalidInput("meta", f"{len(legs)} legs named but contact has {L} columns")
-    joints = meta.get("actuated_joints")
-    if joints is not None and len(joints) != u.shape[1]:
-        raise InvalidInput("meta", f"{len(joints)} actuated joints but u has {u.shape[1]} columns")
+    if not isinstance(meta, TrajectoryMeta):
+        raise InvalidInput(
+            "meta",
+            f"{where}: got {type(meta).__name__}; expected a TrajectoryMeta "
+            "(TrajectoryMeta.from_json reads a dict)",
+        )
+    meta.check_arrays(n_legs=L, n_actuated=u.shape[1])

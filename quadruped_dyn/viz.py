@@ -491,7 +491,7 @@ def animate_trajectory(
         viewer: The meshcat visualizer.
         robot: The robot, or a :class:`RobotVisual` already loaded in ``viewer`` (reused).
         trajectory: The walk; its ``contact`` and ``wrench`` columns in ``robot.legs`` order.
-        mu: Friction coefficient; default ``trajectory.meta["mu"]``.
+        mu: Friction coefficient; default ``trajectory.meta.mu``.
         force_scale: Arrow length per unit force [m/N].
         cone_height: Height of the drawn cones [m].
         highlight: Samples to show red, shape (N,) bool; default the infeasible samples (any NaN
@@ -509,7 +509,7 @@ def animate_trajectory(
         What was drawn.
 
     Raises:
-        InvalidInput: A trajectory that does not fit the robot (nq, legs), no μ, a bad highlight
+        InvalidInput: A trajectory that does not fit the robot (nq, legs), a bad μ or highlight
             mask, non-positive scales or repetitions.
     """
     if isinstance(robot, RobotVisual):
@@ -528,14 +528,11 @@ def animate_trajectory(
         raise InvalidInput(
             "trajectory", f"{tr.contact.shape[1]} contact columns, robot legs {rob.legs}"
         )
-    legs_meta = tr.meta.get("legs")
-    if legs_meta is not None and tuple(legs_meta) != rob.legs:
-        raise InvalidInput("trajectory", f"legs {legs_meta} differ from the robot's {rob.legs}")
-    if mu is None:
-        mu = tr.meta.get("mu")
-        if mu is None:
-            raise InvalidInput("mu", "not given and not in trajectory.meta")
-    mu = _positive("mu", mu)
+    if tr.meta.legs != rob.legs:
+        raise InvalidInput(
+            "trajectory", f"legs {list(tr.meta.legs)} differ from the robot's {rob.legs}"
+        )
+    mu = tr.meta.mu if mu is None else _positive("mu", mu)
     force_scale = _positive("force_scale", force_scale)
     cone_height = _positive("cone_height", cone_height)
     if not isinstance(repetitions, int | np.integer) or repetitions < 1:

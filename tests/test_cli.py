@@ -76,7 +76,7 @@ def test_plan_writes_trajectory(tmp_path):
     assert res.returncode == 0, res.stderr
     assert "feasible: 24/24 samples solved" in res.stdout
     traj = Trajectory.load(out)
-    assert traj.meta["gait"] == "pace" and traj.n_samples == 24
+    assert traj.meta.gait == "pace" and traj.n_samples == 24
     assert np.all(np.isfinite(traj.u))
 
 

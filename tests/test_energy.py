@@ -144,7 +144,7 @@ def test_cycle_energy_of_a_walk_from_its_own_torques(robot, walks):
     traj = walks["joule"].trajectory
     assert walks["joule"].summary.feasible
     e = cycle_energy(robot, traj)
-    T, n = traj.meta["period"], traj.meta["samples_per_cycle"]
+    T, n = traj.meta.period, traj.meta.samples_per_cycle
     # direct sums, motor by motor, of eq. 21 and eq. 20 over the samples of the two cycles
     E_e = 0.0
     for i, m in enumerate(robot.motors):
@@ -160,7 +160,7 @@ def test_cycle_energy_of_a_walk_from_its_own_torques(robot, walks):
     assert e.speed == pytest.approx(0.08 / (0.5 * 0.8), rel=1e-15)
     assert e.P == pytest.approx(e.E_e / (e.speed * T), rel=1e-15)
     # the trajectory's Joule weights are the robot's motors' R / (G K)^2
-    np.testing.assert_allclose(traj.meta["weights"], robot.joule_weights, rtol=1e-15)
+    np.testing.assert_allclose(traj.meta.weights, robot.joule_weights, rtol=1e-15)
 
 
 def test_steady_walk_energy_is_the_same_in_every_cycle(robot, walks):
@@ -190,19 +190,15 @@ def test_net_joint_work_over_a_cycle_is_small(robot, walks):
     # work, so the net joint work is 0 in continuous time; sampled at 40 per cycle with torques
     # that jump at contact switches, it is a small fraction of the delivered work E_m.
     traj = walks["joule"].trajectory
-    net = cycle_integral(
-        traj.t, traj.u * traj.v[:, robot.actuated_v_idx], period=traj.meta["period"]
-    )
+    net = cycle_integral(traj.t, traj.u * traj.v[:, robot.actuated_v_idx], period=traj.meta.period)
     assert abs(net) < 0.1 * cycle_energy(robot, traj).E_m
 
 
 def test_cycle_energy_checks_the_metadata(robot, walks):
     traj = walks["joule"].trajectory
-    bad = replace(traj, meta={k: v for k, v in traj.meta.items() if k != "period"})
-    with pytest.raises(InvalidInput, match="period"):
-        cycle_energy(robot, bad)
+    # a meta without a period cannot be built (tests/test_trajectory_meta.py); other joints:
     other = replace(
-        traj, meta={**traj.meta, "actuated_joints": list(reversed(robot.actuated_joints))}
+        traj, meta=replace(traj.meta, actuated_joints=tuple(reversed(robot.actuated_joints)))
     )
     with pytest.raises(InvalidInput, match="actuated joints"):
         cycle_energy(robot, other)

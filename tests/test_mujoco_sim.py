@@ -17,6 +17,7 @@ from quadruped_dyn.mujoco_sim import (
     simulate_mujoco,
 )
 from quadruped_dyn.robot import Robot
+from quadruped_dyn.trajectory_meta import MujocoSimulationMeta
 
 
 def _dof_map(robot: Robot, mj) -> np.ndarray:
@@ -115,7 +116,8 @@ def test_feasible_trot_walks_five_cycles(trot):
     assert rep.liftoff < 0.02
     assert 0.9 < rep.joule_sim / rep.joule_plan < 1.15
     tr = rep.trajectory
-    assert tr.n_samples == 500 and tr.meta["simulation"]["engine"] == "mujoco"
+    assert tr.n_samples == 500 and isinstance(tr.meta.simulation, MujocoSimulationMeta)
+    assert tr.meta.simulation.fell is False and tr.meta.simulation.fall_reason == ""
     # the floor carries the weight: mean vertical contact force = m g (to 1 %)
     fz = tr.wrench[1:, :, 2].sum(axis=1).mean()
     assert fz == pytest.approx(robot.mass * 9.81, rel=1e-2)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from quadruped_dyn.replay import (
 )
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
+from quadruped_dyn.trajectory_meta import PinocchioReplayMeta
 
 PERIOD = 0.6
 SPC = 120  # samples per cycle: spacing 5 ms
@@ -96,7 +98,13 @@ def test_replay_of_two_cycles_and_trajectory_output(robot, walks, tmp_path):
     path = out.save(tmp_path / "replay.npz")
     back = Trajectory.load(path)
     np.testing.assert_array_equal(back.q, out.q)
-    assert back.meta["simulation"] == {"engine": "pinocchio", "method": "rk4", "dt": 2 * DS}
+    assert back.meta.simulation == PinocchioReplayMeta(method="rk4", dt=2 * DS)
+    assert back.meta.to_json()["simulation"] == {
+        "engine": "pinocchio",
+        "method": "rk4",
+        "dt": 2 * DS,
+    }
+    assert back.meta == replace(tr.meta, cycles=2, simulation=back.meta.simulation)
 
 
 def test_extend_trajectory_matches_a_two_cycle_plan(robot, walks):
@@ -165,7 +173,7 @@ def test_cli_simulate_replay(robot, walks, tmp_path, capsys):
     text = capsys.readouterr().out
     assert "exact replay (rk4" in text and "joints" in text
     sim = Trajectory.load(tmp_path / "sim.npz")
-    assert sim.meta["simulation"]["engine"] == "pinocchio"
+    assert isinstance(sim.meta.simulation, PinocchioReplayMeta)
     args = parser.parse_args(["simulate", str(path), "--dt", "0.0013"])
     with pytest.raises(InvalidInput, match="dt"):
         args.func(args)

@@ -1,11 +1,34 @@
-"""Trajectory file contract (DESIGN.md section 4): exact keys, no pickle, checked shapes."""
+"""Trajectory file contract (docs/trajectory-file.md): exact keys, no pickle, checked shapes."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from quadruped_dyn import InvalidInput, Trajectory
+from quadruped_dyn import InvalidInput, Trajectory, TrajectoryMeta
+
+
+def _meta(k=20, L=4):
+    legs = ("FR", "HR", "FL", "HL")[:L]
+    return TrajectoryMeta(
+        urdf="urdf/collie2.urdf",
+        base="paper",
+        contact_model="paper",
+        legs=legs,
+        foot_frames=tuple(f"{leg}_foot" for leg in legs),
+        actuated_joints=tuple(f"j{i}" for i in range(k)),
+        mu=0.6,
+        friction_facets=4,
+        sole=(0.02, 0.015),
+        coriolis=True,
+        objective="torque",
+        weights=(1.0,) * k,
+        gait="trot",
+        period=0.8,
+        stride=0.1,
+        duty_factor=0.5,
+        solver="proxsuite",
+    )
 
 
 def _traj(N=5, nq=25, nv=25, k=20, L=4):
@@ -18,7 +41,7 @@ def _traj(N=5, nq=25, nv=25, k=20, L=4):
         u=rng.normal(size=(N, k)),
         wrench=rng.normal(size=(N, L, 6)),
         contact=rng.random((N, L)) > 0.5,
-        meta={"legs": ["FR", "HR", "FL", "HL"], "gait": "trot"},
+        meta=_meta(k, L),
     )
 
 

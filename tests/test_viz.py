@@ -236,9 +236,10 @@ def test_animation_rejects_bad_input(viewer, collie2, collie2_ff, walk):
         viz.animate_trajectory(viewer, collie2, walk, force_scale=-1.0)
     with pytest.raises(InvalidInput, match="repetitions"):
         viz.animate_trajectory(viewer, collie2, walk, repetitions=0)
-    no_mu = dataclasses.replace(walk, meta={k: v for k, v in walk.meta.items() if k != "mu"})
-    with pytest.raises(InvalidInput, match="mu"):
-        viz.animate_trajectory(viewer, collie2, no_mu)
+    # every trajectory has a μ (TrajectoryMeta requires it); the legs must be the robot's
+    swapped = dataclasses.replace(walk.meta, legs=tuple(reversed(walk.meta.legs)))
+    with pytest.raises(InvalidInput, match="differ from the robot"):
+        viz.animate_trajectory(viewer, collie2, dataclasses.replace(walk, meta=swapped))
     with pytest.raises(InvalidInput, match="path"):
         viz.export_html(viewer, "scene.txt")
     with pytest.raises(InvalidInput, match="target"):

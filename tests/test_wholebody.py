@@ -100,7 +100,7 @@ def test_pendulum_planned_walks_are_feasible(collie2, gait):
     res = plan_and_solve(collie2, spec, mu=0.6)
     assert res.summary.feasible, res.summary.describe()
     _assert_conditions(collie2, res, 0.6)
-    assert res.trajectory.meta["gait"] == gait and res.trajectory.meta["period"] == 0.8
+    assert res.trajectory.meta.gait == gait and res.trajectory.meta.period == 0.8
     if gait == "pace":
         assert np.max(res.plan.roll_angle) > 0.05  # the pendulum sways the body
 
@@ -178,9 +178,9 @@ def test_trajectory_roundtrip(collie2, tmp_path):
     back = Trajectory.load(path)
     for key in TRAJECTORY_KEYS[:-1]:
         np.testing.assert_array_equal(getattr(back, key), getattr(res.trajectory, key))
-    assert set(META_KEYS) <= set(back.meta)
+    assert set(META_KEYS) <= set(back.meta.to_json())
     assert back.meta == res.trajectory.meta
-    assert back.meta["urdf"] == "urdf/collie2.urdf"
+    assert back.meta.urdf == "urdf/collie2.urdf"
     again = res.trajectory.save(tmp_path / "walk2.npz")
     assert path.read_bytes() == again.read_bytes()  # deterministic files
 
