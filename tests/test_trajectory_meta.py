@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import warnings
 from dataclasses import replace
 
@@ -13,7 +14,7 @@ import pytest
 from planners.wholebody import WalkSpec, plan_and_solve
 from quadruped_dyn import InvalidInput, Trajectory, TrajectoryMeta, get_robot
 from quadruped_dyn.exceptions import UnknownMetaKey
-from quadruped_dyn.robot import CONTACT_COMPONENTS
+from quadruped_dyn.robot import CONTACT_COMPONENTS, repository_root
 from quadruped_dyn.trajectory import TRAJECTORY_KEYS
 from quadruped_dyn.trajectory_meta import (
     MAX_META_DEPTH,
@@ -221,6 +222,19 @@ def test_infeasible_samples_carry_nan_and_are_listed(robot, tmp_path):
     assert np.all(np.isnan(tr.u[bad])) and np.all(np.isnan(tr.wrench[bad]))
     assert np.all(np.isfinite(tr.u[tr.feasible])) and np.all(np.isfinite(tr.wrench[tr.feasible]))
     assert all(isinstance(e, SampleViolation) and e.value > 0 for e in tr.meta.infeasible)
+
+
+def test_the_documented_numpy_reader_runs(trot, tmp_path, monkeypatch, capsys):
+    """The page's "without this package" snippet, run as written on a planned file."""
+    page = (repository_root() / "docs" / "trajectory-file.md").read_text(encoding="utf-8")
+    snippet = re.search(r"without this package.*?```python\n(.*?)```", page, re.S).group(1)
+    trot.save(tmp_path / "walk.npz")
+    monkeypatch.chdir(tmp_path)
+    scope: dict = {}
+    exec(compile(snippet, "docs/trajectory-file.md", "exec"), scope)
+    assert capsys.readouterr().out == f"trot 0.8 s: {SPC} of {SPC} samples feasible\n"
+    np.testing.assert_array_equal(scope["u_knee"], trot.u[:, 2])  # FR_knee_pitch, 3rd joint
+    np.testing.assert_array_equal(scope["fz_FR"], trot.wrench[:, 0, 2])
 
 
 # ------------------------------------------------------------------------------ older files
