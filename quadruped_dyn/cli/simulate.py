@@ -20,10 +20,10 @@ def _robot_for(traj):
     from quadruped_dyn.exceptions import InvalidInput
     from quadruped_dyn.registry import ROBOTS, get_robot
 
-    name = traj.meta.get("robot", "collie2")
+    name = traj.meta.robot or "collie2"
     if name not in ROBOTS:
         raise InvalidInput("trajectory", f"meta robot {name!r} is not a registered robot")
-    return get_robot(name, base=traj.meta.get("base", "paper"))
+    return get_robot(name, base=traj.meta.base)
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -64,6 +64,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"  contact moment max {e.moment_max:.3e} N·m  rms {e.moment_rms:.3e} N·m")
         print(f"  stance feet    max {e.foot_max:.3e} m from the planned footholds")
         out = res.to_trajectory()
+        fell = False
     else:
         from quadruped_dyn.mujoco_sim import PDGains, simulate_mujoco
 
@@ -77,10 +78,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         for line in rep.describe().splitlines():
             print("  " + line)
         out = rep.trajectory
+        fell = rep.fell
     if args.out:
         path = out.save(args.out)
         print(f"wrote {path}")
-    fell = bool(out.meta["simulation"].get("fell", False))
     return 1 if fell else 0
 
 
