@@ -21,6 +21,10 @@ local zmq server on 127.0.0.1; :func:`local_viewer` starts one and stops it afte
     turns red.
 * :func:`export_html` writes the scene with its animation as one standalone HTML file that opens in
   a browser with no server running (meshcat's ``static_html``).
+* :func:`export_walk_html` makes a talk-ready page of a trajectory (file): the camera framed on
+  the robot over the whole walk (:func:`walk_points`, :func:`frame_camera`), no axes or grid on a
+  plain background (:func:`plain_scene`), and a title and colour legend overlaid in HTML
+  (:func:`walk_legend_html`). ``docs/visualisation.md`` explains the page and its colours.
 
 Scene layout. Meshcat's standalone page replays the animation before the objects it moves, and
 creating an object replaces its scene node; so every animated node here is a pure group whose
@@ -32,6 +36,10 @@ meshes sit in child nodes: ``<root>/links/<joint>`` (placement of a joint), ``..
 from __future__ import annotations
 
 import contextlib
+import html
+import io
+import os
+import tempfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,23 +53,38 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from quadruped_dyn.contact import friction_margin
 from quadruped_dyn.exceptions import InvalidInput
-from quadruped_dyn.robot import Robot
+from quadruped_dyn.robot import Robot, repository_root
 from quadruped_dyn.trajectory import Trajectory
 
 __all__ = [
     "ALERT_COLOR",
+    "CONE_COLOR",
+    "COM_COLOR",
+    "LEGEND_BAND",
     "MARGIN_COLORS",
     "MARGIN_LEVELS",
+    "PAGE_BACKGROUND",
+    "SUPPORT_COLOR",
+    "TITLE_BAND",
+    "CameraView",
     "RobotVisual",
     "TrajectoryAnimation",
+    "add_overlay",
     "animate_trajectory",
     "export_html",
+    "export_walk_html",
+    "frame_camera",
     "friction_cone_half_angle",
     "load_robot",
     "local_viewer",
     "margin_level",
+    "plain_scene",
+    "robot_for_trajectory",
     "set_camera",
     "support_edges",
+    "walk_legend_html",
+    "walk_points",
+    "walk_title",
 ]
 
 #: Lower bounds of the relative friction margin ``(μ fz − |f_t|) / (μ fz)`` of the arrow colours
@@ -72,15 +95,29 @@ MARGIN_LEVELS = (0.0, 0.25, 0.5)
 MARGIN_COLORS = (0xE01010, 0xF08010, 0xE0D020, 0x20B040)
 #: Colour (RGBA in [0, 1]) of the robot at highlighted samples.
 ALERT_COLOR = (0.9, 0.05, 0.05, 1.0)
-_CONE_COLOR = 0x3080E0
-_SUPPORT_COLOR = 0x202020
-_COM_COLOR = 0xC020C0
+#: Colour (0xRRGGBB) of the friction cones.
+CONE_COLOR = 0x3080E0
+#: Colour (0xRRGGBB) of the support polygon's edges.
+SUPPORT_COLOR = 0x202020
+#: Colour (0xRRGGBB) of the centre-of-mass marker (its projection on the floor).
+COM_COLOR = 0xC020C0
+#: Plain background (RGB in [0, 1]) of :func:`plain_scene` and the talk page: a light blue-grey
+#: that the white, black and blue parts of a robot all stand out from.
+PAGE_BACKGROUND = (0.80, 0.84, 0.89)
+#: Heights of the talk page's title band (top) and legend band (bottom), as fractions of the
+#: view's height; :func:`export_walk_html` frames the walk between them.
+TITLE_BAND = 0.075
+LEGEND_BAND = 0.13
+_HEAD_LENGTH = 0.025  # force arrows' heads [m]
+_HEAD_RADIUS = 0.015
 
 # Three.js cylinders and cones lie along y; this turns y into z (rotation of +90° about x).
 _Y_TO_Z = np.array(
     [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
 )
 _EZ = np.array([0.0, 0.0, 1.0])
+#: Scene nodes that :func:`set_camera` translates to bring its target to the viewer's origin.
+_SHIFTED_NODES = ("/meshcat", "/Grid", "/Axes")
 
 
 # ---------------------------------------------------------------------------------------- viewer
@@ -115,6 +152,12 @@ def set_camera(
 ) -> None:
     """Point meshcat's default camera at a target from an offset.
 
+    Meshcat 0.3's orbit controls always look at (and turn about) the viewer's origin, whatever
+    the camera node's transform. So the target is brought to the origin instead: the scene
+    (``/meshcat``) and meshcat's grid and axes are translated by ``−target`` (the lights stay),
+    ``/Cameras/default`` is reset to the identity, and the camera sits at ``offset``. Objects keep
+    their coordinates relative to one another, and the mouse orbits about the target.
+
     Args:
         viewer: The meshcat visualizer.
         target: Point looked at (the orbit centre) [m], shape (3,), world frame.
@@ -128,9 +171,11 @@ def set_camera(
     offset = _finite_vector("offset", offset, 3)
     if np.linalg.norm(offset) == 0.0:
         raise InvalidInput("offset", "must be non-zero")
-    T = np.eye(4)
-    T[:3, 3] = target
-    viewer["/Cameras/default"].set_transform(T)
+    shift = np.eye(4)
+    shift[:3, 3] = -target
+    for node in _SHIFTED_NODES:
+        viewer[node].set_transform(shift)
+    viewer["/Cameras/default"].set_transform(np.eye(4))
     # the camera lives in a frame rotated so that three.js' y is up: (x, y, z) -> (x, z, -y)
     viewer["/Cameras/default/rotated/<object>"].set_property(
         "position", [float(offset[0]), float(offset[2]), float(-offset[1])]
@@ -151,18 +196,68 @@ def export_html(viewer: meshcat.Visualizer, path: str | Path) -> Path:
         The path written.
 
     Raises:
-        InvalidInput: The path does not end in ``.html``.
+        InvalidInput: The path does not end in ``.html``, is a folder, or cannot be written.
     """
-    path = Path(path)
-    if path.suffix.lower() != ".html":
-        raise InvalidInput("path", f"{path}: standalone pages end in .html")
-    html = viewer.static_html()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(html, encoding="utf-8")
+    path = _html_path("path", path)
+    _write_atomic(path, viewer.static_html(), "path")
     return path
 
 
+def _html_path(name: str, path: str | Path) -> Path:
+    """Check an output page path: a file name ending in ``.html``, not an existing folder."""
+    try:
+        path = Path(path)
+    except TypeError:
+        raise InvalidInput(name, f"{path!r} is not a file path") from None
+    if path.is_dir():
+        raise InvalidInput(name, f"{path} is a folder; give a file name ending in .html")
+    if path.suffix.lower() != ".html":
+        raise InvalidInput(name, f"{path}: standalone pages end in .html")
+    return path
+
+
+def _write_atomic(path: Path, text: str, name: str) -> None:
+    """Write a text file atomically: a temporary file beside it, fsync, then rename over it.
+
+    A reader never sees a half-written page, and a failed write leaves any old file intact.
+
+    Raises:
+        InvalidInput: The folder cannot be created or the file cannot be written (``name`` is
+            the argument reported).
+    """
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise InvalidInput(name, f"{path}: cannot write there ({exc.strerror})") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise InvalidInput(name, f"{path}: cannot write ({exc.strerror})") from None
+    with contextlib.suppress(OSError):  # make the rename durable where folders can be synced
+        dir_fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+
+
 # ---------------------------------------------------------------------------------------- robot
+def _visual_model(robot: Robot) -> pin.GeometryModel:
+    """The robot's URDF visual geometry (Pinocchio loads meshes already scaled by ``meshScale``)."""
+    kwargs = {"package_dirs": list(robot.package_dirs)} if robot.package_dirs else {}
+    return pin.buildGeomFromUrdf(
+        robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL, **kwargs
+    )
+
+
 class _PathMeshcatVisualizer(MeshcatVisualizer):
     """Pinocchio's meshcat visualizer, loading each geometry at a path that RobotVisual chooses."""
 
@@ -195,10 +290,7 @@ class RobotVisual:
         self.robot = robot
         self.viewer = viewer
         self.root = root
-        kwargs = {"package_dirs": list(robot.package_dirs)} if robot.package_dirs else {}
-        self.visual_model = pin.buildGeomFromUrdf(
-            robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL, **kwargs
-        )
+        self.visual_model = _visual_model(robot)
         model = robot.model
         viz = _PathMeshcatVisualizer(model, None, self.visual_model)
         viz.initViewer(viewer=viewer)
@@ -500,7 +592,8 @@ def animate_trajectory(
         cones: Draw the friction cones.
         support: Draw the support polygon.
         com: Draw the centre of mass projection.
-        camera: Aim the camera at the walk (:func:`set_camera`).
+        camera: Frame the whole walk in the view (:func:`walk_points`, :func:`frame_camera`
+            with its defaults).
         play: Start playing when the page opens (False: show the first sample).
         repetitions: How many times the animation plays.
         root: Scene path of the robot when ``robot`` is a :class:`Robot`.
@@ -518,24 +611,9 @@ def animate_trajectory(
         rob = robot.robot
     else:
         rob = robot
-    tr = trajectory
-    if not isinstance(tr, Trajectory):
-        raise InvalidInput("trajectory", f"expected a Trajectory, got {type(tr).__name__}")
+    tr = _check_walk(rob, trajectory)
     N = tr.n_samples
-    if tr.q.shape[1] != rob.nq:
-        raise InvalidInput("trajectory", f"q has {tr.q.shape[1]} columns, robot nq = {rob.nq}")
-    if tr.contact.shape[1] != len(rob.legs):
-        raise InvalidInput(
-            "trajectory", f"{tr.contact.shape[1]} contact columns, robot legs {rob.legs}"
-        )
-    legs_meta = tr.meta.get("legs")
-    if legs_meta is not None and tuple(legs_meta) != rob.legs:
-        raise InvalidInput("trajectory", f"legs {legs_meta} differ from the robot's {rob.legs}")
-    if mu is None:
-        mu = tr.meta.get("mu")
-        if mu is None:
-            raise InvalidInput("mu", "not given and not in trajectory.meta")
-    mu = _positive("mu", mu)
+    mu = _positive("mu", _meta_mu(tr, mu))
     force_scale = _positive("force_scale", force_scale)
     cone_height = _positive("cone_height", cone_height)
     if not isinstance(repetitions, int | np.integer) or repetitions < 1:
@@ -616,11 +694,11 @@ def animate_trajectory(
             viewer[path].delete()
             shape = mg.Cylinder(cone_height, radiusTop=np.tan(half) * cone_height, radiusBottom=0.0)
             viewer[f"{path}/shape"].set_object(
-                shape, mg.MeshLambertMaterial(color=_CONE_COLOR, opacity=0.35)
+                shape, mg.MeshLambertMaterial(color=CONE_COLOR, opacity=0.35)
             )
             viewer[f"{path}/shape"].set_transform(_along_z(cone_height / 2))
             viewer[f"{path}/wire"].set_object(
-                shape, mg.MeshBasicMaterial(color=_CONE_COLOR, wireframe=True, opacity=0.5)
+                shape, mg.MeshBasicMaterial(color=CONE_COLOR, wireframe=True, opacity=0.5)
             )
             viewer[f"{path}/wire"].set_transform(_along_z(cone_height / 2))
             for i in range(N):
@@ -640,7 +718,7 @@ def animate_trajectory(
             paths.append(path)
             viewer[path].delete()
             bar = mg.Cylinder(1.0, radius=0.003)
-            viewer[f"{path}/shape"].set_object(bar, mg.MeshLambertMaterial(color=_SUPPORT_COLOR))
+            viewer[f"{path}/shape"].set_object(bar, mg.MeshLambertMaterial(color=SUPPORT_COLOR))
             viewer[f"{path}/shape"].set_transform(_along_z(0.0))
             for i in range(N):
                 pa = feet[i, a].copy()
@@ -660,17 +738,23 @@ def animate_trajectory(
         paths.append(path)
         viewer[path].delete()
         disc = mg.Cylinder(0.003, radius=0.012)
-        viewer[f"{path}/shape"].set_object(disc, mg.MeshLambertMaterial(color=_COM_COLOR))
+        viewer[f"{path}/shape"].set_object(disc, mg.MeshLambertMaterial(color=COM_COLOR))
         viewer[f"{path}/shape"].set_transform(_along_z(0.0))
         for i in range(N):
             p = [float(com_pos[i, 0]), float(com_pos[i, 1]), floor + 0.003]
             rec.prop(i, path, "position", "vector3", p)
 
     if camera:
-        centre = com_pos.mean(axis=0)
-        span = float(np.ptp(com_pos[:, 0]))
-        target = np.array([centre[0], centre[1], 0.5 * (centre[2] + floor)])
-        set_camera(viewer, target, offset=(0.2, -(0.75 + span), 0.3))
+        points = walk_points(
+            visual,
+            tr,
+            forces=forces,
+            force_scale=force_scale,
+            cones=cones,
+            cone_height=cone_height,
+            mu=mu,
+        )
+        frame_camera(viewer, points)
 
     viewer.set_animation(rec.animation, play=play, repetitions=int(repetitions))
     return TrajectoryAnimation(
@@ -690,7 +774,7 @@ def _draw_arrows(viewer: meshcat.Visualizer, legs: Sequence[str]) -> None:
     """Create, per leg, a unit arrow along z in every margin colour (all hidden but one)."""
     # wider than Collie-2's shank (1.8 cm), since a stance foot's force runs along its leg
     shaft = mg.Cylinder(1.0, radius=0.007)
-    head = mg.Cylinder(0.025, radiusTop=0.0, radiusBottom=0.015)
+    head = mg.Cylinder(_HEAD_LENGTH, radiusTop=0.0, radiusBottom=_HEAD_RADIUS)
     for leg in legs:
         path = f"forces/{leg}"
         viewer[path].delete()
@@ -699,4 +783,558 @@ def _draw_arrows(viewer: meshcat.Visualizer, legs: Sequence[str]) -> None:
             viewer[f"{path}/shaft/c{c}/shape"].set_object(shaft, mat)
             viewer[f"{path}/shaft/c{c}/shape"].set_transform(_along_z(0.5))
             viewer[f"{path}/head/c{c}/shape"].set_object(head, mat)
-            viewer[f"{path}/head/c{c}/shape"].set_transform(_along_z(0.0125))
+            viewer[f"{path}/head/c{c}/shape"].set_transform(_along_z(_HEAD_LENGTH / 2))
+
+
+# ---------------------------------------------------------------------------------------- framing
+def walk_points(
+    robot: Robot | RobotVisual,
+    trajectory: Trajectory,
+    *,
+    forces: bool = True,
+    force_scale: float = 0.004,
+    cones: bool = True,
+    cone_height: float = 0.06,
+    mu: float | None = None,
+) -> np.ndarray:
+    """Points whose convex hull holds everything drawn of a walk, over all its samples.
+
+    Per sample: the 8 corners of each visual geometry's local bounding box (Pinocchio's
+    ``aabb_local`` of the primitive or mesh, in the geometry frame) placed at the geometry's world
+    placement; the tip of each drawn force arrow (as :func:`animate_trajectory` draws it, head
+    included); the rim of each stance foot's friction cone. The support polygon and the CoM
+    marker lie on the floor between the feet, inside the hull. A local box holds its primitive,
+    so the points over-reach the robot by at most ``(√3 − 1)`` times the radius of its largest
+    sphere or cylinder.
+
+    Args:
+        robot: The robot, or a :class:`RobotVisual` (its loaded geometry is reused).
+        trajectory: The walk; ``q`` shape (N, nq); ``contact``, ``wrench`` in ``robot.legs`` order.
+        forces: Include the force arrows' tips.
+        force_scale: Arrow length per newton [m/N], as given to :func:`animate_trajectory`.
+        cones: Include the friction cones' rims.
+        cone_height: Height of the drawn cones [m].
+        mu: Friction coefficient of the cones; default ``trajectory.meta["mu"]``.
+
+    Returns:
+        Points [m], shape (M, 3), world frame.
+
+    Raises:
+        InvalidInput: A trajectory that does not fit the robot, non-positive scales, no μ for
+            the cones.
+    """
+    if isinstance(robot, RobotVisual):
+        rob, gmodel = robot.robot, robot.visual_model
+    else:
+        rob, gmodel = robot, None
+    tr = _check_walk(rob, trajectory)
+    force_scale = _positive("force_scale", force_scale)
+    cone_height = _positive("cone_height", cone_height)
+    if cones:
+        mu = _positive("mu", _meta_mu(tr, mu))
+    gmodel = gmodel if gmodel is not None else _visual_model(rob)
+    # geometry box corners in their parent joint's frame, shape (K, 3), with each one's joint
+    corners, joints = [], []
+    signs = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
+    for obj in gmodel.geometryObjects:
+        geom = obj.geometry
+        geom.computeLocalAABB()
+        lo, hi = np.asarray(geom.aabb_local.min_), np.asarray(geom.aabb_local.max_)
+        box = lo + signs * (hi - lo)
+        M = obj.placement
+        corners.append(box @ M.rotation.T + M.translation)
+        joints.extend([int(obj.parentJoint)] * 8)
+    local = np.concatenate(corners) if corners else np.zeros((0, 3))
+    jidx = np.asarray(joints, dtype=int)
+    model, data = rob.model, rob.model.createData()
+    out = []
+    for i in range(tr.n_samples):
+        pin.forwardKinematics(model, data, tr.q[i])
+        pin.updateFramePlacements(model, data)
+        R = np.array([data.oMi[j].rotation for j in range(model.njoints)])
+        p = np.array([data.oMi[j].translation for j in range(model.njoints)])
+        out.append(np.einsum("kab,kb->ka", R[jidx], local) + p[jidx])
+        for k, fid in enumerate(rob.foot_frame_ids):
+            if not tr.contact[i, k]:
+                continue
+            foot = data.oMf[fid].translation
+            f = tr.wrench[i, k, :3]
+            norm = float(np.linalg.norm(f))
+            if forces and np.isfinite(norm) and norm > 0.0:
+                out.append((foot + (force_scale * norm + _HEAD_LENGTH) * f / norm)[None])
+            if cones:
+                r = mu * cone_height  # tan(atan μ) · height
+                rim = np.array([[r, 0, 0], [-r, 0, 0], [0, r, 0], [0, -r, 0]], dtype=float)
+                rim[:, 2] = cone_height
+                out.append(foot + rim)
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+@dataclass(frozen=True)
+class CameraView:
+    """A perspective camera that :func:`frame_camera` aimed at a set of points.
+
+    The camera sits at ``target + offset`` and looks at ``target`` with world z up; meshcat's
+    mouse orbit turns about ``target``.
+
+    Attributes:
+        target: Point looked at (the orbit centre) [m], shape (3,), world frame.
+        offset: Camera position relative to the target [m], shape (3,), world axes.
+        fov: Vertical field of view [rad].
+        aspect: Width / height of the view the framing was computed for [-].
+        window: ``(left, right, bottom, top)``: the rectangle of the view, in normalised device
+            coordinates (−1 … 1 across the view), that the points fill.
+    """
+
+    target: np.ndarray
+    offset: np.ndarray
+    fov: float
+    aspect: float
+    window: tuple[float, float, float, float]
+
+    @property
+    def position(self) -> np.ndarray:
+        """Camera position [m], shape (3,), world frame."""
+        return self.target + self.offset
+
+
+def frame_camera(
+    viewer: meshcat.Visualizer | None,
+    points,
+    *,
+    direction=(0.45, -1.0, 0.55),
+    fov: float = float(np.deg2rad(35.0)),
+    aspect: float = 4.0 / 3.0,
+    window=(-0.94, 0.94, -0.94, 0.94),
+    near: float = 0.05,
+) -> CameraView:
+    r"""Aim meshcat's camera so that a set of points fills a window of the view, as close as can be.
+
+    The camera looks along ``−direction`` with world z up, so its axes are fixed: right
+    ``r = f × z / |f × z|``, up ``u = r × f``, forward ``f``. A point ``p`` is in the window when
+    ``xl (p − P)·f ≤ (p − P)·r ≤ xh (p − P)·f`` (``xl, xh`` the window's left and right edges
+    times ``tan(fov / 2) · aspect``) and likewise vertically: constraints linear in the camera
+    position ``P``. The closest camera (largest ``P·f``) has, per pair of edges,
+    ``P·f ≤ (min(p·r − xl p·f) − max(p·r − xh p·f)) / (xh − xl)``; the tighter pair sets it, and
+    the points touch both of its edges exactly; across the other pair the camera is centred in
+    the interval that keeps them inside. The camera also stays at least ``near`` in front of
+    every point. The target is on the camera's axis at the depth of the points' bounding-box
+    centre.
+
+    Args:
+        viewer: The meshcat visualizer to aim (``None``: only compute the view).
+        points: Points to frame [m], shape (M, 3), world frame, M ≥ 1.
+        direction: From the points towards the camera, shape (3,), world axes (x forward, y
+            left, z up); not vertical. The default looks from the front right, from above.
+        fov: Vertical field of view [rad], in (0, π).
+        aspect: Width / height of the browser view the framing is for; a wider view shows
+            more on the sides, a narrower one cuts the points off.
+        window: ``(left, right, bottom, top)`` in normalised device coordinates, each in
+            [−1, 1], ``left < 0 < right`` and ``bottom < 0 < top``.
+        near: Smallest distance [m] along the view from the camera to any point.
+
+    Returns:
+        The camera's view.
+
+    Raises:
+        InvalidInput: Empty or non-finite points, a vertical or zero direction, a field of view,
+            aspect, window or near distance out of range.
+    """
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] == 0:
+        raise InvalidInput("points", f"shape {pts.shape}, expected (M, 3) with M >= 1")
+    if not np.all(np.isfinite(pts)):
+        raise InvalidInput("points", "non-finite values")
+    d = _finite_vector("direction", direction, 3)
+    fov = _positive("fov", fov)
+    if fov >= np.pi:
+        raise InvalidInput("fov", f"{fov!r} rad; need 0 < fov < π")
+    aspect = _positive("aspect", aspect)
+    near = _positive("near", near)
+    try:
+        xl, xh, yl, yh = (float(w) for w in window)
+    except (TypeError, ValueError):
+        raise InvalidInput("window", f"{window!r}; need (left, right, bottom, top)") from None
+    if not (-1.0 <= xl < 0.0 < xh <= 1.0 and -1.0 <= yl < 0.0 < yh <= 1.0):
+        raise InvalidInput(
+            "window", f"{window!r}; need -1 <= left < 0 < right <= 1 and the same for bottom, top"
+        )
+    if np.linalg.norm(d) == 0.0:
+        raise InvalidInput("direction", "must be non-zero")
+    f = -d / np.linalg.norm(d)
+    side = np.cross(f, _EZ)
+    if np.linalg.norm(side) < 1e-6:
+        raise InvalidInput("direction", f"{direction!r} is vertical; the camera keeps z up")
+    r = side / np.linalg.norm(side)
+    u = np.cross(r, f)
+    tx, ty = np.tan(fov / 2.0) * aspect, np.tan(fov / 2.0)
+    a, b, c = pts @ r, pts @ u, pts @ f
+    pairs = []
+    for s, lo, hi in ((a, xl * tx, xh * tx), (b, yl * ty, yh * ty)):
+        m = float(np.min(s - lo * c))  # P·s_axis − lo P·f <= m
+        M = float(np.max(s - hi * c))  # P·s_axis − hi P·f >= M
+        pairs.append((lo, hi, m, M, (m - M) / (hi - lo)))
+    C = min(pairs[0][4], pairs[1][4], float(np.min(c)) - near)
+    A, B = (0.5 * ((M + hi * C) + (m + lo * C)) for lo, hi, m, M, _ in pairs)
+    position = A * r + B * u + C * f
+    centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    depth = max(float(centre @ f) - C, near)
+    target = position + depth * f
+    view = CameraView(
+        target=target,
+        offset=position - target,
+        fov=fov,
+        aspect=aspect,
+        window=(xl, xh, yl, yh),
+    )
+    if viewer is not None:
+        set_camera(viewer, view.target, offset=view.offset)
+        # three.js keeps the field of view in degrees and re-reads it at every render
+        viewer["/Cameras/default/rotated/<object>"].set_property("fov", float(np.rad2deg(fov)))
+    return view
+
+
+def plain_scene(viewer: meshcat.Visualizer, *, background=PAGE_BACKGROUND) -> None:
+    """Hide meshcat's axes and grid and make the background one plain colour.
+
+    Args:
+        viewer: The meshcat visualizer.
+        background: Background colour, RGB in [0, 1], shape (3,) (meshcat's gradient gets the
+            same colour at top and bottom).
+
+    Raises:
+        InvalidInput: A colour that is not 3 numbers in [0, 1].
+    """
+    rgb = _finite_vector("background", background, 3)
+    if np.any(rgb < 0.0) or np.any(rgb > 1.0):
+        raise InvalidInput("background", f"{background!r}; need RGB values in [0, 1]")
+    viewer["/Axes"].set_property("visible", False)
+    viewer["/Grid"].set_property("visible", False)
+    colour = [float(x) for x in rgb]
+    viewer["/Background"].set_property("top_color", colour)
+    viewer["/Background"].set_property("bottom_color", colour)
+
+
+# ---------------------------------------------------------------------------------------- talk page
+
+
+def _css(color: int) -> str:
+    return f"#{int(color):06x}"
+
+
+def _css_rgb(rgb: Sequence[float]) -> str:
+    return "#" + "".join(f"{round(255 * float(x)):02x}" for x in rgb[:3])
+
+
+def _meta_mu(tr: Trajectory, mu: float | None) -> float:
+    if mu is None:
+        mu = tr.meta.get("mu")
+        if mu is None:
+            raise InvalidInput("mu", "not given and not in trajectory.meta")
+    return mu
+
+
+def _check_walk(rob: Robot, tr: Trajectory) -> Trajectory:
+    """Check that a trajectory fits a robot (configuration size, legs)."""
+    if not isinstance(tr, Trajectory):
+        raise InvalidInput("trajectory", f"expected a Trajectory, got {type(tr).__name__}")
+    if tr.q.shape[1] != rob.nq:
+        raise InvalidInput("trajectory", f"q has {tr.q.shape[1]} columns, robot nq = {rob.nq}")
+    if tr.contact.shape[1] != len(rob.legs):
+        raise InvalidInput(
+            "trajectory", f"{tr.contact.shape[1]} contact columns, robot legs {rob.legs}"
+        )
+    legs_meta = tr.meta.get("legs")
+    if legs_meta is not None and tuple(legs_meta) != rob.legs:
+        raise InvalidInput("trajectory", f"legs {legs_meta} differ from the robot's {rob.legs}")
+    return tr
+
+
+def _number(x, unit: str) -> str:
+    try:
+        return f"{float(x):g} {unit}"
+    except (TypeError, ValueError):
+        return "?"
+
+
+def walk_title(robot: Robot, trajectory: Trajectory) -> str:
+    """One line naming a walk: robot, gait, period T, stride S, feasible samples.
+
+    Args:
+        robot: The robot.
+        trajectory: The walk (its ``meta`` gives gait, period and stride when present).
+
+    Returns:
+        Plain text, e.g. ``"collie2 · trot · T = 0.8 s · S = 0.1 m · 18/20 feasible"`` (samples).
+    """
+    meta = trajectory.meta
+    n = trajectory.n_samples
+    ok = int(np.sum(trajectory.feasible))
+    parts = [
+        str(robot.name),
+        str(meta.get("gait", "walk")),
+        f"T = {_number(meta.get('period'), 's')}",
+        f"S = {_number(meta.get('stride'), 'm')}",
+        f"{ok}/{n} feasible",
+    ]
+    return " · ".join(parts)
+
+
+def walk_legend_html(
+    title: str,
+    *,
+    mu: float,
+    force_scale: float = 0.004,
+    n_highlighted: int = 0,
+    background=PAGE_BACKGROUND,
+) -> str:
+    """The talk page's overlay: a title band at the top and a colour legend at the bottom.
+
+    Absolutely positioned HTML (not 3-D objects), sized in ``vh`` so that it scales with the
+    window and fits the bands :data:`TITLE_BAND` and :data:`LEGEND_BAND` that the camera leaves
+    free. The legend gives the force arrows' colour scale (the relative friction margin
+    ``(μ fz − |f_t|) / (μ fz)`` with the bounds :data:`MARGIN_LEVELS` and colours
+    :data:`MARGIN_COLORS`), the arrow length scale, the friction cone, the support polygon, the
+    CoM marker and the red robot of infeasible samples.
+
+    Args:
+        title: The title line (plain text; escaped here).
+        mu: Friction coefficient of the cones and margins.
+        force_scale: Arrow length per newton [m/N].
+        n_highlighted: Number of samples drawn red (said in the legend).
+        background: Page background, RGB in [0, 1] (the bands' backdrop is a lighter tint).
+
+    Returns:
+        An HTML fragment (``<style>`` and two ``<div>``), ids ``qd-title`` and ``qd-legend``.
+    """
+    mu = _positive("mu", mu)
+    force_scale = _positive("force_scale", force_scale)
+    bounds = [f"{b:g}" for b in MARGIN_LEVELS]
+    labels = [f"≤ {bounds[0]} (on or outside the cone)"]
+    labels += [f"{lo} – {hi}" for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]
+    labels.append(f"> {bounds[-1]}")
+    swatches = "".join(
+        f'<span class="qd-item" data-margin-level="{i}">'
+        f'<i class="qd-sw" style="background:{_css(c)}"></i>{html.escape(lab)}</span>'
+        for i, (c, lab) in enumerate(zip(MARGIN_COLORS, labels, strict=True))
+    )
+    newtons = 100.0
+    arrow = f"arrow length {force_scale * newtons * 100:g} cm per {newtons:g} N"
+    bad = (
+        f"infeasible sample, no valid torques ({n_highlighted} drawn red)"
+        if n_highlighted
+        else "infeasible sample, no valid torques (none here)"
+    )
+    tint = _css_rgb([0.5 + 0.5 * float(x) for x in background])
+    style = f"""<style>
+#qd-title, #qd-legend {{
+  position: absolute; z-index: 10; pointer-events: none; color: #14181f;
+  font-family: "DejaVu Sans", "Helvetica Neue", Arial, sans-serif;
+  background: {tint}e6; border-radius: 0.6vh; box-sizing: border-box;
+}}
+#qd-title {{
+  left: 1vh; top: 0.8vh; max-width: calc(100vw - 270px); padding: 0.5vh 1.2vh;
+  font-size: 2.5vh; font-weight: bold; line-height: 1.3;
+  white-space: nowrap; overflow: hidden; text-overflow: ellipsis;
+}}
+#qd-legend {{
+  left: 1vh; right: 1vh; bottom: 0.8vh; padding: 0.5vh 1.2vh;
+  font-size: 1.95vh; line-height: 1.35; display: flex; flex-wrap: wrap; column-gap: 1.8vh;
+}}
+#qd-legend .qd-item {{ white-space: nowrap; }}
+#qd-legend .qd-sw {{
+  display: inline-block; width: 1.6vh; height: 1.6vh; margin-right: 0.5vh;
+  vertical-align: -0.2vh; border-radius: 0.3vh;
+}}
+#qd-legend .qd-line {{ height: 0.45vh; width: 2.4vh; border-radius: 0; vertical-align: 0.4vh; }}
+#qd-legend .qd-dot {{ border-radius: 50%; }}
+#qd-legend .qd-cone {{ opacity: 0.6; border-radius: 0 0 50% 50%; }}
+</style>"""
+    items = (
+        f'<span class="qd-item qd-head"><b>Contact force</b>, colour = friction margin '
+        f"(μf<sub>z</sub> − |f<sub>t</sub>|)/(μf<sub>z</sub>):</span>{swatches}"
+        f'<span class="qd-item" data-key="arrow">{html.escape(arrow)}</span>'
+        f'<span class="qd-item" data-key="cone"><i class="qd-sw qd-cone" '
+        f'style="background:{_css(CONE_COLOR)}"></i>friction cone, μ = {mu:g}</span>'
+        f'<span class="qd-item" data-key="support"><i class="qd-sw qd-line" '
+        f'style="background:{_css(SUPPORT_COLOR)}"></i>support polygon (stance feet)</span>'
+        f'<span class="qd-item" data-key="com"><i class="qd-sw qd-dot" '
+        f'style="background:{_css(COM_COLOR)}"></i>centre of mass on the floor</span>'
+        f'<span class="qd-item" data-key="infeasible"><i class="qd-sw" '
+        f'style="background:{_css_rgb(ALERT_COLOR)}"></i>robot red: {html.escape(bad)}</span>'
+    )
+    return (
+        f'{style}\n<div id="qd-title">{html.escape(title)}</div>\n'
+        f'<div id="qd-legend" role="note" aria-label="legend">{items}</div>\n'
+    )
+
+
+def add_overlay(page: str, fragment: str, *, title: str | None = None) -> str:
+    """Put an HTML fragment at the end of a standalone meshcat page's body (and set its title).
+
+    Args:
+        page: The page, from :meth:`meshcat.Visualizer.static_html`.
+        fragment: HTML to add after the viewer (e.g. :func:`walk_legend_html`).
+        title: Text for the page's ``<title>`` (escaped here), or None to keep meshcat's.
+
+    Returns:
+        The new page.
+
+    Raises:
+        InvalidInput: The page has no ``</body>`` (not a standalone meshcat page).
+    """
+    end = page.rfind("</body>")
+    if end < 0:
+        raise InvalidInput("page", "no </body>: not a standalone meshcat page")
+    page = page[:end] + fragment + page[end:]
+    if title is not None:
+        page = page.replace("<title>MeshCat</title>", f"<title>{html.escape(title)}</title>", 1)
+    return page
+
+
+def robot_for_trajectory(trajectory: Trajectory) -> Robot:
+    """Rebuild the robot of a trajectory from its meta.
+
+    A registered name in ``meta["robot"]`` (or none: Collie-2) is built by the command line's
+    own rule (the registry, with ``meta["base"]``); any other name is looked up as the URDF file
+    ``meta["urdf"]`` (relative to the repository root when not absolute), with its legs found
+    automatically (:func:`quadruped_dyn.registry.robot_from_urdf_path`).
+
+    Args:
+        trajectory: The trajectory.
+
+    Returns:
+        The robot.
+
+    Raises:
+        InvalidInput: An unregistered robot whose URDF file is not found.
+        InvalidURDF: The URDF file cannot be read.
+    """
+    from quadruped_dyn.cli_simulate import _robot_for
+    from quadruped_dyn.registry import ROBOTS, robot_from_urdf_path
+
+    meta = trajectory.meta
+    name = meta.get("robot")
+    if name is None or name in ROBOTS:
+        return _robot_for(trajectory)
+    urdf = meta.get("urdf")
+    path = Path(str(urdf)) if urdf else None
+    if path is not None and not path.is_absolute():
+        path = repository_root() / path
+    if path is None or not path.is_file():
+        raise InvalidInput(
+            "trajectory",
+            f"meta robot {name!r} is not registered and its urdf {urdf!r} is not a file; "
+            "give the robot explicitly",
+        )
+    return robot_from_urdf_path(path, base=str(meta.get("base", "free_flyer")))
+
+
+def export_walk_html(
+    trajectory: Trajectory | str | Path,
+    out: str | Path,
+    *,
+    robot: Robot | None = None,
+    mu: float | None = None,
+    force_scale: float = 0.004,
+    play: bool = True,
+    loop: bool = True,
+    legend: bool = True,
+    direction=(0.45, -1.0, 0.55),
+    fov: float = float(np.deg2rad(35.0)),
+    aspect: float = 4.0 / 3.0,
+    background=PAGE_BACKGROUND,
+) -> Path:
+    """Write a talk-ready standalone HTML page of a walk (``quadruped-dyn viz TRAJ --out PAGE``).
+
+    The page is :func:`animate_trajectory`'s scene (force arrows coloured by cone margin,
+    friction cones, CoM, support polygon, infeasible samples red) with the camera framed on the
+    robot over the whole walk (:func:`walk_points`, :func:`frame_camera`, between the title and
+    legend bands), no axes or grid on a plain background (:func:`plain_scene`), and the title
+    and legend of :func:`walk_legend_html`. It opens in a browser with no server or network.
+    The file is written atomically (temporary file, fsync, rename).
+
+    Args:
+        trajectory: A :class:`~quadruped_dyn.trajectory.Trajectory` or the path of a trajectory
+            file (``.npz``, ``docs/trajectory-file.md``).
+        out: The page to write; ends in ``.html``; folders are created; never the input file.
+        robot: The robot; default rebuilt from the trajectory's meta
+            (:func:`robot_for_trajectory`).
+        mu: Friction coefficient; default ``meta["mu"]``.
+        force_scale: Arrow length per newton [m/N].
+        play: Start playing when the page opens (False: show the first sample).
+        loop: Repeat the animation (10 000 times) instead of playing it once.
+        legend: Overlay the title and legend (False: the 3-D view alone, framed on the whole
+            view's height).
+        direction: From the walk towards the camera, shape (3,), world axes; not vertical.
+        fov: Vertical field of view [rad].
+        aspect: Width / height of the browser window the framing is for (4:3 by default; wider
+            windows show more on the sides).
+        background: Plain background colour, RGB in [0, 1].
+
+    Returns:
+        The path written.
+
+    Raises:
+        InvalidInput: A missing file, a folder, a file that is not a trajectory, an output path
+            that is a folder, does not end in ``.html`` or is the input, a robot that does not
+            fit the trajectory, bad scales or camera settings.
+        InvalidURDF: The robot's URDF cannot be read.
+    """
+    source: Path | None = None
+    if isinstance(trajectory, Trajectory):
+        tr = trajectory
+    elif isinstance(trajectory, str | os.PathLike):
+        source = Path(trajectory)
+        if source.is_dir():
+            raise InvalidInput("trajectory", f"{source} is a folder, not a trajectory file")
+        tr = Trajectory.load(source)
+    else:
+        raise InvalidInput(
+            "trajectory", f"expected a Trajectory or a file path, got {type(trajectory).__name__}"
+        )
+    path = _html_path("out", out)
+    if source is not None and (
+        path.resolve() == source.resolve() or (path.exists() and os.path.samefile(path, source))
+    ):
+        raise InvalidInput("out", f"{path} is the input trajectory; choose another file")
+    if robot is None:
+        robot = robot_for_trajectory(tr)
+    elif not isinstance(robot, Robot):
+        raise InvalidInput("robot", f"expected a Robot, got {type(robot).__name__}")
+    _check_walk(robot, tr)
+    mu = _positive("mu", _meta_mu(tr, mu))
+    force_scale = _positive("force_scale", force_scale)
+    # the window between the bands, in normalised device coordinates, with a small margin
+    top, bottom = (1.0 - 2.0 * TITLE_BAND, -1.0 + 2.0 * LEGEND_BAND) if legend else (1.0, -1.0)
+    window = (-0.94, 0.94, bottom + 0.04, top - 0.04)
+    with contextlib.redirect_stdout(io.StringIO()), local_viewer() as viewer:
+        visual = load_robot(viewer, robot)
+        anim = animate_trajectory(
+            viewer,
+            visual,
+            tr,
+            mu=mu,
+            force_scale=force_scale,
+            camera=False,
+            play=play,
+            repetitions=10_000 if loop else 1,
+        )
+        points = walk_points(visual, tr, force_scale=force_scale, mu=mu)
+        frame_camera(viewer, points, direction=direction, fov=fov, aspect=aspect, window=window)
+        plain_scene(viewer, background=background)
+        page = viewer.static_html()
+    title = walk_title(robot, tr)
+    if legend:
+        fragment = walk_legend_html(
+            title,
+            mu=mu,
+            force_scale=force_scale,
+            n_highlighted=len(anim.highlighted),
+            background=background,
+        )
+        page = add_overlay(page, fragment, title=title)
+    else:
+        page = add_overlay(page, "", title=title)
+    _write_atomic(path, page, "out")
+    return path
