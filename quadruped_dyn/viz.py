@@ -49,6 +49,7 @@ import meshcat.animation as mc_anim
 import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 from pinocchio.visualize import MeshcatVisualizer
 
 from quadruped_dyn.contact import friction_margin
@@ -830,8 +831,7 @@ def walk_points(
     tr = _check_walk(rob, trajectory)
     force_scale = _positive("force_scale", force_scale)
     cone_height = _positive("cone_height", cone_height)
-    if cones:
-        mu = _positive("mu", _meta_mu(tr, mu))
+    mu_cone = _positive("mu", _meta_mu(tr, mu)) if cones else 0.0
     gmodel = gmodel if gmodel is not None else _visual_model(rob)
     # geometry box corners in their parent joint's frame, shape (K, 3), with each one's joint
     corners, joints = [], []
@@ -863,7 +863,7 @@ def walk_points(
             if forces and np.isfinite(norm) and norm > 0.0:
                 out.append((foot + (force_scale * norm + _HEAD_LENGTH) * f / norm)[None])
             if cones:
-                r = mu * cone_height  # tan(atan μ) · height
+                r = mu_cone * cone_height  # tan(atan μ) · height
                 rim = np.array([[r, 0, 0], [-r, 0, 0], [0, r, 0], [0, -r, 0]], dtype=float)
                 rim[:, 2] = cone_height
                 out.append(foot + rim)
@@ -900,12 +900,12 @@ class CameraView:
 
 def frame_camera(
     viewer: meshcat.Visualizer | None,
-    points,
+    points: ArrayLike,
     *,
-    direction=(0.45, -1.0, 0.55),
+    direction: ArrayLike = (0.45, -1.0, 0.55),
     fov: float = float(np.deg2rad(35.0)),
     aspect: float = 4.0 / 3.0,
-    window=(-0.94, 0.94, -0.94, 0.94),
+    window: Sequence[float] = (-0.94, 0.94, -0.94, 0.94),
     near: float = 0.05,
 ) -> CameraView:
     r"""Aim meshcat's camera so that a set of points fills a window of the view, as close as can be.
@@ -994,7 +994,7 @@ def frame_camera(
     return view
 
 
-def plain_scene(viewer: meshcat.Visualizer, *, background=PAGE_BACKGROUND) -> None:
+def plain_scene(viewer: meshcat.Visualizer, *, background: ArrayLike = PAGE_BACKGROUND) -> None:
     """Hide meshcat's axes and grid and make the background one plain colour.
 
     Args:
@@ -1027,6 +1027,7 @@ def _css_rgb(rgb: Sequence[float]) -> str:
 
 
 def _meta_mu(tr: Trajectory, mu: float | None) -> float:
+    """μ as given, else ``trajectory.meta["mu"]`` (still to be checked by :func:`_positive`)."""
     if mu is None:
         mu = tr.meta.get("mu")
         if mu is None:
@@ -1050,10 +1051,13 @@ def _check_walk(rob: Robot, tr: Trajectory) -> Trajectory:
     return tr
 
 
-def _number(x, unit: str) -> str:
+def _number(x: float | str | None, unit: str) -> str:
+    """A number from the meta with its unit, or ``"?"`` when it is missing or not a number."""
+    if x is None:
+        return "?"
     try:
         return f"{float(x):g} {unit}"
-    except (TypeError, ValueError):
+    except ValueError:
         return "?"
 
 
@@ -1086,7 +1090,7 @@ def walk_legend_html(
     mu: float,
     force_scale: float = 0.004,
     n_highlighted: int = 0,
-    background=PAGE_BACKGROUND,
+    background: ArrayLike = PAGE_BACKGROUND,
 ) -> str:
     """The talk page's overlay: a title band at the top and a colour legend at the bottom.
 
@@ -1125,7 +1129,7 @@ def walk_legend_html(
         if n_highlighted
         else "infeasible sample, no valid torques (none here)"
     )
-    tint = _css_rgb([0.5 + 0.5 * float(x) for x in background])
+    tint = _css_rgb([0.5 + 0.5 * float(x) for x in np.asarray(background, dtype=float)])
     style = f"""<style>
 #qd-title, #qd-legend {{
   position: absolute; z-index: 10; pointer-events: none; color: #14181f;
@@ -1240,10 +1244,10 @@ def export_walk_html(
     play: bool = True,
     loop: bool = True,
     legend: bool = True,
-    direction=(0.45, -1.0, 0.55),
+    direction: ArrayLike = (0.45, -1.0, 0.55),
     fov: float = float(np.deg2rad(35.0)),
     aspect: float = 4.0 / 3.0,
-    background=PAGE_BACKGROUND,
+    background: ArrayLike = PAGE_BACKGROUND,
 ) -> Path:
     """Write a talk-ready standalone HTML page of a walk (``quadruped-dyn viz TRAJ --out PAGE``).
 
