@@ -570,14 +570,15 @@ def test_export_walk_html_page(talk, walk, collie2):
             rf'data-key="{key}"><i class="[^"]*" style="background:#{color:06x}"', legend
         )
     assert 'data-key="infeasible"><i class="qd-sw" style="background:#e60d0d"' in legend
-    assert "(2 drawn red)" in legend
+    assert f"({len(NAN_SAMPLES)} drawn red)" in legend
 
 
 def test_walk_title_and_legend_escape_text(collie2, walk):
     meta = {**walk.meta, "gait": "<b>trot</b>", "period": None}
     tr = dataclasses.replace(walk, meta=meta)
     title = viz.walk_title(collie2, tr)
-    assert title == f"collie2 · <b>trot</b> · T = ? · S = 0.1 m · 18/{walk.n_samples} feasible"
+    n_ok = walk.n_samples - len(NAN_SAMPLES)
+    assert title == f"collie2 · <b>trot</b> · T = ? · S = 0.1 m · {n_ok}/{walk.n_samples} feasible"
     frag = viz.walk_legend_html(title, mu=MU)
     assert "&lt;b&gt;trot&lt;/b&gt;" in frag and "<b>trot</b>" not in frag
     assert "(none here)" in frag
