@@ -41,6 +41,7 @@ import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -48,6 +49,9 @@ from quadruped_dyn.exceptions import InvalidInput, UnknownJoint, UnknownRobot
 from quadruped_dyn.robot import DEFAULT_MOTOR, Motor, Robot, repository_root
 from quadruped_dyn.robots_erd import example_robot_data_robot, example_robot_data_share
 from quadruped_dyn.urdf_io import MotorSpec
+
+if TYPE_CHECKING:
+    from quadruped_dyn.trajectory import Trajectory
 
 __all__ = [
     "FAILED_ROBOTS",
@@ -57,6 +61,7 @@ __all__ = [
     "RobotSpec",
     "get_robot",
     "get_robot_spec",
+    "robot_for_trajectory",
     "robot_names",
 ]
 
@@ -407,3 +412,38 @@ def robot_from_urdf_path(path: str | Path, *, base: str = "free_flyer") -> Robot
         feet[role] = model.frames[far].name
     legs = {role: feet[role] for role in ("FR", "HR", "FL", "HL")}
     return Robot.from_urdf(path, legs=legs, base=base, contact_model="point")
+
+
+def robot_for_trajectory(trajectory: Trajectory) -> Robot:
+    """Rebuild the robot of a trajectory from its meta.
+
+    A registered name in ``meta.robot`` (or none: Collie-2) is built by the registry with
+    ``meta.base``; any other name is looked up as the URDF file ``meta.urdf`` (relative to the
+    repository root when not absolute), with its legs found automatically
+    (:func:`robot_from_urdf_path`).
+
+    Args:
+        trajectory: The trajectory.
+
+    Returns:
+        The robot.
+
+    Raises:
+        InvalidInput: An unregistered robot whose URDF file is not found.
+        InvalidURDF: The URDF file cannot be read.
+    """
+    meta = trajectory.meta
+    name = meta.robot
+    if name is None or name in ROBOTS:
+        return get_robot(name or "collie2", base=meta.base)
+    urdf = meta.urdf
+    path = Path(str(urdf)) if urdf else None
+    if path is not None and not path.is_absolute():
+        path = repository_root() / path
+    if path is None or not path.is_file():
+        raise InvalidInput(
+            "trajectory",
+            f"meta robot {name!r} is not registered and its urdf {urdf!r} is not a file; "
+            "give the robot explicitly",
+        )
+    return robot_from_urdf_path(path, base=meta.base)

@@ -1,4 +1,4 @@
-"""Command line: ``quadruped-dyn {stance,plan,simulate,report,sweep} ...`` (docs/cli.md).
+"""Command line: ``quadruped-dyn {stance,plan,simulate,viz,report,sweep} ...`` (docs/cli.md).
 
 Every subcommand has ``--help``; long work shows a progress bar. Each subcommand is one module of
 this package with a ``register(subparsers)`` function; adding one is a module and one entry in
@@ -35,6 +35,7 @@ SUBCOMMANDS = (
     "quadruped_dyn.cli.stance",
     "quadruped_dyn.cli.plan",
     "quadruped_dyn.cli.simulate",
+    "quadruped_dyn.cli.viz",
     "quadruped_dyn.cli.report",
     "quadruped_dyn.cli.sweep",
 )

@@ -16,26 +16,17 @@ from quadruped_dyn.cli.args import count, positive
 __all__ = ["register"]
 
 
-def _robot_for(traj):
-    from quadruped_dyn.exceptions import InvalidInput
-    from quadruped_dyn.registry import ROBOTS, get_robot
-
-    name = traj.meta.robot or "collie2"
-    if name not in ROBOTS:
-        raise InvalidInput("trajectory", f"meta robot {name!r} is not a registered robot")
-    return get_robot(name, base=traj.meta.base)
-
-
 def _cmd_simulate(args: argparse.Namespace) -> int:
     """Run the replay or the contact simulation of a trajectory file and print the figures.
 
     Returns 0, or 1 when the MuJoCo walk fell.
     """
     from quadruped_dyn.exceptions import InvalidInput
+    from quadruped_dyn.registry import robot_for_trajectory
     from quadruped_dyn.trajectory import Trajectory
 
     traj = Trajectory.load(args.trajectory)
-    robot = _robot_for(traj)
+    robot = robot_for_trajectory(traj)
     if not np.all(np.isfinite(traj.u)):
         bad = int(np.sum(~np.all(np.isfinite(traj.u), axis=1)))
         raise InvalidInput(
