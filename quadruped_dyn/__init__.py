@@ -9,8 +9,9 @@ The public API, by the paper's pipeline (equation numbers are Kimura, Shimoyama 
   ``"lagrange"`` solver (eq. 27) or the ``"proxsuite"`` QP (contact conditions b.1, b.2, centre of
   pressure, torque limits, torque or Joule objective);
 * :class:`Trajectory` files (docs/trajectory-file.md) and the energies of eq. (20)-(22);
-* modules loaded on demand: :mod:`quadruped_dyn.viz` (meshcat), :mod:`quadruped_dyn.replay`
-  (Pinocchio forward dynamics), :mod:`quadruped_dyn.mujoco_sim` (MuJoCo).
+* modules loaded on demand: :mod:`quadruped_dyn.viz` (meshcat), :mod:`quadruped_dyn.plots`
+  (PNG figures of a walk's torques and contact forces), :mod:`quadruped_dyn.replay` (Pinocchio
+  forward dynamics), :mod:`quadruped_dyn.mujoco_sim` (MuJoCo).
 
 Layers (docs/architecture.md), each importing only the ones below it, checked by import-linter:
 the engine core (this package's modules) <- :mod:`planners` (motion) <-

@@ -119,3 +119,25 @@ def test_plan_with_a_user_urdf_and_bad_files(tmp_path, capsys):
         assert main(["plan", "--robot", str(path), *args]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) >= 1 and pattern in err[-1]
+
+
+def test_plan_plots_writes_the_walk_figures(tmp_path, capsys):
+    out = tmp_path / "figs"
+    args = ["plan", "--gait", "trot", "--period", "0.8", "--stride", "0.1"]
+    small = ["--samples-per-cycle", "20", "--cycles", "1"]
+    assert main([*args, *small, "--plots", str(out)]) == 0
+    printed = capsys.readouterr().out
+    for name in ("torques.png", "contact.png"):
+        path = out / name
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"wrote {path}" in printed
+    # a bad folder fails at once with a one-line error, before any planning
+    (tmp_path / "file").write_text("x")
+    for bad, pattern in (
+        (tmp_path / "file", "is a file"),
+        (tmp_path / "a" / "b", "does not exist"),
+    ):
+        assert main([*args, *small, "--plots", str(bad)]) == 2
+        captured = capsys.readouterr()
+        assert pattern in captured.err.strip().splitlines()[-1]
+        assert "samples solved" not in captured.out

@@ -1,4 +1,4 @@
-"""The ``plan`` subcommand: plan one walk, solve its torques, write the file (docs/cli.md)."""
+"""The ``plan`` subcommand: plan and solve one walk, write its file and figures (docs/cli.md)."""
 
 from __future__ import annotations
 
@@ -16,6 +16,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from planners.wholebody import WalkSpec, plan_and_solve
 
     robot = load_robot(args.robot)
+    if args.plots:
+        from quadruped_dyn.plots import check_directory
+
+        check_directory(args.plots)  # before the work: a bad folder fails at once
     spec = WalkSpec(
         gait=args.gait,
         period=args.period,
@@ -51,6 +55,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.out:
         path = res.trajectory.save(args.out)
         print(f"wrote {path}")
+    if args.plots:
+        from quadruped_dyn.plots import walk_figures
+
+        for fig in walk_figures(res.trajectory, robot, args.plots).values():
+            print(f"wrote {fig.path}")
     return 0 if s.feasible else 1
 
 
@@ -75,4 +84,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="body height in support: constant, or the sec. 6.2.2 Galerkin motion",
     )
     p.add_argument("--out", default=None, help="trajectory file to write (.npz)")
+    p.add_argument(
+        "--plots",
+        default=None,
+        metavar="DIR",
+        help="write the walk's figures (torques, contact forces, centre of pressure) as PNG "
+        "into DIR (docs/figures.md)",
+    )
     p.set_defaults(func=_cmd_plan)
