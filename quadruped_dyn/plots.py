@@ -59,6 +59,7 @@ __all__ = [
     "WalkFigure",
     "centre_of_pressure",
     "check_directory",
+    "check_png_path",
     "contact_figure",
     "contact_series",
     "joint_groups",
@@ -327,7 +328,18 @@ def _check_pair(trajectory: Trajectory, robot: Robot) -> None:
         raise InvalidInput("robot", f"{robot.name} has legs {robot.legs}, the trajectory {legs}")
 
 
-def _check_png(path: str | Path) -> Path:
+def check_png_path(path: str | Path) -> Path:
+    """Check that a PNG figure can be written at ``path``.
+
+    Args:
+        path: A file name ending in ``.png`` in an existing folder.
+
+    Returns:
+        The path as a :class:`~pathlib.Path`.
+
+    Raises:
+        InvalidInput: Not a ``.png`` name, an existing directory, or a missing folder.
+    """
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise InvalidInput("path", f"{path}: figures are written as .png files")
@@ -597,7 +609,7 @@ def plot_torques(trajectory: Trajectory, robot: Robot, path: str | Path) -> Walk
     Raises:
         InvalidInput: Bad trajectory or robot, not a ``.png`` path, or a missing folder.
     """
-    path = _check_png(path)
+    path = check_png_path(path)
     fig, caption = torque_figure(trajectory, robot)
     return WalkFigure(_save(fig, path), caption)
 
@@ -613,7 +625,7 @@ def plot_contact(trajectory: Trajectory, robot: Robot, path: str | Path) -> Walk
     Raises:
         InvalidInput: Bad trajectory or robot, not a ``.png`` path, or a missing folder.
     """
-    path = _check_png(path)
+    path = check_png_path(path)
     fig, caption = contact_figure(trajectory, robot)
     return WalkFigure(_save(fig, path), caption)
 
