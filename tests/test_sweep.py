@@ -7,12 +7,14 @@ import json
 import math
 import sys
 
+import numpy as np
 import pytest
 
 from quadruped_dyn.analysis.sweep import (
     RESULTS_FILE,
     SORTED_FILE,
     load_results,
+    load_sweep,
     point_key,
     run_sweep,
     walk_grid,
@@ -174,3 +176,109 @@ def test_walk_grid_and_walk_point(tmp_path):
     assert math.isnan(far["P"])
     # the point function is deterministic: recomputed, the stored result is bitwise the same
     assert json.dumps(walk_point(points[0]), sort_keys=True) == json.dumps(ok, sort_keys=True)
+
+
+# ---- the sweep as a DataFrame --------------------------------------------------------------------
+
+
+def nested(params: dict) -> dict:
+    """Results with a nested dict, a list, NaN, None and a bool (all JSON kinds)."""
+    x = params["x"]
+    return {"fit": {"a": x / 3.0, "deep": {"b": -x}}, "z": [x, 2 * x], "nan": math.nan,
+            "none": None, "ok": x > 4}  # fmt: skip
+
+
+def same(a, b) -> bool:
+    """Equal, NaN equal to NaN and to None (a JSON null in a float column)."""
+    missing = (a is None or (isinstance(a, float) and math.isnan(a))) and (
+        b is None or (isinstance(b, float) and math.isnan(b))
+    )
+    return missing or a == b
+
+
+def test_load_sweep_is_load_results_as_a_table(tmp_path):
+    res = run_sweep(nested, POINTS, directory=tmp_path, workers=2, progress=False)
+    df = load_sweep(tmp_path)
+    stored = load_results(tmp_path)
+    assert len(df) == len(stored) == 10
+    assert list(df["key"]) == sorted(stored)  # key order, as results.json
+    assert list(df.columns) == [  # the journal stores keys sorted (canonical JSON)
+        "key", "params.tag", "params.task", "params.x", "result.fit.a", "result.fit.deep.b",
+        "result.nan", "result.none", "result.ok", "result.z",
+    ]  # fmt: skip
+    for _, row in df.iterrows():
+        rec = stored[row["key"]]
+        assert row["params.x"] == rec["params"]["x"] and row["params.tag"] == "t"
+        assert row["result.fit.a"] == rec["result"]["fit"]["a"]  # bitwise: floats round-trip
+        assert row["result.fit.deep.b"] == rec["result"]["fit"]["deep"]["b"]
+        assert row["result.z"] == rec["result"]["z"]
+        assert math.isnan(row["result.nan"]) and same(row["result.none"], None)
+        assert row["result.ok"] == rec["result"]["ok"]
+    assert df["result.ok"].dtype == bool and df["params.x"].dtype == float
+    # a completed sweep's results.json alone gives the same table
+    only_sorted = tmp_path / "copy"
+    only_sorted.mkdir()
+    (only_sorted / SORTED_FILE).write_bytes((tmp_path / SORTED_FILE).read_bytes())
+    again = load_sweep(only_sorted)
+    assert again.columns.tolist() == df.columns.tolist()
+    assert json.dumps(again.to_dict("list"), default=str) == json.dumps(
+        df.to_dict("list"), default=str
+    )
+    assert res.n_computed == 10
+
+
+def test_load_sweep_of_a_partial_sweep_and_of_no_sweep(tmp_path):
+    work = tmp_path / "work"
+    with pytest.raises(Boom):
+        run_sweep(failing, POINTS, directory=work, workers=1, progress=False)
+    with (work / RESULTS_FILE).open("a") as fh:  # and a torn last line
+        fh.write('{"key": "abc", "params": {"x"')
+    df = load_sweep(work)  # the points finished so far
+    assert sorted(df["params.x"]) == [0.0, 1.0, 2.0, 3.0, 4.0]
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / RESULTS_FILE).write_text("")
+    assert load_sweep(tmp_path / "empty").shape == (0, 1)  # a sweep that finished no point yet
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("x")
+    with pytest.raises(InvalidInput, match="not a sweep folder: it holds neither results.jsonl"):
+        load_sweep(tmp_path / "other")
+    with pytest.raises(InvalidInput, match="no such sweep folder"):
+        load_sweep(tmp_path / "missing")
+    with pytest.raises(InvalidInput, match="is a file"):
+        load_sweep(tmp_path / "other" / "notes.txt")
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / SORTED_FILE).write_text('[{"key": "x", "params": {}}]')
+    with pytest.raises(InvalidInput, match="keys do not match"):
+        load_sweep(tmp_path / "bad")
+    (tmp_path / "bad" / SORTED_FILE).write_text("{not json")
+    with pytest.raises(InvalidInput, match="not a sweep's results"):
+        load_sweep(tmp_path / "bad")
+
+
+def test_load_sweep_of_real_walks(tmp_path):
+    """A tiny walk sweep: the table holds every stored value, with units for the walk columns."""
+    points = walk_grid(["trot", "pace"], [0.8], [0.06, 0.9], samples_per_cycle=12)
+    run_sweep(walk_point, points, directory=tmp_path, workers=1, progress=False)
+    df = load_sweep(tmp_path)
+    stored = load_results(tmp_path)
+    assert len(df) == 4 and set(df["key"]) == set(stored)
+    for _, row in df.iterrows():
+        rec = stored[row["key"]]
+        for name, value in rec["params"].items():
+            assert same(row[f"params.{name}"], value), name
+        for name, value in rec["result"].items():
+            assert same(row[f"result.{name}"], value), name
+    feasible = df[df["result.feasible"]]
+    assert sorted(feasible["params.gait"]) == ["pace", "trot"]
+    assert (feasible["params.stride"] == 0.06).all()
+    np.testing.assert_allclose(
+        feasible["result.P"],
+        feasible["result.E_e"] / (feasible["result.speed"] * feasible["params.period"]),
+        rtol=1e-14,
+    )  # eq. 22 holds row by row
+    assert df.attrs["units"]["result.P"] == "J/m" and df.attrs["units"]["params.period"] == "s"
+    assert "params.s_max" not in df.attrs["units"]  # only the columns present
+    pivot = df.pivot_table(index="params.gait", columns="params.stride", values="result.P")
+    assert (
+        pivot.loc["trot", 0.06] == feasible[feasible["params.gait"] == "trot"]["result.P"].iloc[0]
+    )

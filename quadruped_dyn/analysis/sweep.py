@@ -23,7 +23,8 @@ function** ``func(params) -> dict`` (a picklable top-level function returning JS
 
 :func:`walk_point` is the point function of a walk: plan, QP torques (``planners.wholebody``),
 feasibility and the energies of eq. (20)-(22). :func:`walk_grid` builds the points of
-gaits × periods × strides.
+gaits × periods × strides. :func:`load_sweep` reads a sweep directory as a pandas DataFrame, one
+row per point (docs/sweeps.md).
 """
 
 from __future__ import annotations
@@ -38,10 +39,15 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from quadruped_dyn.exceptions import InvalidInput, QuadrupedDynError
 
+if TYPE_CHECKING:
+    import pandas
+
 __all__ = [
+    "COLUMN_UNITS",
     "RESULTS_FILE",
     "SORTED_FILE",
     "SweepResult",
@@ -50,6 +56,7 @@ __all__ = [
     "engine_fingerprint",
     "evaluate_walk",
     "load_results",
+    "load_sweep",
     "point_key",
     "run_sweep",
     "walk_grid",
@@ -107,6 +114,110 @@ def load_results(directory: str | Path) -> dict[str, dict]:
             if key == point_key(params) and key not in out:
                 out[key] = {"params": params, "result": result}
     return out
+
+
+#: Units of the columns of :func:`load_sweep` for walk and max-stride points ("-": none).
+COLUMN_UNITS = {
+    "params.period": "s",
+    "params.stride": "m",
+    "params.swing_height": "m",
+    "params.mu": "-",
+    "params.s_max": "m",
+    "params.tol": "m",
+    "params.s_stable": "m",
+    "result.speed": "m/s",
+    "result.max_torque_ratio": "-",
+    "result.E_e": "J",
+    "result.E_m": "J",
+    "result.P": "J/m",
+    "result.stride": "m",
+    "result.upper": "m",
+}
+
+
+def _flatten(obj: dict, prefix: str, out: dict[str, Any]) -> None:
+    for name, value in obj.items():
+        column = f"{prefix}.{name}"
+        if isinstance(value, dict) and value:
+            _flatten(value, column, out)
+        else:
+            out[column] = value
+
+
+def _sorted_records(directory: Path) -> list[dict]:
+    """Records ``{"key", "params", "result"}`` of a sweep directory, sorted by key."""
+    if not directory.exists():
+        raise InvalidInput("directory", f"{directory}: no such sweep folder")
+    if not directory.is_dir():
+        raise InvalidInput("directory", f"{directory} is a file, not a sweep folder")
+    if (directory / RESULTS_FILE).is_file():
+        stored = load_results(directory)
+        return [{"key": k, **stored[k]} for k in sorted(stored)]
+    sorted_file = directory / SORTED_FILE
+    if not sorted_file.is_file():
+        raise InvalidInput(
+            "directory",
+            f"{directory} is not a sweep folder: it holds neither {RESULTS_FILE} nor {SORTED_FILE}",
+        )
+    try:
+        records = json.loads(sorted_file.read_text(encoding="utf-8"))
+        ok = isinstance(records, list) and all(r["key"] == point_key(r["params"]) for r in records)
+    except (json.JSONDecodeError, KeyError, TypeError, InvalidInput) as exc:
+        raise InvalidInput("directory", f"{sorted_file}: not a sweep's results ({exc})") from None
+    if not ok:
+        raise InvalidInput("directory", f"{sorted_file}: records whose keys do not match")
+    return sorted(records, key=lambda r: r["key"])
+
+
+def load_sweep(directory: str | Path) -> pandas.DataFrame:
+    """The finished points of a sweep as a table, one row per point (docs/sweeps.md).
+
+    Reads the journal ``results.jsonl`` as :func:`load_results` does (so a running or interrupted
+    sweep gives the points finished so far), or, when only it is there, the sorted
+    ``results.json`` of a completed sweep.
+
+    Columns: ``key`` (the point's key), then ``params.<name>`` for each parameter and
+    ``result.<name>`` for each result value, nested dicts flattened with dots
+    (``result.a.b``), lists kept as Python lists. Points of different kinds (a report sweep mixes
+    walk and max-stride points) share one table; a column a point does not have is missing
+    (NaN or None) in its row. JSON ``NaN`` stays NaN, ``null`` becomes None or NaN. Rows are in
+    key order (the order of ``results.json``): the same table whatever the worker count and
+    however often the sweep was resumed.
+
+    Units, in ``DataFrame.attrs["units"]`` for the columns present: walk points
+    (:func:`walk_params`, :func:`walk_point`): ``params.period`` [s], ``params.stride`` [m],
+    ``params.swing_height`` [m], ``params.mu`` [-], ``result.speed`` [m/s],
+    ``result.max_torque_ratio`` [-], ``result.E_e`` and ``result.E_m`` [J] per cycle,
+    ``result.P`` [J/m]; max-stride points additionally ``params.s_max``, ``params.tol``,
+    ``params.s_stable``, ``result.stride``, ``result.upper`` [m] (:data:`COLUMN_UNITS`).
+
+    Args:
+        directory: A sweep directory (written by :func:`run_sweep`).
+
+    Returns:
+        A :class:`pandas.DataFrame`, one row per finished point.
+
+    Raises:
+        InvalidInput: The folder does not exist, is a file, or holds no sweep results.
+    """
+    import pandas
+
+    records = _sorted_records(Path(directory))
+    rows = []
+    for rec in records:
+        if not (isinstance(rec["params"], dict) and isinstance(rec["result"], dict)):
+            raise InvalidInput("directory", f"point {rec['key']}: params and result must be dicts")
+        row: dict[str, Any] = {"key": rec["key"]}
+        _flatten(rec["params"], "params", row)
+        _flatten(rec["result"], "result", row)
+        rows.append(row)
+    columns: dict[str, None] = {"key": None}
+    for prefix in ("params.", "result."):
+        for row in rows:
+            columns.update((c, None) for c in row if c.startswith(prefix))
+    table = pandas.DataFrame.from_records(rows, columns=list(columns))
+    table.attrs["units"] = {c: u for c, u in COLUMN_UNITS.items() if c in columns}
+    return table
 
 
 @dataclass(frozen=True)
