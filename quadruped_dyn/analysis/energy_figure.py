@@ -176,8 +176,10 @@ def energy_period_figure(
             if not ok[:, j].any():
                 continue
             c = colors[j]
-            T, P = grid.periods[ok[:, j]], grid.P[ok[:, j], j]
-            ax.plot(T, P, "o", color=c, ms=5, gid=f"P:{grid.gait}:{V:g}", label=f"V_G = {V:g} m/s")
+            T_ok, P_ok = grid.periods[ok[:, j]], grid.P[ok[:, j], j]
+            ax.plot(
+                T_ok, P_ok, "o", color=c, ms=5, gid=f"P:{grid.gait}:{V:g}", label=f"V_G = {V:g} m/s"
+            )
             if grid.stable is not None:
                 bad = ok[:, j] & ~grid.stable[:, j]
                 if bad.any():  # beyond the stability limit: white centre
@@ -185,7 +187,7 @@ def energy_period_figure(
             if fit is None:
                 continue
             t_opt = t_opt_model(fit, float(V))
-            lo, hi = float(T[0]), float(T[-1])  # the feasible periods at this speed
+            lo, hi = float(T_ok[0]), float(T_ok[-1])  # the feasible periods at this speed
             drawn = math.isfinite(t_opt) and lo / T_OPT_MARGIN <= t_opt <= hi * T_OPT_MARGIN
             if drawn:
                 lo, hi = min(lo, t_opt), max(hi, t_opt)
