@@ -450,6 +450,7 @@ def torque_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
     axes = fig.subplots(len(groups), ncols, sharex=True, squeeze=False)
     t, feasible = trajectory.t, trajectory.feasible
     index = {name: i for i, name in enumerate(robot.actuated_joints)}
+    unlimited: list[str] = []
     for r, group in enumerate(groups):
         for c, joint in enumerate(group.joints):
             ax = axes[r, c]
@@ -461,10 +462,13 @@ def torque_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
             if group.legs[c]:
                 _shade(ax, t, trajectory.contact[:, robot.leg_index(group.legs[c])])
             ax.plot(t, trajectory.u[:, i], "-", color="tab:blue", lw=1.2, gid=f"u:{joint}")
-            ax.axhline(lim, color=_BOUND_COLOR, ls="--", lw=1, gid=f"limit+:{joint}")
-            ax.axhline(-lim, color=_BOUND_COLOR, ls="--", lw=1, gid=f"limit-:{joint}")
             _mark_infeasible(ax, t, feasible)
-            ax.set_ylim(*_span(trajectory.u[:, i], 1.15 * lim))
+            if np.isfinite(lim) and lim > 0:  # a URDF without effort has no limit to draw
+                ax.axhline(lim, color=_BOUND_COLOR, ls="--", lw=1, gid=f"limit+:{joint}")
+                ax.axhline(-lim, color=_BOUND_COLOR, ls="--", lw=1, gid=f"limit-:{joint}")
+                ax.set_ylim(*_span(trajectory.u[:, i], 1.15 * lim))
+            else:
+                unlimited.append(joint)
             ax.set_title(joint, fontsize=9)
             ax.grid(True, alpha=0.3)
             if c == 0 or not group.joints[c - 1]:
@@ -484,6 +488,7 @@ def torque_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
         f"one row per joint of the leg chain ({', '.join(g.name for g in groups)}), one column "
         f"per leg ({', '.join(robot.legs)}). Dashed red lines: ± the joint's torque limit (URDF "
         "effort); grey: stance phases of the leg. "
+        + (f"No torque limit in the URDF for {', '.join(unlimited)}. " if unlimited else "")
         + (
             f"Red crosses at u = 0: the {n_bad} of {trajectory.n_samples} infeasible samples, "
             "which have no valid torque (gaps in the curves)."

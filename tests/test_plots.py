@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import struct
 
 import numpy as np
@@ -173,6 +174,15 @@ def test_torque_figure_draws_the_torques_limits_and_infeasible_samples(collie, m
     np.testing.assert_allclose(spans, runs, rtol=0, atol=1e-12)
     assert all(a.get_xlabel() == "t [s]" for a in fig.axes[-4:])
     assert fig.axes[0].get_ylabel() == "hip_roll\nu [N·m]"
+
+
+def test_a_joint_without_a_torque_limit_draws_none(collie, trot):
+    robot = copy.copy(collie)  # the same model, the first joint without an effort limit
+    robot.torque_limits = np.where(np.arange(collie.k) == 0, np.inf, collie.torque_limits)
+    fig, caption = plots.torque_figure(trot, robot)
+    lines = lines_by_gid(fig)
+    assert "limit+:FR_hip_roll" not in lines and "limit+:FR_hip_pitch" in lines
+    assert "No torque limit in the URDF for FR_hip_roll." in caption
 
 
 def test_contact_figure_draws_forces_cop_and_bounds(collie, trot):
