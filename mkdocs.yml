@@ -43,6 +43,10 @@ nav:
   - User guide:
       - Command line: cli.md
       - Conventions: conventions.md
+      - Visualisation: visualisation.md
+      - Figures: figures.md
+      - Sweeps: sweeps.md
+      - The trajectory file: trajectory-file.md
   - Developer guide:
       - Architecture: architecture.md
   - Notebooks:

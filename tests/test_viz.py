@@ -579,8 +579,8 @@ def test_walk_title_and_legend_escape_text(collie2, walk):
     tr = dataclasses.replace(walk, meta=meta)
     title = viz.walk_title(collie2, tr)
     n_ok = walk.n_samples - len(NAN_SAMPLES)
-    T = f"{walk.meta.period:g}"
-    assert title == f"collie2 · <b>trot</b> · T = {T} s · S = 0.1 m · {n_ok}/{walk.n_samples} feasible"
+    T, N = f"{walk.meta.period:g}", walk.n_samples
+    assert title == f"collie2 · <b>trot</b> · T = {T} s · S = 0.1 m · {n_ok}/{N} feasible"
     frag = viz.walk_legend_html(title, mu=MU)
     assert "&lt;b&gt;trot&lt;/b&gt;" in frag and "<b>trot</b>" not in frag
     assert "(none here)" in frag
