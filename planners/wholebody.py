@@ -858,12 +858,21 @@ def _balance_sway(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, co
     return y
 
 
-def _urdf_meta(robot: Robot) -> str:
+def _urdf_meta(robot: Robot) -> str | None:
+    """``meta["urdf"]``: the URDF, relative to the repository root when inside it.
+
+    Absolute otherwise (a wheel install has no repository); None for a robot built from a model
+    or an MJCF.
+    """
+    if robot.urdf_path is None:
+        return None
     root = repository_root()
-    try:
-        return str(robot.urdf_path.resolve().relative_to(root))
-    except ValueError:
-        return str(robot.urdf_path)
+    if root is not None:
+        try:
+            return str(robot.urdf_path.resolve().relative_to(root))
+        except ValueError:
+            pass
+    return str(robot.urdf_path)
 
 
 def plan_and_solve(

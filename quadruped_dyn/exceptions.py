@@ -12,6 +12,7 @@ from collections.abc import Iterable
 __all__ = [
     "InfeasibleContact",
     "InvalidInput",
+    "InvalidMJCF",
     "InvalidURDF",
     "QuadrupedDynError",
     "SingularConfiguration",
@@ -56,6 +57,20 @@ class InvalidURDF(QuadrupedDynError):
         self.path = str(path)
         self.problem = problem
         super().__init__(f"invalid URDF {self.path}: {problem}")
+
+
+class InvalidMJCF(QuadrupedDynError):
+    """An MJCF (MuJoCo XML) robot description is missing, unreadable, malformed or unsafe.
+
+    Attributes:
+        path: The file.
+        problem: What is wrong with it.
+    """
+
+    def __init__(self, path: str, problem: str):
+        self.path = str(path)
+        self.problem = problem
+        super().__init__(f"invalid MJCF {self.path}: {problem}")
 
 
 class UnknownName(QuadrupedDynError, KeyError):

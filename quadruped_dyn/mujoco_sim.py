@@ -120,8 +120,8 @@ def build_mujoco_model(
         The compiled model with its index maps.
 
     Raises:
-        InvalidInput: Unknown base, non-positive μ or timestep, a sole without a box geom, or
-            MuJoCo not installed.
+        InvalidInput: Unknown base, non-positive μ or timestep, a sole without a box geom, a
+            robot without a URDF (built from a model or an MJCF), or MuJoCo not installed.
     """
     mujoco = _import_mujoco()
 
@@ -132,6 +132,10 @@ def build_mujoco_model(
             raise InvalidInput(name, f"{val!r}; must be finite and > 0")
     if contact_timeconst < 2 * timestep:
         raise InvalidInput("contact_timeconst", "must be at least two timesteps (MuJoCo's rule)")
+    if robot.urdf_path is None:
+        raise InvalidInput(
+            "robot", f"{robot.name} was not built from a URDF; the MuJoCo model is built from one"
+        )
     xml = robot.urdf_path.read_text(encoding="utf-8")
     xml, n = re.subn(r"(<robot\b[^>]*>)", lambda m: m.group(1) + _COMPILER, xml, count=1)
     if n != 1:

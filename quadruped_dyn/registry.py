@@ -37,15 +37,18 @@ Values and where they come from (``RobotSpec.notes`` says it per robot):
 from __future__ import annotations
 
 import math
-import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
-from quadruped_dyn.exceptions import InvalidInput, UnknownJoint, UnknownRobot
-from quadruped_dyn.robot import DEFAULT_MOTOR, Motor, Robot, repository_root
+from quadruped_dyn.data import (
+    COLLIE2_KNEE_FORWARD,
+    COLLIE2_LEGS,
+    collie2_sole,
+    collie2_urdf_path,
+)
+from quadruped_dyn.exceptions import InvalidInput, UnknownRobot
+from quadruped_dyn.robot import DEFAULT_MOTOR, LEG_ROLES, Robot
 from quadruped_dyn.robots_erd import example_robot_data_robot, example_robot_data_share
 from quadruped_dyn.urdf_io import MotorSpec
 
@@ -64,7 +67,7 @@ MAX_PLAUSIBLE_EFFORT = 500.0
 """Largest joint effort [N·m] taken from a URDF as a real torque limit (HyQ's hydraulic joints
 have 150 N·m); above it the value is a placeholder and the spec must override it."""
 
-ROLES = ("FR", "HR", "FL", "HL")
+ROLES = LEG_ROLES
 
 
 @dataclass(frozen=True)
@@ -119,9 +122,9 @@ class RobotSpec:
             package_dirs=self.package_dirs(),
             name=self.name,
             knee_forward=self.knee_forward,
+            torque_limits=self.torque_limits,
+            motors=self.motors,
         )
-        if self.torque_limits or self.motors:
-            _apply_overrides(robot, self.torque_limits, self.motors)
         bad = [
             (j, float(u))
             for j, u in zip(robot.actuated_joints, robot.torque_limits, strict=True)
@@ -134,41 +137,6 @@ class RobotSpec:
                 f"(0, {MAX_PLAUSIBLE_EFFORT:g}]); give them in RobotSpec.torque_limits",
             )
         return robot
-
-
-def _apply_overrides(
-    robot: Robot, torque_limits: Mapping[str, float], motors: Mapping[str, MotorSpec]
-) -> None:
-    """Replace URDF torque limits and motors of some joints (the model's effortLimit too)."""
-    for joint in (*torque_limits, *motors):
-        if joint not in robot.actuated_joints:
-            raise UnknownJoint(joint, robot.actuated_joints)
-    effort = np.array(robot.model.effortLimit, dtype=float)
-    for joint, value in torque_limits.items():
-        effort[robot.actuated_v_idx[robot.actuated_joints.index(joint)]] = float(value)
-    robot.model.effortLimit = effort
-    robot.torque_limits = effort[robot.actuated_v_idx].copy()
-    if motors:
-        robot.motors = tuple(
-            Motor(**vars(motors[j])) if j in motors else m
-            for j, m in zip(robot.actuated_joints, robot.motors, strict=True)
-        )
-        robot.joule_weights = np.array([m.joule_weight for m in robot.motors])
-
-
-# ------------------------------------------------------------------------------------ Collie-2
-def _collie2_urdf() -> Path:
-    return repository_root() / "urdf" / "collie2.urdf"
-
-
-def _collie2_params() -> dict:
-    with open(repository_root() / "urdf" / "collie2_params.toml", "rb") as fh:
-        return tomllib.load(fh)
-
-
-def _collie2_sole() -> tuple[float, float]:
-    sole = _collie2_params()["sole"]
-    return (float(sole["hx"]), float(sole["hy"]))
 
 
 # ----------------------------------------------------------------------- example-robot-data
@@ -209,11 +177,11 @@ locomotion research"); assumed: the URDF's effort is a 1000 N·m placeholder."""
 ROBOTS: dict[str, RobotSpec] = {
     "collie2": RobotSpec(
         name="collie2",
-        urdf=_collie2_urdf,
-        legs={leg: f"{leg}_foot" for leg in ROLES},
+        urdf=collie2_urdf_path,
+        legs=COLLIE2_LEGS,
         contact_model="paper",
-        sole=_collie2_sole,
-        knee_forward=dict.fromkeys(ROLES, True),
+        sole=collie2_sole,
+        knee_forward=COLLIE2_KNEE_FORWARD,
         notes="urdf/collie2_params.toml: paper values with their sections, the rest assumed.",
     ),
     "a1": RobotSpec(
@@ -356,11 +324,13 @@ def get_robot(name: str, *, base: str | None = None, contact_model: str | None =
 def robot_from_urdf_path(path: str | Path, *, base: str = "free_flyer") -> Robot:
     """A user's quadruped URDF with its legs found automatically (for the command line).
 
-    The feet are, for each of the model's four leaf joints, the frame farthest from that joint
-    at the neutral configuration (the tip of the leg chain); roles follow the feet's positions
-    at neutral: fore (x > 0) or hind, right (y < 0) or left. Point contacts, no sole; motors are
-    the documented defaults unless the URDF has transmissions. For anything else (soles, other
-    leg names), use :meth:`Robot.from_urdf` with an explicit ``legs`` mapping.
+    The legs are found by :func:`quadruped_dyn.robot.discover_legs` (the same rule as
+    :meth:`Robot.from_model` without ``legs``): the model's four leaf joints are the leg tips,
+    each foot is the frame farthest from its tip joint at the neutral configuration, and roles
+    follow the feet's positions at neutral: fore (x > 0) or hind, right (y < 0) or left. Point
+    contacts, no sole; motors are the documented defaults unless the URDF has transmissions. For
+    anything else (soles, other leg names), use :meth:`Robot.from_urdf` with an explicit ``legs``
+    mapping.
 
     Args:
         path: The URDF file.
@@ -370,40 +340,4 @@ def robot_from_urdf_path(path: str | Path, *, base: str = "free_flyer") -> Robot
         InvalidURDF: Unreadable, malformed or unsafe file.
         InvalidInput: Not four legs, or two feet in the same quadrant.
     """
-    import numpy as np
-    import pinocchio as pin
-
-    from quadruped_dyn.exceptions import InvalidInput
-    from quadruped_dyn.urdf_io import read_urdf
-
-    desc = read_urdf(path)
-    try:
-        model = pin.buildModelFromXML(desc.xml, pin.JointModelFreeFlyer())
-    except (RuntimeError, ValueError) as exc:
-        from quadruped_dyn.exceptions import InvalidURDF
-
-        raise InvalidURDF(str(path), f"Pinocchio could not build a model: {exc}") from exc
-    parents = {model.parents[j] for j in range(1, model.njoints)}
-    leaves = [j for j in range(2, model.njoints) if j not in parents]
-    if len(leaves) != 4:
-        raise InvalidInput(
-            "robot",
-            f"{path}: found {len(leaves)} leg tips ({[model.names[j] for j in leaves]}); a "
-            "quadruped has 4: give the legs explicitly with Robot.from_urdf",
-        )
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, pin.neutral(model))
-    feet = {}
-    for j in leaves:
-        frames = [f for f in range(model.nframes) if model.frames[f].parentJoint == j]
-        far = max(
-            frames,
-            key=lambda f, j=j: np.linalg.norm(data.oMf[f].translation - data.oMi[j].translation),
-        )
-        p = data.oMf[far].translation
-        role = ("F" if p[0] > 0 else "H") + ("R" if p[1] < 0 else "L")
-        if role in feet:
-            raise InvalidInput("robot", f"{path}: two feet in the {role} quadrant")
-        feet[role] = model.frames[far].name
-    legs = {role: feet[role] for role in ("FR", "HR", "FL", "HL")}
-    return Robot.from_urdf(path, legs=legs, base=base, contact_model="point")
+    return Robot.from_urdf(path, legs=None, base=base, contact_model="point")

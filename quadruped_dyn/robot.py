@@ -1,34 +1,78 @@
 """The robot model: a Pinocchio model plus legs, feet, actuated joints, motors and limits.
 
-A :class:`Robot` is built from a URDF (read safely, see :mod:`quadruped_dyn.urdf_io`) with one of
-the bases of DESIGN.md section 3:
+A :class:`Robot` is complete when built (overrides of the description's torque limits and motors
+are constructor arguments) and never changes afterwards: its attributes cannot be reassigned and
+its arrays are read-only. Ways to get one (docs/robots.md):
 
-* ``"paper"``: the paper's base coordinates x, y, z, roll φ1, pitch φ2 (Pinocchio composite joint
-  PX, PY, PZ, RX, RY; nq = nv = 5 + joints), n = 25 for Collie-2 as in the paper;
-* ``"free_flyer"``: Pinocchio's FreeFlyer (nq = 7 + joints, nv = 6 + joints);
-* ``"fixed"``: the body welded to the world (tests only).
+* :meth:`Robot.from_urdf`: a URDF, read safely (:mod:`quadruped_dyn.urdf_io`), with one of the
+  bases of DESIGN.md section 3:
+
+  * ``"paper"``: the paper's base coordinates x, y, z, roll φ1, pitch φ2 (Pinocchio composite
+    joint PX, PY, PZ, RX, RY; nq = nv = 5 + joints), n = 25 for Collie-2 as in the paper;
+  * ``"free_flyer"``: Pinocchio's FreeFlyer (nq = 7 + joints, nv = 6 + joints);
+  * ``"fixed"``: the body welded to the world (tests only);
+
+* :meth:`Robot.from_model` / :meth:`Robot.from_robot_wrapper`: an existing ``pin.Model`` or
+  ``pin.RobotWrapper`` (the base is read from the model's root joint);
+* :meth:`Robot.from_mjcf`: an MJCF (MuJoCo XML) file through Pinocchio's MJCF parser;
+* :meth:`Robot.collie2`: the shipped Collie-2 (:mod:`quadruped_dyn.data`).
+
+:meth:`Robot.to_robot_wrapper` goes back to a ``pin.RobotWrapper`` (model, collision and visual
+geometry) for Pinocchio's own algorithms and viewers.
 
 Each leg is the kinematic chain from the base to its foot frame; its joints are found from the
-model's tree, so any quadruped whose legs are serial chains works. The actuated joints are the legs'
-joints in leg order (then any other moving joint), and fix the order of the torque vector ``u``.
+model's tree, so any quadruped whose legs are serial chains works. Without an explicit leg map,
+:func:`discover_legs` finds a quadruped's four feet. The actuated joints are the legs' joints in
+leg order (then any other moving joint), and fix the order of the torque vector ``u``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import FrozenInstanceError, dataclass
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 import pinocchio as pin
 
-from quadruped_dyn.exceptions import InvalidInput, InvalidURDF, UnknownFrame, UnknownLeg
-from quadruped_dyn.urdf_io import MotorSpec, read_urdf
+from quadruped_dyn.data import (
+    COLLIE2_KNEE_FORWARD,
+    COLLIE2_LEGS,
+    collie2_sole,
+    collie2_urdf_path,
+    repository_root,
+)
+from quadruped_dyn.exceptions import (
+    InvalidInput,
+    InvalidMJCF,
+    InvalidURDF,
+    UnknownFrame,
+    UnknownJoint,
+    UnknownLeg,
+)
+from quadruped_dyn.urdf_io import MotorSpec, check_mjcf, read_urdf
 
-__all__ = ["BASES", "CONTACT_MODELS", "Motor", "Robot", "repository_root"]
+__all__ = [
+    "BASES",
+    "CONTACT_COMPONENTS",
+    "CONTACT_MODELS",
+    "DEFAULT_MOTOR",
+    "LEG_ROLES",
+    "WRENCH_COMPONENTS",
+    "Motor",
+    "Robot",
+    "discover_legs",
+    "model_base",
+    "repository_root",
+]
 
 BASES = ("paper", "free_flyer", "fixed")
 CONTACT_MODELS = ("point", "paper", "flat")
+
+#: Names of the six components of a per-leg floor wrench ``[fx, fy, fz, mx, my, mz]`` (forces [N]
+#: then moments [N·m], world-aligned axes at the sole centre); the indices below refer to them.
+WRENCH_COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
 
 #: Wrench components ``[fx, fy, fz, mx, my, mz]`` (indices) that each contact model constrains.
 CONTACT_COMPONENTS: dict[str, tuple[int, ...]] = {
@@ -37,14 +81,21 @@ CONTACT_COMPONENTS: dict[str, tuple[int, ...]] = {
     "flat": (0, 1, 2, 3, 4, 5),
 }
 
+#: Leg roles of a quadruped found by :func:`discover_legs`, in the project's leg order:
+#: fore-right, hind-right, fore-left, hind-left.
+LEG_ROLES = ("FR", "HR", "FL", "HL")
+
 #: Motor parameters used when a URDF has no transmission for a joint (assumed: they make the
 #: Joule objective of eq. 21 proportional to the torque objective of eq. 26).
 DEFAULT_MOTOR = MotorSpec(resistance=1.0, gear_ratio=1.0, torque_constant=1.0, assumed=True)
 
-
-def repository_root() -> Path:
-    """The repository root (the folder that holds ``urdf/`` and ``quadruped_dyn/``)."""
-    return Path(__file__).resolve().parent.parent
+_PAPER_BASE_JOINTS = (
+    "JointModelPX",
+    "JointModelPY",
+    "JointModelPZ",
+    "JointModelRX",
+    "JointModelRY",
+)
 
 
 @dataclass(frozen=True)
@@ -69,7 +120,7 @@ class Motor:
         return self.resistance / (self.gear_ratio * self.torque_constant) ** 2
 
 
-def _base_joint(base: str):
+def _base_joint(base: str) -> pin.JointModelComposite | pin.JointModelFreeFlyer | None:
     if base == "paper":
         comp = pin.JointModelComposite()
         comp.addJoint(pin.JointModelPX())
@@ -83,46 +134,205 @@ def _base_joint(base: str):
     return None
 
 
+def _check_base(base: object) -> str:
+    if base not in BASES:
+        raise InvalidInput("base", f"{base!r}; valid: {', '.join(BASES)}")
+    return str(base)
+
+
+def model_base(model: pin.Model) -> str:
+    """The base of a Pinocchio model, read from its root joint.
+
+    ``"free_flyer"`` when joint 1 is a ``JointModelFreeFlyer`` carrying the rest of the tree,
+    ``"paper"`` when it is the composite PX, PY, PZ, RX, RY (identity placements) that
+    :meth:`Robot.from_urdf` builds, ``"fixed"`` when the body is welded to the world (several
+    joints hang from the universe, or the only one has a single DoF).
+
+    Args:
+        model: The model.
+
+    Returns:
+        ``"paper"``, ``"free_flyer"`` or ``"fixed"``.
+
+    Raises:
+        InvalidInput: The root joint is some other multi-DoF joint (planar, spherical, ...).
+    """
+    roots = [j for j in range(1, model.njoints) if model.parents[j] == 0]
+    if len(roots) != 1 or model.joints[roots[0]].nv <= 1:
+        return "fixed"
+    joint = model.joints[roots[0]]
+    kind = joint.shortname()
+    if kind == "JointModelFreeFlyer":
+        return "free_flyer"
+    if kind == "JointModelComposite":
+        comp = joint.extract()
+        kinds = tuple(j.shortname() for j in comp.joints)
+        if kinds == _PAPER_BASE_JOINTS and all(p.isIdentity() for p in comp.jointPlacements):
+            return "paper"
+        kind = f"composite {kinds}"
+    raise InvalidInput(
+        "model",
+        f"root joint {model.names[roots[0]]!r} is a {kind}; valid bases: a JointModelFreeFlyer, "
+        "the paper's composite (PX, PY, PZ, RX, RY) or none (fixed)",
+    )
+
+
+def discover_legs(model: pin.Model, *, source: str = "model") -> dict[str, str]:
+    """Find a quadruped's four feet in a Pinocchio model.
+
+    The rule (also that of ``--robot path.urdf`` on the command line): the leg tips are the
+    model's four leaf joints (joints with no child joint); each foot is the frame attached to a
+    tip that lies farthest from that joint at the neutral configuration (the tip of the leg
+    chain); its role follows the foot's position at neutral, where the base is at the world
+    origin: fore (x > 0) or hind, right (y < 0) or left.
+
+    Args:
+        model: The model (any base).
+        source: What the model came from, for error messages (a file name, say).
+
+    Returns:
+        Role -> foot frame name, in the order of :data:`LEG_ROLES` (FR, HR, FL, HL).
+
+    Raises:
+        InvalidInput: Not four leaf joints, or two feet in the same quadrant.
+    """
+    parents = {model.parents[j] for j in range(1, model.njoints)}
+    leaves = [j for j in range(1, model.njoints) if j not in parents]
+    if len(leaves) != 4:
+        raise InvalidInput(
+            "legs",
+            f"{source}: found {len(leaves)} leg tips ({[model.names[j] for j in leaves]}); a "
+            "quadruped has 4: give legs={role: foot frame} explicitly",
+        )
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    feet: dict[str, str] = {}
+    for j in leaves:
+        frames = [f for f in range(model.nframes) if model.frames[f].parentJoint == j]
+        far = max(
+            frames,
+            key=lambda f, j=j: np.linalg.norm(data.oMf[f].translation - data.oMi[j].translation),
+        )
+        p = data.oMf[far].translation
+        role = ("F" if p[0] > 0 else "H") + ("R" if p[1] < 0 else "L")
+        if role in feet:
+            raise InvalidInput(
+                "legs",
+                f"{source}: feet {feet[role]!r} and {model.frames[far].name!r} are both in the "
+                f"{role} quadrant at the neutral configuration; give legs explicitly",
+            )
+        feet[role] = model.frames[far].name
+    return {role: feet[role] for role in LEG_ROLES}
+
+
+def _readonly(arr: np.ndarray) -> np.ndarray:
+    arr.setflags(write=False)
+    return arr
+
+
+def _geometry_pair(
+    geometry_models: object,
+) -> tuple[pin.GeometryModel | None, pin.GeometryModel | None]:
+    """Check ``(collision_model, visual_model)`` (entries may be None)."""
+    if geometry_models is None:
+        return None, None
+    if not isinstance(geometry_models, tuple | list) or len(geometry_models) != 2:
+        raise InvalidInput(
+            "geometry_models",
+            "expected a pair (collision_model, visual_model), entries may be None",
+        )
+    for role, gm in zip(("collision", "visual"), geometry_models, strict=True):
+        if gm is not None and not isinstance(gm, pin.GeometryModel):
+            raise InvalidInput(
+                "geometry_models",
+                f"{role} model is a {type(gm).__name__}; expected a pin.GeometryModel or None",
+            )
+    return geometry_models[0], geometry_models[1]
+
+
 class Robot:
     """A legged robot: Pinocchio model, legs, foot frames, actuated joints, motors and limits.
 
-    Build it with :meth:`from_urdf` or :meth:`collie2`; the constructor is not meant to be called
-    directly.
+    Build it with :meth:`from_urdf`, :meth:`from_model`, :meth:`from_robot_wrapper`,
+    :meth:`from_mjcf` or :meth:`collie2`; the constructor is not meant to be called directly. A
+    robot is immutable once built (assigning an attribute raises ``FrozenInstanceError``).
 
     Attributes:
         name: Robot name.
-        urdf_path: The URDF file it was built from.
+        urdf_path: The URDF file it was built from, or None (built from a model or an MJCF).
+        mjcf_path: The MJCF file it was built from, or None.
         base: ``"paper"``, ``"free_flyer"`` or ``"fixed"``.
-        model: The Pinocchio model (do not modify).
+        model: The Pinocchio model (owned by the robot: do not modify).
         legs: Leg names, in the order used for per-leg arrays (e.g. wrench, contact).
         foot_frames: Foot frame name per leg (same order as ``legs``).
         foot_frame_ids: Pinocchio frame ids of the feet, same order.
-        leg_joints: Per leg, the names of its joints from the body to the foot.
+        leg_joints: Per leg, the names of its joints from the body to the foot (read-only map).
         actuated_joints: Names of the actuated joints; the order of the torque vector ``u`` (k,).
         actuated_v_idx: Velocity indices of the actuated joints, shape (k,).
+        actuated_q_idx: Configuration indices of the actuated joints, shape (k,).
         contact_model: Default contact model, ``"point"``, ``"paper"`` or ``"flat"``.
         sole: Sole half-lengths ``(hx, hy)`` [m] along the foot's x and y, or None (point feet).
         motors: One :class:`Motor` per actuated joint.
-        torque_limits: Joint torque limits [N·m], shape (k,), from the URDF ``effort``.
+        torque_limits: Joint torque limits [N·m], shape (k,): the description's ``effort`` (URDF)
+            or ``actuatorfrcrange`` (MJCF), or the override given at construction; the model's
+            ``effortLimit`` holds the same values.
+        joule_weights: ``R / (G K)²`` per actuated joint [W/(N·m)²], shape (k,) (eq. 21).
+        knee_forward: Per leg, whether its knee bends forward (read-only map; may be empty).
+        package_dirs: Folders in which the URDF's ``package://`` URIs resolve.
+        C: Actuation matrix (eq. 2), shape (nv, k): ``C[actuated_v_idx[i], i] = 1``.
     """
 
     def __init__(
         self,
         *,
         name: str,
-        urdf_path: Path,
         base: str,
         model: pin.Model,
         legs: Mapping[str, str],
-        contact_model: str,
-        sole: tuple[float, float] | None,
-        motors: Mapping[str, MotorSpec],
-        package_dirs: Sequence[str] = (),
+        contact_model: str = "point",
+        sole: tuple[float, float] | None = None,
+        motors: Mapping[str, MotorSpec] | None = None,
+        torque_limits: Mapping[str, float] | None = None,
+        motor_overrides: Mapping[str, MotorSpec | Motor] | None = None,
+        package_dirs: Sequence[str | Path] = (),
         knee_forward: Mapping[str, bool] | None = None,
+        urdf_path: str | Path | None = None,
+        mjcf_path: str | Path | None = None,
+        collision_model: pin.GeometryModel | None = None,
+        visual_model: pin.GeometryModel | None = None,
     ):
+        """Assemble a robot from a built model (use the ``from_*`` class methods).
+
+        Args:
+            name: Robot name.
+            base: ``"paper"``, ``"free_flyer"`` or ``"fixed"``, as the model's root joint.
+            model: The Pinocchio model; the robot owns it from now on (its ``effortLimit`` is
+                set from ``torque_limits``), so pass a model nobody else holds.
+            legs: Leg name -> foot frame name, in leg order.
+            contact_model: ``"point"``, ``"paper"`` or ``"flat"``.
+            sole: Sole half-lengths ``(hx, hy)`` [m], needed by ``"paper"`` and ``"flat"``.
+            motors: Motor parameters read from the description (joint -> spec; joints that are
+                not actuated are ignored); other actuated joints get :data:`DEFAULT_MOTOR`.
+            torque_limits: Joint name -> torque limit [N·m] replacing the description's effort.
+            motor_overrides: Joint name -> motor replacing the description's (or the default).
+            package_dirs: Folders in which ``package://`` URIs resolve (URDF geometry only).
+            knee_forward: Per leg, True when the knee bends forward (inverse kinematics seed).
+            urdf_path: The URDF file the model was built from, if any.
+            mjcf_path: The MJCF file the model was built from, if any.
+            collision_model: Collision geometry of the model, if given (else read from the file).
+            visual_model: Visual geometry of the model, if given (else read from the file).
+
+        Raises:
+            InvalidInput: Unknown contact model, bad sole, legs that are not serial chains, a
+                torque limit that is not finite and > 0, a massless moving chain (model only).
+            UnknownFrame: A foot frame that is not in the model (the message lists the frames).
+            UnknownJoint: An override names a joint that is not actuated.
+            InvalidURDF: The URDF's mass matrix is not positive definite (InvalidMJCF for MJCF).
+        """
         self.name = name
-        self.urdf_path = Path(urdf_path)
-        self.base = base
+        self.urdf_path = Path(urdf_path) if urdf_path is not None else None
+        self.mjcf_path = Path(mjcf_path) if mjcf_path is not None else None
+        self.base = _check_base(base)
         self.model = model
         self.package_dirs = tuple(str(p) for p in package_dirs)
         if contact_model not in CONTACT_MODELS:
@@ -148,7 +358,7 @@ class Robot:
         self.foot_frame_ids: tuple[int, ...] = tuple(ids)
         # Leg chains: the moving joints that support each foot frame, body to foot.
         base_joints = {1} if base != "fixed" else set()
-        self.leg_joints: dict[str, tuple[str, ...]] = {}
+        leg_joints: dict[str, tuple[str, ...]] = {}
         self._leg_joint_ids: dict[str, tuple[int, ...]] = {}
         seen: dict[int, str] = {}
         for leg, fid in zip(self.legs, self.foot_frame_ids, strict=True):
@@ -165,7 +375,8 @@ class Robot:
                     )
                 seen[j] = leg
             self._leg_joint_ids[leg] = tuple(chain)
-            self.leg_joints[leg] = tuple(model.names[j] for j in chain)
+            leg_joints[leg] = tuple(model.names[j] for j in chain)
+        self.leg_joints: Mapping[str, tuple[str, ...]] = MappingProxyType(leg_joints)
         others = [
             j
             for j in range(1, model.njoints)
@@ -175,34 +386,60 @@ class Robot:
         for j in act_ids:
             if model.joints[j].nv != 1:
                 raise InvalidInput(
-                    "urdf", f"joint {model.names[j]} has {model.joints[j].nv} DoF; legs need 1-DoF"
+                    "model", f"joint {model.names[j]} has {model.joints[j].nv} DoF; legs need 1-DoF"
                 )
         self.actuated_joints: tuple[str, ...] = tuple(model.names[j] for j in act_ids)
         self._actuated_joint_ids = tuple(act_ids)
-        self.actuated_v_idx = np.array([model.joints[j].idx_v for j in act_ids], dtype=int)
-        self.actuated_q_idx = np.array([model.joints[j].idx_q for j in act_ids], dtype=int)
-        self.torque_limits = np.array(model.effortLimit)[self.actuated_v_idx].astype(float)
+        self.actuated_v_idx = _readonly(np.array([model.joints[j].idx_v for j in act_ids], int))
+        self.actuated_q_idx = _readonly(np.array([model.joints[j].idx_q for j in act_ids], int))
+        for given in (torque_limits, motor_overrides):
+            for joint in given or {}:
+                if joint not in self.actuated_joints:
+                    raise UnknownJoint(joint, self.actuated_joints)
+        effort = np.array(model.effortLimit, dtype=float)
+        for joint, value in (torque_limits or {}).items():
+            limit = float(value)
+            if not (np.isfinite(limit) and limit > 0.0):
+                raise InvalidInput("torque_limits", f"{joint}: {value!r} N·m; must be finite, > 0")
+            effort[self.actuated_v_idx[self.actuated_joints.index(joint)]] = limit
+        if torque_limits:
+            model.effortLimit = effort
+        self.torque_limits = _readonly(effort[self.actuated_v_idx].copy())
+        specs = {**(motors or {}), **(motor_overrides or {})}
         self.motors: tuple[Motor, ...] = tuple(
-            Motor(**vars(motors.get(name, DEFAULT_MOTOR))) for name in self.actuated_joints
+            Motor(**vars(specs.get(name, DEFAULT_MOTOR))) for name in self.actuated_joints
         )
-        self.knee_forward = dict(knee_forward or {})
+        self.joule_weights = _readonly(np.array([m.joule_weight for m in self.motors]))
+        self.knee_forward: Mapping[str, bool] = MappingProxyType(dict(knee_forward or {}))
         self.n_base_v = model.nv - len(act_ids) if base != "fixed" else 0
         C = np.zeros((model.nv, len(act_ids)))
         C[self.actuated_v_idx, np.arange(len(act_ids))] = 1.0
-        C.setflags(write=False)
-        self.C = C
-        self.joule_weights = np.array([m.joule_weight for m in self.motors])
+        self.C = _readonly(C)
         self._leg_v_idx = {
-            leg: np.array([model.joints[j].idx_v for j in self._leg_joint_ids[leg]], dtype=int)
+            leg: _readonly(
+                np.array([model.joints[j].idx_v for j in self._leg_joint_ids[leg]], dtype=int)
+            )
             for leg in self.legs
         }
         self._leg_u_idx = {}
         pos = 0
         for leg in self.legs:
             n = len(self._leg_joint_ids[leg])
-            self._leg_u_idx[leg] = np.arange(pos, pos + n)
+            self._leg_u_idx[leg] = _readonly(np.arange(pos, pos + n))
             pos += n
+        self._collision_model = collision_model.clone() if collision_model is not None else None
+        self._visual_model = visual_model.clone() if visual_model is not None else None
         self.data = model.createData()
+        self._check_mass_matrix()
+        self._frozen = True
+
+    def __setattr__(self, name: str, value: object) -> None:
+        if getattr(self, "_frozen", False):
+            raise FrozenInstanceError(
+                f"cannot assign to Robot.{name}: a robot is complete when built; pass the value "
+                "to its constructor (Robot.from_urdf, from_model, ...)"
+            )
+        super().__setattr__(name, value)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -210,19 +447,22 @@ class Robot:
         cls,
         path: str | Path,
         *,
-        legs: Mapping[str, str],
+        legs: Mapping[str, str] | None = None,
         base: str = "free_flyer",
         contact_model: str = "point",
         sole: tuple[float, float] | None = None,
         package_dirs: Sequence[str | Path] = (),
         name: str | None = None,
         knee_forward: Mapping[str, bool] | None = None,
+        torque_limits: Mapping[str, float] | None = None,
+        motors: Mapping[str, MotorSpec | Motor] | None = None,
     ) -> Robot:
         """Build a robot from a URDF file.
 
         Args:
             path: The URDF file.
-            legs: Leg name -> foot frame name (a URDF link or joint name), in leg order.
+            legs: Leg name -> foot frame name (a URDF link or joint name), in leg order. Default:
+                a quadruped's feet found by :func:`discover_legs` (roles FR, HR, FL, HL).
             base: ``"paper"``, ``"free_flyer"`` or ``"fixed"`` (DESIGN.md section 3).
             contact_model: ``"point"`` (3 force rows per stance leg), ``"paper"`` (5 rows, m = 5
                 per leg as the paper) or ``"flat"`` (6 rows).
@@ -232,17 +472,22 @@ class Robot:
             name: Robot name (default: the file's stem).
             knee_forward: Per leg, True when the knee bends forward (knee ahead of the hip-foot
                 line); used by inverse kinematics. Default: planners choose per robot.
+            torque_limits: Joint name -> torque limit [N·m] replacing the URDF's ``effort`` (for
+                placeholders; the model's ``effortLimit`` gets the same value).
+            motors: Joint name -> motor parameters replacing the URDF transmission's (or the
+                default :data:`DEFAULT_MOTOR`).
 
         Returns:
             The robot.
 
         Raises:
             InvalidURDF: Missing, unreadable, malformed, unsafe or physically invalid file.
-            InvalidInput: Unknown base or contact model, bad sole, legs that are not serial chains.
+            InvalidInput: Unknown base or contact model, bad sole, legs that are not serial
+                chains, no four leg tips to discover, a non-positive torque limit.
             UnknownFrame: A foot frame that is not in the model (the message lists the frames).
+            UnknownJoint: An override names a joint that is not actuated.
         """
-        if base not in BASES:
-            raise InvalidInput("base", f"{base!r}; valid: {', '.join(BASES)}")
+        _check_base(base)
         desc = read_urdf(path)
         root = _base_joint(base)
         try:
@@ -254,20 +499,203 @@ class Robot:
             raise InvalidURDF(str(path), f"Pinocchio could not build a model: {exc}") from exc
         if base != "fixed":
             model.names[1] = "base"
-        robot = cls(
+        if legs is None:
+            legs = discover_legs(model, source=str(path))
+        return cls(
             name=name or Path(path).stem,
-            urdf_path=Path(path),
             base=base,
             model=model,
             legs=legs,
             contact_model=contact_model,
             sole=sole,
             motors=desc.motors,
-            package_dirs=[str(p) for p in package_dirs],
+            torque_limits=torque_limits,
+            motor_overrides=motors,
+            package_dirs=package_dirs,
             knee_forward=knee_forward,
+            urdf_path=Path(path),
         )
-        robot._check_mass_matrix()
-        return robot
+
+    @classmethod
+    def from_model(
+        cls,
+        model: pin.Model,
+        *,
+        legs: Mapping[str, str] | None = None,
+        geometry_models: tuple[pin.GeometryModel | None, pin.GeometryModel | None] | None = None,
+        base: str | None = None,
+        contact_model: str = "point",
+        sole: tuple[float, float] | None = None,
+        name: str | None = None,
+        knee_forward: Mapping[str, bool] | None = None,
+        torque_limits: Mapping[str, float] | None = None,
+        motors: Mapping[str, MotorSpec | Motor] | None = None,
+    ) -> Robot:
+        """Build a robot from a Pinocchio model (a copy is taken; the caller's is not changed).
+
+        Args:
+            model: The ``pin.Model``. Its root joint gives the base (:func:`model_base`): a
+                FreeFlyer, the paper's composite PX, PY, PZ, RX, RY, or none (fixed).
+            legs: Leg name -> foot frame name, in leg order. Default: a quadruped's feet found
+                by :func:`discover_legs` (roles FR, HR, FL, HL).
+            geometry_models: ``(collision_model, visual_model)`` of the model (either may be
+                None); copied. Used by :meth:`geometry_model`, :meth:`to_robot_wrapper` and the
+                viewer.
+            base: The expected base (``"paper"``, ``"free_flyer"`` or ``"fixed"``), checked
+                against the model's root joint; None (default) accepts the model's.
+            contact_model: ``"point"``, ``"paper"`` or ``"flat"`` (see :meth:`from_urdf`).
+            sole: Sole half-lengths ``(hx, hy)`` [m] (``"paper"`` and ``"flat"`` need them).
+            name: Robot name (default: ``model.name``, else ``"robot"``).
+            knee_forward: Per leg, True when the knee bends forward.
+            torque_limits: Joint name -> torque limit [N·m] replacing ``model.effortLimit``.
+            motors: Joint name -> motor parameters (default :data:`DEFAULT_MOTOR`, assumed).
+
+        Returns:
+            The robot (``urdf_path`` and ``mjcf_path`` None).
+
+        Raises:
+            InvalidInput: Not a ``pin.Model``, a base that is not the model's, an unsupported
+                root joint, no four leg tips to discover, bad geometry models, and the checks of
+                :meth:`from_urdf` (legs, sole, contact model, limits, positive definite mass
+                matrix).
+            UnknownFrame: A foot frame that is not in the model.
+            UnknownJoint: An override names a joint that is not actuated.
+        """
+        if not isinstance(model, pin.Model):
+            raise InvalidInput("model", f"got {type(model).__name__}; expected a pinocchio.Model")
+        found = model_base(model)
+        if base is not None and _check_base(base) != found:
+            raise InvalidInput(
+                "base",
+                f"{base!r}, but the model's root joint makes it {found!r}; build the model with "
+                f"the root joint you want (e.g. Robot.from_urdf(path, base={base!r}))",
+            )
+        collision, visual = _geometry_pair(geometry_models)
+        model = pin.Model(model)
+        if found != "fixed":
+            model.names[1] = "base"
+        label = f"model {model.name!r}" if model.name else "model"
+        if legs is None:
+            legs = discover_legs(model, source=label)
+        return cls(
+            name=name or model.name or "robot",
+            base=found,
+            model=model,
+            legs=legs,
+            contact_model=contact_model,
+            sole=sole,
+            torque_limits=torque_limits,
+            motor_overrides=motors,
+            knee_forward=knee_forward,
+            collision_model=collision,
+            visual_model=visual,
+        )
+
+    @classmethod
+    def from_robot_wrapper(cls, robot_wrapper: pin.RobotWrapper, **kwargs: object) -> Robot:
+        """Build a robot from a ``pin.RobotWrapper``: its model and its geometry models.
+
+        Args:
+            robot_wrapper: The wrapper (``model``, ``collision_model``, ``visual_model``).
+            **kwargs: The keyword arguments of :meth:`from_model` except ``geometry_models``.
+
+        Returns:
+            The robot.
+
+        Raises:
+            InvalidInput: Not a ``pin.RobotWrapper``, ``geometry_models`` given, and the errors of
+                :meth:`from_model`.
+        """
+        if not isinstance(robot_wrapper, pin.RobotWrapper):
+            raise InvalidInput(
+                "robot_wrapper",
+                f"got {type(robot_wrapper).__name__}; expected a pinocchio.RobotWrapper",
+            )
+        if "geometry_models" in kwargs:
+            raise InvalidInput(
+                "geometry_models", "taken from the RobotWrapper; use Robot.from_model to pass them"
+            )
+        geometry = (robot_wrapper.collision_model, robot_wrapper.visual_model)
+        return cls.from_model(robot_wrapper.model, geometry_models=geometry, **kwargs)  # type: ignore[arg-type]
+
+    @classmethod
+    def from_mjcf(
+        cls,
+        path: str | Path,
+        *,
+        legs: Mapping[str, str] | None = None,
+        base: str = "free_flyer",
+        contact_model: str = "point",
+        sole: tuple[float, float] | None = None,
+        name: str | None = None,
+        knee_forward: Mapping[str, bool] | None = None,
+        torque_limits: Mapping[str, float] | None = None,
+        motors: Mapping[str, MotorSpec | Motor] | None = None,
+    ) -> Robot:
+        """Build a robot from an MJCF (MuJoCo XML) file, through Pinocchio's MJCF parser.
+
+        The file (and its includes) is first checked for safety (:func:`~quadruped_dyn.urdf_io.
+        check_mjcf`). Pinocchio reads bodies, joints (``range`` -> position limits,
+        ``actuatorfrcrange`` -> ``effortLimit``) and inertials; a body without a joint is a fixed
+        frame (a foot, say). MJCF has no motor resistance or torque constant: every joint gets
+        :data:`DEFAULT_MOTOR` unless ``motors`` says otherwise. A joint without
+        ``actuatorfrcrange`` has no torque limit (``effortLimit`` is Pinocchio's default, the
+        largest float); give ``torque_limits`` for those.
+
+        Args:
+            path: The MJCF file.
+            legs: Leg name -> foot frame name (an MJCF body name), in leg order. Default: a
+                quadruped's feet found by :func:`discover_legs`.
+            base: ``"free_flyer"`` (default), ``"paper"`` or ``"fixed"``: the root joint added to
+                the root body. When the root body has its own ``<freejoint/>``, only
+                ``"free_flyer"`` fits and the file's joint is used.
+            contact_model: ``"point"``, ``"paper"`` or ``"flat"`` (see :meth:`from_urdf`).
+            sole: Sole half-lengths ``(hx, hy)`` [m] (``"paper"`` and ``"flat"`` need them).
+            name: Robot name (default: the file's stem).
+            knee_forward: Per leg, True when the knee bends forward.
+            torque_limits: Joint name -> torque limit [N·m] replacing the file's.
+            motors: Joint name -> motor parameters (default :data:`DEFAULT_MOTOR`, assumed).
+
+        Returns:
+            The robot (``mjcf_path`` set).
+
+        Raises:
+            InvalidMJCF: Missing, unreadable, unsafe or malformed file, not an MJCF (a URDF,
+                say), a file Pinocchio cannot parse, a mass matrix that is not positive definite.
+            InvalidInput: Unknown base, or one the file's free joint excludes, and the checks of
+                :meth:`from_urdf`.
+            UnknownFrame: A foot frame that is not in the model.
+        """
+        _check_base(base)
+        p = check_mjcf(path)
+        try:
+            model = pin.buildModelFromMJCF(str(p))
+            own = model_base(model)
+            if own == "fixed" and base != "fixed":
+                root = pin.JointModel(_base_joint(base))
+                model = pin.buildModelFromMJCFAndRootJoint(str(p), root, "base")
+        except (RuntimeError, ValueError) as exc:  # pinocchio's own parse errors
+            raise InvalidMJCF(str(path), f"Pinocchio could not build a model: {exc}") from exc
+        if own != "fixed" and own != base:
+            raise InvalidInput(
+                "base", f"{base!r}, but the MJCF's root body has a free joint: use 'free_flyer'"
+            )
+        if base != "fixed":
+            model.names[1] = "base"
+        if legs is None:
+            legs = discover_legs(model, source=str(path))
+        return cls(
+            name=name or Path(path).stem,
+            base=base,
+            model=model,
+            legs=legs,
+            contact_model=contact_model,
+            sole=sole,
+            torque_limits=torque_limits,
+            motor_overrides=motors,
+            knee_forward=knee_forward,
+            mjcf_path=p,
+        )
 
     @classmethod
     def collie2(cls, *, base: str = "paper", contact_model: str = "paper") -> Robot:
@@ -278,11 +706,21 @@ class Robot:
             contact_model: ``"paper"`` (default, m = 5 per stance leg), ``"point"`` or ``"flat"``.
 
         Returns:
-            The robot, legs ``FR, HR, FL, HL`` with foot frames ``<LEG>_foot`` at the sole centres.
-        """
-        from quadruped_dyn.registry import get_robot_spec
+            The robot, legs ``FR, HR, FL, HL`` with foot frames ``<LEG>_foot`` at the sole centres,
+            motors from the URDF's transmissions, torque limits from its ``effort``.
 
-        return get_robot_spec("collie2").build(base=base, contact_model=contact_model)
+        Raises:
+            InvalidURDF: The shipped files are missing (a broken install).
+        """
+        return cls.from_urdf(
+            collie2_urdf_path(),
+            legs=COLLIE2_LEGS,
+            base=base,
+            contact_model=contact_model,
+            sole=collie2_sole(),
+            name="collie2",
+            knee_forward=COLLIE2_KNEE_FORWARD,
+        )
 
     def _check_mass_matrix(self) -> None:
         q = self.neutral()
@@ -290,11 +728,78 @@ class Robot:
         M = np.triu(M) + np.triu(M, 1).T
         w = np.linalg.eigvalsh(M)
         if not np.all(np.isfinite(w)) or w[0] <= 1e-12 * max(1.0, w[-1]):
-            raise InvalidURDF(
-                str(self.urdf_path),
+            problem = (
                 f"the mass matrix is not positive definite (smallest eigenvalue {w[0]:.3e}): a "
-                "moving link without mass or inertia",
+                "moving link without mass or inertia"
             )
+            if self.urdf_path is not None:
+                raise InvalidURDF(str(self.urdf_path), problem)
+            if self.mjcf_path is not None:
+                raise InvalidMJCF(str(self.mjcf_path), problem)
+            raise InvalidInput("model", problem)
+
+    # ------------------------------------------------------------------ interop
+    def geometry_model(
+        self, geom_type: pin.GeometryType = pin.GeometryType.VISUAL
+    ) -> pin.GeometryModel:
+        """The robot's collision or visual geometry, as a new ``pin.GeometryModel``.
+
+        From the geometry models given at construction (:meth:`from_model`), else read from the
+        URDF (``pin.buildGeomFromUrdf`` with :attr:`package_dirs`) or the MJCF
+        (``pin.buildGeomFromMJCF``); an empty model when there is none. Each call returns a new
+        object, so changing it does not change the robot.
+
+        Args:
+            geom_type: ``pin.GeometryType.VISUAL`` (default) or ``pin.GeometryType.COLLISION``.
+
+        Returns:
+            The geometry model; its objects' ``parentJoint`` refer to :attr:`model`.
+
+        Raises:
+            InvalidInput: ``geom_type`` is not a ``pin.GeometryType``.
+            InvalidURDF: Pinocchio cannot load the URDF's geometry (a mesh not found, say).
+            InvalidMJCF: Pinocchio cannot load the MJCF's geometry.
+        """
+        if not isinstance(geom_type, pin.GeometryType):
+            raise InvalidInput(
+                "geom_type", f"{geom_type!r}; valid: pin.GeometryType.VISUAL or .COLLISION"
+            )
+        stored = (
+            self._collision_model if geom_type == pin.GeometryType.COLLISION else self._visual_model
+        )
+        if stored is not None:
+            return stored.clone()
+        try:
+            if self.urdf_path is not None:
+                kwargs = {"package_dirs": list(self.package_dirs)} if self.package_dirs else {}
+                return pin.buildGeomFromUrdf(self.model, str(self.urdf_path), geom_type, **kwargs)
+            if self.mjcf_path is not None:
+                return pin.buildGeomFromMJCF(self.model, str(self.mjcf_path), geom_type)
+        except (RuntimeError, ValueError) as exc:
+            what = f"Pinocchio could not load the {geom_type.name.lower()} geometry: {exc}"
+            if self.urdf_path is not None:
+                raise InvalidURDF(str(self.urdf_path), what) from exc
+            raise InvalidMJCF(str(self.mjcf_path), what) from exc
+        return pin.GeometryModel()
+
+    def to_robot_wrapper(self) -> pin.RobotWrapper:
+        """A ``pin.RobotWrapper`` of this robot, for Pinocchio's own algorithms and viewers.
+
+        Its model is a copy of :attr:`model` (same joints, frames, inertias, limits, so
+        ``rw.mass(q)`` is the engine's A), with the collision and visual geometry of
+        :meth:`geometry_model`. Changing the wrapper does not change the robot.
+
+        Returns:
+            The wrapper.
+
+        Raises:
+            InvalidURDF: The URDF's geometry cannot be loaded (InvalidMJCF for an MJCF).
+        """
+        return pin.RobotWrapper(
+            pin.Model(self.model),
+            self.geometry_model(pin.GeometryType.COLLISION),
+            self.geometry_model(pin.GeometryType.VISUAL),
+        )
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -360,8 +865,6 @@ class Robot:
         Raises:
             UnknownJoint: No such joint.
         """
-        from quadruped_dyn.exceptions import UnknownJoint
-
         if not self.model.existJointName(name):
             raise UnknownJoint(name, list(self.model.names)[1:])
         return self.model.getJointId(name)

@@ -1,4 +1,4 @@
-"""Safe reading of robot descriptions (URDF).
+"""Safe reading of robot descriptions (URDF, and the safety part for MJCF).
 
 A URDF is untrusted input: it is read with :mod:`defusedxml` (no DTD entities, no external
 entities, so a "billion laughs" or an external-entity file is refused before anything expands), its
@@ -7,6 +7,9 @@ semi-definite inertia obeying the triangle inequality) before Pinocchio sees it.
 are read from standard ``<transmission>`` elements: ``<mechanicalReduction>`` is the gear ratio G
 and the project's ``<motor resistance="R" torque_constant="K"/>`` inside ``<actuator>`` gives the
 armature resistance R [Ω] and torque constant K [N·m/A] of eq. 21.
+
+An MJCF (MuJoCo XML) file is parsed by Pinocchio itself; :func:`check_mjcf` first reads it, and
+every file it includes, with the same safety rules.
 """
 
 from __future__ import annotations
@@ -14,18 +17,29 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from xml.etree.ElementTree import Element
 
 import defusedxml.ElementTree as SafeET
 import numpy as np
 from defusedxml import DefusedXmlException
 
-from quadruped_dyn.exceptions import InvalidURDF
+from quadruped_dyn.exceptions import InvalidMJCF, InvalidURDF
 
-__all__ = ["MAX_URDF_BYTES", "MotorSpec", "UrdfDescription", "read_urdf"]
+__all__ = [
+    "MAX_INCLUDES",
+    "MAX_URDF_BYTES",
+    "MotorSpec",
+    "UrdfDescription",
+    "check_mjcf",
+    "read_urdf",
+]
 
 #: Largest robot description accepted [bytes]. The largest robot URDF of example-robot-data is well
 #: under 1 MB; anything far beyond is not a robot description.
 MAX_URDF_BYTES = 8 * 1024 * 1024
+
+#: Largest number of files an MJCF may pull in with ``<include file="...">``.
+MAX_INCLUDES = 64
 
 #: Links lighter than this fraction of the robot's mass are exempt from the triangle inequality
 #: (placeholder links); their inertia is below any solver tolerance of the robot's dynamics.
@@ -81,6 +95,45 @@ def _float_attr(path: str, elem, attr: str, where: str, default: float | None = 
     return val
 
 
+def _read_xml(
+    path: str | Path, error: type[InvalidURDF] | type[InvalidMJCF]
+) -> tuple[Path, str, Element]:
+    """Read a robot description's XML safely; returns (path, text, root element).
+
+    Raises:
+        InvalidURDF | InvalidMJCF (``error``): Missing or unreadable file, too large, not UTF-8,
+            not XML, a DTD or entities.
+    """
+    p = Path(path)
+    spath = str(path)
+    if not p.exists():
+        raise error(spath, "no such file")
+    if not p.is_file():
+        raise error(spath, "not a regular file")
+    size = p.stat().st_size
+    if size > MAX_URDF_BYTES:
+        raise error(
+            spath, f"{size} bytes is far larger than a robot description (limit {MAX_URDF_BYTES})"
+        )
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise error(spath, f"cannot read: {exc.strerror or exc}") from exc
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(spath, f"not UTF-8 text ({exc.reason} at byte {exc.start})") from exc
+    try:
+        root = SafeET.fromstring(text, forbid_dtd=True)
+    except DefusedXmlException as exc:
+        raise error(
+            spath, f"refused unsafe XML ({type(exc).__name__}: DTDs and entities are not allowed)"
+        ) from exc
+    except SafeET.ParseError as exc:
+        raise error(spath, f"malformed XML: {exc}") from exc
+    return p, text, root
+
+
 def read_urdf(path: str | Path) -> UrdfDescription:
     """Read and check a URDF file.
 
@@ -96,35 +149,11 @@ def read_urdf(path: str | Path) -> UrdfDescription:
             semi-definite, or that violates the triangle inequality on a link heavier than
             :data:`NEGLIGIBLE_MASS_FRACTION` of the robot, non-finite numbers, bad motor data.
     """
-    p = Path(path)
+    p, text, root = _read_xml(path, InvalidURDF)
     spath = str(path)
-    if not p.exists():
-        raise InvalidURDF(spath, "no such file")
-    if not p.is_file():
-        raise InvalidURDF(spath, "not a regular file")
-    size = p.stat().st_size
-    if size > MAX_URDF_BYTES:
-        raise InvalidURDF(
-            spath, f"{size} bytes is far larger than a robot description (limit {MAX_URDF_BYTES})"
-        )
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise InvalidURDF(spath, f"cannot read: {exc.strerror or exc}") from exc
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise InvalidURDF(spath, f"not UTF-8 text ({exc.reason} at byte {exc.start})") from exc
-    try:
-        root = SafeET.fromstring(text, forbid_dtd=True)
-    except DefusedXmlException as exc:
-        raise InvalidURDF(
-            spath, f"refused unsafe XML ({type(exc).__name__}: DTDs and entities are not allowed)"
-        ) from exc
-    except SafeET.ParseError as exc:
-        raise InvalidURDF(spath, f"malformed XML: {exc}") from exc
     if root.tag != "robot":
-        raise InvalidURDF(spath, f"root element is <{root.tag}>, expected <robot>")
+        hint = "; an MJCF file: use Robot.from_mjcf" if root.tag == "mujoco" else ""
+        raise InvalidURDF(spath, f"root element is <{root.tag}>, expected <robot>{hint}")
     links = root.findall("link")
     if not links:
         raise InvalidURDF(spath, "no <link> element")
@@ -208,3 +237,45 @@ def _read_motors(path: str, root) -> dict[str, MotorSpec]:
             )
         motors[jname] = MotorSpec(resistance=resistance, gear_ratio=gear, torque_constant=kt)
     return motors
+
+
+def check_mjcf(path: str | Path) -> Path:
+    """Check that a file is a safe MJCF (MuJoCo XML) description before Pinocchio parses it.
+
+    The file and every file it includes (``<include file="...">``, relative to the including
+    file) are read like a URDF (:func:`read_urdf`: size bound, UTF-8, no DTD or entities); the
+    root element must be ``<mujoco>``. Physical checks are left to the model (the robot's mass
+    matrix must be positive definite).
+
+    Args:
+        path: The MJCF file.
+
+    Returns:
+        The file's path.
+
+    Raises:
+        InvalidMJCF: Missing or unreadable file, too large, not XML, a DTD or entities, a root
+            element other than ``<mujoco>`` (a URDF, say), a missing included file, or more than
+            :data:`MAX_INCLUDES` includes.
+    """
+    p, _, root = _read_xml(path, InvalidMJCF)
+    if root.tag != "mujoco":
+        hint = "; a URDF: use Robot.from_urdf" if root.tag == "robot" else ""
+        raise InvalidMJCF(str(path), f"root element is <{root.tag}>, expected <mujoco>{hint}")
+    todo = [(p, root)]
+    seen = {p.resolve()}
+    while todo:
+        parent, elem = todo.pop()
+        for inc in elem.iter("include"):
+            name = inc.get("file")
+            if not name:
+                raise InvalidMJCF(str(parent), "<include> without a file attribute")
+            child = (parent.parent / name).resolve()
+            if child in seen:
+                continue
+            seen.add(child)
+            if len(seen) > MAX_INCLUDES + 1:
+                raise InvalidMJCF(str(path), f"more than {MAX_INCLUDES} included files")
+            _, _, child_root = _read_xml(child, InvalidMJCF)
+            todo.append((child, child_root))
+    return p

@@ -3,8 +3,9 @@ r"""Meshcat visualisation of a robot and of a walk: robot, contact forces, frict
 Every function takes an existing :class:`meshcat.Visualizer` (``meshcat.Visualizer()`` starts a
 local zmq server on 127.0.0.1; :func:`local_viewer` starts one and stops it afterwards).
 
-* :class:`RobotVisual` (:func:`load_robot`) loads the robot's URDF visual geometry with Pinocchio
-  (``pin.buildGeomFromUrdf`` with ``robot.urdf_path`` and ``robot.package_dirs``; the meshes are
+* :class:`RobotVisual` (:func:`load_robot`) loads the robot's visual geometry
+  (:meth:`~quadruped_dyn.robot.Robot.geometry_model`: the models given to ``Robot.from_model``, or
+  read by Pinocchio from the URDF with ``robot.package_dirs``, or from the MJCF; the meshes are
   made by ``pinocchio.visualize.MeshcatVisualizer``) and places it at a configuration.
 * :func:`animate_trajectory` turns a :class:`~quadruped_dyn.trajectory.Trajectory` into a meshcat
   animation played in real time, with a time scrubber in the browser's control panel. It draws
@@ -183,7 +184,7 @@ class RobotVisual:
         robot: The robot.
         viewer: The meshcat visualizer.
         root: Scene path of the robot.
-        visual_model: Pinocchio visual geometry model (from the URDF).
+        visual_model: Pinocchio visual geometry model (``robot.geometry_model()``).
         joint_ids: Pinocchio ids of the joints that carry geometry.
         link_paths: Scene path of each of those joints' groups (same order).
     """
@@ -195,10 +196,7 @@ class RobotVisual:
         self.robot = robot
         self.viewer = viewer
         self.root = root
-        kwargs = {"package_dirs": list(robot.package_dirs)} if robot.package_dirs else {}
-        self.visual_model = pin.buildGeomFromUrdf(
-            robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL, **kwargs
-        )
+        self.visual_model = robot.geometry_model(pin.GeometryType.VISUAL)
         model = robot.model
         viz = _PathMeshcatVisualizer(model, None, self.visual_model)
         viz.initViewer(viewer=viewer)
@@ -257,7 +255,7 @@ def load_robot(viewer: meshcat.Visualizer, robot: Robot, *, root: str = "robot")
 
     Args:
         viewer: The meshcat visualizer.
-        robot: The robot (its ``urdf_path`` and ``package_dirs`` locate the geometry).
+        robot: The robot (:meth:`~quadruped_dyn.robot.Robot.geometry_model` gives the geometry).
         root: Scene path under which the robot is drawn (replaced if it exists).
 
     Returns:
