@@ -183,8 +183,9 @@ def discover_legs(model: pin.Model, *, source: str = "model") -> dict[str, str]:
     The rule (also that of ``--robot path.urdf`` on the command line): the leg tips are the
     model's four leaf joints (joints with no child joint); each foot is the frame attached to a
     tip that lies farthest from that joint at the neutral configuration (the tip of the leg
-    chain); its role follows the foot's position at neutral, where the base is at the world
-    origin: fore (x > 0) or hind, right (y < 0) or left.
+    chain; between frames at the same place, the body frame, i.e. the URDF link or MJCF body,
+    rather than the fixed joint that carries it); its role follows the foot's position at
+    neutral, where the base is at the world origin: fore (x > 0) or hind, right (y < 0) or left.
 
     Args:
         model: The model (any base).
@@ -208,10 +209,14 @@ def discover_legs(model: pin.Model, *, source: str = "model") -> dict[str, str]:
     pin.framesForwardKinematics(model, data, pin.neutral(model))
     feet: dict[str, str] = {}
     for j in leaves:
-        frames = [f for f in range(model.nframes) if model.frames[f].parentJoint == j]
+        origin = data.oMi[j].translation
+        # farthest frame on the tip joint; between frames at one place, the link (BODY) frame
         far = max(
-            frames,
-            key=lambda f, j=j: np.linalg.norm(data.oMf[f].translation - data.oMi[j].translation),
+            (f for f in range(model.nframes) if model.frames[f].parentJoint == j),
+            key=lambda f: (
+                float(np.linalg.norm(data.oMf[f].translation - origin)),
+                model.frames[f].type == pin.FrameType.BODY,
+            ),
         )
         p = data.oMf[far].translation
         role = ("F" if p[0] > 0 else "H") + ("R" if p[1] < 0 else "L")
@@ -223,6 +228,14 @@ def discover_legs(model: pin.Model, *, source: str = "model") -> dict[str, str]:
             )
         feet[role] = model.frames[far].name
     return {role: feet[role] for role in LEG_ROLES}
+
+
+def _one_line(exc: Exception) -> str:
+    """Pinocchio's error text on one line: its ``message:`` part, without the C++ location."""
+    text = str(exc)
+    if "message:" in text:
+        text = text.split("message:", 1)[1]
+    return " ".join(text.split())
 
 
 def _readonly(arr: np.ndarray) -> np.ndarray:
@@ -496,7 +509,9 @@ class Robot:
             else:
                 model = pin.buildModelFromXML(desc.xml, root)
         except (RuntimeError, ValueError) as exc:  # pinocchio's own parse errors
-            raise InvalidURDF(str(path), f"Pinocchio could not build a model: {exc}") from exc
+            raise InvalidURDF(
+                str(path), f"Pinocchio could not build a model: {_one_line(exc)}"
+            ) from exc
         if base != "fixed":
             model.names[1] = "base"
         if legs is None:
@@ -675,7 +690,9 @@ class Robot:
                 root = pin.JointModel(_base_joint(base))
                 model = pin.buildModelFromMJCFAndRootJoint(str(p), root, "base")
         except (RuntimeError, ValueError) as exc:  # pinocchio's own parse errors
-            raise InvalidMJCF(str(path), f"Pinocchio could not build a model: {exc}") from exc
+            raise InvalidMJCF(
+                str(path), f"Pinocchio could not build a model: {_one_line(exc)}"
+            ) from exc
         if own != "fixed" and own != base:
             raise InvalidInput(
                 "base", f"{base!r}, but the MJCF's root body has a free joint: use 'free_flyer'"
@@ -776,7 +793,8 @@ class Robot:
             if self.mjcf_path is not None:
                 return pin.buildGeomFromMJCF(self.model, str(self.mjcf_path), geom_type)
         except (RuntimeError, ValueError) as exc:
-            what = f"Pinocchio could not load the {geom_type.name.lower()} geometry: {exc}"
+            what = f"Pinocchio could not load the {geom_type.name.lower()} geometry: "
+            what += _one_line(exc)
             if self.urdf_path is not None:
                 raise InvalidURDF(str(self.urdf_path), what) from exc
             raise InvalidMJCF(str(self.mjcf_path), what) from exc
