@@ -34,6 +34,7 @@ __all__ = [
 ]
 
 CONDITIONS = ("unilateral", "friction", "cop_x", "cop_y", "torque_limit", "dynamics")
+_UNITS = {"unilateral": "N", "friction": "N", "cop_x": "N·m", "cop_y": "N·m", "torque_limit": "N·m"}
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,15 @@ class Violation:
     leg: str
     value: float
     joint: str = ""
+
+    @property
+    def unit(self) -> str:
+        """Unit of :attr:`value`.
+
+        ``"N"`` (unilateral, friction), ``"N·m"`` (centre of pressure, torque limit) or
+        ``"N, N·m"`` (dynamics: a residual of eq. 3 mixes both).
+        """
+        return _UNITS.get(self.condition, "N, N·m")
 
     def __str__(self) -> str:
         where = f" leg {self.leg}" if self.leg else ""

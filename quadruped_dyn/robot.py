@@ -5,7 +5,7 @@ are constructor arguments) and never changes afterwards: its attributes cannot b
 its arrays are read-only. Ways to get one (docs/robots.md):
 
 * :meth:`Robot.from_urdf`: a URDF, read safely (:mod:`quadruped_dyn.urdf_io`), with one of the
-  bases of DESIGN.md section 3:
+  bases (docs/robots.md):
 
   * ``"paper"``: the paper's base coordinates x, y, z, roll φ1, pitch φ2 (Pinocchio composite
     joint PX, PY, PZ, RX, RY; nq = nv = 5 + joints), n = 25 for Collie-2 as in the paper;

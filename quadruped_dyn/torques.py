@@ -21,11 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadruped_dyn.contact import ContactSettings
+from quadruped_dyn.contact import ContactSettings, Violation
 from quadruped_dyn.dynamics import compute_terms, compute_trajectory_terms
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.projection import compute_projection
-from quadruped_dyn.robot import Robot
+from quadruped_dyn.robot import WRENCH_COMPONENTS, Robot
 from quadruped_dyn.solvers import (
     LagrangeSolver,
     ProxQPSolver,
@@ -38,6 +38,14 @@ from quadruped_dyn.solvers import (
 from quadruped_dyn.solvers.wrench import solve_wrench_batch
 
 __all__ = ["SequenceSolution", "solve_sequence", "solve_torques"]
+
+
+def _wrench_by_leg(wrench: np.ndarray, legs: Sequence[str]) -> dict[str, dict[str, np.ndarray]]:
+    """``wrench`` (N, L, 6) by leg name and component name, copies of shape (N,)."""
+    return {
+        leg: {c: wrench[:, j, i].copy() for i, c in enumerate(WRENCH_COMPONENTS)}
+        for j, leg in enumerate(legs)
+    }
 
 
 def _settings(settings: ContactSettings | None, mu: float | None) -> ContactSettings:
@@ -109,6 +117,8 @@ class SequenceSolution:
         wrench_closest: The wrenches of ``u_closest``, shape (N, L, 6).
         feasible: Per sample, whether the torques are valid, shape (N,).
         solutions: The per-sample :class:`TorqueSolution` objects.
+        actuated_joints: Joint names of the columns of ``u`` (the robot's tuple, not a copy).
+        legs: Leg names of axis 1 of ``wrench`` (the robot's tuple).
     """
 
     u: np.ndarray
@@ -117,11 +127,59 @@ class SequenceSolution:
     wrench_closest: np.ndarray
     feasible: np.ndarray
     solutions: tuple[TorqueSolution, ...]
+    actuated_joints: tuple[str, ...]
+    legs: tuple[str, ...]
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples N."""
+        return int(self.u.shape[0])
 
     @property
     def all_feasible(self) -> bool:
         """True when every sample is solved."""
         return bool(np.all(self.feasible))
+
+    def torques_by_joint(self, *, closest: bool = False) -> dict[str, np.ndarray]:
+        """Torques [N·m] by actuated joint name, each of shape (N,) (copies).
+
+        Args:
+            closest: False (default): ``u``, NaN on infeasible samples; True: ``u_closest``, the
+                solver's torques on every sample (diagnosis only where infeasible).
+        """
+        u = self.u_closest if closest else self.u
+        return {joint: u[:, i].copy() for i, joint in enumerate(self.actuated_joints)}
+
+    def wrench_by_leg(self, *, closest: bool = False) -> dict[str, dict[str, np.ndarray]]:
+        """Floor wrench by leg and component (fx, fy, fz [N], mx, my, mz [N·m]), each (N,).
+
+        World-aligned axes at the sole centre; zeros while a leg swings; copies.
+
+        Args:
+            closest: False (default): ``wrench``, NaN on infeasible samples; True:
+                ``wrench_closest``.
+        """
+        w = self.wrench_closest if closest else self.wrench
+        return _wrench_by_leg(w, self.legs)
+
+    def worst_violation(self) -> tuple[int, Violation] | None:
+        """The largest violation over the samples, with its sample index, or None."""
+        found = [(i, v) for i, sol in enumerate(self.solutions) for v in sol.violations]
+        return max(found, key=lambda iv: iv[1].value) if found else None
+
+    def __repr__(self) -> str:
+        worst = self.worst_violation()
+        if worst is None:
+            worst_txt = "none"
+        else:
+            worst_txt = f"{worst[1]} {worst[1].unit} at sample {worst[0]}"
+        ok = self.feasible
+        umax = float(np.max(np.abs(self.u[ok]))) if np.any(ok) and self.u.size else 0.0
+        return (
+            f"SequenceSolution(N={self.n_samples} samples, {int(np.sum(ok))} feasible, "
+            f"k={len(self.actuated_joints)} torques [N·m] max |u| = {umax:.4g} over feasible "
+            f"samples, L={len(self.legs)} leg wrenches [N, N·m], worst violation: {worst_txt})"
+        )
 
     def failures(self) -> list[dict]:
         """Per infeasible sample: index, and each violated condition, leg and margin."""
@@ -225,6 +283,7 @@ def solve_sequence(
             enforce=solver_obj.enforces_inequalities,
         )
         name = solver_obj.name
+        joints, leg_names = robot.actuated_joints, robot.legs  # shared tuples, no copies
         for i in np.flatnonzero(~batch.reroute):
             u = batch.u[i]
             viol = batch.violations[i]
@@ -239,6 +298,8 @@ def solve_sequence(
                 eom_residual=float(batch.eom_residual[i]),
                 iterations=int(batch.iterations[i]),
                 stance=batch.stance[i],
+                actuated_joints=joints,
+                legs=leg_names,
                 info=batch.info[i],
             )
         todo = np.flatnonzero(batch.reroute)
@@ -273,4 +334,6 @@ def solve_sequence(
         wrench_closest=w_all,
         feasible=feas,
         solutions=tuple(sols),
+        actuated_joints=robot.actuated_joints,
+        legs=robot.legs,
     )

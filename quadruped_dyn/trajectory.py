@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from quadruped_dyn.contact import Violation
 from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.robot import WRENCH_COMPONENTS
 
 __all__ = ["META_KEYS", "TRAJECTORY_KEYS", "Trajectory"]
 
@@ -88,6 +90,81 @@ class Trajectory:
     def feasible(self) -> np.ndarray:
         """Per sample, whether the torques are valid (finite), shape (N,)."""
         return np.all(np.isfinite(self.u), axis=1)
+
+    @property
+    def actuated_joints(self) -> tuple[str, ...]:
+        """Joint names of the columns of ``u``: ``meta["actuated_joints"]``.
+
+        Raises:
+            InvalidInput: ``meta`` has no ``"actuated_joints"`` (every planned or loaded walk has).
+        """
+        return self._names("actuated_joints")
+
+    @property
+    def legs(self) -> tuple[str, ...]:
+        """Leg names of the columns of ``contact`` and axis 1 of ``wrench``: ``meta["legs"]``.
+
+        Raises:
+            InvalidInput: ``meta`` has no ``"legs"``.
+        """
+        return self._names("legs")
+
+    def _names(self, key: str) -> tuple[str, ...]:
+        names = self.meta.get(key)
+        if names is None:
+            raise InvalidInput("meta", f"no {key!r} list; labelled views need the names")
+        return tuple(str(n) for n in names)
+
+    def torques_by_joint(self) -> dict[str, np.ndarray]:
+        """Torques [N·m] by actuated joint name, each of shape (N,) (copies; NaN if infeasible).
+
+        Raises:
+            InvalidInput: ``meta`` has no ``"actuated_joints"``.
+        """
+        return {joint: self.u[:, i].copy() for i, joint in enumerate(self.actuated_joints)}
+
+    def wrench_by_leg(self) -> dict[str, dict[str, np.ndarray]]:
+        """Floor wrench by leg and component (fx, fy, fz [N], mx, my, mz [N·m]), each (N,).
+
+        World-aligned axes at the sole centre (docs/results.md); zeros while a leg swings,
+        NaN on infeasible samples; copies.
+
+        Raises:
+            InvalidInput: ``meta`` has no ``"legs"``.
+        """
+        return {
+            leg: {c: self.wrench[:, j, i].copy() for i, c in enumerate(WRENCH_COMPONENTS)}
+            for j, leg in enumerate(self.legs)
+        }
+
+    def __repr__(self) -> str:
+        N = self.n_samples
+        span = f"t = {self.t[0]:.4g} .. {self.t[-1]:.4g} s" if N else "no samples"
+        what = ", ".join(
+            f"{k} {self.meta[k]!r}" for k in ("robot", "gait") if self.meta.get(k) is not None
+        )
+        infeasible = self.meta.get("infeasible")
+        entries = [
+            f
+            for f in (infeasible if isinstance(infeasible, list) else [])
+            if isinstance(f, dict) and isinstance(f.get("value"), int | float)
+        ]
+        worst = max(entries, key=lambda f: float(f["value"]), default=None)
+        worst_txt = "none"
+        if worst is not None:
+            v = Violation(
+                str(worst.get("condition", "?")),
+                str(worst.get("leg", "")),
+                float(worst["value"]),
+                str(worst.get("joint", "")),
+            )
+            worst_txt = f"{v} {v.unit} at sample {worst.get('sample')}"
+        return (
+            f"Trajectory(N={N} samples, {span}, nq={self.q.shape[1]}, nv={self.v.shape[1]}, "
+            f"k={self.u.shape[1]} torques [N·m], L={self.contact.shape[1]} leg wrenches [N, N·m], "
+            f"{int(np.sum(self.feasible))} feasible{', ' + what if what else ''}, "
+            f"worst violation: {worst_txt})"
+        )
 
     def with_torques(self, u) -> Trajectory:
         """The same trajectory driven by other torques (e.g. a solver's closest ones).

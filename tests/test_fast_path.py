@@ -227,3 +227,36 @@ def test_point_foot_trot_equals_reference(solver):
     ref = solve_sequence(*_args(robot, plan), solver=solver, trajectory_mode=False)
     assert fast.all_feasible and ref.all_feasible
     assert rel_err(fast.u, ref.u) < 1e-8
+
+
+def test_labelled_views_of_a_sequence(collie2, plans):
+    plan = plans["trot"]
+    seq = solve_sequence(*_args(collie2, plan), mu=0.15)  # low μ: some samples infeasible
+    N = len(plan.t)
+    assert seq.actuated_joints is collie2.actuated_joints and seq.legs is collie2.legs
+    assert all(s.actuated_joints is collie2.actuated_joints for s in seq.solutions)
+    assert 0 < seq.feasible.sum() < N
+    for closest, u, w in ((False, seq.u, seq.wrench), (True, seq.u_closest, seq.wrench_closest)):
+        by_joint = seq.torques_by_joint(closest=closest)
+        assert list(by_joint) == list(collie2.actuated_joints)
+        for i, name in enumerate(collie2.actuated_joints):
+            assert by_joint[name].shape == (N,)
+            np.testing.assert_array_equal(by_joint[name], u[:, i])
+        by_leg = seq.wrench_by_leg(closest=closest)
+        for j, leg in enumerate(collie2.legs):
+            for c, name in enumerate(("fx", "fy", "fz", "mx", "my", "mz")):
+                np.testing.assert_array_equal(by_leg[leg][name], w[:, j, c])
+    # per sample, the sequence's labelled views are the sample solutions' ones
+    by_joint = seq.torques_by_joint(closest=True)
+    for k in range(0, N, 5):
+        for name, value in seq.solutions[k].torques_by_joint().items():
+            assert by_joint[name][k] == value
+    # NaN on the infeasible samples of the valid views; copies, not views of the arrays
+    assert np.all(np.isnan(seq.torques_by_joint()["FR_hip_pitch"][~seq.feasible]))
+    seq.torques_by_joint()["FR_hip_pitch"][:] = 1e9
+    assert np.all(seq.u[:, 1][seq.feasible] != 1e9)
+    sample, worst = seq.worst_violation()
+    assert worst.value == max(v.value for s in seq.solutions for v in s.violations)
+    text = repr(seq)
+    assert text.startswith(f"SequenceSolution(N={N} samples, {int(seq.feasible.sum())} feasible")
+    assert f"worst violation: {worst} {worst.unit} at sample {sample})" in text

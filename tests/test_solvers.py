@@ -264,3 +264,37 @@ def test_bad_inputs(collie2):
         ContactSettings(sole=(-0.01, 0.02))
     with pytest.raises(InvalidInput, match="dtype"):
         solve_torques(collie2, q.astype(str), v, v, stance=("FR",))
+
+
+def test_labelled_views_and_repr(collie2):
+    q = bent_stance_pose(collie2)
+    zero = np.zeros(collie2.nv)
+    sol = solve_torques(collie2, q, zero, zero, stance=collie2.legs, mu=0.6)
+    assert sol.feasible
+    # the names are the robot's own tuples (no copies per solution)
+    assert sol.actuated_joints is collie2.actuated_joints and sol.legs is collie2.legs
+    by_joint = sol.torques_by_joint()
+    assert list(by_joint) == list(collie2.actuated_joints)
+    # each name's torque is the generalized force C u at that joint's own velocity index
+    tau = collie2.C @ sol.u
+    for name, value in by_joint.items():
+        iv = collie2.model.joints[collie2.model.getJointId(name)].idx_v
+        assert isinstance(value, float) and value == tau[iv]
+    by_leg = sol.wrench_by_leg()
+    assert list(by_leg) == list(collie2.legs)
+    for leg, comps in by_leg.items():
+        assert list(comps) == ["fx", "fy", "fz", "mx", "my", "mz"]
+        np.testing.assert_array_equal(list(comps.values()), sol.wrench[collie2.leg_index(leg)])
+    # standing still: the floor carries the weight
+    total_fz = sum(c["fz"] for c in by_leg.values())
+    assert total_fz == pytest.approx(collie2.mass * 9.81, rel=1e-6)
+    text = repr(sol)
+    assert text.startswith("TorqueSolution(status='solved', solver='proxsuite'")
+    assert "k=20 torques [N·m]" in text and "L=4 leg wrenches [N, N·m]" in text
+    assert "worst violation: none" in text and "\n" not in text
+    # two-leg support with the body held still: eq. (27) asks the floor for what it cannot give
+    bad = solve_torques(collie2, q, zero, zero, stance=("FR", "HR"), solver="lagrange")
+    worst = bad.worst_violation()
+    assert not bad.feasible and worst is not None
+    assert f"worst violation: {worst} {worst.unit})" in repr(bad)
+    assert all(c == 0.0 for c in bad.wrench_by_leg()["FL"].values())  # a swing leg

@@ -70,3 +70,34 @@ def test_with_torques():
     assert np.all(other.u == 0.0) and other.q is tr.q and other.meta == tr.meta
     with pytest.raises(InvalidInput, match="shape"):
         tr.with_torques(np.zeros((2, 2)))
+
+
+def test_labelled_views(tmp_path):
+    tr = _traj()
+    with pytest.raises(InvalidInput, match="no 'actuated_joints' list"):
+        tr.torques_by_joint()
+    joints = [f"j{i}" for i in range(tr.u.shape[1])]
+    tr = Trajectory(**{**tr.__dict__, "meta": {**tr.meta, "actuated_joints": joints}})
+    back = Trajectory.load(tr.save(tmp_path / "t.npz"))
+    for t in (tr, back):
+        assert t.actuated_joints == tuple(joints) and t.legs == ("FR", "HR", "FL", "HL")
+        by_joint = t.torques_by_joint()
+        assert list(by_joint) == joints
+        for i, name in enumerate(joints):
+            np.testing.assert_array_equal(by_joint[name], tr.u[:, i])
+        by_leg = t.wrench_by_leg()
+        for j, leg in enumerate(t.legs):
+            for c, comp in enumerate(("fx", "fy", "fz", "mx", "my", "mz")):
+                np.testing.assert_array_equal(by_leg[leg][comp], tr.wrench[:, j, c])
+    text = repr(tr)
+    assert text.startswith(f"Trajectory(N={tr.n_samples} samples, t = 0 .. 0.04 s")
+    assert "feasible, gait 'trot', worst violation: none)" in text
+    u = tr.u.copy()
+    u[2] = np.nan
+    meta = {**tr.meta, "infeasible": [
+        {"sample": 2, "condition": "friction", "leg": "FR", "joint": "", "value": 0.5},
+        {"sample": 2, "condition": "torque_limit", "leg": "FR", "joint": "j1", "value": 0.1},
+    ]}  # fmt: skip
+    bad = Trajectory(**{**tr.__dict__, "u": u, "meta": meta})
+    assert f"{tr.n_samples - 1} feasible" in repr(bad)
+    assert "worst violation: friction leg FR by 0.5 N at sample 2)" in repr(bad)

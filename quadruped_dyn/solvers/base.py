@@ -31,7 +31,7 @@ from quadruped_dyn.contact import (
 )
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.projection import Projection
-from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot
+from quadruped_dyn.robot import CONTACT_COMPONENTS, WRENCH_COMPONENTS, Robot
 
 __all__ = [
     "OBJECTIVES",
@@ -179,6 +179,8 @@ class TorqueSolution:
         eom_residual: Max abs residual of the full equations of motion (eq. 2) [N, N·m].
         iterations: Solver iterations (0 for closed forms).
         stance: Stance legs.
+        actuated_joints: Joint names of the entries of ``u`` (the robot's tuple, not a copy).
+        legs: Leg names of the rows of ``wrench`` (the robot's tuple).
         info: Solver details (status text, timings).
     """
 
@@ -192,6 +194,8 @@ class TorqueSolution:
     eom_residual: float
     iterations: int
     stance: tuple[str, ...]
+    actuated_joints: tuple[str, ...]
+    legs: tuple[str, ...]
     info: dict = field(default_factory=dict)
 
     @property
@@ -202,6 +206,33 @@ class TorqueSolution:
     def worst_violation(self) -> Violation | None:
         """The largest violation, or None."""
         return max(self.violations, key=lambda v: v.value) if self.violations else None
+
+    def torques_by_joint(self) -> dict[str, float]:
+        """Joint torques [N·m] by actuated joint name (``u``; not valid when infeasible)."""
+        return dict(zip(self.actuated_joints, self.u.tolist(), strict=True))
+
+    def wrench_by_leg(self) -> dict[str, dict[str, float]]:
+        """Floor wrench by leg and component, ``{leg: {"fx": .., "fy", "fz", "mx", "my", "mz"}}``.
+
+        Forces [N] and moments [N·m] on world-aligned axes at the sole centre (the rows of
+        ``wrench``, component names :data:`quadruped_dyn.robot.WRENCH_COMPONENTS`); every leg is
+        listed, swing legs with zeros.
+        """
+        return {
+            leg: dict(zip(WRENCH_COMPONENTS, row.tolist(), strict=True))
+            for leg, row in zip(self.legs, self.wrench, strict=True)
+        }
+
+    def __repr__(self) -> str:
+        worst = self.worst_violation()
+        worst_txt = f"{worst} {worst.unit}" if worst is not None else "none"
+        umax = float(np.max(np.abs(self.u))) if self.u.size else 0.0
+        return (
+            f"TorqueSolution(status={self.status!r}, solver={self.solver!r}, "
+            f"stance={self.stance}, k={self.u.size} torques [N·m] max |u| = {umax:.4g}, "
+            f"L={len(self.legs)} leg wrenches [N, N·m], objective = {self.objective:.4g}, "
+            f"eom residual = {self.eom_residual:.2e} [N, N·m], worst violation: {worst_txt})"
+        )
 
 
 class TorqueSolver(ABC):
@@ -283,5 +314,7 @@ def finish_solution(
         eom_residual=eom,
         iterations=int(iterations),
         stance=terms.stance,
+        actuated_joints=robot.actuated_joints,
+        legs=robot.legs,
         info=info,
     )
