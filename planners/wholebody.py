@@ -858,21 +858,22 @@ def _balance_sway(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, co
     return y
 
 
-def _urdf_meta(robot: Robot) -> str | None:
-    """``meta["urdf"]``: the URDF, relative to the repository root when inside it.
+def _urdf_meta(robot: Robot) -> str:
+    """``meta["urdf"]``: the robot's description file, relative to the repository root when inside.
 
-    Absolute otherwise (a wheel install has no repository); None for a robot built from a model
-    or an MJCF.
+    The URDF, else the MJCF of :meth:`Robot.from_mjcf`; absolute outside the repository (a wheel
+    install has none); ``"<pin.Model NAME>"`` for a robot built from a model (no file).
     """
-    if robot.urdf_path is None:
-        return None
+    path = robot.urdf_path or robot.mjcf_path
+    if path is None:
+        return f"<pin.Model {robot.name}>"
     root = repository_root()
     if root is not None:
         try:
-            return str(robot.urdf_path.resolve().relative_to(root))
+            return str(path.resolve().relative_to(root))
         except ValueError:
             pass
-    return str(robot.urdf_path)
+    return str(path)
 
 
 def plan_and_solve(

@@ -369,3 +369,23 @@ def test_a_robot_cannot_be_changed_after_construction(collie2):
         collie2.leg_joints["FR"] = ()  # type: ignore[index]
     with pytest.raises(TypeError):
         collie2.knee_forward["FR"] = False  # type: ignore[index]
+
+
+def test_a_robot_from_a_wrapper_walks_like_the_original(collie2):
+    """The whole pipeline on a Robot built from a RobotWrapper: same torques as the URDF's."""
+    from planners.wholebody import WalkSpec, plan_and_solve
+
+    back = Robot.from_robot_wrapper(
+        collie2.to_robot_wrapper(),
+        contact_model="paper",
+        sole=collie2.sole,
+        knee_forward=collie2.knee_forward,
+        motors=dict(zip(collie2.actuated_joints, collie2.motors, strict=True)),
+        name="collie2_rw",
+    )
+    spec = WalkSpec(gait="trot", period=0.8, stride=0.1, samples_per_cycle=24, cycles=1)
+    ours, theirs = plan_and_solve(back, spec), plan_and_solve(collie2, spec)
+    assert ours.summary.feasible and theirs.summary.feasible
+    np.testing.assert_array_equal(ours.trajectory.u, theirs.trajectory.u)
+    assert ours.trajectory.meta["urdf"] == "<pin.Model collie2_rw>"
+    assert theirs.trajectory.meta["urdf"] == "urdf/collie2.urdf"
