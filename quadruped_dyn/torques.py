@@ -174,11 +174,14 @@ class SequenceSolution:
         else:
             worst_txt = f"{worst[1]} {worst[1].unit} at sample {worst[0]}"
         ok = self.feasible
-        umax = float(np.max(np.abs(self.u[ok]))) if np.any(ok) and self.u.size else 0.0
+        if np.any(ok) and self.u.size:
+            umax = f"max |u| = {float(np.max(np.abs(self.u[ok]))):.4g} over feasible samples"
+        else:
+            umax = "no feasible sample"
         return (
             f"SequenceSolution(N={self.n_samples} samples, {int(np.sum(ok))} feasible, "
-            f"k={len(self.actuated_joints)} torques [N·m] max |u| = {umax:.4g} over feasible "
-            f"samples, L={len(self.legs)} leg wrenches [N, N·m], worst violation: {worst_txt})"
+            f"k={len(self.actuated_joints)} torques [N·m] {umax}, L={len(self.legs)} leg "
+            f"wrenches [N, N·m], worst violation: {worst_txt})"
         )
 
     def failures(self) -> list[dict]:
