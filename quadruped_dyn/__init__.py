@@ -2,7 +2,8 @@
 
 The public API, by the paper's pipeline (equation numbers are Kimura, Shimoyama and Miura's):
 
-* :class:`Robot` (``Robot.collie2()``, ``Robot.from_urdf``) and :func:`get_robot`;
+* :class:`Robot` (``Robot.collie2()``, ``Robot.from_urdf``, ``from_model``,
+  ``from_robot_wrapper``, ``from_mjcf``, ``to_robot_wrapper``) and :func:`get_robot`;
 * :func:`compute_terms` -> :class:`DynamicsTerms` (A, g, C, E, h of eq. 2 and 32);
 * :func:`compute_projection` -> :class:`Projection` (P, Q, E_p, f(u), ẍ(u) of eq. 37-40);
 * :func:`solve_torques` (one sample) and :func:`solve_sequence` (warm-started), with the
@@ -20,6 +21,7 @@ from quadruped_dyn.energy import CycleEnergy, cycle_energy, energy_consumption, 
 from quadruped_dyn.exceptions import (
     InfeasibleContact,
     InvalidInput,
+    InvalidMJCF,
     InvalidURDF,
     QuadrupedDynError,
     SingularConfiguration,
@@ -53,6 +55,7 @@ __all__ = [
     "DynamicsTerms",
     "InfeasibleContact",
     "InvalidInput",
+    "InvalidMJCF",
     "InvalidURDF",
     "LagrangeSolver",
     "Projection",
