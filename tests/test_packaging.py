@@ -29,6 +29,7 @@ PROBE = """
 import importlib.resources, json
 import quadruped_dyn
 from quadruped_dyn import Robot
+from planners.wholebody import _urdf_meta
 from quadruped_dyn.data import repository_root
 robot = Robot.collie2()
 root = repository_root()
@@ -38,6 +39,7 @@ print(json.dumps({
     "urdf": str(robot.urdf_path),
     "nq": robot.nq, "nv": robot.nv, "k": robot.k, "mass": robot.mass,
     "root": None if root is None else str(root),
+    "meta_urdf": _urdf_meta(robot),
 }))
 """
 
@@ -127,6 +129,7 @@ def test_wheel_install_builds_collie2_outside_the_tree(build, tmp_path):
     assert Path(out["urdf"]).resolve().is_relative_to(venv)
     assert Path(out["resources"]).resolve() == Path(out["urdf"]).resolve().parent
     assert out["root"] is None  # no repository in a wheel install
+    assert out["meta_urdf"] == out["urdf"]  # so a planned walk records the absolute path
     assert (out["nq"], out["nv"], out["k"]) == (25, 25, 20)
     # the same bytes give the same model: the mass of the install under test, bit for bit
     assert out["mass"] == Robot.collie2().mass
@@ -142,5 +145,6 @@ def test_editable_install_finds_the_files_with_importlib_resources(build, tmp_pa
     assert Path(out["resources"]).resolve() == (src / "urdf").resolve()
     assert Path(out["urdf"]).resolve() == (src / "urdf" / "collie2.urdf").resolve()
     assert out["root"] == str(src.resolve())
+    assert out["meta_urdf"] == "urdf/collie2.urdf"  # relative to the checkout's root
     assert (out["nq"], out["nv"]) == (25, 25)
     assert out["mass"] == Robot.collie2().mass
