@@ -42,6 +42,8 @@ nav:
   - Home: index.md
   - User guide:
       - Command line: cli.md
+      - Robots: robots.md
+      - Results: results.md
       - Conventions: conventions.md
       - Visualisation: visualisation.md
       - Figures: figures.md

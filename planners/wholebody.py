@@ -860,11 +860,21 @@ def _balance_sway(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, co
 
 
 def _urdf_meta(robot: Robot) -> str:
+    """``meta["urdf"]``: the robot's description file, relative to the repository root when inside.
+
+    The URDF, else the MJCF of :meth:`Robot.from_mjcf`; absolute outside the repository (a wheel
+    install has none); ``"<pin.Model NAME>"`` for a robot built from a model (no file).
+    """
+    path = robot.urdf_path or robot.mjcf_path
+    if path is None:
+        return f"<pin.Model {robot.name}>"
     root = repository_root()
-    try:
-        return str(robot.urdf_path.resolve().relative_to(root))
-    except ValueError:
-        return str(robot.urdf_path)
+    if root is not None:
+        try:
+            return str(path.resolve().relative_to(root))
+        except ValueError:
+            pass
+    return str(path)
 
 
 def plan_and_solve(

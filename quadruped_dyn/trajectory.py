@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from quadruped_dyn.contact import Violation
 from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.robot import WRENCH_COMPONENTS
 from quadruped_dyn.trajectory_meta import REQUIRED_META_KEYS, TrajectoryMeta
 
 __all__ = ["META_KEYS", "TRAJECTORY_KEYS", "Trajectory", "TrajectoryMeta"]
@@ -77,6 +79,48 @@ class Trajectory:
     def feasible(self) -> np.ndarray:
         """Per sample, whether the torques are valid (finite), shape (N,)."""
         return np.all(np.isfinite(self.u), axis=1)
+
+    @property
+    def actuated_joints(self) -> tuple[str, ...]:
+        """Joint names of the columns of ``u``: ``meta.actuated_joints``."""
+        return tuple(self.meta.actuated_joints)
+
+    @property
+    def legs(self) -> tuple[str, ...]:
+        """Leg names of the columns of ``contact`` and axis 1 of ``wrench``: ``meta.legs``."""
+        return tuple(self.meta.legs)
+
+    def torques_by_joint(self) -> dict[str, np.ndarray]:
+        """Torques [N·m] by actuated joint name, each of shape (N,) (copies; NaN if infeasible)."""
+        return {joint: self.u[:, i].copy() for i, joint in enumerate(self.actuated_joints)}
+
+    def wrench_by_leg(self) -> dict[str, dict[str, np.ndarray]]:
+        """Floor wrench by leg and component (fx, fy, fz [N], mx, my, mz [N·m]), each (N,).
+
+        World-aligned axes at the sole centre (docs/results.md); zeros while a leg swings,
+        NaN on infeasible samples; copies.
+        """
+        return {
+            leg: {c: self.wrench[:, j, i].copy() for i, c in enumerate(WRENCH_COMPONENTS)}
+            for j, leg in enumerate(self.legs)
+        }
+
+    def __repr__(self) -> str:
+        N = self.n_samples
+        span = f"t = {self.t[0]:.4g} .. {self.t[-1]:.4g} s" if N else "no samples"
+        meta = self.meta
+        what = ", ".join(f"{k} {v!r}" for k, v in (("robot", meta.robot), ("gait", meta.gait)) if v)
+        worst = max(meta.infeasible or (), key=lambda f: f.value, default=None)
+        worst_txt = "none"
+        if worst is not None:
+            v = Violation(worst.condition, worst.leg, worst.value, worst.joint)
+            worst_txt = f"{v} {v.unit} at sample {worst.sample}"
+        return (
+            f"Trajectory(N={N} samples, {span}, nq={self.q.shape[1]}, nv={self.v.shape[1]}, "
+            f"k={self.u.shape[1]} torques [N·m], L={self.contact.shape[1]} leg wrenches [N, N·m], "
+            f"{int(np.sum(self.feasible))} feasible{', ' + what if what else ''}, "
+            f"worst violation: {worst_txt})"
+        )
 
     def with_torques(self, u) -> Trajectory:
         """The same trajectory driven by other torques (e.g. a solver's closest ones).

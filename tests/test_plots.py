@@ -178,7 +178,10 @@ def test_torque_figure_draws_the_torques_limits_and_infeasible_samples(collie, m
 
 def test_a_joint_without_a_torque_limit_draws_none(collie, trot):
     robot = copy.copy(collie)  # the same model, the first joint without an effort limit
-    robot.torque_limits = np.where(np.arange(collie.k) == 0, np.inf, collie.torque_limits)
+    # (a built Robot is frozen and its constructor takes only finite limits: bypass it here to
+    # stand for a URDF joint that has no effort)
+    limits = np.where(np.arange(collie.k) == 0, np.inf, collie.torque_limits)
+    object.__setattr__(robot, "torque_limits", limits)
     fig, caption = plots.torque_figure(trot, robot)
     lines = lines_by_gid(fig)
     assert "limit+:FR_hip_roll" not in lines and "limit+:FR_hip_pitch" in lines

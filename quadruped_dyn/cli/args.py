@@ -70,10 +70,10 @@ def list_of(
 
 
 def load_robot(name: str, base: str | None = None) -> Robot:
-    """A registered robot by name, or a quadruped URDF file with its legs found automatically.
+    """A registered robot by name, or a quadruped URDF or MJCF file with its legs found.
 
     Raises:
-        UnknownRobot: ``name`` is neither a registered robot nor a ``.urdf`` path.
+        UnknownRobot: ``name`` is neither a registered robot nor a ``.urdf`` or ``.xml`` path.
     """
     from quadruped_dyn.exceptions import UnknownRobot
     from quadruped_dyn.registry import ROBOTS, get_robot, robot_from_urdf_path
@@ -82,4 +82,6 @@ def load_robot(name: str, base: str | None = None) -> Robot:
         return get_robot(name, base=base)
     if Path(name).suffix == ".urdf":
         return robot_from_urdf_path(name, base=base or "free_flyer")
-    raise UnknownRobot(name, [*sorted(ROBOTS), "<path to a .urdf file>"])
+    if Path(name).suffix == ".xml":
+        return Robot.from_mjcf(name, base=base or "free_flyer")
+    raise UnknownRobot(name, [*sorted(ROBOTS), "<path to a .urdf or MJCF .xml file>"])
