@@ -1,4 +1,4 @@
-"""The reproduction report (--quick): report.json schema (DESIGN.md sec. 6), figures, numbers."""
+"""The reproduction report (--quick): report.json schema (docs/report-json.md), figures, numbers."""
 
 from __future__ import annotations
 
@@ -39,9 +39,9 @@ def test_report_json_has_every_design_key_with_its_type(out, report):
     # the file holds the results; run facts (time taken, cache use, paths) stay out of it
     run_facts = {"runtime_s", "sweep"}
     assert {k: v for k, v in on_disk.items() if k not in run_facts} == {
-        k: v for k, v in report.items() if k not in run_facts
+        k: v for k, v in report.to_json().items() if k not in run_facts
     }
-    assert on_disk["sweep"] == {"directory": "sweep", "points": report["sweep"]["points"]}
+    assert on_disk["sweep"] == {"directory": "sweep", "points": report.sweep_points}
     assert "runtime_s" not in on_disk
     r = on_disk
     for key in ("leg_length", "swing_inertia", "torque_limit", "mass"):
@@ -68,7 +68,7 @@ def test_report_json_has_every_design_key_with_its_type(out, report):
 
 
 def test_five_conclusions_with_holds_and_evidence(report):
-    cs = report["conclusions"]
+    cs = report.to_json()["conclusions"]
     assert [c["id"] for c in cs] == [1, 2, 3, 4, 5]
     for c in cs:
         assert c["statement"] == CONCLUSIONS[c["id"] - 1]
@@ -77,7 +77,7 @@ def test_five_conclusions_with_holds_and_evidence(report):
 
 
 def test_figures_are_non_empty_pngs(out, report):
-    assert set(report["figures"]) >= {
+    assert set(report.figures) >= {
         "energy",
         "max_speed",
         "pace_phase",
@@ -85,7 +85,7 @@ def test_figures_are_non_empty_pngs(out, report):
         "gait_selection",
     }
     md = (out / "report.md").read_text()
-    for name in report["figures"].values():
+    for name in report.figures.values():
         data = (out / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
         assert f"({name})" in md
@@ -95,12 +95,13 @@ def test_report_md_marks_the_inputs_and_holds_every_conclusion(out, report):
     md = (out / "report.md").read_text()
     assert md.count("**INPUT**") == 2
     assert "ξ1limit" in md and "T_max at S = 0" in md
-    for c in report["conclusions"]:
-        verdict = "holds" if c["holds"] else "does not hold"
-        assert f"*{c['statement']}* — **{verdict}**" in md
+    for c in report.conclusions:
+        verdict = "holds" if c.holds else "does not hold"
+        assert f"*{c.statement}* — **{verdict}**" in md
 
 
 def test_numbers_are_the_engines(robot, report):
+    report = report.to_json()
     p = robot_speed_parameters(robot)
     an = max_speed_analysis(p.U_limit, p.J, p.l, 0.8)
     ms = report["max_speed"]
@@ -123,6 +124,7 @@ def test_numbers_are_the_engines(robot, report):
 
 
 def test_collie2_keeps_the_paper_grid_and_adds_the_comparison(out, report):
+    report = report.to_json()
     s = report["settings"]
     assert s["periods"] == [0.5, 0.6, 0.7, 0.8] and s["speeds"] == [0.06, 0.12, 0.18]
     assert (s["stride_search_max"], s["stride_tol"], s["swing_height"]) == (0.6, 0.02, 0.03)
@@ -142,7 +144,7 @@ def test_collie2_keeps_the_paper_grid_and_adds_the_comparison(out, report):
 
 
 def test_energy_fit_reproduces_the_grid_within_its_r2(report):
-    for e in report["energy"].values():
+    for e in report.to_json()["energy"].values():
         P = np.array(e["grid"]["P"], dtype=float)
         model = np.array(e["P_model"], dtype=float)
         ok = np.array(e["grid"]["feasible"]) & np.isfinite(P)
@@ -158,9 +160,10 @@ def test_energy_fit_reproduces_the_grid_within_its_r2(report):
 
 
 def test_gait_selection_picks_the_least_stable_feasible_P(report):
-    for s, j in zip(report["gait_selection"], range(99), strict=False):
+    r = report.to_json()
+    for s, j in zip(r["gait_selection"], range(99), strict=False):
         cands = {}
-        for g, e in report["energy"].items():
+        for g, e in r["energy"].items():
             P = np.array(e["grid"]["P"], dtype=float)[:, j]
             ok = np.array(e["grid"]["feasible"])[:, j] & np.array(e["grid"]["stable"])[:, j]
             ok &= np.isfinite(P)
@@ -183,10 +186,10 @@ def test_rerun_resumes_from_the_cache(out, report):
     before = (out / "report.json").read_bytes()
     again = build_report(out, settings=ReportSettings.quick(), workers=2, progress=False)
     assert (out / "report.json").read_bytes() == before
-    assert again["sweep"]["computed"] == 0
-    assert again["sweep"]["cached"] == report["sweep"]["points"]
+    assert again.run.computed == 0
+    assert again.run.cached == report.sweep_points
     for key in ("stability", "max_speed", "energy", "conclusions", "paper_comparison"):
-        assert again[key] == report[key]
+        assert again.to_json()[key] == report.to_json()[key]
 
 
 def test_settings_are_validated():

@@ -76,7 +76,7 @@ def number_or_reason(value, container: dict, reason_key: str):
 
 
 def check_schema(r: dict) -> None:
-    """DESIGN.md sec. 6, with null values allowed where a reason key documents them."""
+    """docs/report-json.md, with null values allowed where a reason key documents them."""
     for key in ("leg_length", "swing_inertia", "torque_limit", "mass"):
         assert isinstance(r["robot"][key], NUMBER) and r["robot"][key] > 0
     pace = r["stability"]["pace"]
@@ -119,7 +119,7 @@ def test_point_foot_report_is_schema_valid_with_figures(which, request):
     check_schema(on_disk)
     run_facts = {"runtime_s", "sweep"}
     assert {k: v for k, v in on_disk.items() if k not in run_facts} == {
-        k: v for k, v in rep.items() if k not in run_facts
+        k: v for k, v in rep.to_json().items() if k not in run_facts
     }
     # the trot diagonal pendulum needs soles: null with the reason, trot capped by pace
     trot = on_disk["stability"]["trot"]
@@ -129,15 +129,15 @@ def test_point_foot_report_is_schema_valid_with_figures(which, request):
     assert on_disk["inputs"]["trot_T_max_at_S0"] is None
     assert "not used" in on_disk["inputs"]["trot_T_max_at_S0_reason"]
     assert on_disk["paper_comparison"] == [] and on_disk["paper_comparison_reason"]
-    assert set(rep["figures"]) >= FIGURES
+    assert set(rep.figures) >= FIGURES
     md = (out / "report.md").read_text(encoding="utf-8")
-    for name in rep["figures"].values():
+    for name in rep.figures.values():
         data = (out / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
         assert f"({name})" in md
-    for c in rep["conclusions"]:
-        verdict = "holds" if c["holds"] else "does not hold"
-        assert f"*{c['statement']}* — **{verdict}**" in md
+    for c in rep.conclusions:
+        verdict = "holds" if c.holds else "does not hold"
+        assert f"*{c.statement}* — **{verdict}**" in md
 
 
 def test_point_foot_report_marks_the_assumed_inputs(go2_out):
@@ -145,12 +145,12 @@ def test_point_foot_report_marks_the_assumed_inputs(go2_out):
     md = (out / "report.md").read_text(encoding="utf-8")
     assert md.count("**INPUT**") == 2
     assert md.count("(the paper's Collie-2 value, assumed for this robot)") == 2
-    assert "assumed for this robot" in rep["inputs"]["note"]
+    assert "assumed for this robot" in rep.inputs.note
     assert "Trot diagonal pendulum: T_max n/a" in md
 
 
 def test_point_foot_numbers_are_the_engines(go2_out):
-    _, rep = go2_out
+    rep = go2_out[1].to_json()
     robot = get_robot("go2")
     p = robot_speed_parameters(robot)
     assert p.l == leg_length(robot, "FR")
@@ -176,7 +176,7 @@ def test_point_foot_numbers_are_the_engines(go2_out):
 
 
 def test_comparison_table_of_collie2_and_the_robot(go2_out):
-    out, rep = go2_out
+    out, rep = go2_out[0], go2_out[1].to_json()
     cmp_ = rep["comparison"]
     assert cmp_["robots"] == ["collie2", "go2"] and cmp_["quick"] is True
     assert [row["robot"] for row in cmp_["rows"]] == ["collie2", "go2"]
@@ -193,7 +193,7 @@ def test_comparison_table_of_collie2_and_the_robot(go2_out):
 
 
 def test_no_comparison_on_request(solo12_out):
-    out, rep = solo12_out
+    out, rep = solo12_out[0], solo12_out[1].to_json()
     assert rep["comparison"]["rows"] == [] and rep["comparison"]["table"] is None
     assert "none" in rep["comparison"]["reason"]
     assert not (out / "compare").exists()

@@ -35,11 +35,12 @@ def _cmd_report(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         compare=args.compare,
     )
-    print(f"wrote {args.out}/report.md, report.json and {len(rep['figures'])} figures")
-    for c in rep["conclusions"]:
-        print(f"  conclusion {c['id']}: {'holds' if c['holds'] else 'does not hold'}")
-    print(f"  {rep['sweep']['computed']} points computed, {rep['sweep']['cached']} cached")
-    robots = rep["comparison"]["robots"]
+    print(f"wrote {args.out}/report.md, report.json and {len(rep.figures)} figures")
+    for c in rep.conclusions:
+        print(f"  conclusion {c.id}: {'holds' if c.holds else 'does not hold'}")
+    if rep.run is not None:
+        print(f"  {rep.run.computed} points computed, {rep.run.cached} cached")
+    robots = rep.comparison.robots
     print(f"  comparison table: {', '.join(robots) if robots else 'none'}")
     return 0
 

@@ -1,0 +1,256 @@
+"""Draw step of the report: the five PNG figures of report.md, from the typed results.
+
+* ``energy_P_vs_speed.png``: P (eq. 22) against :math:`V_G` per gait, one curve per period,
+  with each period's maximum-speed walk (sec. 7);
+* ``max_speed_vs_period.png``: :math:`V_{Gmax}` against T from the full dynamics, with eq. (15),
+  the stride limit 2l and the stability limits (sec. 5);
+* ``pace_phase_plot.png``: the pace roll pendulum's phase plot, eq. (8), lines a and b of
+  sec. 4.3;
+* ``trot_T_max_vs_stride.png``: trot :math:`T_{max}` against the stride (sec. 4.2);
+* ``gait_selection.png``: the least P per speed of each gait and the chosen gait (sec. 8.3.3).
+
+Matplotlib's Agg backend is used, and the files carry no software metadata, so the same results
+give the same bytes.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadruped_dyn.analysis.criteria.stability import GaitStability
+from quadruped_dyn.analysis.report.model import Report
+from quadruped_dyn.analysis.report.paper import PAPER_VALUES
+from quadruped_dyn.analysis.report.settings import CRAWL, PACE, TROT
+
+__all__ = ["FIGURES", "GAIT_COLORS", "draw"]
+
+GAIT_COLORS = {TROT: "tab:blue", PACE: "tab:red", CRAWL: "tab:green"}
+"""Colour of each gait in every figure."""
+
+FIGURES = {
+    "energy": "energy_P_vs_speed.png",
+    "max_speed": "max_speed_vs_period.png",
+    "pace_phase": "pace_phase_plot.png",
+    "trot_T_max": "trot_T_max_vs_stride.png",
+    "gait_selection": "gait_selection.png",
+}
+"""Figure name (report.json ``figures`` key) -> PNG file name in the report directory."""
+
+
+def draw(out: Path, report: Report, stability: GaitStability) -> dict[str, str]:
+    """Write the figures into ``out``.
+
+    Args:
+        out: The report directory.
+        report: The computed report.
+        stability: The robot's stability models (sec. 4), for the pendulum curves.
+
+    Returns:
+        Figure name -> PNG file name (:data:`FIGURES`), report.json's ``figures``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    painters = {
+        "energy": lambda: _energy(plt, report),
+        "max_speed": lambda: _max_speed(plt, report, stability),
+        "pace_phase": lambda: _pace_phase(plt, report, stability),
+        "trot_T_max": lambda: _trot_T_max(plt, report, stability),
+        "gait_selection": lambda: _gait_selection(plt, report),
+    }
+    files = {}
+    for name, paint in painters.items():
+        fig = paint()
+        path = out / FIGURES[name]
+        fig.savefig(path, dpi=110, metadata={"Software": None})
+        files[name] = path.name
+    plt.close("all")
+    return files
+
+
+def _energy(plt: Any, report: Report) -> Any:
+    """P against V_G per gait, one curve per period, open circle: the period's maximum speed."""
+    gaits = list(report.energy)
+    fig, axes = plt.subplots(1, len(gaits), figsize=(5 * len(gaits), 4), squeeze=False)
+    cmap = plt.get_cmap("viridis")
+    for ax, g in zip(axes[0], gaits, strict=True):
+        e, num = report.energy[g], report.max_speed.numeric[g]
+        grid = e.grid
+        n = len(grid.periods)
+        for i, T in enumerate(grid.periods):
+            c = cmap(i / max(1, n - 1))
+            m = grid.feasible[i] & np.isfinite(grid.P[i]) & grid.stable[i]
+            V, P = list(grid.speeds[m]), list(grid.P[i][m])
+            vmax, pmax = num.speed[i], num.P_at_max[i]
+            if vmax and pmax is not None and math.isfinite(pmax) and vmax > 0:
+                V.append(vmax)
+                P.append(pmax)
+                ax.plot([vmax], [pmax], "o", color=c, mfc="white")
+            if V:
+                order = np.argsort(V, kind="stable")
+                V, P = np.array(V)[order], np.array(P)[order]
+                ax.plot(V, P, "-", marker=".", color=c, label=f"T = {T:g} s")
+        ax.set_title(f"{g} (α = {e.duty_factor:g})")
+        ax.set_xlabel("V_G [m/s]")
+        ax.set_ylabel("P [J/m]")
+        ax.set_yscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+        else:
+            ax.text(0.5, 0.5, "no feasible, stable walk", transform=ax.transAxes, ha="center")
+    fig.suptitle("Energy consumption P (eq. 22); open circle: maximum speed of the period")
+    fig.tight_layout()
+    return fig
+
+
+def _max_speed(plt: Any, report: Report, stab: GaitStability) -> Any:
+    """V_Gmax against T: full dynamics, eq. (15), the stride limit and the stability limits."""
+    from planners.swing import speed_limit_torque
+
+    rb = report.robot
+    J, l, U = rb.swing_inertia, rb.leg_length, rb.torque_limit  # noqa: E741 (paper's symbols)
+    numeric = report.max_speed.numeric
+    periods = next(iter(numeric.values())).periods
+    Tl = np.linspace(0.2, max(periods) * 1.05, 200)
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    ax.plot(Tl, speed_limit_torque(U, J, l, Tl), "k--", label="eq. 15: U_limit l T / (24 J)")
+    ax.plot(Tl, 4 * l / Tl, "k:", label="stride limit S = 2l: V = 4l/T")
+    if stab.trot is not None:
+        trot_stable = [2 * max(stab.trot.max_stable_stride(T), 0) / T for T in Tl]
+        ax.plot(
+            Tl,
+            trot_stable,
+            color=GAIT_COLORS[TROT],
+            ls="-.",
+            lw=1,
+            label="trot stability: 2 S_stable(T)/T",
+        )
+    else:
+        ax.axvline(
+            stab.trot_T_max_at_S0,
+            color=GAIT_COLORS[TROT],
+            ls=(0, (1, 4)),
+            lw=2,
+            label="trot cap (point feet: pace T_max)",
+        )
+    ax.axvline(
+        stab.pace.T_max_eq10, color=GAIT_COLORS[PACE], ls="-.", lw=1, label="pace T_max (eq. 10)"
+    )
+    for g, num in numeric.items():
+        ax.plot(periods, num.speed, "o-", color=GAIT_COLORS[g], label=f"{g}: full dynamics")
+    ax.set_ylim(0, 1.3 * max(max(num.speed) for num in numeric.values()) + 0.05)
+    ax.set_xlabel("T [s]")
+    ax.set_ylabel("V_Gmax [m/s]")
+    ax.set_title("Maximum speed versus period (sec. 5)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _pace_phase(plt: Any, report: Report, stab: GaitStability) -> Any:
+    """Phase plot of eq. (8): line a (steady walk at T_max) and line b (a fall)."""
+    pend = stab.pace.pendulum
+    line_a, line_b = pend.phase_lines(stab.pace.T_max_eq10)
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    ax.plot(
+        np.degrees(line_a.xi1),
+        np.degrees(line_a.xi1_dot),
+        "b-",
+        label=f"line a: steady walk, T = {stab.pace.T_max_eq10:.3f} s",
+    )
+    ax.plot(
+        np.degrees(line_b.xi1),
+        np.degrees(line_b.xi1_dot),
+        "r-",
+        label="line b: falls (1.1 × separatrix rate)",
+    )
+    ax.axvline(math.degrees(pend.saddle), color="k", ls=":", label="b/a (saddle)")
+    ax.axvline(
+        report.settings.xi_limit_deg,
+        color="g",
+        ls="--",
+        label="ξ1limit (input)" if report.is_paper_robot else "ξ1limit (assumed)",
+    )
+    ax.set_xlabel("ξ1 [deg]")
+    ax.set_ylabel("dξ1/dt [deg/s]")
+    ax.set_title("Pace roll pendulum, eq. 8: ξ1'' = a ξ1 − b")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _trot_T_max(plt: Any, report: Report, stab: GaitStability) -> Any:
+    """Trot T_max against the stride, or the point-feet cap."""
+    trot = report.stability.trot
+    settings = report.settings
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    if stab.trot is not None:
+        stride = np.array(trot.curve_stride)
+        ax.plot(100 * stride, trot.curve_T_max, "b-", label="diagonal pendulum")
+        ax.plot([0], [settings.trot_T_max_at_S0], "ks", mfc="white", label="paper, S = 0 (input)")
+        if report.is_paper_robot:
+            ax.plot([6], [PAPER_VALUES["trot_T_max_S6"]], "k^", label="paper, S = 6 cm")
+        ax.plot([6], [stab.trot.T_max(0.06)], "bo", label="prediction, S = 6 cm")
+    else:
+        S_top = 100 * settings.stride_search_max
+        ax.plot(
+            [0, S_top],
+            [stab.trot_T_max_at_S0] * 2,
+            "b--",
+            label="cap used: pace T_max, eq. 10 (assumed rule)",
+        )
+        ax.text(
+            0.5,
+            0.35,
+            "diagonal pendulum not defined for point feet\n(its tolerance is the sole width)",
+            transform=ax.transAxes,
+            ha="center",
+            fontsize=9,
+        )
+        ax.set_ylim(0, 1.3 * stab.trot_T_max_at_S0)
+    ax.set_xlabel("S [cm]")
+    ax.set_ylabel("T_max [s]")
+    ax.set_title("Trot maximum period versus stride (sec. 4.2)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _gait_selection(plt: Any, report: Report) -> Any:
+    """Least P per speed of each gait over its stable periods; ★ the chosen gait."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    selection = report.gait_selection
+    for g in report.energy:
+        pts = [(s.speed, s.by_gait[g].P) for s in selection if g in s.by_gait]
+        if pts:
+            ax.plot(
+                *zip(*pts, strict=True),
+                "o-",
+                color=GAIT_COLORS[g],
+                alpha=0.6,
+                label=f"{g}: least P over stable periods",
+            )
+    for s in selection:
+        if s.gait:
+            ax.plot([s.speed], [s.by_gait[s.gait].P], "*", ms=14, color=GAIT_COLORS[s.gait])
+    for g, v in report.max_speed.by_gait.items():
+        ax.axvline(v, color=GAIT_COLORS[g], ls=":", lw=1)
+    ax.set_yscale("log")
+    ax.set_xlabel("V_G [m/s]")
+    ax.set_ylabel("P [J/m]")
+    ax.set_title("Gait selection (sec. 8.3.3): ★ = chosen gait; dotted: V_Gmax")
+    ax.grid(True, which="both", alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig

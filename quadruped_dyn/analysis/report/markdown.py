@@ -1,0 +1,297 @@
+"""Write step of the report: report.md from the typed report, one function per section.
+
+Numbers are shown as report.json holds them: a NaN or an infinity (no value) is a dash
+(:func:`_cell`). The paper's inputs are marked **INPUT**, and labelled as assumptions for a robot
+other than Collie-2.
+"""
+
+from __future__ import annotations
+
+import math
+
+from quadruped_dyn.analysis.criteria.energy_fit import COEFFICIENTS
+from quadruped_dyn.analysis.report._format import fmt, speed_key
+from quadruped_dyn.analysis.report.figures import FIGURES
+from quadruped_dyn.analysis.report.model import Report
+
+__all__ = ["markdown"]
+
+
+def _cell(x: float | str | None, digits: int = 4) -> str:
+    """A value as report.json holds it, in text: non-finite floats are a dash, like None."""
+    if isinstance(x, float) and not math.isfinite(x):
+        x = None
+    return fmt(x, digits)
+
+
+def markdown(report: Report) -> str:
+    """The content of report.md.
+
+    Args:
+        report: The judged report with its figures (their files are linked by name).
+    """
+    sections = (
+        _header,
+        _inputs,
+        _robot,
+        _stability,
+        _max_speed,
+        _energy,
+        _gait_selection,
+        _paper,
+        _comparison,
+        _conclusions,
+    )
+    return "\n".join(line for section in sections for line in section(report)) + "\n"
+
+
+def _header(rep: Report) -> list[str]:
+    """Title, settings, run time and, for another robot than Collie-2, the grid scaling."""
+    s = rep.settings
+    runtime = f"computed in {rep.run.runtime_s:.0f} s" if rep.run else "run time not recorded"
+    out = [
+        "# Reproduction of Kimura, Shimoyama and Miura, sec. 4-8, with quadruped_dyn\n",
+        f"Robot `{rep.robot.name}`; settings preset `{s.preset}` ({s.samples_per_cycle} samples "
+        f"per cycle, {s.cycles} cycle(s), μ = {s.mu}); {runtime}. Every number below is computed "
+        "by the engine (Pinocchio models, planned whole-body walks, QP torques), except the "
+        "inputs of the next section.\n",
+    ]
+    if not rep.is_paper_robot:
+        sc = rep.grid_scaling
+        out.append(
+            f"Grid scaled to the robot: l / l_ref = {sc.leg_length:.4f} m / "
+            f"{sc.reference_leg_length:g} m = {sc.ratio:.4f} ({sc.rule}): periods "
+            f"{', '.join(f'{T:g}' for T in s.periods)} s, speeds "
+            f"{', '.join(f'{V:g}' for V in s.speeds)} m/s, swing height {s.swing_height:g} m.\n"
+        )
+    return out
+
+
+def _inputs(rep: Report) -> list[str]:
+    """The table of the paper's experimental inputs."""
+    inp, paper_robot = rep.inputs, rep.is_paper_robot
+    assumed = "" if paper_robot else " (the paper's Collie-2 value, assumed for this robot)"
+    trot = f"| trot T_max at S = 0 (sec. 4.2) — **INPUT**{assumed} | "
+    if rep.stability.trot.defined:
+        trot += (
+            f"{inp.trot_T_max_at_S0:g} s | calibrates the one tolerance of the trot pendulum; "
+            "also the T_max of eq. 14 (the paper's use) |\n"
+        )
+    else:
+        trot += f"n/a | {inp.trot_T_max_at_S0_reason or ''} |\n"
+    return [
+        "## Inputs (the paper's experimental values)\n"
+        if paper_robot
+        else "## Inputs (the paper's Collie-2 experimental values, assumed for this robot)\n",
+        "| input | value | where it is used |\n|---|---|---|",
+        f"| ξ1limit, pace limit angle (sec. 4.3) — **INPUT**{assumed} | "
+        f"{inp.xi_limit_deg:g}° | pace T_max by eq. 10 and the exact pendulum |",
+        trot,
+    ]
+
+
+def _robot(rep: Report) -> list[str]:
+    """The robot's parameters of sec. 5."""
+    rb = rep.robot
+    reach = "" if rep.is_paper_robot else "maximal sagittal reach, "
+    foot = "sole" if rep.is_paper_robot else "foot"
+    return [
+        "## Robot (Pinocchio)\n",
+        f"- leg length l ({reach}hip pitch axis to {foot}) = {rb.leg_length:.4f} m",
+        f"- swing-leg inertia J about the hip pitch axis = {rb.swing_inertia:.5f} kg m²",
+        f"- U_limit (hip pitch effort) = {rb.torque_limit:.3f} N m; mass = {rb.mass:.3f} kg\n",
+    ]
+
+
+def _stability(rep: Report) -> list[str]:
+    """The pace and trot pendulums of sec. 4."""
+    p, t = rep.stability.pace, rep.stability.trot
+    given = "input" if rep.is_paper_robot else "assumed"
+    head = (
+        f"Pace pendulum (eq. 8, 45): a = {p.a:.3f} 1/s², b = {p.b:.3f} 1/s², "
+        f"b/a = {p.saddle_deg:.2f}°. With ξ1limit = {p.xi_limit_deg:g}° "
+    )
+    if p.T_max_exact is not None:
+        pace = (
+            f"{head}({given}): T_max = {p.T_max_eq10:.4f} s by eq. 10, {p.T_max_exact:.4f} s by "
+            "the exact steady solution (the a ξ1 term opposes b, so the linearised eq. 10 is "
+            "conservative). The stability limit used for pace below is eq. 10.\n"
+        )
+    else:
+        pace = (
+            f"{head}(assumed): T_max = {p.T_max_eq10:.4f} s by eq. 10; exact T_max: n/a "
+            f"({p.T_max_exact_reason}). The stability limit used for pace below is eq. 10.\n"
+        )
+    if t.defined:
+        trot = (
+            f"Trot diagonal pendulum: a = {t.a:.3f} 1/s², CoM height {t.h:.3f} m; tolerance "
+            f"calibrated on T_max(S = 0) = {t.T_max_at_S0_input:g} s ({given}) gives a limit "
+            f"angle {t.xi_limit_deg:.2f}°, and **predicts** T_max(S = 6 cm) = {t.T_max_S6:.4f} s"
+            + (" (paper: 0.6 s).\n" if rep.is_paper_robot else ".\n")
+        )
+    else:
+        trot = (
+            f"Trot diagonal pendulum: T_max n/a — {t.reason}. Stability cap of trot used "
+            f"below: {t.cap_rule}: T_max = {t.cap_T_max:.4f} s at every stride.\n"
+        )
+    figures = (
+        f"![pace phase plot]({FIGURES['pace_phase']})\n![trot T_max]({FIGURES['trot_T_max']})\n"
+    )
+    return ["## Stability (sec. 4)\n", pace, trot, figures]
+
+
+def _max_speed(rep: Report) -> list[str]:
+    """Eq. (14)-(19) and the table of the full-dynamics bisections of sec. 5."""
+    ms, an = rep.max_speed, rep.max_speed.analytic
+    out = [
+        "## Maximum speed (sec. 5)\n",
+        f"Analytic (eq. 14-19) with T_max = {ms.T_max_used:g} s: S_max = {ms.S_max:.4f} m, "
+        f"V_Gmax = {ms.V_Gmax:.4f} m/s (eq. 17), type {ms.type} (2l = {ms.S_limit:.3f} m), "
+        f"eq. 18 period {ms.T_speed_opt:.4f} s. Per gait, eq. 15 capped by stability: pace "
+        f"{an.pace:.4f} m/s, trot {an.trot:.4f} m/s (at T = {an.trot_T:.3f} s).\n",
+        "Full dynamics (largest stride with every QP sample feasible — torque limits, unilateral, "
+        "friction, centre of pressure — and the period stable; bisection):\n",
+        "| gait | T [s] | S [m] | V_Gmax [m/s] | eq. 15 [m/s] | limited by | failing condition |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for g, d in ms.numeric.items():
+        for i, T in enumerate(d.periods):
+            out.append(
+                f"| {g} | {T:g} | {_cell(d.stride[i])} | {_cell(d.speed[i])} | "
+                f"{_cell(d.eq15_speed[i])} | {d.limited_by[i]} | {d.failure[i] or ''} |"
+            )
+    return [*out, "", f"![max speed]({FIGURES['max_speed']})\n"]
+
+
+def _energy(rep: Report) -> list[str]:
+    """The fit of eq. (23), E_m/E_e, the constancy check and T_opt of sec. 6-7."""
+    out = [
+        "## Energy consumption (sec. 6-7)\n",
+        "Joule-optimal QP torques (objective eq. 21), E_e per cycle (eq. 21), P = E_e/(V_G T) "
+        "(eq. 22); eq. 23 fitted by least squares on relative residuals with coefficients ≥ 0.\n",
+        "| gait | C_sw | C_up | C_sp | C_body | R² | rel. RMS | points |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for g, e in rep.energy.items():
+        coefficients = " | ".join(_cell(e.coefficients[name]) for name in COEFFICIENTS)
+        r2, rel_rms = (e.fit.r2, e.fit.rel_rms) if e.fit else (math.nan, math.nan)
+        out.append(
+            f"| {g} | {coefficients} | {_cell(r2)} | {_cell(rel_rms)} | "
+            f"{e.n_feasible}/{e.n_points} |"
+        )
+    out.append("")
+    medians = [e.E_m_over_E_e.median for e in rep.energy.values()]
+    medians = [x for x in medians if math.isfinite(x)]
+    out.append(
+        "Kinetic energy (eq. 20) against Joule loss (eq. 21), sec. 6.1: E_m / E_e over the "
+        "feasible grid, median (max): "
+        + ", ".join(
+            f"{g} {_cell(e.E_m_over_E_e.median, 3)} ({_cell(e.E_m_over_E_e.max, 3)})"
+            for g, e in rep.energy.items()
+        )
+        + (
+            " — the Joule loss dominates, as the paper finds for Collie-2 (sec. 6.1).\n"
+            if medians and max(medians) < 1.0
+            else " — the Joule loss does not dominate everywhere, unlike the paper's finding.\n"
+        )
+    )
+    return [*out, *_constancy(rep), *_t_opt(rep)]
+
+
+def _constancy(rep: Report) -> list[str]:
+    """The constancy of the coefficients of eq. (23) over sub-grids (paper App. D)."""
+    out = [
+        "Constancy of the coefficients (paper App. D): refit on sub-grids; largest relative "
+        "deviation from the full fit, and correlation of the residuals with T and V_G:\n",
+        "| gait | C_sw | C_up | C_sp | C_body | corr(res, T) | corr(res, V) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for g, e in rep.energy.items():
+        if k := e.constancy:
+            dev = " | ".join(_cell(k.max_rel_deviation[name], 3) for name in COEFFICIENTS)
+            out.append(
+                f"| {g} | {dev} | {_cell(k.residual_corr_T, 3)} | {_cell(k.residual_corr_V, 3)} |"
+            )
+    out.append("")
+    for g, e in rep.energy.items():
+        if not (k := e.constancy):
+            continue
+        dev = {c: x for c, x in k.max_rel_deviation.items() if math.isfinite(x)}
+        const = [c for c, x in dev.items() if x <= 0.2]
+        vary = [c for c, x in dev.items() if x > 0.2]
+        out.append(
+            f"- {g}: constant within 20 % over the sub-grids: {', '.join(const) or 'none'}; "
+            f"varying by more: {', '.join(vary) or 'none'}."
+        )
+    return [*out, ""]
+
+
+def _t_opt(rep: Report) -> list[str]:
+    """T_opt per speed from the fit and from the grid."""
+    out = [
+        "T_opt per speed, from dP/dT = 0 of the fit (model) and from the grid (parabolic "
+        "refinement; `end` = minimum at the end of the feasible periods):\n",
+        "| gait | V_G [m/s] | T_opt model [s] | T_opt grid [s] |\n|---|---|---|---|",
+    ]
+    for g, e in rep.energy.items():
+        for V, x, gr in zip(e.grid.speeds, e.T_opt, e.T_opt_grid, strict=True):
+            tag = "" if gr.interior else " (end)"
+            shown = tag if math.isfinite(gr.T_opt) and gr.T_opt else ""
+            out.append(f"| {g} | {speed_key(V)} | {_cell(x)} | {_cell(gr.T_opt)}{shown} |")
+    return [*out, "", f"![energy]({FIGURES['energy']})\n"]
+
+
+def _gait_selection(rep: Report) -> list[str]:
+    """The gait of least P per speed (sec. 8.3.3)."""
+    out = [
+        "## Gait selection (sec. 8.3.3)\n",
+        "| V_G [m/s] | gait of least P (stable, within limits) | P [J/m] | at T [s] |",
+        "|---|---|---|---|",
+    ]
+    for s in rep.gait_selection:
+        if s.gait:
+            b = s.by_gait[s.gait]
+            out.append(f"| {s.speed:g} | {s.gait} | {_cell(b.P)} | {_cell(b.T)} |")
+        else:
+            out.append(f"| {s.speed:g} | none | — | — |")
+    return [*out, f"\n![gait selection]({FIGURES['gait_selection']})\n"]
+
+
+def _paper(rep: Report) -> list[str]:
+    """The paper's numbers beside the engine's (Collie-2 only)."""
+    out = ["## The paper's numbers and the engine's\n"]
+    if rep.paper_comparison:
+        out.append("| quantity | paper | engine | rel. diff | note |\n|---|---|---|---|---|")
+        for r in rep.paper_comparison:
+            out.append(
+                f"| {r.quantity} | {_cell(r.paper)} | {_cell(r.engine)} | "
+                f"{_cell(r.rel_diff, 3)} | {r.note} |"
+            )
+    else:
+        out.append(f"n/a: {rep.paper_comparison_reason or ''}.")
+    return [*out, ""]
+
+
+def _comparison(rep: Report) -> list[str]:
+    """The cross-robot comparison table."""
+    c = rep.comparison
+    if not c.rows:
+        return ["## Comparison across robots\n", f"n/a: {c.reason}.\n"]
+    recipe = "quick" if c.quick else "full"
+    return [
+        "## Comparison across robots\n",
+        f"Robots: {', '.join(c.robots)} ({recipe} recipe). {c.recipe}.\n",
+        f"{c.table}\n",
+    ]
+
+
+def _conclusions(rep: Report) -> list[str]:
+    """The five conclusions with their verdicts and evidence."""
+    return [
+        "## The five conclusions of the abstract\n",
+        *(
+            f"{c.id}. *{c.statement}* — **{'holds' if c.holds else 'does not hold'}** "
+            f"for this model. {c.evidence}\n"
+            for c in rep.conclusions
+        ),
+    ]
