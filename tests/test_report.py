@@ -192,6 +192,29 @@ def test_rerun_resumes_from_the_cache(out, report):
         assert again.to_json()[key] == report.to_json()[key]
 
 
+def test_each_step_from_the_file_gives_the_runs_output(out, report, robot, tmp_path):
+    """judge, draw and write from report.json alone reproduce what the run wrote."""
+    from quadruped_dyn.analysis.criteria.stability import gait_stability
+    from quadruped_dyn.analysis.report import Report
+    from quadruped_dyn.analysis.report.conclusions import judge
+    from quadruped_dyn.analysis.report.figures import draw
+    from quadruped_dyn.analysis.report.markdown import markdown
+
+    on_disk = json.loads((out / "report.json").read_text())
+    again = Report.from_json(on_disk)
+    assert again.to_json() == on_disk == report.to_json()
+    stab = gait_stability(robot)
+    hip_pitch = tuple(joints[1] for joints in robot.leg_joints.values())
+    assert judge(again, stab, hip_pitch) == report.conclusions
+    # report.md differs in its run-time sentence only (run facts are not in report.json)
+    md_run, md_file = (out / "report.md").read_text().splitlines(), markdown(again).splitlines()
+    assert [i for i, (a, b) in enumerate(zip(md_run, md_file, strict=True)) if a != b] == [2]
+    assert "run time not recorded" in md_file[2] and "computed in" in md_run[2]
+    files = draw(tmp_path, again, stab)
+    for name in files.values():
+        assert (tmp_path / name).read_bytes() == (out / name).read_bytes(), name
+
+
 def test_settings_are_validated():
     with pytest.raises(UnknownGait):
         ReportSettings.quick(gaits=("gallop",))

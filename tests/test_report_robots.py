@@ -22,6 +22,7 @@ from quadruped_dyn.analysis.criteria.stability import TROT_CAP_RULE_POINT_FEET, 
 from quadruped_dyn.analysis.report import (
     CONCLUSIONS,
     L_REF,
+    Report,
     ReportSettings,
     build_report,
     grid_scale,
@@ -117,6 +118,7 @@ def test_point_foot_report_is_schema_valid_with_figures(which, request):
     out, rep = request.getfixturevalue(which)
     on_disk = strict_json(out / "report.json")
     check_schema(on_disk)
+    assert Report.from_json(on_disk).to_json() == on_disk  # point-foot nulls and reasons too
     run_facts = {"runtime_s", "sweep"}
     assert {k: v for k, v in on_disk.items() if k not in run_facts} == {
         k: v for k, v in rep.to_json().items() if k not in run_facts

@@ -252,7 +252,11 @@ class GaitEnergy:
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> GaitEnergy:
-        """Inverse of :meth:`to_json` (``null`` read as NaN)."""
+        """Inverse of :meth:`to_json`.
+
+        ``null`` reads as NaN, except a null ``T_opt`` of a fit with :math:`C_{sp} = 0`, which
+        :func:`~.energy_fit.t_opt_model` gives as inf (P falls for ever with T).
+        """
         fit = None
         if "coefficients_reason" not in d:
             q = d["fit"]
@@ -277,7 +281,10 @@ class GaitEnergy:
             ),
             fit=fit,
             constancy=Constancy.from_json(d["constancy"]) if d.get("constancy") else None,
-            T_opt=tuple(nan_if_null(x) for x in d["T_opt"].values()),
+            T_opt=tuple(
+                (math.inf if fit is not None and fit.C_sp == 0.0 else math.nan) if x is None else x
+                for x in d["T_opt"].values()
+            ),
             P_model=None if d.get("P_model") is None else np.array(d["P_model"], dtype=float),
             coefficients_reason=d.get("coefficients_reason"),
             T_opt_reason=d.get("T_opt_reason"),

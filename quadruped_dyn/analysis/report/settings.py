@@ -162,17 +162,12 @@ class ReportSettings:
             InvalidInput: On a missing or bad field.
             UnknownGait: On a gait the report does not know.
         """
-        try:
-            return cls(
-                **{
-                    **data,
-                    "periods": tuple(data["periods"]),
-                    "speeds": tuple(data["speeds"]),
-                    "gaits": tuple(data["gaits"]),
-                }
-            )
-        except (KeyError, TypeError) as exc:
-            raise InvalidInput("settings", f"{exc}; need the fields of ReportSettings") from exc
+        names = [f.name for f in fields(cls)]
+        if not isinstance(data, dict) or set(data) != set(names):
+            given = sorted(data) if isinstance(data, dict) else type(data).__name__
+            raise InvalidInput("settings", f"{given}; need the fields {', '.join(names)}")
+        tuples = {k: tuple(data[k]) for k in ("periods", "speeds", "gaits")}
+        return cls(**{**data, **tuples})
 
 
 def grid_scale(robot: str | Robot) -> float:
