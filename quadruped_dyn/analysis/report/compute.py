@@ -120,7 +120,6 @@ def compute(
     )
     alpha = {g: make_gait(g).duty_factor for g in settings.gaits}
     periods = sorted(float(T) for T in settings.periods)
-    run = {"workers": workers, "scheduler": scheduler, "progress": progress}
     sweep = points.run(
         settings,
         max_stable_stride={
@@ -128,10 +127,17 @@ def compute(
         },
         duty_factors=alpha,
         directory=out / "sweep",
-        **run,
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
     )
     comparison = points.comparison(
-        names, quick=settings.preset == "quick", directory=out / "compare", **run
+        names,
+        quick=settings.preset == "quick",
+        directory=out / "compare",
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
     )
     report = assemble(robot, settings, stab, alpha, sweep, comparison)
     hip_pitch = tuple(joints[1] for joints in robot.leg_joints.values())
@@ -242,11 +248,13 @@ def trot_result(stab: GaitStability, settings: ReportSettings) -> TrotResult:
             cap_T_max=stab.trot_T_max_at_S0,
         )
     strides = np.linspace(0.0, 0.2, 41)
+    xi_limit = trot.pendulum.xi_limit
+    assert xi_limit is not None  # trot_stability calibrates the pendulum
     return TrotResult(
         T_max_S0=trot.T_max(0.0),
         T_max_S6=trot.T_max(TROT_PREDICTION_STRIDE),
         T_max_at_S0_input=settings.trot_T_max_at_S0,
-        xi_limit_deg=math.degrees(trot.pendulum.xi_limit),
+        xi_limit_deg=math.degrees(xi_limit),
         a=trot.pendulum.a,
         h=trot.pendulum.h,
         curve_stride=tuple(strides.tolist()),

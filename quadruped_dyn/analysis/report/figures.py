@@ -94,8 +94,14 @@ def _energy(plt: Any, report: Report) -> Any:
                 ax.plot([vmax], [pmax], "o", color=c, mfc="white")
             if V:
                 order = np.argsort(V, kind="stable")
-                V, P = np.array(V)[order], np.array(P)[order]
-                ax.plot(V, P, "-", marker=".", color=c, label=f"T = {T:g} s")
+                ax.plot(
+                    np.array(V)[order],
+                    np.array(P)[order],
+                    "-",
+                    marker=".",
+                    color=c,
+                    label=f"T = {T:g} s",
+                )
         ax.set_title(f"{g} (α = {e.duty_factor:g})")
         ax.set_xlabel("V_G [m/s]")
         ax.set_ylabel("P [J/m]")
@@ -198,7 +204,7 @@ def _trot_T_max(plt: Any, report: Report, stab: GaitStability) -> Any:
         ax.plot(100 * stride, trot.curve_T_max, "b-", label="diagonal pendulum")
         ax.plot([0], [settings.trot_T_max_at_S0], "ks", mfc="white", label="paper, S = 0 (input)")
         if report.is_paper_robot:
-            ax.plot([6], [PAPER_VALUES["trot_T_max_S6"]], "k^", label="paper, S = 6 cm")
+            ax.plot([6], [PAPER_VALUES.trot_T_max_S6], "k^", label="paper, S = 6 cm")
         ax.plot([6], [stab.trot.T_max(0.06)], "bo", label="prediction, S = 6 cm")
     else:
         S_top = 100 * settings.stride_search_max

@@ -208,9 +208,9 @@ def _constancy(rep: Report) -> list[str]:
     ]
     for g, e in rep.energy.items():
         if k := e.constancy:
-            dev = " | ".join(_cell(k.max_rel_deviation[name], 3) for name in COEFFICIENTS)
+            devs = " | ".join(_cell(k.max_rel_deviation[name], 3) for name in COEFFICIENTS)
             out.append(
-                f"| {g} | {dev} | {_cell(k.residual_corr_T, 3)} | {_cell(k.residual_corr_V, 3)} |"
+                f"| {g} | {devs} | {_cell(k.residual_corr_T, 3)} | {_cell(k.residual_corr_V, 3)} |"
             )
     out.append("")
     for g, e in rep.energy.items():

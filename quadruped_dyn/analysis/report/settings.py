@@ -183,9 +183,8 @@ def grid_scale(robot: str | Robot) -> float:
     from planners.wholebody import leg_length
     from quadruped_dyn.analysis.sweep import cached_robot
 
-    if isinstance(robot, str):
-        robot = cached_robot(robot)
-    return float(leg_length(robot, robot.legs[0])) / L_REF
+    model = cached_robot(robot) if isinstance(robot, str) else robot
+    return float(leg_length(model, model.legs[0])) / L_REF
 
 
 def _sig4(x: float) -> float:
