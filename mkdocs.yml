@@ -49,6 +49,7 @@ nav:
       - Figures: figures.md
       - Sweeps: sweeps.md
       - The trajectory file: trajectory-file.md
+      - report.json: report-json.md
   - Developer guide:
       - Architecture: architecture.md
   - Notebooks:

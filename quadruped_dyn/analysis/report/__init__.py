@@ -1,0 +1,171 @@
+r"""The reproduction report: sec. 4-8 of the paper from the engine's own computations.
+
+:func:`build_report` is a pipeline of four steps, each a module testable alone:
+
+1. **compute** (:mod:`.compute`, sweeps in :mod:`.points`): the whole-body sweeps and the
+   criteria, as the typed results of :mod:`.model` and :mod:`.energy`:
+
+   * **stability** (sec. 4): pace :math:`T_{max}` by eq. (10) and by the exact pendulum
+     solution from the input :math:`\xi_{1limit}`; trot :math:`T_{max}(S)` of the diagonal
+     pendulum calibrated on the input :math:`T_{max}(S = 0)` and predicted elsewhere
+     (:mod:`quadruped_dyn.analysis.criteria.stability`);
+   * **maximum speed** (sec. 5): eq. (14)-(19) from the robot's J, l, U_limit, and from the full
+     dynamics the largest feasible and stable stride of every gait and period, by bisection
+     (:mod:`quadruped_dyn.analysis.criteria.max_speed`);
+   * **energy** (sec. 6-7): for every gait, period and speed the Joule loss (eq. 21) of the
+     Joule-optimal QP torques, the positive work (eq. 20) and :math:`P` (eq. 22), the fit of
+     eq. (23) with its goodness and constancy check, and :math:`T_{opt}` per speed
+     (:mod:`quadruped_dyn.analysis.criteria.energy_fit`);
+   * the **gait selection** (sec. 8.3.3), the paper-versus-engine table (:mod:`.paper`) and the
+     comparison across robots;
+
+2. **judge** (:mod:`.conclusions`): the five conclusions of the abstract, each with whether it
+   holds for this model and the computed evidence;
+3. **draw** (:mod:`.figures`): the PNG figures;
+4. **write**: ``DIR/report.json`` (:meth:`.model.Report.to_json`, docs/report-json.md) and
+   ``DIR/report.md`` (:mod:`.markdown`).
+
+The whole-body points run as a resumable sweep cached in ``DIR/sweep``
+(:mod:`quadruped_dyn.analysis.sweep`).
+
+The paper's **experimental inputs** (:math:`\xi_{1limit} = 10°`, trot :math:`T_{max} = 0.8` s at
+S = 0) are parameters of :class:`ReportSettings`, marked as inputs in the report. The paper's
+stated results, used only for the side-by-side comparison table, are in :data:`PAPER_VALUES`.
+
+**Any registered robot** (``ReportSettings(robot=...)``, :func:`quadruped_dyn.registry.robot_names`)
+is reported with the same recipe; the robot-specific parts are:
+
+* the inputs are Collie-2's experimental values: for another robot they are **assumptions**,
+  labelled so in report.md ("the paper's Collie-2 value, assumed for this robot");
+* the trot diagonal pendulum needs soles (its tolerance is the sole's width, calibrated on the
+  measured :math:`T_{max}(S = 0)`): for point feet its :math:`T_{max}` is not defined by the model
+  (``null`` in report.json with a ``reason``), and trot's stability cap is the pace
+  :math:`T_{max}` of eq. (10)
+  (:data:`quadruped_dyn.analysis.criteria.stability.TROT_CAP_RULE_POINT_FEET`),
+  which is also the :math:`T_{max}` of eq. (14);
+* where :math:`\xi_{1limit} \ge b/a` (eq. 9 violated), the exact pace :math:`T_{max}` is ``null``
+  with a reason (eq. 10, the limit used, exists);
+* the paper's numbers are Collie-2's: the paper-versus-engine table is given for Collie-2 only;
+* the grids of the presets scale with the leg length (:mod:`.settings`, :func:`scaled_settings`).
+
+**Comparison across robots.** ``build_report(..., compare=...)`` adds the table of
+:func:`quadruped_dyn.analysis.criteria.compare.compare_robots` (pendulum :math:`T_{max}`, analytic
+:math:`V_{Gmax}`, :math:`T_{opt}` and :math:`P` at a common Froude number) for Collie-2 and the
+reported robot, or for any list of robots (``"all"``: every registered one). It is computed as a
+resumable sweep in ``DIR/compare`` (one point per robot, the quick recipe with the quick preset)
+and stored under ``"comparison"`` in report.json. Its recipe is the same for every robot and is
+not the one of the sections above: it measures every robot at its standing posture (hip height
+0.85 l, knees bent) while the sections above use the neutral posture (legs straight, as the
+paper's App. B and sec. 5 values of Collie-2), so the two differ for the same robot.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+from quadruped_dyn.analysis.report.compute import compute
+from quadruped_dyn.analysis.report.conclusions import CONCLUSIONS, judge
+from quadruped_dyn.analysis.report.figures import draw
+from quadruped_dyn.analysis.report.markdown import markdown
+from quadruped_dyn.analysis.report.model import Report, RunFacts
+from quadruped_dyn.analysis.report.paper import PAPER_VALUES
+from quadruped_dyn.analysis.report.points import compare_point, report_point
+from quadruped_dyn.analysis.report.settings import (
+    COLLIE2,
+    GAITS,
+    L_REF,
+    ReportSettings,
+    grid_scale,
+    scaled_settings,
+)
+
+__all__ = [
+    "COLLIE2",
+    "CONCLUSIONS",
+    "GAITS",
+    "L_REF",
+    "PAPER_VALUES",
+    "Report",
+    "ReportSettings",
+    "RunFacts",
+    "build_report",
+    "compare_point",
+    "grid_scale",
+    "report_point",
+    "scaled_settings",
+    "write_report",
+]
+
+
+def build_report(
+    out: str | Path,
+    *,
+    settings: ReportSettings | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    compare: str | Sequence[str] | None = None,
+) -> Report:
+    """Compute the report and write ``out/report.md``, ``out/report.json`` and the figures.
+
+    Args:
+        out: Output directory (created); the sweep cache is ``out/sweep`` (a rerun resumes it),
+            the comparison's ``out/compare``.
+        settings: What to compute (default :meth:`ReportSettings.default`).
+        workers: Local worker processes for the sweep (default one per core).
+        scheduler: Dask distributed scheduler address, or None for local processes.
+        progress: Show progress bars.
+        compare: Robots of the comparison table (module docstring): None for Collie-2 and the
+            reported robot, ``"all"`` for every registered robot, ``"none"`` for no table, or
+            registry names (a sequence or a comma-separated string). The quick recipe of
+            :func:`~quadruped_dyn.analysis.criteria.compare.robot_criteria` is used with the quick
+            preset.
+
+    Returns:
+        The report: :meth:`Report.to_json` is the content of ``report.json``; ``run`` holds the
+        run's time and cache use.
+
+    Raises:
+        InvalidInput: On bad settings.
+        UnknownRobot: If the robot, or a robot to compare, is not registered.
+    """
+    t_start = time.perf_counter()
+    out = Path(out)
+    computed = compute(
+        out,
+        settings or ReportSettings.default(),
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+        compare=compare,
+    )
+    report = computed.report
+    report = replace(
+        report, conclusions=judge(report, computed.stability, computed.hip_pitch_joints)
+    )
+    report = replace(report, figures=draw(out, report, computed.stability))
+    sweep = computed.sweep
+    run = RunFacts(time.perf_counter() - t_start, sweep.directory, sweep.cached, sweep.computed)
+    report = replace(report, run=run)
+    write_report(out, report)
+    return report
+
+
+def write_report(out: str | Path, report: Report) -> None:
+    """Write ``out/report.json`` and ``out/report.md`` (the figures are drawn before).
+
+    report.json holds results only: the same inputs give the same bytes whatever the run
+    (worker count, cache state, time taken); those run facts go to report.md and the caller.
+
+    Args:
+        out: The report directory (existing).
+        report: The judged report with its figures.
+    """
+    out = Path(out)
+    text = json.dumps(report.to_json(), indent=2, sort_keys=False, allow_nan=False)
+    (out / "report.json").write_text(text + "\n", encoding="utf-8")
+    (out / "report.md").write_text(markdown(report), encoding="utf-8")
