@@ -6,8 +6,9 @@ The public API, by the paper's pipeline (equation numbers are Kimura, Shimoyama 
 * :func:`compute_terms` -> :class:`DynamicsTerms` (A, g, C, E, h of eq. 2 and 32);
 * :func:`compute_projection` -> :class:`Projection` (P, Q, E_p, f(u), ẍ(u) of eq. 37-40);
 * :func:`solve_torques` (one sample) and :func:`solve_sequence` (warm-started), with the
-  ``"lagrange"`` solver (eq. 27) or the ``"proxsuite"`` QP (contact conditions b.1, b.2, centre of
-  pressure, torque limits, torque or Joule objective);
+  ``"lagrange"`` solver (eq. 27), the ``"proxsuite"`` QP (contact conditions b.1, b.2, centre of
+  pressure, torque limits, torque or Joule objective) or any installed qpsolvers solver
+  (``"qpsolvers:quadprog"``, ...; :func:`solver_names`, ``docs/solvers.md``);
 * :class:`Trajectory` files (DESIGN.md section 4) and the energies of eq. (20)-(22);
 * modules loaded on demand: :mod:`quadruped_dyn.viz` (meshcat), :mod:`quadruped_dyn.replay`
   (Pinocchio forward dynamics), :mod:`quadruped_dyn.mujoco_sim` (MuJoCo),
@@ -37,10 +38,12 @@ from quadruped_dyn.robot import Robot
 from quadruped_dyn.solvers import (
     LagrangeSolver,
     ProxQPSolver,
+    QPSolversSolver,
     TorqueProblem,
     TorqueSolution,
     build_problem,
     make_solver,
+    solver_names,
 )
 from quadruped_dyn.torques import SequenceSolution, solve_sequence, solve_torques
 from quadruped_dyn.trajectory import Trajectory
@@ -57,6 +60,7 @@ __all__ = [
     "LagrangeSolver",
     "Projection",
     "ProxQPSolver",
+    "QPSolversSolver",
     "QuadrupedDynError",
     "Robot",
     "SequenceSolution",
@@ -83,4 +87,5 @@ __all__ = [
     "robot_names",
     "solve_sequence",
     "solve_torques",
+    "solver_names",
 ]

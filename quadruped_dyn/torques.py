@@ -8,10 +8,12 @@
 A sequence is solved by :func:`solve_sequence` in *trajectory mode*: the dynamics terms of all
 samples are computed with few Pinocchio calls each, and the torque problems are solved in wrench
 coordinates, batched by stance set (:mod:`quadruped_dyn.solvers.wrench`): the closed form of
-eq. (27) for all samples at once, ProxSuite (warm-started) only where an inequality is active.
-Samples outside its assumptions fall back to the reference per-sample path (projection of
-sec. 2.3, :func:`~quadruped_dyn.solvers.build_problem`, the solver's ``solve``), which
-:func:`solve_torques` always uses; both give the same torques (tests/test_fast_path.py).
+eq. (27) for all samples at once, a batched active set, and the solver's QP (ProxSuite,
+warm-started, by default) only where that does not settle a sample. It is used for the solvers
+whose capabilities declare ``batched_wrench``. Samples outside its assumptions fall back to the
+reference per-sample path (projection of sec. 2.3, :func:`~quadruped_dyn.solvers.build_problem`,
+the solver's ``solve``), which :func:`solve_torques` always uses; both give the same torques
+(tests/test_fast_path.py).
 """
 
 from __future__ import annotations
@@ -27,8 +29,7 @@ from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.projection import compute_projection
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.solvers import (
-    LagrangeSolver,
-    ProxQPSolver,
+    DEFAULT_SOLVER,
     TorqueSolution,
     TorqueSolver,
     build_problem,
@@ -55,7 +56,7 @@ def solve_torques(
     a,
     *,
     stance: Sequence[str],
-    solver: str | TorqueSolver = "proxsuite",
+    solver: str | TorqueSolver = DEFAULT_SOLVER,
     objective: str = "torque",
     mu: float | None = None,
     settings: ContactSettings | None = None,
@@ -71,7 +72,9 @@ def solve_torques(
         a: Planned acceleration ẍ, shape (nv,) [m/s², rad/s²]; stance feet must have zero
             acceleration in their constrained directions (``E ẍ + h = 0``).
         stance: Legs on the floor.
-        solver: ``"proxsuite"`` (QP with the contact conditions), ``"lagrange"`` (eq. 27), or a
+        solver: ``"proxsuite"`` (QP with the contact conditions), ``"lagrange"`` (eq. 27),
+            ``"qpsolvers:NAME"`` (an installed qpsolvers solver on the same QP; see
+            :func:`~quadruped_dyn.solvers.solver_names`), or a
             :class:`~quadruped_dyn.solvers.TorqueSolver` instance.
         objective: ``"torque"`` (Σ u², eq. 26) or ``"joule"`` (eq. 21).
         mu: Friction coefficient (shortcut for ``settings=ContactSettings(mu=...)``).
@@ -152,7 +155,7 @@ def solve_sequence(
     a: np.ndarray,
     contact: np.ndarray,
     *,
-    solver: str | TorqueSolver = "proxsuite",
+    solver: str | TorqueSolver = DEFAULT_SOLVER,
     objective: str = "torque",
     mu: float | None = None,
     settings: ContactSettings | None = None,
@@ -176,10 +179,10 @@ def solve_sequence(
         contact_model: Contact model; default the robot's.
         coriolis: Exact velocity terms or the paper's assumption 4.
         progress: Show a progress bar (over the samples left to the per-sample path).
-        trajectory_mode: Solve in wrench coordinates, batched (the fast path, default) for the
-            built-in solvers; False solves every sample by the reference per-sample path. Both
-            give the same torques to solver tolerance; custom solver instances always use the
-            per-sample path.
+        trajectory_mode: Solve in wrench coordinates, batched (the fast path, default) when the
+            solver's capabilities declare ``batched_wrench``; False solves every sample by the
+            reference per-sample path. Both give the same torques to solver tolerance; solvers
+            without ``batched_wrench`` always use the per-sample path.
 
     Returns:
         The torques, wrenches and per-sample solutions.
@@ -211,7 +214,8 @@ def solve_sequence(
     legs = np.array(robot.legs)
     sols: list[TorqueSolution | None] = [None] * N
     todo = range(N)
-    if trajectory_mode and type(solver_obj) in (ProxQPSolver, LagrangeSolver) and N:
+    caps = solver_obj.capabilities
+    if trajectory_mode and caps.batched_wrench and N:
         tterms = compute_trajectory_terms(
             robot, q, v, a, contact, contact_model=contact_model, coriolis=coriolis
         )
@@ -222,7 +226,7 @@ def solve_sequence(
             settings=settings,
             weights=weights,
             solver=solver_obj,
-            enforce=solver_obj.enforces_inequalities,
+            enforce=caps.inequalities,
         )
         name = solver_obj.name
         for i in np.flatnonzero(~batch.reroute):

@@ -14,12 +14,21 @@ so the QP has only k = 20 variables and n − m equalities, the closed form of e
 the same problem without inequalities, and every returned torque comes with the unique wrench the
 floor must then supply. Equality rows are scaled to unit norm (same solution set, better
 conditioning for the solver).
+
+**Standard form** (:meth:`TorqueProblem.standard_form`, computed once per problem and handed to
+every QP backend): ``min ½ uᵀPu + qᵀu  s.t.  G u ≤ h,  A u = b,  lb ≤ u ≤ ub`` with ``P = 2W``,
+``q = 0``, ``(G, h)`` the contact rows, ``(A, b)`` eq. (3) and ``(lb, ub)`` the torque limits.
+
+**Capabilities** (:class:`Capabilities`): what a solver declares it can do, read by
+:func:`quadruped_dyn.torques.solve_sequence` to pick the fast path, never a class check. See
+``docs/solvers.md``.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -29,16 +38,21 @@ from quadruped_dyn.contact import (
     contact_inequalities,
     contact_violations,
 )
-from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.exceptions import InvalidInput, SolverError
 from quadruped_dyn.projection import Projection
 from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot
 
 __all__ = [
     "OBJECTIVES",
+    "Capabilities",
+    "QPResult",
+    "StandardForm",
     "TorqueProblem",
     "TorqueSolution",
     "TorqueSolver",
+    "WrenchQP",
     "build_problem",
+    "finish_solution",
     "objective_weights",
 ]
 
@@ -56,6 +70,38 @@ def objective_weights(robot: Robot, objective: str) -> np.ndarray:
     if objective == "joule":
         return robot.joule_weights.copy()
     raise InvalidInput("objective", f"{objective!r}; valid: {', '.join(OBJECTIVES)}")
+
+
+@dataclass(frozen=True, eq=False)
+class StandardForm:
+    r"""The torque problem as ``min ½ uᵀPu + qᵀu  s.t.  G u ≤ h,  A u = b,  lb ≤ u ≤ ub``.
+
+    The argument order of ``qpsolvers.Problem(P, q, G, h, A, b, lb, ub)``. The arrays are shared
+    by every backend that solves the problem: read them, never modify them in place.
+
+    Attributes:
+        P: Cost matrix ``2W`` (``uᵀWu`` is eq. 26 or 21), shape (k, k), symmetric positive definite.
+        q: Cost vector, zeros, shape (k,).
+        G: Contact inequality rows on u (:attr:`TorqueProblem.G`), shape (r, k).
+        h: Their bounds (:attr:`TorqueProblem.c`), shape (r,).
+        A: Eq. (3) ``Q C`` with unit-norm rows (:attr:`TorqueProblem.A_eq`), shape (n − m, k).
+        b: Its right-hand side (:attr:`TorqueProblem.b_eq`), shape (n − m,).
+        lb: Lower torque bounds [N·m], shape (k,); ``-inf`` without limits.
+        ub: Upper torque bounds [N·m], shape (k,); ``+inf`` without limits.
+    """
+
+    P: np.ndarray
+    q: np.ndarray
+    G: np.ndarray
+    h: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+
+    def astuple(self) -> tuple[np.ndarray, ...]:
+        """``(P, q, G, h, A, b, lb, ub)``, the positional arguments of ``qpsolvers.solve_qp``."""
+        return (self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub)
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,11 +139,66 @@ class TorqueProblem:
     lb: np.ndarray
     ub: np.ndarray
     sole: tuple[float, float] | None
+    _standard: StandardForm | None = field(default=None, init=False, repr=False)
+    _standard_orthonormal: StandardForm | None = field(default=None, init=False, repr=False)
 
     @property
     def key(self) -> tuple:
         """Problem structure (sizes): samples with the same key can share a warm-started QP."""
         return (self.projection.terms.stance, self.A_eq.shape[0], self.G.shape[0])
+
+    def standard_form(self, *, orthonormal: bool = False) -> StandardForm:
+        """The problem in the standard QP form, computed on the first call and then cached.
+
+        Args:
+            orthonormal: Eq. (3) as orthonormal rows: with the SVD ``A = U S Vᵀ`` of the
+                unit-norm rows, truncated to their numerical rank r, ``A' = Vᵣᵀ`` and
+                ``b' = Sᵣ⁻¹ Uᵣᵀ b``: the same solution set, perfectly conditioned equalities.
+                First-order solvers need it: on a Collie-2 trot, σ_min of the unit-norm rows is
+                ~3e-4 and OSQP does not converge in 20 000 iterations on those samples, but
+                converges in ~100 with orthonormal rows. When eq. (3) is not consistent on its
+                numerical range (a rank-deficient QC whose right-hand side leaves it: no torque
+                realises the motion), the unit-norm form is returned instead, so that the
+                backend fails on it and the diagnosis names the ``"dynamics"`` violation.
+
+        Returns:
+            The same :class:`StandardForm` object on every call with the same argument.
+        """
+        form = self._standard
+        if form is None:
+            form = StandardForm(
+                P=np.diag(2.0 * self.weights),
+                q=np.zeros(self.robot.k),
+                G=self.G,
+                h=self.c,
+                A=self.A_eq,
+                b=self.b_eq,
+                lb=self.lb,
+                ub=self.ub,
+            )
+            object.__setattr__(self, "_standard", form)  # a cache of a frozen dataclass
+        if not orthonormal:
+            return form
+        ortho = self._standard_orthonormal
+        if ortho is None:
+            ortho = _orthonormal_equalities(form)
+            object.__setattr__(self, "_standard_orthonormal", ortho)
+        return ortho
+
+
+def _orthonormal_equalities(form: StandardForm) -> StandardForm:
+    """``form`` with eq. (3) as orthonormal rows (see :meth:`TorqueProblem.standard_form`)."""
+    A, b = form.A, form.b
+    if A.shape[0] == 0:
+        return form
+    U, S, Vt = np.linalg.svd(A, full_matrices=False)
+    rank = int(np.sum(S > S[0] * max(A.shape) * np.finfo(float).eps)) if S[0] > 0 else 0
+    Ur = U[:, :rank]
+    proj = Ur.T @ b
+    outside = b - Ur @ proj
+    if np.max(np.abs(outside)) > 1e-12 * max(1.0, float(np.max(np.abs(b)))):
+        return form  # eq. (3) inconsistent: the backend and the diagnosis see it as it is
+    return replace(form, A=Vt[:rank], b=proj / S[:rank])
 
 
 def build_problem(
@@ -204,17 +305,101 @@ class TorqueSolution:
         return max(self.violations, key=lambda v: v.value) if self.violations else None
 
 
+@dataclass(frozen=True)
+class Capabilities:
+    """What a solver declares it can do; read by the callers, never inferred from its class.
+
+    Attributes:
+        inequalities: Enforces the contact conditions and torque limits (False: eq. 3 only, the
+            violations are reported but not avoided).
+        batched_wrench: Can serve the batched wrench-coordinate fast path of
+            :func:`quadruped_dyn.torques.solve_sequence` (:mod:`quadruped_dyn.solvers.wrench`):
+            with ``inequalities`` it provides :meth:`TorqueSolver.wrench_qp` and
+            :attr:`TorqueSolver.kkt_tol`.
+        warm_start: Re-uses its previous solution as the start of the next solve.
+    """
+
+    inequalities: bool = True
+    batched_wrench: bool = False
+    warm_start: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class QPResult:
+    """The outcome of one QP solve by a backend.
+
+    Attributes:
+        x: The solution, shape (n,); None when the backend did not solve the problem.
+        iterations: Backend iterations (0 when it does not say).
+        info: Backend details (at least ``"status"``: the backend's status text).
+    """
+
+    x: np.ndarray | None
+    iterations: int
+    info: dict[str, Any]
+
+    @property
+    def solved(self) -> bool:
+        """True when the backend returned a solution."""
+        return self.x is not None
+
+
+class WrenchQP(ABC):
+    r"""A QP of fixed sizes, solved for a sequence of data (one stance set of the fast path).
+
+    ``min ½ xᵀHx + gᵀx  s.t.  A x = b,  l ≤ C x ≤ u`` (``±1e20`` in l, u: no bound). A
+    workspace may warm start each solve from the previous one.
+    """
+
+    @abstractmethod
+    def solve(
+        self,
+        H: np.ndarray,
+        g: np.ndarray,
+        A: np.ndarray,
+        b: np.ndarray,
+        C: np.ndarray,
+        l: np.ndarray,  # noqa: E741 - the usual name of the lower bound
+        u: np.ndarray,
+    ) -> QPResult:
+        """Solve one QP.
+
+        Args:
+            H: Cost matrix, shape (n, n), symmetric positive definite.
+            g: Cost vector, shape (n,).
+            A: Equality rows, shape (n_eq, n).
+            b: Their right-hand side, shape (n_eq,).
+            C: Inequality rows, shape (n_in, n).
+            l: Their lower bounds, shape (n_in,).
+            u: Their upper bounds, shape (n_in,).
+
+        Returns:
+            The result; ``x`` None when not solved (the fast path then reroutes the sample to
+            the per-sample path and its diagnosis).
+        """
+
+
 class TorqueSolver(ABC):
     """A torque solver: ``solve(problem) -> TorqueSolution``.
 
-    Adding a solver is one module with a subclass and one line in ``SOLVERS``
-    (:mod:`quadruped_dyn.solvers`). Subclasses implement :meth:`_solve_u`; the base class turns
-    torques into the full solution (wrench, violations, residual) the same way for all.
+    Adding a solver is one module with a subclass and one line in the registry
+    (:mod:`quadruped_dyn.solvers.registry`; see ``docs/solvers.md``). Subclasses set
+    :attr:`name` and :attr:`capabilities` and implement :meth:`_solve_u`; the base class turns
+    torques into the full solution (wrench, violations, residual) the same way for all. Solvers
+    that enforce inequalities derive from
+    :class:`~quadruped_dyn.solvers.diagnosis.QPTorqueSolver`, which adds the shared diagnosis
+    of infeasible samples.
+
+    Args:
+        dynamics_tol: Relative residual of eq. (3) above which a solution is "infeasible".
     """
 
     name: str = "?"
-    #: Whether the solver enforces the contact conditions and torque limits.
-    enforces_inequalities: bool = True
+    #: What the solver can do (see :class:`Capabilities`).
+    capabilities: Capabilities = Capabilities()
+    #: Tolerance of the fast path's KKT verification of its batched active-set solutions
+    #: (relative; see :func:`quadruped_dyn.solvers.wrench.solve_wrench_batch`).
+    kkt_tol: float = 1e-10
 
     def __init__(self, *, dynamics_tol: float = 1e-6):
         self.dynamics_tol = dynamics_tol
@@ -230,6 +415,24 @@ class TorqueSolver(ABC):
 
     def reset(self) -> None:  # noqa: B027 - stateless solvers have nothing to forget
         """Forget warm-start state (no-op for stateless solvers)."""
+
+    def wrench_qp(self, n: int, n_eq: int, n_in: int) -> WrenchQP:
+        """A workspace for the fast path's wrench-space QPs of one stance set.
+
+        Provided by solvers whose capabilities have ``batched_wrench`` and ``inequalities``.
+
+        Args:
+            n: Variables (wrench components m).
+            n_eq: Equality rows (base DoF).
+            n_in: Inequality rows (contact rows and two-sided torque limits).
+
+        Raises:
+            SolverError: The solver does not serve the fast path's QPs.
+        """
+        raise SolverError(
+            f"solver {self.name!r} declares no wrench-space QP (capabilities.batched_wrench with "
+            "inequalities needs TorqueSolver.wrench_qp)"
+        )
 
 
 def finish_solution(

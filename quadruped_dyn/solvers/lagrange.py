@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from quadruped_dyn.solvers.base import TorqueProblem, TorqueSolver
+from quadruped_dyn.solvers.base import Capabilities, TorqueProblem, TorqueSolver
 
 __all__ = ["LagrangeSolver", "kkt_system_27"]
 
@@ -45,9 +45,9 @@ class LagrangeSolver(TorqueSolver):
     """Eq. (27): minimum-norm (or minimum-Joule) torques satisfying eq. (3); no inequalities."""
 
     name = "lagrange"
-    enforces_inequalities = False
+    capabilities = Capabilities(inequalities=False, batched_wrench=True, warm_start=False)
 
-    def _solve_u(self, problem: TorqueProblem):
+    def _solve_u(self, problem: TorqueProblem) -> tuple[np.ndarray, int, dict]:
         w_sqrt = np.sqrt(problem.weights)
         M = problem.A_eq / w_sqrt[None, :]
         if M.shape[0] == 0:

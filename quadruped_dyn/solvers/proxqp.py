@@ -14,21 +14,27 @@ Warm start: one ProxSuite ``QP`` object is kept per problem structure (stance se
 consecutive samples of a trajectory with the same stance re-use its workspace and start from the
 previous sample's primal and dual solution.
 
+The standard form (:meth:`~quadruped_dyn.solvers.base.TorqueProblem.standard_form`) is handed to
+ProxSuite as it is (inequality rows with lower bound ``-1e20``, torque limits as box constraints).
+
 Infeasible samples: when ProxSuite reports the problem primal infeasible (or stops without
-converging), an elastic QP decides: eq. (3) kept exact, every inequality relaxed by a
-non-negative slack whose sum is minimised (ProxSuite's own ``primal_infeasibility_solving`` is not
-used because it relaxes the equalities too, and would then blame the dynamics for what is a
-contact condition). The returned solution is marked ``"infeasible"`` and lists which condition on
-which leg is violated by how much. Its torques are a diagnosis, never valid torques. When even
-eq. (3) has no solution, the violation ``"dynamics"`` says so.
+converging), the shared diagnosis of :mod:`quadruped_dyn.solvers.diagnosis` decides (eq. 3 kept
+exact, every inequality relaxed in an elastic QP); a retry after a false infeasibility report is
+a cold solve whose infeasibility test cannot fire on a feasible problem.
+
+Fast path: :meth:`ProxQPSolver.wrench_qp` gives :mod:`quadruped_dyn.solvers.wrench` a
+warm-started ProxSuite workspace per stance set.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import proxsuite
 
-from quadruped_dyn.solvers.base import TorqueProblem, TorqueSolver
+from quadruped_dyn.solvers.base import Capabilities, QPResult, TorqueProblem, WrenchQP
+from quadruped_dyn.solvers.diagnosis import QPTorqueSolver
 
 __all__ = ["ProxQPSolver"]
 
@@ -37,7 +43,17 @@ _Status = proxsuite.proxqp.QPSolverOutput
 _Guess = proxsuite.proxqp.InitialGuess
 
 
-class ProxQPSolver(TorqueSolver):
+def _info(results) -> dict:
+    """ProxSuite's status, solve time [µs] and residuals, as the solution's ``info``."""
+    return {
+        "status": results.info.status.name,
+        "solve_time_us": float(results.info.solve_time),
+        "primal_residual": float(results.info.pri_res),
+        "dual_residual": float(results.info.dua_res),
+    }
+
+
+class ProxQPSolver(QPTorqueSolver):
     """ProxSuite dense QP, warm-started across samples of the same stance structure.
 
     Args:
@@ -51,6 +67,7 @@ class ProxQPSolver(TorqueSolver):
     """
 
     name = "proxsuite"
+    capabilities = Capabilities(inequalities=True, batched_wrench=True, warm_start=True)
 
     def __init__(
         self,
@@ -68,7 +85,24 @@ class ProxQPSolver(TorqueSolver):
         self.max_iter = max_iter
         self.warm_start = warm_start
         self.update_preconditioner = update_preconditioner
+        if not warm_start:
+            self.capabilities = replace(self.capabilities, warm_start=False)
         self._qps: dict[tuple, object] = {}
+
+    @property
+    def kkt_tol(self) -> float:  # type: ignore[override]
+        """The fast path's KKT tolerance: ProxSuite's ``eps_abs``."""
+        return self.eps_abs
+
+    @property
+    def elastic_eps_abs(self) -> float:  # type: ignore[override]
+        """The diagnosis's elastic QP uses this solver's ``eps_abs``."""
+        return self.eps_abs
+
+    @property
+    def elastic_max_iter(self) -> int:  # type: ignore[override]
+        """The diagnosis's elastic QP uses this solver's ``max_iter``."""
+        return self.max_iter
 
     def reset(self) -> None:
         """Drop the cached QP workspaces (next solves are cold)."""
@@ -76,8 +110,6 @@ class ProxQPSolver(TorqueSolver):
 
     def new_qp(self, n: int, n_eq: int, n_in: int, *, box: bool = True):
         """A ProxSuite dense QP of these sizes with this solver's settings.
-
-        Also used by the wrench-space fast path (:mod:`quadruped_dyn.solvers.wrench`).
 
         Args:
             n: Variables.
@@ -93,7 +125,7 @@ class ProxQPSolver(TorqueSolver):
         s.verbose = False
         # ProxSuite's infeasibility test (threshold 1e-4, its default) stops infeasible samples
         # after a few iterations, but it also fires on some feasible ones: every "not solved" is
-        # therefore decided by the elastic QP below, never by this test alone.
+        # therefore decided by the shared diagnosis, never by this test alone.
         s.eps_primal_inf = self.eps_primal_inf
         s.initial_guess = (
             _Guess.WARM_START_WITH_PREVIOUS_RESULT
@@ -102,14 +134,17 @@ class ProxQPSolver(TorqueSolver):
         )
         return qp
 
+    def wrench_qp(self, n: int, n_eq: int, n_in: int) -> WrenchQP:
+        """A warm-started ProxSuite workspace for the fast path (see :class:`TorqueSolver`)."""
+        return _ProxWrenchQP(self, n, n_eq, n_in)
+
     @staticmethod
     def _matrices(problem: TorqueProblem):
-        H = np.diag(2.0 * problem.weights)
-        g = np.zeros(problem.robot.k)
-        l_in = np.full(problem.G.shape[0], -1e20)
-        return H, g, problem.A_eq, problem.b_eq, problem.G, l_in, problem.c, problem.lb, problem.ub
+        form = problem.standard_form()
+        l_in = np.full(form.G.shape[0], -1e20)
+        return form.P, form.q, form.A, form.b, form.G, l_in, form.h, form.lb, form.ub
 
-    def _solve_u(self, problem: TorqueProblem):
+    def _solve_qp(self, problem: TorqueProblem) -> QPResult:
         k = problem.robot.k
         key = problem.key
         args = self._matrices(problem)
@@ -123,83 +158,53 @@ class ProxQPSolver(TorqueSolver):
             qp.update(*args, update_preconditioner=self.update_preconditioner)
         qp.solve()
         res = qp.results
-        status = res.info.status
-        info = {
-            "status": status.name,
-            "solve_time_us": float(res.info.solve_time),
-            "primal_residual": float(res.info.pri_res),
-            "dual_residual": float(res.info.dua_res),
-        }
-        if status == _Status.PROXQP_SOLVED:
-            return np.array(res.x), int(res.info.iter), info
-        # Not solved. First: is eq. (3) solvable at all? If not, no torque realises the motion
-        # (an unactuated direction, e.g. about the line of two point feet): say so.
+        iterations = int(res.info.iter)
+        if res.info.status == _Status.PROXQP_SOLVED:
+            return QPResult(np.array(res.x), iterations, _info(res))
         self._qps.pop(key, None)  # do not warm start the next sample from a failed solve
-        u_ls, *_ = np.linalg.lstsq(problem.A_eq, problem.b_eq, rcond=None)
-        terms = problem.projection.terms
-        scale = max(1.0, float(np.max(np.abs(terms.A @ problem.a - terms.g))))
-        resid = np.max(np.abs(problem.A_eq @ u_ls - problem.b_eq), initial=0.0)
-        if resid > self.dynamics_tol * scale:  # the test finish_solution applies
-            info["qp_infeasible"] = True
-            info["dynamics_infeasible"] = True
-            return u_ls, int(res.info.iter), info
-        # Then the elastic QP (eq. 3 exact, inequalities relaxed, always feasible) decides.
-        u_closest, it2, st2, slack = self._elastic(problem)
-        info["closest_status"] = st2
-        iterations = int(res.info.iter + it2)
-        if slack <= problem.settings.tol:
-            # Feasible after all (ProxSuite's test fired falsely): solve the QP itself again,
-            # cold, with an infeasibility test that cannot fire on a feasible problem.
-            exact = self.new_qp(k, problem.A_eq.shape[0], problem.G.shape[0])
-            exact.settings.initial_guess = _Guess.EQUALITY_CONSTRAINED_INITIAL_GUESS
-            exact.settings.eps_primal_inf = 1e-14
-            exact.init(*args)
-            exact.solve()
-            iterations += int(exact.results.info.iter)
-            info["retry"] = exact.results.info.status.name
-            if exact.results.info.status == _Status.PROXQP_SOLVED:
-                return np.array(exact.results.x), iterations, info
-            info["fallback"] = "elastic"
-            return u_closest, iterations, info
-        info["qp_infeasible"] = True
-        return u_closest, iterations, info
+        return QPResult(None, iterations, _info(res))
 
-    def _elastic(self, problem: TorqueProblem):
-        """Elastic QP: eq. (3) hard, every inequality relaxed by a slack s >= 0.
+    def _retry_qp(self, problem: TorqueProblem) -> QPResult:
+        """A cold solve whose infeasibility test cannot fire on a feasible problem.
 
-        Minimises ``Σ s + 1e-3 Σ s² + 1e-6 uᵀ W u``: the L1 term finds the least total violation
-        [N, N·m] (so the violated rows are few and named), the small quadratic terms make the
-        problem strictly convex.
+        Called when ProxSuite's own test fired but the elastic QP found the problem feasible.
         """
-        k = problem.robot.k
-        G, c = problem.G, problem.c
-        rows = [G]
-        bounds = [c]
-        finite_ub = np.isfinite(problem.ub)
-        finite_lb = np.isfinite(problem.lb)
-        eye = np.eye(k)
-        rows += [eye[finite_ub], -eye[finite_lb]]
-        bounds += [problem.ub[finite_ub], -problem.lb[finite_lb]]
-        Gi = np.vstack(rows)
-        ci = np.concatenate(bounds)
-        r = Gi.shape[0]
-        nx = k + r
-        H = np.zeros((nx, nx))
-        H[:k, :k] = np.diag(2e-6 * problem.weights)
-        H[k:, k:] = 2e-3 * np.eye(r)
-        g = np.concatenate([np.zeros(k), np.ones(r)])
-        A = np.hstack([problem.A_eq, np.zeros((problem.A_eq.shape[0], r))])
-        C = np.hstack([Gi, -np.eye(r)])
-        l_box = np.concatenate([np.full(k, -1e20), np.zeros(r)])
-        u_box = np.full(nx, 1e20)
-        qp = _dense.QP(nx, A.shape[0], r, True)
-        qp.settings.eps_abs = self.eps_abs
-        qp.settings.eps_rel = 0.0
-        qp.settings.max_iter = self.max_iter
-        qp.settings.verbose = False
-        qp.settings.eps_primal_inf = 1e-14  # the elastic problem is always feasible
-        qp.init(H, g, A, problem.b_eq, C, np.full(r, -1e20), ci, l_box, u_box)
+        exact = self.new_qp(problem.robot.k, problem.A_eq.shape[0], problem.G.shape[0])
+        exact.settings.initial_guess = _Guess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+        exact.settings.eps_primal_inf = 1e-14
+        exact.init(*self._matrices(problem))
+        exact.solve()
+        res = exact.results
+        x = np.array(res.x) if res.info.status == _Status.PROXQP_SOLVED else None
+        return QPResult(x, int(res.info.iter), {"status": res.info.status.name})
+
+
+class _ProxWrenchQP(WrenchQP):
+    """One stance set's wrench-space QPs: one ProxSuite workspace, warm-started.
+
+    The wrench-space matrices of one stance set change slowly along a trajectory (G_f is
+    constant): the Ruiz preconditioner of the workspace's first sample is kept (faster; the
+    accuracy is ProxSuite's eps_abs either way, checked against the reference path in
+    tests/test_fast_path.py). After a failed solve the next one starts afresh.
+    """
+
+    def __init__(self, solver: ProxQPSolver, n: int, n_eq: int, n_in: int):
+        self._solver = solver
+        self._sizes = (n, n_eq, n_in)
+        self._qp = None
+
+    def solve(self, H, g, A, b, C, l, u) -> QPResult:  # noqa: E741
+        """Solve one QP (see :meth:`WrenchQP.solve`)."""
+        args = (H, g, A, b, C, l, u)
+        if self._qp is None or not self._solver.warm_start:
+            self._qp = self._solver.new_qp(*self._sizes, box=False)
+            self._qp.init(*args)
+        else:
+            self._qp.update(*args, update_preconditioner=False)
+        qp = self._qp
         qp.solve()
-        x = np.array(qp.results.x)
-        slack = float(np.sum(np.maximum(x[k:], 0.0)))
-        return x[:k], int(qp.results.info.iter), qp.results.info.status.name, slack
+        res = qp.results
+        if res.info.status != _Status.PROXQP_SOLVED:
+            self._qp = None  # do not warm start from a failed solve
+            return QPResult(None, int(res.info.iter), _info(res))
+        return QPResult(np.array(res.x), int(res.info.iter), _info(res))

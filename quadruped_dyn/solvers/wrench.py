@@ -23,11 +23,13 @@ samples of a stance set at once; when it already satisfies every inequality it *
 optimum (a strictly convex QP whose unconstrained-by-inequalities minimiser is feasible), and the
 QP is skipped. The other samples go to a batched primal active-set iteration whose result is
 accepted only when the KKT conditions are verified (so it is the QP optimum, found by whatever
-path), and what it does not settle goes to ProxSuite, one warm-started workspace per stance set.
+path), and what it does not settle goes to the solver's QP workspace (:meth:`TorqueSolver.wrench_qp
+<quadruped_dyn.solvers.base.TorqueSolver.wrench_qp>`; ProxSuite warm-started, for the default
+solver), one per stance set.
 
 Samples outside the assumptions (ẍ inconsistent with the constraints beyond
 :data:`CONSISTENCY_TOL`, a nearly singular E, fewer constraint rows than base DoF, flight, an
-equation residual above the solver's tolerance, a QP ProxSuite does not solve) are flagged
+equation residual above the solver's tolerance, a QP the solver does not solve) are flagged
 ``reroute``: the caller solves them by the reference per-sample path (projection of sec. 2.3 and
 the solver's ``solve``), which has the full diagnosis.
 """
@@ -37,11 +39,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import proxsuite
 
 from quadruped_dyn.contact import ContactSettings, Violation, contact_inequalities
 from quadruped_dyn.dynamics import TrajectoryTerms, contact_rows, stance_groups
 from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot
+from quadruped_dyn.solvers.base import TorqueSolver
 
 __all__ = ["ACTIVE_SET_ROUNDS", "CONSISTENCY_TOL", "WrenchBatchResult", "solve_wrench_batch"]
 
@@ -55,10 +57,9 @@ CONSISTENCY_TOL = 1e-10
 #: ``E Eᵀ``, accurate to ~1e-8 in σ, so it keeps a factor 100 of margin.
 SINGULAR_SCREEN = 1e-6
 
-#: Rounds of the batched active-set iterations before a sample is left to ProxSuite.
+#: Rounds of the batched active-set iterations before a sample is left to the solver's QP.
 ACTIVE_SET_ROUNDS = 12
 
-_Status = proxsuite.proxqp.QPSolverOutput
 _INF = 1e20
 
 
@@ -166,7 +167,7 @@ def _active_set_batch(
     stationarity and the equalities by construction, every row ``D x ≤ e + tol (1 + |e|)`` and every
     multiplier ``z ≥ −tol (1 + max |z|)``. For a strictly convex QP these conditions identify
     *the* optimum, however the active set was found; problems not done after ``max_rounds`` (or
-    with a singular KKT matrix) are left to ProxSuite.
+    with a singular KKT matrix) are left to the solver's QP.
 
     Returns:
         ``(x, done, rounds)``: shapes (B, m), (B,) bool, (B,) int.
@@ -252,10 +253,10 @@ def solve_wrench_batch(
     *,
     settings: ContactSettings,
     weights: np.ndarray,
-    solver,
+    solver: TorqueSolver,
     enforce: bool,
 ) -> WrenchBatchResult:
-    r"""Torques of N samples in wrench coordinates: closed form, then ProxSuite where needed.
+    r"""Torques of N samples in wrench coordinates: closed form, then a QP where needed.
 
     Args:
         robot: The robot.
@@ -263,10 +264,11 @@ def solve_wrench_batch(
         a: Planned accelerations ẍ [m/s², rad/s²], shape (N, n).
         settings: Contact settings (μ, facets, fz_min, sole, torque limits, tolerance).
         weights: Diagonal of W (eq. 26 or 21), shape (k,).
-        solver: The :class:`~quadruped_dyn.solvers.ProxQPSolver` whose settings (tolerances,
-            iteration cap, warm start) are used, or a
-            :class:`~quadruped_dyn.solvers.LagrangeSolver` (closed form only).
-        enforce: Enforce the inequalities (ProxSuite) or not (eq. 27 only).
+        solver: A solver whose capabilities have ``batched_wrench``. Used through its declared
+            interface only: ``dynamics_tol`` (residual test), and with ``enforce`` its
+            ``kkt_tol`` (verification of the batched active set) and ``wrench_qp`` (the
+            workspace of the QPs the active set does not settle, one per stance set).
+        enforce: Enforce the inequalities (the solver's QP) or not (eq. 27 only).
 
     Returns:
         The per-sample results; ``reroute`` marks the samples left to the reference path.
@@ -381,7 +383,7 @@ def solve_wrench_batch(
                     D,
                     e,
                     f[need],
-                    tol=solver.eps_abs,
+                    tol=solver.kkt_tol,
                     max_rounds=ACTIVE_SET_ROUNDS,
                 )
                 f[need[done]] = x_as[done]
@@ -389,33 +391,15 @@ def solve_wrench_batch(
                 for s in need[done].tolist():
                     infos[s] = {"path": "trajectory", "status": "active_set"}
                 need = need[~done]
-            qp = None
+            workspace = solver.wrench_qp(m, nb, C.shape[1]) if need.size else None
             for s in need:
-                args = (H[s], g[s], EbT[s], tau_b[s], C[s], l_in[s], u_in[s])
-                if qp is None or not solver.warm_start:
-                    qp = solver.new_qp(m, nb, C.shape[1], box=False)
-                    qp.init(*args)
-                else:
-                    # The wrench-space matrices of one stance set change slowly along a
-                    # trajectory (G_f is constant): the Ruiz preconditioner of the workspace's
-                    # first sample is kept (faster; the accuracy is ProxSuite's eps_abs either
-                    # way, checked against the reference path in tests/test_fast_path.py).
-                    qp.update(*args, update_preconditioner=False)
-                qp.solve()
-                res = qp.results
-                if res.info.status != _Status.PROXQP_SOLVED:
+                res = workspace.solve(H[s], g[s], EbT[s], tau_b[s], C[s], l_in[s], u_in[s])
+                if not res.solved:
                     ok[s] = False
-                    qp = None  # do not warm start from a failed solve
                     continue
                 f[s] = res.x
-                n_it[s] = int(res.info.iter)
-                infos[s] = {
-                    "path": "trajectory",
-                    "status": res.info.status.name,
-                    "solve_time_us": float(res.info.solve_time),
-                    "primal_residual": float(res.info.pri_res),
-                    "dual_residual": float(res.info.dua_res),
-                }
+                n_it[s] = res.iterations
+                infos[s] = {"path": "trajectory", **res.info}
         else:
             for inf in infos:
                 inf["rank"] = n - m
