@@ -37,12 +37,26 @@ __all__ = ["DEFAULT_OPTIONS", "PREFIX", "QPSolversSolver", "installed_backends"]
 #: Registry names of this backend are ``PREFIX + NAME``.
 PREFIX = "qpsolvers:"
 
+
+def _osqp_options() -> dict[str, Any]:
+    """OSQP at tight tolerances with solution polishing (its 1.x names, or 0.6's)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        major = int(version("osqp").split(".")[0])
+    except (PackageNotFoundError, ValueError):
+        major = 0
+    if major >= 1:  # "polish" was renamed; raise_error's default is about to change
+        return {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "raise_error": False}
+    return {"eps_abs": 1e-9, "eps_rel": 1e-9, "polish": True}
+
+
 #: Options given to a backend unless the caller gives its own (tested ones only).
 #: OSQP (ADMM, first order): tight tolerances and solution polishing, which re-solves the KKT
-#: system of the active set it found, so its torques agree with quadprog to ~1e-9 relative.
-#: ProxQP through qpsolvers: the engine's own ProxSuite tolerance.
+#: system of the active set it found, so its torques agree with quadprog to ~1e-11 relative on
+#: the tests' walks. ProxQP through qpsolvers: the engine's own ProxSuite tolerance.
 DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
-    "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polish": True},
+    "osqp": _osqp_options(),
     "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0},
 }
 
@@ -100,6 +114,13 @@ class QPSolversSolver(QPTorqueSolver):
 
     def _solve_qp(self, problem: TorqueProblem) -> QPResult:
         form = problem.standard_form(orthonormal=True)
+        return self.solve_arrays(*form.astuple())
+
+    def _retry_qp(self, problem: TorqueProblem) -> QPResult | None:
+        """The diagnosis found the problem feasible: try eq. (3)'s unit-norm rows instead."""
+        form = problem.standard_form()
+        if form is problem.standard_form(orthonormal=True):
+            return None  # the same problem again would fail again
         return self.solve_arrays(*form.astuple())
 
     def wrench_qp(self, n: int, n_eq: int, n_in: int) -> WrenchQP:
