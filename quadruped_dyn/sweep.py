@@ -314,6 +314,7 @@ def walk_grid(
     objective: str = "joule",
     swing_height: float = 0.03,
     max_iter: int = 1000,
+    solver: str = "proxsuite",
 ) -> list[dict]:
     """The points of the grid gaits × periods × strides, for :func:`walk_point`.
 
@@ -328,9 +329,11 @@ def walk_grid(
         objective: ``"torque"`` (eq. 26) or ``"joule"`` (eq. 21).
         swing_height: Foot lift height [m].
         max_iter: ProxSuite iteration cap per sample (see :func:`evaluate_walk`).
+        solver: Torque solver name (``quadruped_dyn.solvers.solver_names``); recorded in the
+            points only when not the default ``"proxsuite"``, so default points keep their keys.
 
     Raises:
-        InvalidInput: On an empty axis or a non-finite or out-of-range value.
+        InvalidInput: On an empty axis, a non-finite or out-of-range value, an unknown solver.
     """
     from planners.gaits import GAITS
 
@@ -359,6 +362,7 @@ def walk_grid(
             objective=objective,
             swing_height=swing_height,
             max_iter=max_iter,
+            solver=solver,
         )
         for g in gaits
         for T in periods
@@ -398,12 +402,15 @@ def walk_params(
     objective: str,
     swing_height: float,
     max_iter: int = 1000,
+    solver: str = "proxsuite",
 ) -> dict:
     """The parameters of one walk point (see :func:`walk_grid` for the arguments).
 
     They include :func:`engine_fingerprint`, so that results cached by another version of the
     engine or of the robot model are never reused: a rerun after a code change recomputes.
     """
+    from quadruped_dyn.solvers import check_solver_name
+
     return {
         "task": "walk",
         "engine": engine_fingerprint(),
@@ -417,14 +424,16 @@ def walk_params(
         "objective": str(objective),
         "swing_height": float(swing_height),
         "max_iter": int(max_iter),
+        **({} if solver == "proxsuite" else {"solver": check_solver_name(solver)}),
     }
 
 
 def evaluate_walk(params: dict):
     """Plan and solve the walk of a point; returns the ``WalkResult`` (no error handling).
 
-    The torques are ProxSuite QPs (:class:`~quadruped_dyn.solvers.ProxQPSolver`, warm-started)
-    with the point's iteration cap ``max_iter``: feasible samples converge in a few tens of
+    The torques are by the point's ``solver`` (default ``"proxsuite"``). ProxSuite QPs
+    (:class:`~quadruped_dyn.solvers.ProxQPSolver`, warm-started) have the point's iteration cap
+    ``max_iter`` (other solvers their own settings): feasible samples converge in a few tens of
     iterations, while an infeasible one would otherwise iterate up to ProxSuite's default of
     10 000 before being declared infeasible, which makes the infeasible walks of a sweep (the
     bisection of the maximum stride meets many) take minutes each.
@@ -433,7 +442,7 @@ def evaluate_walk(params: dict):
         params: A point of :func:`walk_params`.
     """
     from planners.wholebody import WalkSpec, plan_and_solve
-    from quadruped_dyn.solvers import ProxQPSolver
+    from quadruped_dyn.solvers import make_solver
 
     spec = WalkSpec(
         gait=params["gait"],
@@ -443,12 +452,14 @@ def evaluate_walk(params: dict):
         cycles=params["cycles"],
         swing_height=params["swing_height"],
     )
+    name = params.get("solver", "proxsuite")
+    options = {"max_iter": params["max_iter"]} if name == "proxsuite" else {}
     return plan_and_solve(
         cached_robot(params["robot"]),
         spec,
         mu=params["mu"],
         objective=params["objective"],
-        solver=ProxQPSolver(max_iter=params["max_iter"]),
+        solver=make_solver(name, **options),
     )
 
 

@@ -231,3 +231,29 @@ def test_fast_path_uses_only_the_declared_interface(trot, monkeypatch):
     assert rel_err(third.u, default.u) < 1e-10
     with pytest.raises(SolverError, match="declares no wrench-space QP"):
         solve_sequence(*trot, solver=_NoWorkspace())
+
+
+def test_sweep_points_take_a_solver_name():
+    from quadruped_dyn.sweep import evaluate_walk, walk_params
+
+    kw = dict(
+        robot="collie2",
+        gait="trot",
+        period=0.8,
+        stride=0.1,
+        samples_per_cycle=24,
+        cycles=1,
+        mu=0.6,
+        objective="torque",
+        swing_height=0.03,
+    )
+    default = walk_params(**kw)
+    assert "solver" not in default  # default points keep their keys
+    assert walk_params(**kw, solver="proxsuite") == default
+    point = walk_params(**kw, solver="qpsolvers:quadprog")
+    assert point == {**default, "solver": "qpsolvers:quadprog"}
+    with pytest.raises(InvalidInput, match="installed"):
+        walk_params(**kw, solver="qpsolvers:nope")
+    ref, res = evaluate_walk(default), evaluate_walk(point)
+    assert ref.summary.feasible and res.summary.feasible
+    assert rel_err(res.trajectory.u, ref.trajectory.u) < 1e-9  # quadprog: exact active set
