@@ -257,3 +257,35 @@ def test_sweep_points_take_a_solver_name():
     ref, res = evaluate_walk(default), evaluate_walk(point)
     assert ref.summary.feasible and res.summary.feasible
     assert rel_err(res.trajectory.u, ref.trajectory.u) < 1e-9  # quadprog: exact active set
+
+
+def test_docs_worked_example_is_one_file_and_one_line(collie2, monkeypatch):
+    """The "how to add a solver" example of docs/solvers.md, run as written."""
+    import re
+
+    from quadruped_dyn.robot import repository_root
+    from quadruped_dyn.solvers import SolverEntry
+
+    doc = (repository_root() / "docs" / "solvers.md").read_text()
+    section = doc.split("## How to add a solver", 1)[1].split("\n## ", 1)[0]
+    module, line = re.findall(r"```python\n(.*?)\n```", section, flags=re.S)
+    ns: dict = {}
+    exec(compile(module, "docs/solvers.md", "exec"), ns)  # noqa: S102 - our own docs
+    entries = eval("{" + line.strip() + "}", {**ns, "SolverEntry": SolverEntry})  # noqa: S307
+    for name, entry in entries.items():
+        monkeypatch.setitem(SOLVERS, name, entry)
+    assert "quadprog-direct" in solver_names()
+    assert not solver_capabilities("quadprog-direct").batched_wrench
+    from quadruped_dyn import solve_torques
+
+    q = bent_stance_pose(collie2, bend=0.5)
+    z = np.zeros(collie2.nv)
+    for stance, mu in [(collie2.legs, 0.12), (("FR", "HR", "HL"), 0.3), (("FR", "HR"), 0.6)]:
+        ref = solve_torques(collie2, q, z, z, stance=stance, mu=mu, solver="qpsolvers:quadprog")
+        sol = solve_torques(collie2, q, z, z, stance=stance, mu=mu, solver="quadprog-direct")
+        assert sol.solver == "quadprog-direct" and sol.status == ref.status
+        assert [v.condition for v in sol.violations] == [v.condition for v in ref.violations]
+        # the same algorithm on the same form; infeasible: the shared elastic QP's torques, good
+        # to ~5e-5 N·m only (docs/solvers.md)
+        assert rel_err(sol.u, ref.u) < (1e-10 if ref.feasible else 1e-4)
+    assert not sol.feasible and sol.worst_violation().condition == "cop_y"  # sec. 3.2 pace pair
