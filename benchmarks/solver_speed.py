@@ -70,7 +70,8 @@ def u_space_problems(ps, settings):
 
 
 def qp_arrays(p):
-    return np.diag(2.0 * p.weights), np.zeros(p.robot.k), p.A_eq, p.b_eq, p.G, p.c, p.lb, p.ub
+    f = p.standard_form()  # the engine's own, as ProxQPSolver gets it
+    return f.P, f.q, f.A, f.b, f.G, f.h, f.lb, f.ub
 
 
 def proxsuite_rows(problems, u_ref):

@@ -884,7 +884,8 @@ def plan_and_solve(
         spec: The walk.
         mu: Friction coefficient (ignored when ``settings`` is given).
         objective: ``"torque"`` (eq. 26) or ``"joule"`` (eq. 21).
-        solver: ``"proxsuite"`` (contact conditions enforced) or ``"lagrange"`` (eq. 27).
+        solver: ``"proxsuite"`` (contact conditions enforced), ``"lagrange"`` (eq. 27),
+            ``"qpsolvers:NAME"`` (``quadruped_dyn.solvers.solver_names``) or a solver instance.
         settings: Full contact settings.
         coriolis: Exact velocity terms (True) or the paper's assumption 4.
         progress: Show a progress bar.

@@ -29,6 +29,7 @@ warm-started ProxSuite workspace per stance set.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import proxsuite
@@ -87,7 +88,7 @@ class ProxQPSolver(QPTorqueSolver):
         self.update_preconditioner = update_preconditioner
         if not warm_start:
             self.capabilities = replace(self.capabilities, warm_start=False)
-        self._qps: dict[tuple, object] = {}
+        self._qps: dict[tuple, Any] = {}
 
     @property
     def kkt_tol(self) -> float:  # type: ignore[override]
@@ -191,7 +192,7 @@ class _ProxWrenchQP(WrenchQP):
     def __init__(self, solver: ProxQPSolver, n: int, n_eq: int, n_in: int):
         self._solver = solver
         self._sizes = (n, n_eq, n_in)
-        self._qp = None
+        self._qp: Any = None
 
     def solve(self, H, g, A, b, C, l, u) -> QPResult:  # noqa: E741
         """Solve one QP (see :meth:`WrenchQP.solve`)."""

@@ -194,8 +194,9 @@ class QPSolversSolver(QPTorqueSolver):
             "status": str(raw) if raw is not None else ("solved" if sol.found else "not solved"),
             "backend": self.backend,
         }
-        if getattr(sol, "solve_time", None) is not None:
-            info["solve_time_us"] = float(sol.solve_time) * 1e6
+        solve_time = getattr(sol, "solve_time", None)  # qpsolvers >= 4.4
+        if solve_time is not None:
+            info["solve_time_us"] = float(solve_time) * 1e6
         x = np.asarray(sol.x, dtype=float) if sol.found and sol.x is not None else None
         if x is not None and not np.all(np.isfinite(x)):
             x = None

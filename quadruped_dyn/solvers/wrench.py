@@ -391,7 +391,8 @@ def solve_wrench_batch(
                 for s in need[done].tolist():
                     infos[s] = {"path": "trajectory", "status": "active_set"}
                 need = need[~done]
-            workspace = solver.wrench_qp(m, nb, C.shape[1]) if need.size else None
+            if need.size:
+                workspace = solver.wrench_qp(m, nb, C.shape[1])
             for s in need:
                 res = workspace.solve(H[s], g[s], EbT[s], tau_b[s], C[s], l_in[s], u_in[s])
                 if not res.solved:
