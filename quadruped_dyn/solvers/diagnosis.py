@@ -153,7 +153,8 @@ def diagnose_unsolved(
 
     Returns:
         ``(u, iterations, info)`` for :func:`~quadruped_dyn.solvers.base.finish_solution`;
-        info gains ``qp_infeasible``, ``dynamics_infeasible``, ``closest_status``, ``retry`` or
+        info gains ``qp_infeasible``, ``dynamics_infeasible``, ``closest_status``, ``retry``
+        (and ``retry_rows`` when the backend says which eq. 3 rows it retried on) or
         ``fallback`` as they apply.
     """
     form = problem.standard_form()
@@ -172,6 +173,8 @@ def diagnose_unsolved(
         if again is not None:
             iterations += again.iterations
             info["retry"] = again.info.get("status", "")
+            if "rows" in again.info:
+                info["retry_rows"] = again.info["rows"]
             if again.solved:
                 return np.asarray(again.x), iterations, info
         info["fallback"] = "elastic"

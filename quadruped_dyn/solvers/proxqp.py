@@ -20,7 +20,8 @@ ProxSuite as it is (inequality rows with lower bound ``-1e20``, torque limits as
 Infeasible samples: when ProxSuite reports the problem primal infeasible (or stops without
 converging), the shared diagnosis of :mod:`quadruped_dyn.solvers.diagnosis` decides (eq. 3 kept
 exact, every inequality relaxed in an elastic QP); a retry after a false infeasibility report is
-a cold solve whose infeasibility test cannot fire on a feasible problem.
+a cold solve whose infeasibility test cannot fire on a feasible problem, on eq. (3)'s unit-norm
+rows and then, if that fails too, on its orthonormal rows.
 
 Fast path: :meth:`ProxQPSolver.wrench_qp` gives :mod:`quadruped_dyn.solvers.wrench` a
 warm-started ProxSuite workspace per stance set.
@@ -140,8 +141,8 @@ class ProxQPSolver(QPTorqueSolver):
         return _ProxWrenchQP(self, n, n_eq, n_in)
 
     @staticmethod
-    def _matrices(problem: TorqueProblem):
-        form = problem.standard_form()
+    def _matrices(problem: TorqueProblem, *, orthonormal: bool = False):
+        form = problem.standard_form(orthonormal=orthonormal)
         l_in = np.full(form.G.shape[0], -1e20)
         return form.P, form.q, form.A, form.b, form.G, l_in, form.h, form.lb, form.ub
 
@@ -166,18 +167,30 @@ class ProxQPSolver(QPTorqueSolver):
         return QPResult(None, iterations, _info(res))
 
     def _retry_qp(self, problem: TorqueProblem) -> QPResult:
-        """A cold solve whose infeasibility test cannot fire on a feasible problem.
+        """Cold solves whose infeasibility test cannot fire on a feasible problem.
 
-        Called when ProxSuite's own test fired but the elastic QP found the problem feasible.
+        Called when ProxSuite's first solve failed but the elastic QP found the problem
+        feasible: first on the unit-norm rows of eq. (3), then, if that fails too (e.g. the
+        iteration cap at ``eps_abs = 1e-12`` on a Collie-2 trot sample), on its orthonormal
+        rows (:meth:`TorqueProblem.standard_form`), which ProxSuite solves far more easily.
         """
-        exact = self.new_qp(problem.robot.k, problem.A_eq.shape[0], problem.G.shape[0])
-        exact.settings.initial_guess = _Guess.EQUALITY_CONSTRAINED_INITIAL_GUESS
-        exact.settings.eps_primal_inf = 1e-14
-        exact.init(*self._matrices(problem))
-        exact.solve()
-        res = exact.results
-        x = np.array(res.x) if res.info.status == _Status.PROXQP_SOLVED else None
-        return QPResult(x, int(res.info.iter), {"status": res.info.status.name})
+        iterations = 0
+        for orthonormal in (False, True):
+            args = self._matrices(problem, orthonormal=orthonormal)
+            exact = self.new_qp(problem.robot.k, args[2].shape[0], problem.G.shape[0])
+            exact.settings.initial_guess = _Guess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+            exact.settings.eps_primal_inf = 1e-14
+            exact.init(*args)
+            exact.solve()
+            res = exact.results
+            iterations += int(res.info.iter)
+            rows = "orthonormal" if orthonormal else "unit"
+            info = {"status": res.info.status.name, "rows": rows}
+            if res.info.status == _Status.PROXQP_SOLVED:
+                return QPResult(np.array(res.x), iterations, info)
+            if problem.standard_form(orthonormal=True) is problem.standard_form():
+                break  # no other form to try
+        return QPResult(None, iterations, info)
 
 
 class _ProxWrenchQP(WrenchQP):

@@ -121,7 +121,8 @@ class QPSolversSolver(QPTorqueSolver):
         form = problem.standard_form()
         if form is problem.standard_form(orthonormal=True):
             return None  # the same problem again would fail again
-        return self.solve_arrays(*form.astuple())
+        res = self.solve_arrays(*form.astuple())
+        return QPResult(res.x, res.iterations, {**res.info, "rows": "unit"})
 
     def wrench_qp(self, n: int, n_eq: int, n_in: int) -> WrenchQP:
         """The fast path's wrench-space QPs, by this backend (see :class:`TorqueSolver`)."""
