@@ -8,13 +8,15 @@ motion that eq. (3) cannot realise.
 
 References and tolerances (relative to ``max(1, max |u|)``):
 
-* The default ``solve_sequence`` (trajectory mode): its QP torques agree with quadprog on the
-  u-space problem to 1e-10 (tests/test_fast_path.py).
-* quadprog (Goldfarb-Idnani) is an exact active-set method: 1e-9 (observed <= 1e-11).
+* The default ``solve_sequence`` (trajectory mode): on Collie-2 its QP torques agree with
+  quadprog on the u-space problem to 1e-10 (tests/test_fast_path.py); Solo-12's two-foot
+  samples are outside the fast path's assumptions, so there it is the per-sample ProxSuite QP.
+* quadprog (Goldfarb-Idnani) is an exact active-set method: 1e-9 (observed <= 5e-13 on
+  Collie-2, <= 8e-11 on Solo-12).
 * OSQP is a first-order method (ADMM); at ``eps_abs = eps_rel = 1e-9`` with solution polishing
   (re-solving the KKT system of the active set it found) it is as exact as quadprog when the
   polish succeeds, which it did on every sample here. 1e-8 is asserted, ten times its
-  tolerance (observed <= 1e-11).
+  tolerance (observed: the same as quadprog).
 * The per-sample ProxSuite path (``solve_torques``) is good to ~3e-7 N·m only on the walks (its
   eq. (3) rows are ill-conditioned, see ``TorqueProblem.standard_form``); on the static stances
   compared with it here it is good to 1e-7 like in tests/test_solvers.py.

@@ -84,8 +84,9 @@ class StandardForm:
         q: Cost vector, zeros, shape (k,).
         G: Contact inequality rows on u (:attr:`TorqueProblem.G`), shape (r, k).
         h: Their bounds (:attr:`TorqueProblem.c`), shape (r,).
-        A: Eq. (3) ``Q C`` with unit-norm rows (:attr:`TorqueProblem.A_eq`), shape (n − m, k).
-        b: Its right-hand side (:attr:`TorqueProblem.b_eq`), shape (n − m,).
+        A: Eq. (3) ``Q C`` with unit-norm rows (:attr:`TorqueProblem.A_eq`), shape (n − m, k);
+            orthonormal rows, shape (rank, k), in ``standard_form(orthonormal=True)``.
+        b: Its right-hand side (:attr:`TorqueProblem.b_eq`), shape (n − m,) (or (rank,)).
         lb: Lower torque bounds [N·m], shape (k,); ``-inf`` without limits.
         ub: Upper torque bounds [N·m], shape (k,); ``+inf`` without limits.
     """
