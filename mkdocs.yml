@@ -44,6 +44,7 @@ nav:
       - Command line: cli.md
       - Robots: robots.md
       - Results: results.md
+      - Solvers: solvers.md
       - Conventions: conventions.md
       - Visualisation: visualisation.md
       - Figures: figures.md

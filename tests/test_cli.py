@@ -193,3 +193,21 @@ def test_plan_plots_writes_the_walk_figures(tmp_path, capsys):
         captured = capsys.readouterr()
         assert pattern in captured.err.strip().splitlines()[-1]
         assert "samples solved" not in captured.out
+
+
+def test_stance_with_a_qpsolvers_backend_matches_the_default(capsys):
+    """--solver qpsolvers:quadprog (docs/solvers.md) prints the default's torques (4 decimals)."""
+    import re
+
+    def numbers(lines):
+        return [float(x) for line in lines for x in re.findall(r"[+-]\d+\.\d+", line)]
+
+    assert main(["stance"]) == 0
+    default = capsys.readouterr().out.splitlines()
+    assert main(["stance", "--solver", "qpsolvers:quadprog"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert "solver qpsolvers:quadprog: solved" in out[0] and len(out) == len(default)
+    np.testing.assert_allclose(numbers(out[1:]), numbers(default[1:]), rtol=0, atol=1.5e-4)
+    with pytest.raises(SystemExit) as info:
+        main(["stance", "--solver", "qpsolvers:nosuch"])
+    assert info.value.code == 2

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from quadruped_dyn.robot import Robot
 
-__all__ = ["count", "list_of", "load_robot", "positive"]
+__all__ = ["add_solver_argument", "count", "list_of", "load_robot", "positive"]
 
 
 def positive(kind: type[float] | type[int]) -> Callable[[str], float]:
@@ -85,3 +85,21 @@ def load_robot(name: str, base: str | None = None) -> Robot:
     if Path(name).suffix == ".xml":
         return Robot.from_mjcf(name, base=base or "free_flyer")
     raise UnknownRobot(name, [*sorted(ROBOTS), "<path to a .urdf or MJCF .xml file>"])
+
+
+def add_solver_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--solver NAME``: a solver of the registry (docs/solvers.md), checked when parsed.
+
+    Not argparse ``choices``: ``qpsolvers:NAME`` is valid for any installed qpsolvers solver, and
+    listing them would import qpsolvers at every start.
+    """
+    from quadruped_dyn.solvers import DEFAULT_SOLVER, solver_argument
+
+    parser.add_argument(
+        "--solver",
+        type=solver_argument,
+        default=DEFAULT_SOLVER,
+        metavar="NAME",
+        help="torque solver: proxsuite (default, QP with the contact conditions), lagrange "
+        "(eq. 27), or qpsolvers:NAME for an installed qpsolvers solver, e.g. qpsolvers:quadprog",
+    )

@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from quadruped_dyn.cli.args import count, load_robot, positive
+from quadruped_dyn.cli.args import add_solver_argument, count, load_robot, positive
 
 __all__ = ["register"]
 
@@ -75,7 +75,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cycles", type=count, default=2)
     p.add_argument("--mu", type=positive(float), default=0.6, help="friction coefficient")
     p.add_argument("--objective", choices=["torque", "joule"], default="torque")
-    p.add_argument("--solver", choices=["proxsuite", "lagrange"], default="proxsuite")
+    add_solver_argument(p)
     p.add_argument("--roll", choices=["pendulum", "none"], default="pendulum")
     p.add_argument(
         "--support",

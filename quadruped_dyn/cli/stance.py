@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from quadruped_dyn.cli.args import load_robot, positive
+from quadruped_dyn.cli.args import add_solver_argument, load_robot, positive
 
 __all__ = ["register"]
 
@@ -48,6 +48,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--stance", default="", help="comma-separated stance legs (default all)")
     s.add_argument("--height", type=positive(float), default=None, help="base height [m]")
     s.add_argument("--mu", type=positive(float), default=0.6, help="friction coefficient")
-    s.add_argument("--solver", choices=["proxsuite", "lagrange"], default="proxsuite")
+    add_solver_argument(s)
     s.add_argument("--objective", choices=["torque", "joule"], default="torque")
     s.set_defaults(func=_cmd_stance)

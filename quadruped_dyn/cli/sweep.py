@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from quadruped_dyn.cli.args import count, list_of, positive
+from quadruped_dyn.cli.args import add_solver_argument, count, list_of, positive
 from quadruped_dyn.exceptions import InvalidInput
 
 __all__ = ["register"]
@@ -39,6 +39,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         objective=args.objective,
         swing_height=args.swing_height,
         max_iter=args.max_iter,
+        solver=args.solver,
     )
     res = run_sweep(
         walk_point,
@@ -95,6 +96,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--mu", type=positive(float), default=0.6, help="friction coefficient")
     s.add_argument("--objective", choices=["joule", "torque"], default="joule")
     s.add_argument("--swing-height", type=positive(float), default=0.03, help="foot lift [m]")
+    add_solver_argument(s)
     s.add_argument(
         "--max-iter", type=count, default=1000, help="ProxSuite iteration cap per sample"
     )
