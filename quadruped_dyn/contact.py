@@ -1,7 +1,7 @@
 r"""Contact conditions on the floor's wrench: the paper's (b.1) and (b.2), and the sole.
 
 The wrench that the floor applies to a stance foot is ``w = [fx, fy, fz, mx, my, mz]`` at the
-foot frame origin (sole centre), world-aligned axes (DESIGN.md section 3). The conditions:
+foot frame origin (sole centre), world-aligned axes (docs/conventions.md). The conditions:
 
 * (b.1) unilateral contact: ``fz ≥ fz_min`` (default 0);
 * (b.2) friction: the inscribed pyramid of N facets,

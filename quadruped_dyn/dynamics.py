@@ -4,7 +4,7 @@ The paper writes the constrained equations of motion as
 
 .. math::  A(x)\,\ddot x = C u + g(x) + E^T f \qquad \text{(eq. 2)}
 
-and Pinocchio as ``M a + b = τ + Jᵀ λ``. Hence (DESIGN.md section 3) ``A = M``, ``g = −b``
+and Pinocchio as ``M a + b = τ + Jᵀ λ``. Hence (docs/conventions.md) ``A = M``, ``g = −b``
 (gravity, Coriolis and centripetal terms; only gravity with ``coriolis=False``, the paper's
 assumption 4), ``C`` the ``nv × k`` selection of the actuated joints' velocity indices, ``E`` the
 stance feet's constraint rows and ``f`` their wrench components. The constraint ``e(x) = 0`` holds
@@ -36,7 +36,7 @@ __all__ = [
     "stance_groups",
 ]
 
-#: Names of the six wrench components, in the order of DESIGN.md section 3.
+#: Names of the six wrench components, in the order of docs/conventions.md.
 COMPONENT_NAMES = ("fx", "fy", "fz", "mx", "my", "mz")
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED

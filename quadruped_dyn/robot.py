@@ -476,7 +476,7 @@ class Robot:
             path: The URDF file.
             legs: Leg name -> foot frame name (a URDF link or joint name), in leg order. Default:
                 a quadruped's feet found by :func:`discover_legs` (roles FR, HR, FL, HL).
-            base: ``"paper"``, ``"free_flyer"`` or ``"fixed"`` (DESIGN.md section 3).
+            base: ``"paper"``, ``"free_flyer"`` or ``"fixed"`` (docs/conventions.md).
             contact_model: ``"point"`` (3 force rows per stance leg), ``"paper"`` (5 rows, m = 5
                 per leg as the paper) or ``"flat"`` (6 rows).
             sole: Sole half-lengths ``(hx, hy)`` [m] along world x, y when the foot is level;

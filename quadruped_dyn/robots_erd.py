@@ -1,4 +1,4 @@
-"""Locating example-robot-data's robots (DESIGN.md section 7).
+"""Locating example-robot-data's robots (docs/robots.md).
 
 The ``example-robot-data`` wheel installs URDFs under the environment's
 ``cmeel.prefix/share/example-robot-data/robots`` and ships no Python loader. The folder is found

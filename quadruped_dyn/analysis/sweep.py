@@ -1,4 +1,4 @@
-r"""Resumable parallel sweeps over walks: gaits × periods × strides (DESIGN.md sec. 5).
+r"""Resumable parallel sweeps over walks: gaits × periods × strides (docs/sweeps.md).
 
 A sweep is a list of **points**, each a dict of JSON values (its parameters), and a **point
 function** ``func(params) -> dict`` (a picklable top-level function returning JSON values).
