@@ -210,7 +210,8 @@ def test_each_step_from_the_file_gives_the_runs_output(out, report, robot, tmp_p
     md_run, md_file = (out / "report.md").read_text().splitlines(), markdown(again).splitlines()
     assert [i for i, (a, b) in enumerate(zip(md_run, md_file, strict=True)) if a != b] == [2]
     assert "run time not recorded" in md_file[2] and "computed in" in md_run[2]
-    files = draw(tmp_path, again, stab)
+    files, captions = draw(tmp_path, again, stab)
+    assert captions == report.figure_captions
     for name in files.values():
         assert (tmp_path / name).read_bytes() == (out / name).read_bytes(), name
 

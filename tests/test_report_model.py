@@ -92,9 +92,10 @@ def test_markdown_from_the_file_marks_inputs_and_every_conclusion(golden):
     assert "| crawl | 0.06 | — |" in md
 
 
-def test_draw_from_the_file_writes_the_five_figures(golden, collie2, tmp_path):
-    files = draw(tmp_path, Report.from_json(golden), gait_stability(collie2))
+def test_draw_from_the_file_writes_every_figure(golden, collie2, tmp_path):
+    files, captions = draw(tmp_path, Report.from_json(golden), gait_stability(collie2))
     assert files == FIGURES == golden["figures"]
+    assert captions == golden["figure_captions"]
     for name in files.values():
         data = (tmp_path / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000

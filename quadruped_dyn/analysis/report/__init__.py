@@ -147,7 +147,8 @@ def build_report(
     report = replace(
         report, conclusions=judge(report, computed.stability, computed.hip_pitch_joints)
     )
-    report = replace(report, figures=draw(out, report, computed.stability))
+    files, captions = draw(out, report, computed.stability)
+    report = replace(report, figures=files, figure_captions=captions)
     sweep = computed.sweep
     run = RunFacts(time.perf_counter() - t_start, sweep.directory, sweep.cached, sweep.computed)
     report = replace(report, run=run)

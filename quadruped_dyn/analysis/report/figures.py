@@ -7,7 +7,13 @@
 * ``pace_phase_plot.png``: the pace roll pendulum's phase plot, eq. (8), lines a and b of
   sec. 4.3;
 * ``trot_T_max_vs_stride.png``: trot :math:`T_{max}` against the stride (sec. 4.2);
-* ``gait_selection.png``: the least P per speed of each gait and the chosen gait (sec. 8.3.3).
+* ``gait_selection.png``: the least P per speed of each gait and the chosen gait (sec. 8.3.3);
+* ``energy_P_vs_period.png``: P against T at fixed speed with eq. (23) fitted and
+  :math:`T_{opt}` marked, the paper's trot :math:`T_{opt}` = 0.8 s drawn for Collie-2 (sec. 7,
+  :mod:`quadruped_dyn.analysis.energy_figure`);
+* ``walk_torques.png`` and ``walk_contact.png``: one actual walk, the most economical feasible and
+  stable walk of the energy grid (:func:`showcase_walk`): joint torques against time with their
+  limits, and floor forces and centre of pressure against their bounds (:mod:`quadruped_dyn.plots`).
 
 Matplotlib's Agg backend is used, and the files carry no software metadata, so the same results
 give the same bytes.
@@ -16,6 +22,7 @@ give the same bytes.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +33,7 @@ from quadruped_dyn.analysis.report.model import Report
 from quadruped_dyn.analysis.report.paper import PAPER_VALUES
 from quadruped_dyn.analysis.report.settings import CRAWL, PACE, TROT
 
-__all__ = ["FIGURES", "GAIT_COLORS", "draw"]
+__all__ = ["FIGURES", "GAIT_COLORS", "ShowcaseWalk", "draw", "showcase_walk"]
 
 GAIT_COLORS = {TROT: "tab:blue", PACE: "tab:red", CRAWL: "tab:green"}
 """Colour of each gait in every figure."""
@@ -37,11 +44,53 @@ FIGURES = {
     "pace_phase": "pace_phase_plot.png",
     "trot_T_max": "trot_T_max_vs_stride.png",
     "gait_selection": "gait_selection.png",
+    "energy_period": "energy_P_vs_period.png",
+    "walk_torques": "walk_torques.png",
+    "walk_contact": "walk_contact.png",
 }
 """Figure name (report.json ``figures`` key) -> PNG file name in the report directory."""
 
 
-def draw(out: Path, report: Report, stability: GaitStability) -> dict[str, str]:
+@dataclass(frozen=True)
+class ShowcaseWalk:
+    r"""The walk the report draws in full: the energy grid's most economical valid walk.
+
+    Attributes:
+        gait: Gait name.
+        period: Period T [s].
+        speed: Speed :math:`V_G` [m/s].
+        stride: Stride :math:`S = V_G \alpha T` [m].
+        P: Its energy per distance (eq. 22) [J/m].
+    """
+
+    gait: str
+    period: float
+    speed: float
+    stride: float
+    P: float
+
+
+def showcase_walk(report: Report) -> ShowcaseWalk | None:
+    """The feasible and stable walk of least P over every gait's energy grid (None if none).
+
+    A function of the report's results alone, so report.md names the same walk when it is
+    rewritten from report.json.
+    """
+    best: ShowcaseWalk | None = None
+    for g, e in report.energy.items():
+        grid = e.grid
+        TT, VV = grid.mesh
+        valid = grid.ok & grid.stable
+        for i, j in zip(*np.nonzero(valid), strict=True):
+            T, V, P = float(TT[i, j]), float(VV[i, j]), float(grid.P[i, j])
+            if best is None or P < best.P:
+                best = ShowcaseWalk(g, T, V, V * e.duty_factor * T, P)
+    return best
+
+
+def draw(
+    out: Path, report: Report, stability: GaitStability
+) -> tuple[dict[str, str], dict[str, str]]:
     """Write the figures into ``out``.
 
     Args:
@@ -50,7 +99,9 @@ def draw(out: Path, report: Report, stability: GaitStability) -> dict[str, str]:
         stability: The robot's stability models (sec. 4), for the pendulum curves.
 
     Returns:
-        Figure name -> PNG file name (:data:`FIGURES`), report.json's ``figures``.
+        Figure name -> PNG file name (:data:`FIGURES`), report.json's ``figures``; and figure
+        name -> caption for the figures whose caption depends on their data
+        (``figure_captions``).
     """
     import matplotlib
 
@@ -71,7 +122,55 @@ def draw(out: Path, report: Report, stability: GaitStability) -> dict[str, str]:
         fig.savefig(path, dpi=110, metadata={"Software": None})
         files[name] = path.name
     plt.close("all")
-    return files
+    captions = {"energy_period": _energy_period(out, report)}
+    files["energy_period"] = FIGURES["energy_period"]
+    walk = _walk(out, report)
+    for name, caption in walk.items():
+        files[name], captions[name] = FIGURES[name], caption
+    return files, captions
+
+
+def _energy_period(out: Path, report: Report) -> str:
+    """P against T at fixed speed with eq. 23 and T_opt (the paper's trot value for Collie-2)."""
+    from quadruped_dyn.analysis.energy_figure import EnergyGrid, plot_energy_vs_period
+
+    grids = [EnergyGrid.from_report(g, e.to_json()) for g, e in report.energy.items()]
+    paper = (
+        {TROT: PAPER_VALUES.T_opt_trot} if report.is_paper_robot and TROT in report.energy else None
+    )
+    return plot_energy_vs_period(grids, out / FIGURES["energy_period"], paper_T_opt=paper).caption
+
+
+def _walk(out: Path, report: Report) -> dict[str, str]:
+    """The showcase walk replanned as in the sweep, its torque and contact figures' captions."""
+    from quadruped_dyn.analysis.sweep import cached_robot, evaluate_walk, walk_params
+    from quadruped_dyn.plots import plot_contact, plot_torques
+
+    walk = showcase_walk(report)
+    if walk is None:
+        return {}
+    st = report.settings
+    params = walk_params(
+        robot=st.robot,
+        gait=walk.gait,
+        period=walk.period,
+        stride=walk.stride,
+        samples_per_cycle=st.samples_per_cycle,
+        cycles=st.cycles,
+        mu=st.mu,
+        objective="joule",
+        swing_height=st.swing_height,
+    )
+    trajectory = evaluate_walk(params).trajectory
+    robot = cached_robot(st.robot)
+    what = (
+        f"The walk drawn: {walk.gait}, T = {walk.period:g} s, V_G = {walk.speed:g} m/s "
+        f"(S = {walk.stride:.4g} m), the feasible and stable walk of least P "
+        f"({walk.P:.4g} J/m) of the energy grid, Joule-optimal QP torques. "
+    )
+    torques = plot_torques(trajectory, robot, out / FIGURES["walk_torques"])
+    contact = plot_contact(trajectory, robot, out / FIGURES["walk_contact"])
+    return {"walk_torques": what + torques.caption, "walk_contact": what + contact.caption}
 
 
 def _energy(plt: Any, report: Report) -> Any:

@@ -37,6 +37,7 @@ def markdown(report: Report) -> str:
         _stability,
         _max_speed,
         _energy,
+        _walk,
         _gait_selection,
         _paper,
         _comparison,
@@ -238,7 +239,29 @@ def _t_opt(rep: Report) -> list[str]:
             tag = "" if gr.interior else " (end)"
             shown = tag if math.isfinite(gr.T_opt) and gr.T_opt else ""
             out.append(f"| {g} | {speed_key(V)} | {_cell(x)} | {_cell(gr.T_opt)}{shown} |")
-    return [*out, "", f"![energy]({FIGURES['energy']})\n"]
+    out += ["", f"![energy]({FIGURES['energy']})\n"]
+    if "energy_period" in rep.figures:
+        out += [
+            f"![energy against period]({FIGURES['energy_period']})\n",
+            f"*{rep.figure_captions.get('energy_period', '')}*\n",
+        ]
+    return out
+
+
+def _walk(rep: Report) -> list[str]:
+    """The walk drawn in full: its torques and contact forces against their bounds."""
+    if "walk_torques" not in rep.figures:
+        return [
+            "## One walk in full\n",
+            "No walk of the energy grid is feasible and stable: none is drawn.\n",
+        ]
+    return [
+        "## One walk in full\n",
+        f"![joint torques]({FIGURES['walk_torques']})\n",
+        f"*{rep.figure_captions.get('walk_torques', '')}*\n",
+        f"![contact forces]({FIGURES['walk_contact']})\n",
+        f"*{rep.figure_captions.get('walk_contact', '')}*\n",
+    ]
 
 
 def _gait_selection(rep: Report) -> list[str]:

@@ -332,6 +332,8 @@ class Report:
         conclusions: The five conclusions (empty until judged).
         comparison: The cross-robot table.
         figures: Figure name -> PNG file name in the report directory (empty until drawn).
+        figure_captions: Figure name -> its caption in report.md, for the figures whose caption
+            depends on what was drawn (the energy-period and walk figures).
         sweep_points: Number of points of the sweep.
         run: Facts of the run that made it (None when read from a file).
     """
@@ -350,6 +352,7 @@ class Report:
     sweep_points: int
     conclusions: tuple[Conclusion, ...] = ()
     figures: Mapping[str, str] = field(default_factory=dict)
+    figure_captions: Mapping[str, str] = field(default_factory=dict)
     run: RunFacts | None = None
 
     @property
@@ -376,6 +379,7 @@ class Report:
             conclusions=[c.to_json() for c in self.conclusions],
             comparison=self.comparison.to_json(),
             figures=dict(self.figures),
+            figure_captions=dict(self.figure_captions),
             sweep={"directory": "sweep", "points": self.sweep_points},
         )
         return json_safe(out)
@@ -411,6 +415,7 @@ class Report:
                 sweep_points=d["sweep"]["points"],
                 conclusions=tuple(Conclusion(**c) for c in d["conclusions"]),
                 figures=dict(d["figures"]),
+                figure_captions=dict(d.get("figure_captions", {})),
             )
         except (KeyError, TypeError, AttributeError) as exc:
             raise InvalidInput(
