@@ -9,10 +9,11 @@ forward dynamics
 started from the planned initial state, with the same stance feet held as bilateral contacts (the
 constraint rows ``E`` and drift ``h`` of :func:`quadruped_dyn.dynamics.compute_terms`, same
 contact model). :func:`replay` integrates it with a small fixed step and compares the result with
-the plan: the tracking errors of base and joints and the contact wrench ``f`` must vanish as the
-step shrinks, at the order of the scheme. The forward dynamics is Pinocchio's KKT solve
-``pin.forwardDynamics(model, data, q, v, C u, E, h)`` (exact Coriolis terms); the configuration is
-integrated on the manifold with ``pin.integrate``.
+the plan: within the horizon of validity (below) the tracking errors of base and joints and the
+contact wrench ``f`` shrink with the step at the order of the scheme. The forward dynamics is
+Pinocchio's KKT solve ``pin.forwardDynamics(model, data, q, v, C u, E, h)`` (exact Coriolis
+terms); the configuration is integrated on the manifold with ``pin.integrate``. The user's view
+of what this measures is ``docs/simulation.md``.
 
 Contact switching follows the trajectory's stance flags. A contact phase is a maximal run of
 samples with the same flags; it starts at its first sample (a sample on a touch-down belongs to
@@ -28,20 +29,56 @@ Schemes. ``"euler"``: semi-implicit (symplectic) Euler, ``v⁺ = v + dt a(q, v, 
 ``q⁺ = q ⊕ dt v⁺``, order 1. ``"rk4"``: the classical Runge-Kutta scheme on the manifold (stage
 states ``q ⊕ c dt k_v``, increments combined in the tangent space of the step's start), order 4.
 
-Torques between samples. The torque is a function of time given by its samples: at a sample time
-it is the sample itself; elsewhere, within a contact phase, it is the cubic Lagrange polynomial
-through the four nearest samples *of the same phase* (extrapolated at the end of a phase, whose
-last instant belongs to the next phase). The interpolation error is :math:`O(\Delta s^4)` for a
-sample spacing :math:`\Delta s` and torques smooth within each phase, so it does not lower the
-order of RK4 when :math:`\Delta s \le dt`; linear interpolation would limit the replay to order 2.
-When ``dt`` is an integer multiple of the spacing (Euler) or of twice the spacing (RK4, whose
-midpoint stages then fall on samples), every stage uses an exact sample except the last stage
-before a phase end, and the replay converges to the plan at the scheme's full order. With a finer
-``dt`` than the samples the replay converges instead to the motion driven by the interpolated
-torques, :math:`O(\Delta s^4)` from the plan. Where the torques are only continuous (an inequality
-of the QP becoming active or inactive within a phase, e.g. a torque limit), the order of RK4 may
-fall towards 2 in the steps that contain such a kink. Everything else is exact up to the torque
-solver's tolerance, which gives the error floor.
+Open-loop instability and the horizon of validity. The replay is open loop (fixed torques, no
+feedback) and the walk is unstable: a deviation from the plan grows exponentially. The replay
+linearised over one period (:func:`floquet_analysis`) has, for Collie-2 at T = 0.6 s, S = 0.06 m,
+the dominant Floquet multiplier 804 per period in trot (rate ln 804 / T = 11.15 1/s) and 3470
+in pace (13.6 1/s), the same to 0.5 % for steps of 2 to 8 spacings and 60 or 120 samples per
+cycle; at T = 0.8 s, S = 0.1 m: 11.4 and 14.0 1/s. That is about twice the rate :math:`\sqrt a` of the
+sec. 4.2 and App. B pendulums (5.66 and 6.31 1/s): in the replay the stance feet are held, with
+their moments, so the robot cannot tip about the support line, but every joint is driven by
+fixed torques without any stiffness, and the fastest modes roll the body on the stance legs'
+hip roll joints (with the swing legs' knees; frozen-time eigenvalues up to 16.5 1/s). Every
+error source (the scheme's, the torque solver's tolerance, the torques interpolated between
+samples) is amplified by about :math:`e^{11 t}`: from about 1e-6 rad after the first step to
+1e-2 rad within about a second, after which the replayed motion leaves the plan and finally
+reaches a singular, non-finite state. :func:`replay` therefore measures the angular error
+(:func:`angle_error`) at every node on a sample, reports the *horizon of validity* (the first
+time it exceeds ``threshold``, default :data:`DEFAULT_THRESHOLD` = 1e-2 rad) and its growth rate
+(:func:`fit_growth_rate`, a least-squares fit of its logarithm over its last two decades before
+the horizon, about half a period: an effective rate of the leading modes, 9.5 1/s for the trot
+above), and stops as diverged when it exceeds ``bound`` (:data:`DEFAULT_BOUND` = 0.5 rad) or when
+the state or the dynamics become non-finite, returning the motion up to there.
+
+Convergence with the step. Up to the horizon the errors shrink with the step at the scheme's
+order (measured on the walks above, errors up to the common horizon of three steps: RK4 3.35 to
+4.14 from 8, 4 and 2 spacings; Euler 0.99 to 1.00 from 1/2, 1/4 and 1/8 spacing), down to a floor
+set by the torque samples:
+
+* Torques between samples. The torque is a function of time given by its samples: at a sample
+  time it is the sample itself; elsewhere, within a contact phase, it is the cubic Lagrange
+  polynomial through the four nearest samples *of the same phase* (extrapolated at the end of a
+  phase, whose last instant belongs to the next phase). When ``dt`` is an integer multiple of
+  the spacing (Euler) or of twice the spacing (RK4, whose midpoint stages then fall on samples),
+  every stage uses an exact sample except the last stage before a phase end, and the replay
+  converges to the plan at the scheme's order. Two spacings is thus the finest RK4 step that
+  uses only samples.
+* A finer ``dt`` uses interpolated torques: the replay converges in ``dt`` (steps of 1/2 and 1/4
+  spacing agree to 2 %) to the motion of the *interpolated* torques, which is not the plan. Its
+  distance to the plan is the interpolation error's effect: :math:`O(\Delta s^4)` for a sample
+  spacing :math:`\Delta s` where the torques are smooth, larger in the few intervals where an
+  inequality of the QP switches within a phase (a torque limit reached at the end of a stance,
+  where the cubic overshoots by up to 2e-2 of 1.15 N·m at 100 samples per cycle). So below two
+  spacings a smaller step can be *worse* (one cycle, 120 samples: base attitude 4.9e-5 rad at
+  a quarter spacing against 1.6e-5 rad at two spacings), while more samples per cycle always
+  help (60 to 120 samples: that motion comes 9 to 17 times closer to the plan, order 3.2 to
+  4.1). To make the replay agree better, refine the samples, not the step.
+* The torque solver's tolerance, and the steps that contain a kink of the torques (an active
+  inequality switching), where RK4's order may fall towards 2.
+
+Bounded work. The step is checked before any work: :data:`MIN_STEP_FRACTION` to
+:data:`MAX_STEP_SPACINGS` sample spacings, an integer multiple or fraction of the spacing, and at
+most :data:`MAX_STEPS` steps over the replayed time (:func:`check_replay_step`).
 """
 
 from __future__ import annotations
@@ -59,13 +96,25 @@ from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import PinocchioReplayMeta
 
 __all__ = [
+    "DEFAULT_BOUND",
+    "DEFAULT_THRESHOLD",
+    "GROWTH_FIT_DECADES",
+    "MAX_STEPS",
+    "MAX_STEP_SPACINGS",
+    "MIN_STEP_FRACTION",
     "REPLAY_METHODS",
     "ContactPhase",
     "ConvergenceStudy",
+    "FloquetAnalysis",
+    "GrowthFit",
     "PlannedMotion",
     "ReplayResult",
     "TrackingErrors",
+    "angle_error",
+    "check_replay_step",
     "extend_trajectory",
+    "fit_growth_rate",
+    "floquet_analysis",
     "replay",
     "replay_convergence",
     "tracking_errors",
@@ -446,14 +495,109 @@ def tracking_errors(
     )
 
 
+def angle_error(robot: Robot, q_plan: np.ndarray, q: np.ndarray) -> float:
+    """The angular configuration error [rad]: largest |component| of the attitude and joints.
+
+    The components of ``pin.difference(model, q_plan, q)`` past the base position: base roll and
+    pitch (``"paper"`` base) or the rotation vector (free flyer), and every joint angle. The base
+    position error [m] is left out (another unit; it follows the attitude).
+
+    Args:
+        robot: The robot.
+        q_plan: Planned configuration, shape (nq,).
+        q: Simulated configuration, shape (nq,).
+    """
+    dq = pin.difference(robot.model, q_plan, q)
+    return float(np.max(np.abs(dq[min(3, robot.n_base_v) :])))
+
+
+@dataclass(frozen=True)
+class GrowthFit:
+    """An exponential fit ``e(t) ≈ c exp(rate t)`` of an error over the part where it grows.
+
+    Attributes:
+        rate: Growth rate [1/s] (slope of ``ln e`` against t, least squares); NaN when the
+            error did not grow by the fitted decades, or fewer than 3 nodes fall in the window.
+        start: Start of the window [s].
+        end: End of the window [s].
+        n_points: Nodes fitted.
+        growth: Running maximum of ``e`` at the window's end over its value at the start,
+            >= 1 (how much the error grew over the window).
+    """
+
+    rate: float
+    start: float
+    end: float
+    n_points: int
+    growth: float
+
+
+#: Decades of error growth fitted by :func:`fit_growth_rate` (below the window's end).
+GROWTH_FIT_DECADES = 2.0
+
+
+def fit_growth_rate(
+    t: np.ndarray,
+    error: np.ndarray,
+    *,
+    end: float | None = None,
+    decades: float = GROWTH_FIT_DECADES,
+) -> GrowthFit:
+    r"""Growth rate of an error over the last ``decades`` decades of its growth.
+
+    The window ends at ``end`` (default the last time) and starts where the running maximum
+    :math:`m(t) = \max_{s \le t} e(s)` first reaches :math:`m(\text{end})\,10^{-\text{decades}}`,
+    which leaves out the initial build-up (integration errors accumulating before the
+    instability dominates). The rate is the least-squares slope of :math:`\ln e` against t over
+    the nodes of the window with :math:`e > 0`. When the error grew by less than ``decades``
+    decades from its first non-zero value, the window would hold the build-up: no rate (NaN).
+
+    Args:
+        t: Times [s], increasing, shape (M,).
+        error: Errors (any unit), >= 0, shape (M,).
+        end: End of the window [s].
+        decades: Decades of growth fitted, > 0.
+
+    Returns:
+        The fit.
+
+    Raises:
+        InvalidInput: Shapes that differ, ``decades`` <= 0.
+    """
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(error, dtype=float)
+    if t.shape != e.shape or t.ndim != 1:
+        raise InvalidInput("t, error", f"shapes {t.shape}, {e.shape}; expected equal (M,)")
+    if not (isinstance(decades, int | float) and np.isfinite(decades) and decades > 0):
+        raise InvalidInput("decades", f"{decades!r}; must be > 0")
+    if end is not None:
+        keep = t <= float(end) + 1e-12 * max(1.0, abs(float(end)))
+        t, e = t[keep], e[keep]
+    positive = np.flatnonzero(e > 0.0)
+    if positive.size == 0:
+        span = (float(t[0]), float(t[-1])) if t.size else (0.0, 0.0)
+        return GrowthFit(float("nan"), span[0], span[1], 0, 1.0)
+    t, e = t[positive[0] :], e[positive[0] :]
+    env = np.maximum.accumulate(e)
+    first = int(np.argmax(env >= env[-1] * 10.0 ** (-decades)))
+    tw, ew = t[first:], e[first:]
+    pos = ew > 0.0
+    growth = float(env[-1] / env[first])
+    span = (float(tw[0]), float(tw[-1]), int(np.sum(pos)), growth)
+    if (first == 0 and env[-1] < env[0] * 10.0**decades) or np.sum(pos) < 3:
+        return GrowthFit(float("nan"), *span)
+    slope = np.polyfit(tw[pos], np.log(ew[pos]), 1)[0]
+    return GrowthFit(float(slope), *span)
+
+
 @dataclass(frozen=True, eq=False)
 class ReplayResult:
-    """A replayed motion and its errors against the plan.
+    """A replayed motion, its errors against the plan and how long it stayed valid.
 
     Attributes:
         method: ``"euler"`` or ``"rk4"``.
         dt: Step [s].
-        t: Node times [s], shape (M,) (phase starts and every step's end).
+        t: Node times [s], shape (M,) (phase starts and every step's end), up to the stop.
         q: Configurations, shape (M, nq).
         v: Velocities, shape (M, nv) (after the touch-down impulse at a phase start).
         a: Accelerations, shape (M, nv).
@@ -462,9 +606,22 @@ class ReplayResult:
             the sole centres (zero for swing legs).
         contact: Held feet, shape (M, L) bool.
         plan_index: Per node, the index of the planned sample at that time, or -1.
-        errors: Errors against the plan at the nodes that fall on samples.
+        errors: Errors against the plan at the nodes that fall on samples, up to the stop.
         impulse_max: Largest touch-down impulse [N·s] (a measure of the landing velocity error).
         plan: The planned trajectory (extended over the replayed cycles).
+        robot: The robot replayed.
+        error_t: Times of the nodes on samples [s], shape (S,).
+        error: Angular error (:func:`angle_error`) at those nodes [rad], shape (S,).
+        threshold: Error [rad] that ends the horizon of validity.
+        bound: Error [rad] at which the replay stops as diverged.
+        horizon: First time [s] the error exceeds ``threshold``; None if it never did.
+        growth: Exponential fit of the error up to the horizon (or the stop), see
+            :func:`fit_growth_rate`.
+        diverged: The replay stopped before the plan's end: the error passed ``bound``, or the
+            state or the dynamics became non-finite.
+        stop_time: Time of the last node [s] (the plan's end unless diverged).
+        stop_reason: Why it stopped early ("" if it did not).
+        end: The plan's end [s].
     """
 
     method: str
@@ -480,13 +637,63 @@ class ReplayResult:
     errors: TrackingErrors
     impulse_max: float
     plan: Trajectory = field(repr=False)
+    robot: Robot = field(repr=False)
+    error_t: np.ndarray = field(repr=False)
+    error: np.ndarray = field(repr=False)
+    threshold: float
+    bound: float
+    horizon: float | None
+    growth: GrowthFit
+    diverged: bool
+    stop_time: float
+    stop_reason: str
+    end: float
+
+    @property
+    def growth_rate(self) -> float:
+        """The error's growth rate [1/s] (``growth.rate``; NaN if not measurable)."""
+        return self.growth.rate
+
+    @property
+    def valid_until(self) -> float:
+        """End of the horizon of validity [s]: ``horizon``, else the last node's time."""
+        return self.stop_time if self.horizon is None else self.horizon
+
+    def errors_until(self, time: float) -> TrackingErrors:
+        """Errors against the plan over the nodes on samples at times <= ``time`` [s].
+
+        Raises:
+            InvalidInput: No node on a sample before ``time``.
+        """
+        on = (self.plan_index >= 0) & (self.t <= time + _SNAP * self.plan.meta.period)
+        if not np.any(on):
+            raise InvalidInput("time", f"{time!r} s is before the first compared sample")
+        from quadruped_dyn.robot import CONTACT_COMPONENTS
+
+        return tracking_errors(
+            self.robot,
+            plan=self.plan,
+            plan_index=self.plan_index[on],
+            q=self.q[on],
+            v=self.v[on],
+            wrench=self.wrench[on],
+            components=CONTACT_COMPONENTS[self.plan.meta.contact_model],
+        )
 
     def to_trajectory(self) -> Trajectory:
         """The replayed motion at the planned sample times, in the trajectory file format.
 
-        The meta is the plan's, with ``simulation`` describing the replay.
+        A diverged replay gives the samples up to its stop. The meta is the plan's, with
+        ``simulation`` describing the replay.
+
+        Raises:
+            InvalidInput: Fewer than 2 samples replayed (diverged at once).
         """
         on = self.plan_index >= 0
+        if int(np.sum(on)) < 2:
+            raise InvalidInput(
+                "replay", f"diverged at t = {self.stop_time:.4g} s, before 2 samples were replayed"
+            )
         meta = replace(
             self.plan.meta, simulation=PinocchioReplayMeta(method=self.method, dt=self.dt)
         )
@@ -497,6 +704,10 @@ class ReplayResult:
 
 
 # ----------------------------------------------------------------------------- the integrator
+class _Stop(Exception):
+    """The integration cannot go on (non-finite state or dynamics)."""
+
+
 class _Dynamics:
     def __init__(self, robot: Robot, contact_model: str):
         self.robot = robot
@@ -506,27 +717,34 @@ class _Dynamics:
         self.evaluations = 0
 
     def constraint(self, q, v, stance):
-        terms = compute_terms(
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise _Stop("the state became non-finite")
+        return compute_terms(
             self.robot, q, v, stance=stance, contact_model=self.contact_model, coriolis=True
         )
-        return terms
 
     def accel(self, q, v, u, stance) -> tuple[np.ndarray, np.ndarray, tuple]:
         self.evaluations += 1
         terms = self.constraint(q, v, stance)
         tau = self.robot.C @ u
         if terms.m == 0:
-            a = pin.aba(self.model, self.data, q, v, tau)
-            return np.array(a), np.zeros(0), terms.rows
-        a = pin.forwardDynamics(self.model, self.data, q, v, tau, terms.E, terms.h)
-        return np.array(a), np.array(self.data.lambda_c), terms.rows
+            a = np.array(pin.aba(self.model, self.data, q, v, tau))
+            f = np.zeros(0)
+        else:
+            a = np.array(pin.forwardDynamics(self.model, self.data, q, v, tau, terms.E, terms.h))
+            f = np.array(self.data.lambda_c)
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(f))):
+            raise _Stop("the forward dynamics became non-finite")
+        return a, f, terms.rows
 
     def impact(self, q, v, stance) -> tuple[np.ndarray, float]:
         if not stance:
             return v, 0.0
         terms = self.constraint(q, v, stance)
-        v_after = pin.impulseDynamics(self.model, self.data, q, v, terms.E, 0.0)
-        return np.array(v_after), float(np.max(np.abs(self.data.impulse_c)))
+        v_after = np.array(pin.impulseDynamics(self.model, self.data, q, v, terms.E, 0.0))
+        if not np.all(np.isfinite(v_after)):
+            raise _Stop("the touch-down impulse became non-finite")
+        return v_after, float(np.max(np.abs(self.data.impulse_c)))
 
 
 def _wrench(robot: Robot, rows, f) -> np.ndarray:
@@ -536,9 +754,51 @@ def _wrench(robot: Robot, rows, f) -> np.ndarray:
     return w
 
 
-def _check_step(dt: float, ds: float, method: str) -> None:
+#: Most integration steps a replay may take (duration / dt), checked before it starts: about
+#: 1 ms each for Collie-2 (RK4), and every step's node is kept (about 1 kB).
+MAX_STEPS = 100_000
+#: Smallest step, as a fraction of the sample spacing.
+MIN_STEP_FRACTION = 1e-3
+#: Largest step, in sample spacings.
+MAX_STEP_SPACINGS = 16
+#: Default error [rad] that ends the horizon of validity (:attr:`ReplayResult.horizon`).
+DEFAULT_THRESHOLD = 1e-2
+#: Default error [rad] at which a replay stops as diverged.
+DEFAULT_BOUND = 0.5
+
+
+def check_replay_step(dt: float, ds: float, method: str, duration: float) -> None:
+    """Check a replay's step against the sample spacing and the work limit, before any work.
+
+    Valid: ``MIN_STEP_FRACTION · ds <= dt <= MAX_STEP_SPACINGS · ds``, ``dt`` an integer
+    multiple or fraction of ``ds`` (steps end on samples), at most :data:`MAX_STEPS` steps over
+    ``duration``.
+
+    Args:
+        dt: Step [s].
+        ds: Sample spacing [s].
+        method: ``"euler"`` or ``"rk4"``.
+        duration: Time replayed [s].
+
+    Raises:
+        InvalidInput: Naming the limit that ``dt`` or ``method`` breaks.
+    """
+    if method not in REPLAY_METHODS:
+        raise InvalidInput("method", f"{method!r}; valid: {', '.join(REPLAY_METHODS)}")
     if not (isinstance(dt, int | float) and np.isfinite(dt) and dt > 0):
         raise InvalidInput("dt", f"{dt!r}; must be a finite step > 0 [s]")
+    if dt < MIN_STEP_FRACTION * ds * (1 - 1e-9):
+        raise InvalidInput(
+            "dt",
+            f"{dt!r} s is below the smallest step, {MIN_STEP_FRACTION:g} of the sample spacing "
+            f"({MIN_STEP_FRACTION * ds:.4g} s)",
+        )
+    if dt > MAX_STEP_SPACINGS * ds * (1 + 1e-9):
+        raise InvalidInput(
+            "dt",
+            f"{dt!r} s is above the largest step, {MAX_STEP_SPACINGS} sample spacings "
+            f"({MAX_STEP_SPACINGS * ds:.4g} s)",
+        )
     r = dt / ds
     ok = abs(r - round(r)) < 1e-9 * max(r, 1.0) and round(r) >= 1
     ri = ds / dt
@@ -549,8 +809,121 @@ def _check_step(dt: float, ds: float, method: str) -> None:
             f"{dt!r} s; must be an integer multiple or an integer fraction of the sample spacing "
             f"{ds!r} s so that the steps end on the samples",
         )
-    if method not in REPLAY_METHODS:
-        raise InvalidInput("method", f"{method!r}; valid: {', '.join(REPLAY_METHODS)}")
+    steps = duration / dt
+    if steps > MAX_STEPS:
+        raise InvalidInput(
+            "dt",
+            f"{dt!r} s over {duration:.4g} s is {steps:.3g} steps, above the limit of "
+            f"{MAX_STEPS:,} steps; use a larger step or fewer cycles",
+        )
+
+
+@dataclass
+class _Run:
+    T: list = field(default_factory=list)
+    Q: list = field(default_factory=list)
+    V: list = field(default_factory=list)
+    A: list = field(default_factory=list)
+    U: list = field(default_factory=list)
+    W: list = field(default_factory=list)
+    C: list = field(default_factory=list)
+    ET: list = field(default_factory=list)
+    E: list = field(default_factory=list)
+    impulse_max: float = 0.0
+    stop_reason: str = ""
+    held: tuple[str, ...] = ()
+
+
+def _integrate(
+    robot: Robot,
+    motion: PlannedMotion,
+    *,
+    dt: float,
+    method: str,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    bound: float,
+) -> _Run:
+    """The integration loop of :func:`replay`.
+
+    Stops at the first non-finite value, or at an error beyond ``bound`` on a sample node (that
+    node recorded).
+    """
+    plan = motion.trajectory
+    ds = motion.spacing
+    dyn = _Dynamics(robot, plan.meta.contact_model)
+    model = robot.model
+    run = _Run()
+    q, v = q0.copy(), v0.copy()
+
+    def record(t: float, q, v, a, u, f, rows, flags) -> bool:
+        """Record a node; False when its error is beyond the bound."""
+        run.T.append(t)
+        run.Q.append(q.copy())
+        run.V.append(v.copy())
+        run.A.append(a)
+        run.U.append(u)
+        run.W.append(_wrench(robot, rows, f))
+        run.C.append(flags)
+        x = (t - plan.t[0]) / ds
+        j = int(round(x))
+        if abs(x - j) < 1e-6 and 0 <= j < plan.n_samples:
+            e = angle_error(robot, plan.q[j], q)
+            run.ET.append(t)
+            run.E.append(e)
+            if e > bound:
+                run.stop_reason = (
+                    f"angular error {e:.3g} rad beyond the bound {bound:g} rad at t = {t:.4g} s"
+                )
+                return False
+        return True
+
+    try:
+        for ip, ph in enumerate(motion.phases):
+            stance = ph.stance
+            if any(leg not in run.held for leg in stance):
+                v, imp = dyn.impact(q, v, stance)
+                run.impulse_max = max(run.impulse_max, imp)
+            run.held = stance
+            t = ph.start
+            length = ph.end - ph.start
+            n_full = int(np.floor(length / dt + 1e-9))
+            steps = [dt] * n_full
+            rest = length - n_full * dt
+            if rest > 1e-9 * ds:
+                steps.append(rest)
+            for k, h in enumerate(steps):
+                u0 = motion.torque(t, ip)
+                a0, f0, rows = dyn.accel(q, v, u0, stance)
+                if not record(t, q, v, a0, u0, f0, rows, ph.flags):
+                    return run
+                if method == "euler":
+                    v = v + h * a0
+                    q = pin.integrate(model, q, h * v)
+                else:
+                    um = motion.torque(t + 0.5 * h, ip)
+                    ue = motion.torque(t + h, ip)
+                    k1v, k1a = v, a0
+                    q2 = pin.integrate(model, q, 0.5 * h * k1v)
+                    k2v = v + 0.5 * h * k1a
+                    k2a = dyn.accel(q2, k2v, um, stance)[0]
+                    q3 = pin.integrate(model, q, 0.5 * h * k2v)
+                    k3v = v + 0.5 * h * k2a
+                    k3a = dyn.accel(q3, k3v, um, stance)[0]
+                    q4 = pin.integrate(model, q, h * k3v)
+                    k4v = v + h * k3a
+                    k4a = dyn.accel(q4, k4v, ue, stance)[0]
+                    q = pin.integrate(model, q, h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v))
+                    v = v + h / 6.0 * (k1a + 2 * k2a + 2 * k3a + k4a)
+                t = ph.start + (k + 1) * dt if k < n_full else ph.end
+            if ip == len(motion.phases) - 1:
+                ue = motion.torque(motion.end, ip)
+                ae, fe, rows = dyn.accel(q, v, ue, stance)
+                record(motion.end, q, v, ae, ue, fe, rows, ph.flags)
+    except _Stop as stop:
+        last = run.T[-1] if run.T else motion.phases[0].start
+        run.stop_reason = f"{stop} after t = {last:.4g} s"
+    return run
 
 
 def replay(
@@ -561,98 +934,93 @@ def replay(
     method: str = "rk4",
     cycles: int | None = None,
     u: np.ndarray | None = None,
+    threshold: float = DEFAULT_THRESHOLD,
+    bound: float = DEFAULT_BOUND,
+    initial_state: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> ReplayResult:
     r"""Integrate the forward dynamics with the stance feet held, driven by the torques alone.
+
+    The walk is open-loop unstable: the error against the plan grows exponentially (see the
+    module docstring). The replay measures it at every node on a sample (:func:`angle_error`),
+    reports the horizon of validity (the first time it exceeds ``threshold``) and its growth
+    rate (:func:`fit_growth_rate`), and stops as diverged when it exceeds ``bound`` or when the
+    state or the dynamics become non-finite: it then returns the motion up to there.
 
     Args:
         robot: The robot of the trajectory (same base and contact model as it was planned with).
         trajectory: The planned trajectory with its torques.
-        dt: Step [s]; an integer multiple or fraction of the sample spacing (see the module
-            docstring for the order of convergence: RK4 at its full order needs ``dt`` a multiple
-            of twice the spacing).
+        dt: Step [s]; an integer multiple or fraction of the sample spacing, between
+            :data:`MIN_STEP_FRACTION` and :data:`MAX_STEP_SPACINGS` spacings, at most
+            :data:`MAX_STEPS` steps. RK4 uses only the torque samples when ``dt`` is a multiple
+            of twice the spacing (Euler: of the spacing); a finer step uses interpolated
+            torques (module docstring).
         method: ``"euler"`` (semi-implicit Euler, order 1) or ``"rk4"`` (order 4).
         cycles: Replay this many periods (the walk repeated periodically, see
             :func:`extend_trajectory`); default the trajectory's own samples.
         u: Torques [N·m], shape (N, k), to use instead of ``trajectory.u`` (N of the
             trajectory before extension).
+        threshold: Angular error [rad], > 0, that ends the horizon of validity.
+        bound: Angular error [rad], >= ``threshold``, at which the replay stops as diverged
+            (``math.inf``: only a non-finite state stops it).
+        initial_state: Start from ``(q0, v0)``, shapes (nq,), (nv,), instead of the plan's first
+            sample (e.g. a perturbed state; the touch-down impulse of the first phase still
+            projects ``v0`` onto the held feet's constraints).
 
     Returns:
-        The replayed motion, the contact wrenches seen and the errors against the plan.
+        The replayed motion, the contact wrenches seen, the errors against the plan, the
+        horizon and growth rate, and whether (and why) it diverged.
 
     Raises:
-        InvalidInput: Mismatched robot and trajectory, NaN torques, bad step or method.
+        InvalidInput: Mismatched robot and trajectory, NaN torques, a step or method outside
+            the limits (before any work), bad threshold, bound or initial state.
     """
     _check_robot(robot, trajectory)
+    if not (isinstance(threshold, int | float) and np.isfinite(threshold) and threshold > 0):
+        raise InvalidInput("threshold", f"{threshold!r}; must be a finite angle > 0 [rad]")
+    if not (isinstance(bound, int | float) and not np.isnan(bound) and bound > 0):
+        raise InvalidInput("bound", f"{bound!r}; must be an angle > 0 [rad] (inf: no bound)")
+    if bound < threshold:
+        raise InvalidInput("bound", f"{bound!r} rad is below the threshold {threshold!r} rad")
+    ds = _uniform_spacing(trajectory.t)
+    duration = (
+        trajectory.n_samples * ds if cycles is None else float(cycles) * trajectory.meta.period
+    )
+    check_replay_step(dt, ds, method, duration)
     if u is not None:
         trajectory = trajectory.with_torques(u)
     plan = trajectory if cycles is None else extend_trajectory(robot, trajectory, cycles=cycles)
     motion = PlannedMotion.from_trajectory(robot, plan)
+    if initial_state is None:
+        q0, v0 = plan.q[0], plan.v[0]
+    else:
+        q0, v0 = robot.check_state(*initial_state)
+    run = _integrate(robot, motion, dt=float(dt), method=method, q0=q0, v0=v0, bound=bound)
+    return _result(robot, motion, run, method=method, dt=float(dt), threshold=threshold,
+                   bound=bound)  # fmt: skip
+
+
+def _result(
+    robot: Robot,
+    motion: PlannedMotion,
+    run: _Run,
+    *,
+    method: str,
+    dt: float,
+    threshold: float,
+    bound: float,
+) -> ReplayResult:
+    plan = motion.trajectory
     ds = motion.spacing
-    _check_step(dt, ds, method)
     cm = plan.meta.contact_model
-    dyn = _Dynamics(robot, cm)
-    model = robot.model
-    q = plan.q[0].copy()
-    v = plan.v[0].copy()
-    T, Q, V, A, U, W, Cf = [], [], [], [], [], [], []
-    held: tuple[str, ...] = ()
-    impulse_max = 0.0
-
-    def record(t, q, v, a, u, w, flags):
-        T.append(t)
-        Q.append(q.copy())
-        V.append(v.copy())
-        A.append(a)
-        U.append(u)
-        W.append(w)
-        Cf.append(flags)
-
-    for ip, ph in enumerate(motion.phases):
-        stance = ph.stance
-        if any(leg not in held for leg in stance):
-            v, imp = dyn.impact(q, v, stance)
-            impulse_max = max(impulse_max, imp)
-        held = stance
-        t = ph.start
-        length = ph.end - ph.start
-        n_full = int(np.floor(length / dt + 1e-9))
-        steps = [dt] * n_full
-        rest = length - n_full * dt
-        if rest > 1e-9 * ds:
-            steps.append(rest)
-        for k, h in enumerate(steps):
-            u0 = motion.torque(t, ip)
-            a0, f0, rows = dyn.accel(q, v, u0, stance)
-            record(t, q, v, a0, u0, _wrench(robot, rows, f0), ph.flags)
-            if method == "euler":
-                v = v + h * a0
-                q = pin.integrate(model, q, h * v)
-            else:
-                um = motion.torque(t + 0.5 * h, ip)
-                ue = motion.torque(t + h, ip)
-                k1v, k1a = v, a0
-                q2 = pin.integrate(model, q, 0.5 * h * k1v)
-                k2v = v + 0.5 * h * k1a
-                k2a = dyn.accel(q2, k2v, um, stance)[0]
-                q3 = pin.integrate(model, q, 0.5 * h * k2v)
-                k3v = v + 0.5 * h * k2a
-                k3a = dyn.accel(q3, k3v, um, stance)[0]
-                q4 = pin.integrate(model, q, h * k3v)
-                k4v = v + h * k3a
-                k4a = dyn.accel(q4, k4v, ue, stance)[0]
-                q = pin.integrate(model, q, h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v))
-                v = v + h / 6.0 * (k1a + 2 * k2a + 2 * k3a + k4a)
-            t = ph.start + (k + 1) * dt if k < n_full else ph.end
-        if ip == len(motion.phases) - 1:
-            ue = motion.torque(motion.end, ip)
-            ae, fe, rows = dyn.accel(q, v, ue, stance)
-            record(motion.end, q, v, ae, ue, _wrench(robot, rows, fe), ph.flags)
-    t_arr = np.array(T)
+    t_arr = np.array(run.T)
     x = (t_arr - plan.t[0]) / ds
     j = np.round(x).astype(int)
     on = (np.abs(x - j) < 1e-6) & (j >= 0) & (j < plan.n_samples)
     plan_index = np.where(on, j, -1)
-    q_arr, v_arr, w_arr = np.array(Q), np.array(V), np.array(W)
+    nq, nv, L = robot.nq, robot.nv, len(robot.legs)
+    q_arr = np.array(run.Q).reshape(-1, nq)
+    v_arr = np.array(run.V).reshape(-1, nv)
+    w_arr = np.array(run.W).reshape(-1, L, 6)
     from quadruped_dyn.robot import CONTACT_COMPONENTS
 
     errors = tracking_errors(
@@ -664,20 +1032,139 @@ def replay(
         wrench=w_arr[on],
         components=CONTACT_COMPONENTS[cm],
     )
-    return ReplayResult(
+    et, ee = np.array(run.ET, dtype=float), np.array(run.E, dtype=float)
+    over = np.flatnonzero(ee > threshold)
+    horizon = float(et[over[0]]) if over.size else None
+    growth = fit_growth_rate(et, ee, end=horizon)
+    stop_time = float(t_arr[-1]) if t_arr.size else float(motion.phases[0].start)
+    res = ReplayResult(
         method=method,
-        dt=float(dt),
+        dt=dt,
         t=t_arr,
         q=q_arr,
         v=v_arr,
-        a=np.array(A),
-        u=np.array(U),
+        a=np.array(run.A).reshape(-1, nv),
+        u=np.array(run.U).reshape(-1, robot.k),
         wrench=w_arr,
-        contact=np.array(Cf, dtype=bool),
+        contact=np.array(run.C, dtype=bool).reshape(-1, L),
         plan_index=plan_index,
         errors=errors,
-        impulse_max=impulse_max,
+        impulse_max=run.impulse_max,
         plan=plan,
+        robot=robot,
+        error_t=et,
+        error=ee,
+        threshold=float(threshold),
+        bound=float(bound),
+        horizon=horizon,
+        growth=growth,
+        diverged=bool(run.stop_reason),
+        stop_time=stop_time,
+        stop_reason=run.stop_reason,
+        end=float(motion.end),
+    )
+    return res
+
+
+# ---------------------------------------------------------------------- the linearised replay
+@dataclass(frozen=True, eq=False)
+class FloquetAnalysis:
+    """The open-loop replay linearised over one period: monodromy matrix and multipliers.
+
+    Attributes:
+        period: Period T [s].
+        dt: Step of the replays [s].
+        method: Their scheme.
+        matrix: Monodromy matrix, shape (2 nv, 2 nv): the state deviation ``(δq, δv)``
+            (tangent space: ``pin.difference`` and velocity difference) just after the
+            touch-down that starts the next period, per unit deviation at ``t = 0``.
+        multipliers: Its eigenvalues (Floquet multipliers), by decreasing modulus, shape (2 nv,).
+        rate: Growth rate of the dominant mode, ``ln|μ_max| / T`` [1/s].
+    """
+
+    period: float
+    dt: float
+    method: str
+    matrix: np.ndarray = field(repr=False)
+    multipliers: np.ndarray = field(repr=False)
+    rate: float
+
+
+def floquet_analysis(
+    robot: Robot,
+    trajectory: Trajectory,
+    *,
+    dt: float,
+    method: str = "rk4",
+    eps: float = 1e-6,
+) -> FloquetAnalysis:
+    r"""Linearise the open-loop replay over one period by central finite differences.
+
+    Each of the ``2 nv`` state components at ``t = 0`` is perturbed by ``±eps`` (configuration
+    through ``pin.integrate``) and the first period replayed (no error bound); the deviations at
+    the start of the next period, after its touch-down impulse, form the monodromy matrix. A
+    steady walk is periodic, so its eigenvalues (Floquet multipliers) say how a small deviation
+    grows per period: the dominant one gives the rate ``ln|μ_max| / T`` that the replay's error
+    follows once it dominates (:attr:`ReplayResult.growth`). Cost: ``4 nv`` replays of a period.
+
+    Args:
+        robot: The robot.
+        trajectory: A steady walk of whole periods (its first period is used).
+        dt: Step [s] (as :func:`replay`).
+        method: ``"euler"`` or ``"rk4"``.
+        eps: Perturbation [rad, m, rad/s, m/s], > 0.
+
+    Returns:
+        The analysis.
+
+    Raises:
+        InvalidInput: As :func:`replay`; a perturbed replay that becomes non-finite.
+    """
+    _check_robot(robot, trajectory)
+    if not (np.isfinite(eps) and eps > 0):
+        raise InvalidInput("eps", f"{eps!r}; must be > 0")
+    ds = _uniform_spacing(trajectory.t)
+    T = trajectory.meta.period
+    check_replay_step(dt, ds, method, T)
+    plan = extend_trajectory(robot, trajectory, cycles=1)
+    motion = PlannedMotion.from_trajectory(robot, plan)
+    dyn = _Dynamics(robot, plan.meta.contact_model)
+    model, nv = robot.model, robot.nv
+    first = motion.phases[0].stance
+
+    def final(q0: np.ndarray, v0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        run = _integrate(robot, motion, dt=float(dt), method=method, q0=q0, v0=v0, bound=np.inf)
+        if run.stop_reason:
+            raise InvalidInput("eps", f"{eps!r}: a perturbed replay stopped: {run.stop_reason}")
+        q, v = run.Q[-1], run.V[-1]
+        if any(leg not in run.held for leg in first):
+            try:
+                v, _ = dyn.impact(q, v, first)
+            except _Stop as stop:
+                raise InvalidInput("eps", f"{eps!r}: {stop}") from None
+        return q, v
+
+    q0, v0 = plan.q[0], plan.v[0]
+    qn, vn = final(q0, v0)
+    M = np.zeros((2 * nv, 2 * nv))
+    for j in range(2 * nv):
+        cols = []
+        for sign in (1.0, -1.0):
+            d = np.zeros(nv)
+            d[j % nv] = sign * eps
+            qp, vp = (pin.integrate(model, q0, d), v0) if j < nv else (q0, v0 + d)
+            qf, vf = final(qp, vp)
+            cols.append(np.concatenate([pin.difference(model, qn, qf), vf - vn]))
+        M[:, j] = (cols[0] - cols[1]) / (2 * eps)
+    mult = np.linalg.eigvals(M)
+    mult = mult[np.argsort(-np.abs(mult))]
+    return FloquetAnalysis(
+        period=float(T),
+        dt=float(dt),
+        method=method,
+        matrix=M,
+        multipliers=mult,
+        rate=float(np.log(np.abs(mult[0])) / T),
     )
 
 
@@ -686,10 +1173,16 @@ def replay(
 class ConvergenceStudy:
     """Replays of one trajectory with shrinking steps, and the observed orders.
 
+    The errors are compared over a common horizon: up to the earliest time any replay's error
+    passed its threshold or stopped (:attr:`ReplayResult.valid_until`), where the open-loop
+    replay is still a valid check of the plan.
+
     Attributes:
         method: The scheme.
         dts: Steps [s], decreasing, shape (n,).
         results: One :class:`ReplayResult` per step.
+        horizon: End of the common horizon [s].
+        errors: Per step, the errors over the common horizon.
         orders: Per error name, the observed orders between consecutive steps,
             ``log(e_i / e_{i+1}) / log(dt_i / dt_{i+1})``, shape (n − 1,).
     """
@@ -697,14 +1190,19 @@ class ConvergenceStudy:
     method: str
     dts: np.ndarray
     results: tuple[ReplayResult, ...]
+    horizon: float
+    errors: tuple[TrackingErrors, ...]
     orders: dict[str, np.ndarray]
 
     def table(self) -> str:
         """The errors and orders as text lines."""
         keys = ("base_position_max", "base_attitude_max", "joint_max", "force_max")
-        lines = [f"{self.method}: dt [s]   " + "  ".join(f"{k:>18s}" for k in keys)]
-        for i, r in enumerate(self.results):
-            e = r.errors.as_dict()
+        lines = [
+            f"{self.method}: errors up to t = {self.horizon:.4g} s",
+            f"{self.method}: dt [s]   " + "  ".join(f"{k:>18s}" for k in keys),
+        ]
+        for i, err in enumerate(self.errors):
+            e = err.as_dict()
             row = f"{self.method}: {self.dts[i]:.5f}  " + "  ".join(f"{e[k]:18.3e}" for k in keys)
             lines.append(row)
         lines.append(
@@ -721,6 +1219,8 @@ def replay_convergence(
     dts: Sequence[float],
     method: str = "rk4",
     cycles: int | None = None,
+    threshold: float = DEFAULT_THRESHOLD,
+    bound: float = DEFAULT_BOUND,
 ) -> ConvergenceStudy:
     """Replay with several steps and measure the order of convergence to the plan.
 
@@ -730,9 +1230,11 @@ def replay_convergence(
         dts: Steps [s], at least 2, each valid for :func:`replay`; sorted decreasing here.
         method: ``"euler"`` or ``"rk4"``.
         cycles: Periods replayed (default the trajectory's samples).
+        threshold: Angular error [rad] that ends each replay's horizon of validity.
+        bound: Angular error [rad] at which a replay stops.
 
     Returns:
-        The study.
+        The study, its errors over the common horizon of validity.
 
     Raises:
         InvalidInput: Fewer than 2 steps, or a step :func:`replay` refuses.
@@ -741,13 +1243,19 @@ def replay_convergence(
     if steps.size < 2:
         raise InvalidInput("dts", "need at least 2 steps to measure an order")
     results = tuple(
-        replay(robot, trajectory, dt=float(d), method=method, cycles=cycles) for d in steps
-    )
+        replay(robot, trajectory, dt=float(d), method=method, cycles=cycles,
+               threshold=threshold, bound=bound)
+        for d in steps
+    )  # fmt: skip
+    horizon = min(r.valid_until for r in results)
+    errors = tuple(r.errors_until(horizon) for r in results)
     orders = {}
-    for key in results[0].errors.as_dict():
+    for key in errors[0].as_dict():
         if key == "n_compared":
             continue
-        e = np.array([r.errors.as_dict()[key] for r in results])
+        e = np.array([err.as_dict()[key] for err in errors])
         with np.errstate(divide="ignore", invalid="ignore"):
             orders[key] = np.log(e[:-1] / e[1:]) / np.log(steps[:-1] / steps[1:])
-    return ConvergenceStudy(method=method, dts=steps, results=results, orders=orders)
+    return ConvergenceStudy(
+        method=method, dts=steps, results=results, horizon=horizon, errors=errors, orders=orders
+    )
