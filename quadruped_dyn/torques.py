@@ -12,6 +12,10 @@ eq. (27) for all samples at once, ProxSuite (warm-started) only where an inequal
 Samples outside its assumptions fall back to the reference per-sample path (projection of
 sec. 2.3, :func:`~quadruped_dyn.solvers.build_problem`, the solver's ``solve``), which
 :func:`solve_torques` always uses; both give the same torques (tests/test_fast_path.py).
+
+:func:`closest_torques` fills the infeasible samples of a trajectory file (NaN torques) with the
+ProxSuite elastic QP's torques, the closest the engine can give, to drive a simulation anyway
+(``quadruped-dyn simulate --infeasible closest``).
 """
 
 from __future__ import annotations
@@ -36,8 +40,16 @@ from quadruped_dyn.solvers import (
     objective_weights,
 )
 from quadruped_dyn.solvers.wrench import solve_wrench_batch
+from quadruped_dyn.trajectory import Trajectory
 
-__all__ = ["SequenceSolution", "solve_sequence", "solve_torques"]
+__all__ = [
+    "VIOLATION_UNITS",
+    "ClosestTorques",
+    "SequenceSolution",
+    "closest_torques",
+    "solve_sequence",
+    "solve_torques",
+]
 
 
 def _settings(settings: ContactSettings | None, mu: float | None) -> ContactSettings:
@@ -274,3 +286,123 @@ def solve_sequence(
         feasible=feas,
         solutions=tuple(sols),
     )
+
+
+#: Unit of a violation's amount, by condition (:class:`~quadruped_dyn.contact.Violation`).
+VIOLATION_UNITS = {
+    "unilateral": "N",
+    "friction": "N",
+    "cop_x": "N·m",
+    "cop_y": "N·m",
+    "torque_limit": "N·m",
+    "dynamics": "N, N·m (eq. 3 residual)",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class ClosestTorques:
+    """A trajectory's torques with its infeasible samples filled by the closest torques.
+
+    Attributes:
+        u: Torques [N·m], shape (N, k), all finite: the file's where feasible, the solver's
+            closest on the filled samples.
+        filled: Indices of the filled samples, shape (F,).
+        t: Their times [s], shape (F,).
+        solutions: Per filled sample, the ProxSuite solution (its ``violations`` say which
+            condition on which leg is violated by how much; none if the re-solve found the
+            sample feasible after all).
+    """
+
+    u: np.ndarray
+    filled: np.ndarray
+    t: np.ndarray
+    solutions: tuple[TorqueSolution, ...]
+
+    def violations(self) -> list[dict]:
+        """Per violation of a filled sample: sample, t [s], condition, leg, joint, value, unit."""
+        out = []
+        for i, t, sol in zip(self.filled, self.t, self.solutions, strict=True):
+            for v in sol.violations:
+                out.append(
+                    {
+                        "sample": int(i),
+                        "t": float(t),
+                        "condition": v.condition,
+                        "leg": v.leg,
+                        "joint": v.joint,
+                        "value": float(v.value),
+                        "unit": VIOLATION_UNITS.get(v.condition, ""),
+                    }
+                )
+        return out
+
+    def describe(self, limit: int = 20) -> str:
+        """One line per violation of the filled samples (at most ``limit``, then a count)."""
+        rows = self.violations()
+        lines = []
+        for r in rows[:limit]:
+            where = r["leg"] + (f":{r['joint']}" if r["joint"] else "")
+            lines.append(
+                f"sample {r['sample']} (t = {r['t']:.4f} s): {r['condition']} on "
+                f"{where or 'body'} by {r['value']:.4g} {r['unit']}"
+            )
+        if len(rows) > limit:
+            lines.append(f"... {len(rows) - limit} more violations")
+        clean = [int(i) for i, s in zip(self.filled, self.solutions, strict=True) if s.feasible]
+        if clean:
+            lines.append(f"samples {clean}: feasible when re-solved (no violation)")
+        return "\n".join(lines)
+
+
+def closest_torques(robot: Robot, trajectory: Trajectory) -> ClosestTorques:
+    """Fill a trajectory's infeasible samples (NaN torques) with the closest torques.
+
+    Each infeasible sample is solved again, alone, by the ProxSuite solver with the file's
+    settings (``meta``: μ, friction facets, sole, objective, contact model, Coriolis terms).
+    For an infeasible sample the solver's elastic QP keeps eq. (3) exact and relaxes every
+    contact condition and torque limit by a slack whose sum it minimises
+    (:mod:`quadruped_dyn.solvers.proxqp`): its torques realise the planned accelerations with
+    the least total violation, and its violations name each violated condition, leg and
+    amount. Where even eq. (3) has no solution they are the least-squares torques (violation
+    ``"dynamics"``). These torques are a choice to simulate anyway, not valid torques.
+
+    Args:
+        robot: The robot of the trajectory.
+        trajectory: The trajectory (its feasible samples are kept as they are).
+
+    Returns:
+        The filled torques and, per filled sample, the solution with its violations.
+
+    Raises:
+        InvalidInput: A trajectory whose shapes do not match the robot, or a sample whose
+            closest torques are not finite.
+    """
+    tr = trajectory
+    if tr.q.shape[1] != robot.nq or tr.u.shape[1] != robot.k:
+        raise InvalidInput(
+            "trajectory",
+            f"q, u have {tr.q.shape[1]}, {tr.u.shape[1]} columns; robot {robot.name} has "
+            f"nq = {robot.nq}, k = {robot.k}",
+        )
+    meta = tr.meta
+    settings = ContactSettings(
+        mu=meta.mu,
+        friction_facets=meta.friction_facets,
+        sole=tuple(meta.sole) if meta.sole is not None else None,
+    )
+    solver = ProxQPSolver(warm_start=False)
+    legs = np.array(robot.legs)
+    bad = np.flatnonzero(~np.all(np.isfinite(tr.u), axis=1))
+    u = tr.u.copy()
+    sols = []
+    for i in bad:
+        sol = solve_torques(
+            robot, tr.q[i], tr.v[i], tr.a[i], stance=tuple(legs[tr.contact[i]]),
+            solver=solver, objective=meta.objective, settings=settings,
+            contact_model=meta.contact_model, coriolis=meta.coriolis,
+        )  # fmt: skip
+        if not np.all(np.isfinite(sol.u)):
+            raise InvalidInput("trajectory", f"sample {i}: the solver gave no finite torques")
+        u[i] = sol.u
+        sols.append(sol)
+    return ClosestTorques(u=u, filled=bad, t=tr.t[bad].copy(), solutions=tuple(sols))
