@@ -45,12 +45,14 @@ from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import MujocoSimulationMeta
 
 __all__ = [
+    "MAX_STEPS",
     "MUJOCO_BASES",
     "FallCriteria",
     "MujocoModel",
     "PDGains",
     "SimulationReport",
     "build_mujoco_model",
+    "check_simulation_steps",
     "simulate_mujoco",
 ]
 
@@ -407,6 +409,41 @@ class _StateMap:
 
 
 # -------------------------------------------------------------------------------- simulation
+#: Most MuJoCo steps a simulation may take (cycles · T / timestep), checked before it starts.
+MAX_STEPS = 1_000_000
+
+
+def check_simulation_steps(trajectory: Trajectory, *, cycles: int, timestep: float) -> None:
+    """Check a simulation's timestep and length before any work.
+
+    Args:
+        trajectory: The trajectory to simulate.
+        cycles: Cycles simulated.
+        timestep: MuJoCo step [s]: 1/n of the sample spacing (n >= 1), at most
+            :data:`MAX_STEPS` steps over ``cycles`` periods.
+
+    Raises:
+        InvalidInput: Naming the limit the timestep breaks.
+    """
+    if not (isinstance(timestep, int | float) and np.isfinite(timestep) and timestep > 0):
+        raise InvalidInput("timestep", f"{timestep!r}; must be a finite step > 0 [s]")
+    t = trajectory.t
+    ds = float(t[1] - t[0]) if t.shape[0] >= 2 else float(trajectory.meta.period)
+    per_sample = ds / timestep
+    if per_sample < 1 - 1e-9 or abs(per_sample - round(per_sample)) > 1e-6:
+        raise InvalidInput(
+            "timestep", f"{timestep!r} s must divide the sample spacing {ds!r} s (1/n of it)"
+        )
+    steps = cycles * trajectory.meta.period / timestep
+    if steps > MAX_STEPS:
+        raise InvalidInput(
+            "timestep",
+            f"{timestep!r} s over {cycles} cycles of {trajectory.meta.period:g} s is "
+            f"{steps:.3g} steps, above the limit of {MAX_STEPS:,} steps; use a larger step or "
+            "fewer cycles",
+        )
+
+
 def simulate_mujoco(
     robot: Robot,
     trajectory: Trajectory,
@@ -432,7 +469,8 @@ def simulate_mujoco(
             solver's closest torques of an infeasible walk, ``SequenceSolution.u_closest``).
         base: MuJoCo base, ``"paper"`` (5 DoF, as planned) or ``"free"`` (6 DoF, yaw free).
         mu: Friction coefficient; default the trajectory's ``meta.mu``.
-        timestep: Simulation step [s].
+        timestep: Simulation step [s]; divides the sample spacing, at most :data:`MAX_STEPS`
+            steps over the cycles (checked before any work).
         criteria: Fall criteria; default :class:`FallCriteria`.
         progress: Show a progress bar.
 
@@ -441,7 +479,8 @@ def simulate_mujoco(
 
     Raises:
         InvalidInput: A robot whose base is not ``"paper"``, NaN torques without ``u``, bad
-            options, MuJoCo not installed.
+            options, a timestep that does not divide the sample spacing or that would take more
+            than :data:`MAX_STEPS` steps, MuJoCo not installed.
     """
     mujoco = _import_mujoco()
 
@@ -459,9 +498,13 @@ def simulate_mujoco(
     if u is not None:
         trajectory = trajectory.with_torques(u)
     if not np.all(np.isfinite(trajectory.u)):
+        bad = int(np.sum(~np.all(np.isfinite(trajectory.u), axis=1)))
         raise InvalidInput(
-            "trajectory", "NaN torques (infeasible samples): pass u= (e.g. the closest torques)"
+            "trajectory",
+            f"NaN torques on {bad} infeasible samples: pass u= (e.g. "
+            "quadruped_dyn.torques.closest_torques(robot, trajectory).u)",
         )
+    check_simulation_steps(trajectory, cycles=int(cycles), timestep=timestep)
     plan = extend_trajectory(robot, trajectory, cycles=int(cycles))
     T = plan.meta.period
     motion = PlannedMotion.from_trajectory(robot, plan)
@@ -476,10 +519,7 @@ def simulate_mujoco(
     w_joule = robot.joule_weights
     ds = motion.spacing
     n_steps = int(round(motion.end / timestep))
-    per_sample = ds / timestep
-    if abs(per_sample - round(per_sample)) > 1e-6:
-        raise InvalidInput("timestep", f"{timestep} s must divide the sample spacing {ds} s")
-    per_sample = int(round(per_sample))
+    per_sample = int(round(ds / timestep))
     L = len(robot.legs)
     sole_of = {int(g): j for j, g in enumerate(mj.sole_geoms)}
     floor = mj.floor_geom
