@@ -1,4 +1,5 @@
-"""MuJoCo contact simulation: same model as Pinocchio, and the feasible trot walks."""
+"""MuJoCo contact simulation: same model as Pinocchio, the feasible trot walks, and infeasible
+samples are driven only by explicit choice (the closest torques)."""
 
 from __future__ import annotations
 
@@ -8,8 +9,11 @@ import pinocchio as pin
 import pytest
 
 from planners.wholebody import WalkSpec, plan_and_solve
+from quadruped_dyn.cli.main import main
+from quadruped_dyn.dynamics import compute_terms
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.mujoco_sim import (
+    MAX_STEPS,
     FallCriteria,
     PDGains,
     _StateMap,
@@ -17,6 +21,7 @@ from quadruped_dyn.mujoco_sim import (
     simulate_mujoco,
 )
 from quadruped_dyn.robot import Robot
+from quadruped_dyn.torques import closest_torques
 from quadruped_dyn.trajectory_meta import MujocoSimulationMeta
 
 
@@ -155,3 +160,77 @@ def test_bad_inputs(trot):
     with pytest.raises(InvalidInput, match="timestep"):
         simulate_mujoco(robot, res.trajectory, cycles=1, timestep=7e-4)
     assert FallCriteria().tilt > 0
+
+
+@pytest.fixture(scope="module")
+def crawl():
+    # T = 0.8 s, S = 0.1 m: 4 of 100 samples ask a hip pitch 0.0137 N·m beyond its limit
+    robot = Robot.collie2()
+    spec = WalkSpec(gait="crawl", period=0.8, stride=0.1, samples_per_cycle=100, cycles=1)
+    res = plan_and_solve(robot, spec)
+    assert res.summary.n_infeasible == 4
+    return robot, res
+
+
+def test_closest_torques_fill_the_infeasible_samples_of_a_crawl(crawl):
+    robot, res = crawl
+    tr = res.trajectory
+    filled = closest_torques(robot, tr)
+    bad = np.flatnonzero(~tr.feasible)
+    np.testing.assert_array_equal(filled.filled, bad)
+    np.testing.assert_array_equal(filled.u[tr.feasible], tr.u[tr.feasible])  # kept as they are
+    assert np.all(np.isfinite(filled.u))
+    # the re-solve (per-sample reference path) names the violations the planner recorded
+    # (batched fast path) in the file's meta: same condition, leg, joint and amount
+    got = [(v["sample"], v["condition"], v["leg"], v["joint"]) for v in filled.violations()]
+    want = [(v.sample, v.condition, v.leg, v.joint) for v in tr.meta.infeasible]
+    assert got == want and all(g[1] == "torque_limit" for g in got)
+    for v, m in zip(filled.violations(), tr.meta.infeasible, strict=True):
+        assert v["value"] == pytest.approx(m.value, rel=1e-6) and v["unit"] == "N·m"
+        # the amount is the torque beyond the URDF limit, computed from the filled torques
+        j = robot.actuated_joints.index(v["joint"])
+        over = abs(filled.u[v["sample"], j]) - robot.torque_limits[j]
+        assert over == pytest.approx(v["value"], rel=1e-9)
+    # eq. (3) is exact: Pinocchio's constrained forward dynamics with the filled torques (stance
+    # feet held) gives the planned accelerations, to the QP's tolerance
+    data = robot.model.createData()
+    legs = np.array(robot.legs)
+    for i in bad:
+        terms = compute_terms(robot, tr.q[i], tr.v[i], stance=tuple(legs[tr.contact[i]]))
+        a = pin.forwardDynamics(
+            robot.model, data, tr.q[i], tr.v[i], robot.C @ filled.u[i], terms.E, terms.h
+        )
+        np.testing.assert_allclose(a, tr.a[i], rtol=0, atol=1e-6 * np.abs(tr.a[i]).max())
+    assert "sample 1 (t = 0.0080 s): torque_limit on FL:FL_hip_pitch by 0.01372 N·m" in (
+        filled.describe()
+    )
+
+
+def test_crawl_with_infeasible_samples_by_explicit_choice(crawl, tmp_path, capsys):
+    robot, res = crawl
+    tr = res.trajectory
+    with pytest.raises(InvalidInput, match="NaN torques on 4 infeasible samples"):
+        simulate_mujoco(robot, tr, cycles=1)
+    rep = simulate_mujoco(robot, tr, cycles=1, u=closest_torques(robot, tr).u)
+    # measured: walks its cycle, 0.130 of 0.132 m (MuJoCo clips the 0.0137 N·m excess)
+    assert not rep.fell and rep.progress > 0.8 * rep.planned_progress, rep.describe()
+    path = str(tr.save(tmp_path / "crawl.npz"))
+    assert main(["simulate", path, "--engine", "mujoco", "--cycles", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "4 of 100 samples are infeasible" in err and "--infeasible closest" in err
+    argv = ["simulate", path, "--engine", "mujoco", "--cycles", "1", "--infeasible", "closest"]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "filled 4 infeasible samples with the closest torques" in text
+    for i, t, leg in ((1, 0.008, "FL"), (26, 0.208, "HR"), (51, 0.408, "FR"), (76, 0.608, "HL")):
+        line = f"sample {i} (t = {t:.4f} s): torque_limit on {leg}:{leg}_hip_pitch by 0.01372 N·m"
+        assert line in text
+    assert "walked 1/1 cycles" in text
+
+
+def test_simulation_length_is_checked_before_any_work(trot):
+    robot, res = trot
+    with pytest.raises(InvalidInput, match=f"above the limit of {MAX_STEPS:,} steps"):
+        simulate_mujoco(robot, res.trajectory, cycles=10**6)
+    with pytest.raises(InvalidInput, match="must divide the sample spacing"):
+        simulate_mujoco(robot, res.trajectory, cycles=1, timestep=0.012)  # above the spacing
