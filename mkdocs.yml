@@ -42,6 +42,7 @@ nav:
   - Home: index.md
   - User guide:
       - Command line: cli.md
+      - Simulating a walk: simulation.md
       - Conventions: conventions.md
   - Developer guide:
       - Architecture: architecture.md
