@@ -29,26 +29,29 @@ Schemes. ``"euler"``: semi-implicit (symplectic) Euler, ``v⁺ = v + dt a(q, v, 
 ``q⁺ = q ⊕ dt v⁺``, order 1. ``"rk4"``: the classical Runge-Kutta scheme on the manifold (stage
 states ``q ⊕ c dt k_v``, increments combined in the tangent space of the step's start), order 4.
 
-Open-loop instability and the horizon of validity. The replay is open loop (fixed torques, no
-feedback) and the walk is unstable: a deviation from the plan grows exponentially. The replay
-linearised over one period (:func:`floquet_analysis`) has, for Collie-2 at T = 0.6 s, S = 0.06 m,
-the dominant Floquet multiplier 804 per period in trot (rate ln 804 / T = 11.15 1/s) and 3470
-in pace (13.6 1/s), the same to 0.5 % for steps of 2 to 8 spacings and 60 or 120 samples per
-cycle; at T = 0.8 s, S = 0.1 m: 11.4 and 14.0 1/s. That is about twice the rate :math:`\sqrt a` of the
-sec. 4.2 and App. B pendulums (5.66 and 6.31 1/s): in the replay the stance feet are held, with
-their moments, so the robot cannot tip about the support line, but every joint is driven by
-fixed torques without any stiffness, and the fastest modes roll the body on the stance legs'
-hip roll joints (with the swing legs' knees; frozen-time eigenvalues up to 16.5 1/s). Every
-error source (the scheme's, the torque solver's tolerance, the torques interpolated between
-samples) is amplified by about :math:`e^{11 t}`: from about 1e-6 rad after the first step to
-1e-2 rad within about a second, after which the replayed motion leaves the plan and finally
-reaches a singular, non-finite state. :func:`replay` therefore measures the angular error
-(:func:`angle_error`) at every node on a sample, reports the *horizon of validity* (the first
-time it exceeds ``threshold``, default :data:`DEFAULT_THRESHOLD` = 1e-2 rad) and its growth rate
-(:func:`fit_growth_rate`, a least-squares fit of its logarithm over its last two decades before
-the horizon, about half a period: an effective rate of the leading modes, 9.5 1/s for the trot
-above), and stops as diverged when it exceeds ``bound`` (:data:`DEFAULT_BOUND` = 0.5 rad) or when
-the state or the dynamics become non-finite, returning the motion up to there.
+Open-loop instability and the horizon of validity. The replay is open loop (fixed
+torques, no feedback) and the walk is unstable: a deviation from the plan grows
+exponentially. The replay linearised over one period (:func:`floquet_analysis`) has,
+for Collie-2 at T = 0.6 s, S = 0.06 m, the dominant Floquet multiplier 804 per period
+in trot (rate ln 804 / T = 11.15 1/s) and 3470 in pace (13.6 1/s), the same to 0.5 %
+for steps of 2 to 8 spacings and 60 or 120 samples per cycle; at T = 0.8 s, S = 0.1 m:
+11.4 and 14.0 1/s. That is about twice the rate :math:`\sqrt a` of the sec. 4.2 and
+App. B pendulums (5.66 and 6.31 1/s): in the replay the stance feet are held, with
+their moments, so the robot cannot tip about the support line, but every joint is
+driven by fixed torques without any stiffness, and the fastest modes roll the body on
+the stance legs' hip roll joints (with the swing legs' knees; frozen-time eigenvalues
+up to 16.5 1/s). Every error source (the scheme's, the torque solver's tolerance, the
+torques interpolated between samples) is amplified by about :math:`e^{11 t}`: from
+about 1e-6 rad after the first step to 1e-2 rad within about a second, after which the
+replayed motion leaves the plan and finally reaches a singular, non-finite state.
+:func:`replay` therefore measures the angular error (:func:`angle_error`) at every node
+on a sample, reports the *horizon of validity* (the first time it exceeds
+``threshold``, default :data:`DEFAULT_THRESHOLD` = 1e-2 rad) and its growth rate
+(:func:`fit_growth_rate`, a least-squares fit of its logarithm over its last two
+decades before the horizon, about half a period: an effective rate of the leading
+modes, 9.5 1/s for the trot above), and stops as diverged when it exceeds ``bound``
+(:data:`DEFAULT_BOUND` = 0.5 rad) or when the state or the dynamics become non-finite,
+returning the motion up to there.
 
 Convergence with the step. Up to the horizon the errors shrink with the step at the scheme's
 order (measured on the walks above, errors up to the common horizon of three steps: RK4 3.35 to
@@ -89,7 +92,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
-from quadruped_dyn.dynamics import compute_terms
+from quadruped_dyn.dynamics import DynamicsTerms, compute_terms
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
@@ -575,19 +578,19 @@ def fit_growth_rate(
         t, e = t[keep], e[keep]
     positive = np.flatnonzero(e > 0.0)
     if positive.size == 0:
-        span = (float(t[0]), float(t[-1])) if t.size else (0.0, 0.0)
-        return GrowthFit(float("nan"), span[0], span[1], 0, 1.0)
+        lo, hi = (float(t[0]), float(t[-1])) if t.size else (0.0, 0.0)
+        return GrowthFit(float("nan"), lo, hi, 0, 1.0)
     t, e = t[positive[0] :], e[positive[0] :]
     env = np.maximum.accumulate(e)
     first = int(np.argmax(env >= env[-1] * 10.0 ** (-decades)))
     tw, ew = t[first:], e[first:]
     pos = ew > 0.0
     growth = float(env[-1] / env[first])
-    span = (float(tw[0]), float(tw[-1]), int(np.sum(pos)), growth)
-    if (first == 0 and env[-1] < env[0] * 10.0**decades) or np.sum(pos) < 3:
-        return GrowthFit(float("nan"), *span)
-    slope = np.polyfit(tw[pos], np.log(ew[pos]), 1)[0]
-    return GrowthFit(float(slope), *span)
+    n = int(np.sum(pos))
+    rate = float("nan")
+    if n >= 3 and not (first == 0 and env[-1] < env[0] * 10.0**decades):
+        rate = float(np.polyfit(tw[pos], np.log(ew[pos]), 1)[0])
+    return GrowthFit(rate, float(tw[0]), float(tw[-1]), n, growth)
 
 
 @dataclass(frozen=True, eq=False)
@@ -709,21 +712,23 @@ class _Stop(Exception):
 
 
 class _Dynamics:
-    def __init__(self, robot: Robot, contact_model: str):
+    def __init__(self, robot: Robot, contact_model: str) -> None:
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
         self.contact_model = contact_model
         self.evaluations = 0
 
-    def constraint(self, q, v, stance):
+    def constraint(self, q: np.ndarray, v: np.ndarray, stance: tuple[str, ...]) -> DynamicsTerms:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise _Stop("the state became non-finite")
         return compute_terms(
             self.robot, q, v, stance=stance, contact_model=self.contact_model, coriolis=True
         )
 
-    def accel(self, q, v, u, stance) -> tuple[np.ndarray, np.ndarray, tuple]:
+    def accel(
+        self, q: np.ndarray, v: np.ndarray, u: np.ndarray, stance: tuple[str, ...]
+    ) -> tuple[np.ndarray, np.ndarray, tuple]:
         self.evaluations += 1
         terms = self.constraint(q, v, stance)
         tau = self.robot.C @ u
@@ -737,7 +742,9 @@ class _Dynamics:
             raise _Stop("the forward dynamics became non-finite")
         return a, f, terms.rows
 
-    def impact(self, q, v, stance) -> tuple[np.ndarray, float]:
+    def impact(
+        self, q: np.ndarray, v: np.ndarray, stance: tuple[str, ...]
+    ) -> tuple[np.ndarray, float]:
         if not stance:
             return v, 0.0
         terms = self.constraint(q, v, stance)
@@ -747,7 +754,7 @@ class _Dynamics:
         return v_after, float(np.max(np.abs(self.data.impulse_c)))
 
 
-def _wrench(robot: Robot, rows, f) -> np.ndarray:
+def _wrench(robot: Robot, rows: tuple, f: np.ndarray) -> np.ndarray:
     w = np.zeros((len(robot.legs), 6))
     for (leg, comp), val in zip(rows, f, strict=True):
         w[robot.leg_index(leg), comp] = val
@@ -820,15 +827,17 @@ def check_replay_step(dt: float, ds: float, method: str, duration: float) -> Non
 
 @dataclass
 class _Run:
-    T: list = field(default_factory=list)
-    Q: list = field(default_factory=list)
-    V: list = field(default_factory=list)
-    A: list = field(default_factory=list)
-    U: list = field(default_factory=list)
-    W: list = field(default_factory=list)
-    C: list = field(default_factory=list)
-    ET: list = field(default_factory=list)
-    E: list = field(default_factory=list)
+    """The nodes of an integration (lists appended per node) and how it ended."""
+
+    T: list[float] = field(default_factory=list)
+    Q: list[np.ndarray] = field(default_factory=list)
+    V: list[np.ndarray] = field(default_factory=list)
+    A: list[np.ndarray] = field(default_factory=list)
+    U: list[np.ndarray] = field(default_factory=list)
+    W: list[np.ndarray] = field(default_factory=list)
+    C: list[tuple[bool, ...]] = field(default_factory=list)
+    ET: list[float] = field(default_factory=list)
+    E: list[float] = field(default_factory=list)
     impulse_max: float = 0.0
     stop_reason: str = ""
     held: tuple[str, ...] = ()
@@ -856,7 +865,16 @@ def _integrate(
     run = _Run()
     q, v = q0.copy(), v0.copy()
 
-    def record(t: float, q, v, a, u, f, rows, flags) -> bool:
+    def record(
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        a: np.ndarray,
+        u: np.ndarray,
+        f: np.ndarray,
+        rows: tuple,
+        flags: tuple[bool, ...],
+    ) -> bool:
         """Record a node; False when its error is beyond the bound."""
         run.T.append(t)
         run.Q.append(q.copy())

@@ -388,7 +388,7 @@ def closest_torques(robot: Robot, trajectory: Trajectory) -> ClosestTorques:
     settings = ContactSettings(
         mu=meta.mu,
         friction_facets=meta.friction_facets,
-        sole=tuple(meta.sole) if meta.sole is not None else None,
+        sole=(float(meta.sole[0]), float(meta.sole[1])) if meta.sole is not None else None,
     )
     solver = ProxQPSolver(warm_start=False)
     legs = np.array(robot.legs)

@@ -11,15 +11,21 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from quadruped_dyn.cli.args import count, positive
 
+if TYPE_CHECKING:
+    from quadruped_dyn.replay import TrackingErrors
+    from quadruped_dyn.robot import Robot
+    from quadruped_dyn.trajectory import Trajectory
+
 __all__ = ["register"]
 
 
-def _robot_for(traj):
+def _robot_for(traj: Trajectory) -> Robot:
     from quadruped_dyn.exceptions import InvalidInput
     from quadruped_dyn.registry import ROBOTS, get_robot
 
@@ -29,7 +35,7 @@ def _robot_for(traj):
     return get_robot(name, base=traj.meta.base)
 
 
-def _torques(robot, traj, choice: str) -> np.ndarray | None:
+def _torques(robot: Robot, traj: Trajectory, choice: str) -> np.ndarray | None:
     """The torques to drive with: None (the file's, all finite) or the filled closest ones."""
     from quadruped_dyn.exceptions import InvalidInput
 
@@ -54,7 +60,7 @@ def _torques(robot, traj, choice: str) -> np.ndarray | None:
     return filled.u
 
 
-def _print_errors(e, indent: str = "  ") -> None:
+def _print_errors(e: TrackingErrors, indent: str = "  ") -> None:
     rows = (
         ("base position ", e.base_position_max, e.base_position_rms, "m  "),
         ("base attitude ", e.base_attitude_max, e.base_attitude_rms, "rad"),
@@ -67,7 +73,9 @@ def _print_errors(e, indent: str = "  ") -> None:
     print(f"{indent}stance feet    max {e.foot_max:.3e} m from the planned footholds")
 
 
-def _replay(args: argparse.Namespace, robot, traj, u) -> tuple[object, bool]:
+def _replay(
+    args: argparse.Namespace, robot: Robot, traj: Trajectory, u: np.ndarray | None
+) -> tuple[Trajectory | None, bool]:
     """Run and print the exact replay; returns the output trajectory (or None) and diverged."""
     from quadruped_dyn.replay import floquet_analysis, replay
 
@@ -146,6 +154,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     traj = Trajectory.load(args.trajectory)
     robot = _robot_for(traj)
+    out: Trajectory | None
     if args.engine == "pinocchio":
         from quadruped_dyn.replay import check_replay_step
 
