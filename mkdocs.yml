@@ -45,6 +45,7 @@ nav:
       - Robots: robots.md
       - Results: results.md
       - Solvers: solvers.md
+      - Simulating a walk: simulation.md
       - Conventions: conventions.md
       - Visualisation: visualisation.md
       - Figures: figures.md
