@@ -16,8 +16,13 @@ the swing that begins there. Samples closer than :data:`PHASE_TOL` periods to a 
 as lying exactly on it, so that times such as ``0.1 + 0.2`` or ``k * dt`` that miss a boundary by a
 rounding error are classified deterministically, as if they were exact.
 
-The symmetric gaits of sec. 3.1 use the legs in pairs (legs in the role order fore-right,
-hind-right, fore-left, hind-left, default names ``FR, HR, FL, HL``):
+Every named gait is one :class:`GaitRecord` in the registry :data:`GAITS`: its touch-down
+offsets, its duty factor (default and allowed range), the roll or balance model the planner gives
+it (:class:`RollModel`) and the stability criterion that bounds its period
+(:class:`StabilityCriterion`, evaluated by ``quadruped_dyn.analysis.criteria.stability``), or the
+one-line reason it has none. :func:`make_gait` reads the record; adding a gait is adding one record
+(docs/gaits.md). The symmetric gaits of sec. 3.1 use the legs in pairs (legs in the role order
+fore-right, hind-right, fore-left, hind-left, default names ``FR, HR, FL, HL``):
 
 * ``trot``: diagonal pairs FR + HL and FL + HR; offsets ``(0, 1/2, 1/2, 0)``;
 * ``pace``: lateral pairs FR + HR and FL + HL; offsets ``(0, 0, 1/2, 1/2)``;
@@ -41,7 +46,10 @@ distance between consecutive footprints of one foot in the world (which is
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from enum import StrEnum
+from types import MappingProxyType
 from typing import NamedTuple
 
 import numpy as np
@@ -53,10 +61,15 @@ from quadruped_dyn.validation import positive_array as _as_checked
 __all__ = [
     "DEFAULT_LEGS",
     "GAITS",
+    "LEG_ROLES",
     "PHASE_TOL",
     "Gait",
     "GaitPhase",
+    "GaitRecord",
+    "RollModel",
+    "StabilityCriterion",
     "contact_schedule",
+    "gait_record",
     "make_gait",
     "stride_for_speed",
     "walking_speed",
@@ -65,22 +78,11 @@ __all__ = [
 DEFAULT_LEGS: tuple[str, ...] = ("FR", "HR", "FL", "HL")
 """Default leg names, in the role order fore-right, hind-right, fore-left, hind-left."""
 
-GAITS: tuple[str, ...] = ("bound", "crawl", "pace", "trot")
-"""Names accepted by :func:`make_gait`."""
+LEG_ROLES: tuple[str, ...] = ("fore-right", "hind-right", "fore-left", "hind-left")
+"""The four leg roles; a gait record's per-leg values are in this order (role index 0-3)."""
 
 PHASE_TOL: float = 1e-9
 """Samples closer than this many periods to a phase boundary are treated as exactly on it."""
-
-# Touch-down phase offsets in the role order (fore-right, hind-right, fore-left, hind-left).
-_OFFSETS: dict[str, tuple[float, float, float, float]] = {
-    "trot": (0.0, 0.5, 0.5, 0.0),
-    "pace": (0.0, 0.0, 0.5, 0.5),
-    "bound": (0.0, 0.5, 0.0, 0.5),
-    # Lateral sequence HL (0), FL (1/4), HR (1/2), FR (3/4).
-    "crawl": (0.75, 0.5, 0.25, 0.0),
-}
-_DEFAULT_DUTY: dict[str, float] = {"trot": 0.5, "pace": 0.5, "bound": 0.5, "crawl": 0.75}
-_MIN_DUTY: dict[str, float] = {"trot": 0.5, "pace": 0.5, "bound": 0.5, "crawl": 0.75}
 
 
 class GaitPhase(NamedTuple):
@@ -294,47 +296,324 @@ class Gait:
         return self.phase(t, period).stance
 
 
+class RollModel(StrEnum):
+    r"""The roll or balance motion the planner (:mod:`planners.wholebody`) gives a gait.
+
+    * ``LATERAL_PENDULUM``: the support legs of each lateral pair tilt about the line through their
+      soles as link 1 of App. B's pendulum, :math:`\xi_1(t)` the exact steady solution of eq. (8),
+      and the body sways with them (pace).
+    * ``DIAGONAL_PENDULUM``: the inverted pendulum about the diagonal support line is kept upright
+      (:math:`\theta = 0`): the symmetric body's centre of mass stays on that line at every stride,
+      so no roll is planned and the pendulum sets only the stability limit (trot).
+    * ``NONE``: no roll or balance motion; the body moves level at constant speed (crawl: three
+      legs are always down; bound: its pitch pendulum is a stability model only).
+
+    With point feet the planner also cancels the moment about every two-foot support line by a
+    lateral sway of the base (:func:`planners.wholebody.line_moment`) for the two pendulum models;
+    ``NONE`` plans no such sway (a lateral sway cannot act on bound's lateral support lines).
+    """
+
+    LATERAL_PENDULUM = "lateral_pendulum"
+    DIAGONAL_PENDULUM = "diagonal_pendulum"
+    NONE = "none"
+
+
+class StabilityCriterion(StrEnum):
+    r"""What bounds a gait's period for stability (sec. 4); evaluated by the analysis layer.
+
+    * ``LATERAL_PENDULUM``: App. B's roll pendulum of a lateral support pair, eq. (8); the period
+      is bounded by eq. (10), :math:`T < \sqrt{32\xi_{1limit}/b}` (exact form also given) (pace).
+    * ``DIAGONAL_PENDULUM``: the inverted pendulum about the diagonal support line of sec. 4.2,
+      calibrated on :math:`T_{max}(S = 0)`; stride dependent (trot).
+    * ``PITCH_PENDULUM``: the same double inverted pendulum as App. B in the pitch plane, about the
+      fore (or hind) support line: link 1 the pair's legs below the hip pitch axes, link 2 the rest
+      with its centre of mass the fore-hind half distance behind (ahead of) the hip pitch axis;
+      eq. (10) with the pitch ``b`` (bound).
+    * ``STATIC_MARGIN``: a static walk (sec. 1): the ground projection of the centre of mass must
+      stay inside the support polygon, i.e. the static stability margin over the cycle is > 0. It
+      does not depend on the period (crawl).
+
+    Each pendulum criterion needs the record's support pairs to be of its kind (lateral, diagonal,
+    fore/hind); ``STATIC_MARGIN`` needs at least three legs on the floor at every instant.
+    """
+
+    LATERAL_PENDULUM = "lateral_pendulum"
+    DIAGONAL_PENDULUM = "diagonal_pendulum"
+    PITCH_PENDULUM = "pitch_pendulum"
+    STATIC_MARGIN = "static_margin"
+
+
+# The support pairs (role indices, see LEG_ROLES) each pendulum criterion swings about.
+_PENDULUM_PAIRS: dict[StabilityCriterion, frozenset[tuple[int, int]]] = {
+    StabilityCriterion.LATERAL_PENDULUM: frozenset({(0, 1), (2, 3)}),
+    StabilityCriterion.DIAGONAL_PENDULUM: frozenset({(0, 3), (1, 2)}),
+    StabilityCriterion.PITCH_PENDULUM: frozenset({(0, 2), (1, 3)}),
+}
+
+
+@dataclass(frozen=True)
+class GaitRecord:
+    r"""Everything the project knows about one named gait; one entry of :data:`GAITS`.
+
+    Attributes:
+        name: Registry name, lower case (``"trot"``).
+        summary: One line: which legs move together, or the footfall sequence.
+        phase_offsets: Touch-down phase of each leg role, fractions of the period in ``[0, 1)``,
+            in the order of :data:`LEG_ROLES` (fore-right, hind-right, fore-left, hind-left).
+        duty_factor: Default duty factor :math:`\alpha` (eq. 4: 0.5 for the pair gaits).
+        duty_factor_range: Allowed :math:`\alpha`, the half-open interval ``[low, high)``; at
+            ``low`` every instant still has a leg on the floor (assumption 8: no flight).
+        roll_model: The roll or balance motion the planner gives the gait.
+        stability: The criterion that bounds the period, or None when the gait has none.
+        no_stability_reason: One line saying why ``stability`` is None (``""`` otherwise).
+
+    Raises:
+        InvalidInput: If a field is out of range, the schedule has a flight phase at ``low``, or
+            the criterion does not fit the schedule (module docstring of
+            :class:`StabilityCriterion`), or ``stability`` and ``no_stability_reason`` are both
+            given or both missing.
+    """
+
+    name: str
+    summary: str
+    phase_offsets: tuple[float, float, float, float]
+    duty_factor: float
+    duty_factor_range: tuple[float, float]
+    roll_model: RollModel
+    stability: StabilityCriterion | None
+    no_stability_reason: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name or self.name != self.name.lower():
+            raise InvalidInput("name", f"must be a non-empty lower-case string, got {self.name!r}")
+        offsets = tuple(float(o) for o in self.phase_offsets)
+        if len(offsets) != len(LEG_ROLES) or not all(0.0 <= o < 1.0 for o in offsets):
+            raise InvalidInput(
+                "phase_offsets", f"need 4 offsets in [0, 1) (roles {LEG_ROLES}), got {offsets!r}"
+            )
+        lo, hi = (float(x) for x in self.duty_factor_range)
+        if not (0.0 < lo <= float(self.duty_factor) < hi <= 1.0):
+            raise InvalidInput(
+                "duty_factor",
+                f"{self.name}: need 0 < low <= default < high <= 1, got default "
+                f"{self.duty_factor!r} and range {self.duty_factor_range!r}",
+            )
+        object.__setattr__(self, "phase_offsets", offsets)
+        object.__setattr__(self, "duty_factor", float(self.duty_factor))
+        object.__setattr__(self, "duty_factor_range", (lo, hi))
+        object.__setattr__(self, "roll_model", RollModel(self.roll_model))
+        if (self.stability is None) == (not self.no_stability_reason):
+            raise InvalidInput(
+                "stability",
+                f"{self.name}: give a stability criterion or a one-line no_stability_reason "
+                "(exactly one of them)",
+            )
+        fewest = min(len(legs) for _, legs in self.stance_sets(lo))
+        if fewest == 0:
+            raise InvalidInput(
+                "duty_factor_range", f"{self.name} has a flight phase at duty factor {lo}"
+            )
+        if self.stability is None:
+            return
+        object.__setattr__(self, "stability", StabilityCriterion(self.stability))
+        if self.stability in _PENDULUM_PAIRS:
+            pairs = self.support_pairs
+            if pairs is None or set(pairs) != _PENDULUM_PAIRS[self.stability]:
+                raise InvalidInput(
+                    "stability",
+                    f"{self.name}: {self.stability} needs the support pairs "
+                    f"{sorted(_PENDULUM_PAIRS[self.stability])}, the schedule has {pairs}",
+                )
+        elif fewest < 3:
+            raise InvalidInput(
+                "stability",
+                f"{self.name}: {self.stability} needs three legs on the floor at every instant, "
+                f"the schedule has {fewest} at duty factor {lo}",
+            )
+
+    @property
+    def support_pairs(self) -> tuple[tuple[int, int], tuple[int, int]] | None:
+        r"""The two pairs of legs that touch down together, as role indices, in touch-down order.
+
+        ``((0, 3), (1, 2))`` for trot (fore-right + hind-left, then hind-right + fore-left); None
+        when the legs are not used in two pairs (crawl). At :math:`\alpha = 0.5` each pair is the
+        whole support of its half period.
+        """
+        groups: dict[float, list[int]] = {}
+        for role, offset in enumerate(self.phase_offsets):
+            groups.setdefault(offset, []).append(role)
+        if len(groups) != 2 or any(len(g) != 2 for g in groups.values()):
+            return None
+        first, second = (tuple(groups[o]) for o in sorted(groups))
+        return first, second  # type: ignore[return-value]
+
+    def stance_sets(self, duty_factor: float | None = None) -> tuple[tuple[float, frozenset], ...]:
+        r"""The successive sets of legs on the floor over one period.
+
+        Args:
+            duty_factor: :math:`\alpha`; default the record's.
+
+        Returns:
+            One ``(start_phase, roles)`` per phase of constant support, in the order of their
+            start phases in ``[0, 1)`` (fractions of the period) with the frozenset of the role
+            indices (:data:`LEG_ROLES`) on the floor. A support that spans phase 0 is listed
+            once, with its own start phase.
+
+        Raises:
+            InvalidInput: If the duty factor is not in ``(0, 1)``.
+        """
+        alpha = self.duty_factor if duty_factor is None else float(duty_factor)
+        if not 0.0 < alpha < 1.0:
+            raise InvalidInput("duty_factor", f"must be in (0, 1), got {duty_factor!r}")
+        edges = sorted({0.0, *self.phase_offsets, *((o + alpha) % 1.0 for o in self.phase_offsets)})
+        out: list[tuple[float, frozenset]] = []
+        for start, end in zip(edges, [*edges[1:], 1.0], strict=True):
+            if end - start <= PHASE_TOL:
+                continue
+            mid = 0.5 * (start + end)
+            down = frozenset(r for r, o in enumerate(self.phase_offsets) if (mid - o) % 1.0 < alpha)
+            if out and out[-1][1] == down:
+                continue
+            out.append((start, down))
+        if len(out) > 1 and out[0][1] == out[-1][1]:
+            out.pop(0)  # the support at phase 0 began before it: listed once, with its start
+        return tuple(out)
+
+    def check_duty_factor(self, duty_factor: float | None) -> float:
+        r"""The duty factor to use: the record's default, or a given one checked against the range.
+
+        Args:
+            duty_factor: :math:`\alpha`, or None for the default.
+
+        Raises:
+            InvalidInput: If it is not a number or lies outside :attr:`duty_factor_range`.
+        """
+        if duty_factor is None:
+            return self.duty_factor
+        try:
+            alpha = float(duty_factor)
+        except (TypeError, ValueError):
+            raise InvalidInput("duty_factor", f"must be a number, got {duty_factor!r}") from None
+        lo, hi = self.duty_factor_range
+        if not (lo <= alpha < hi):
+            raise InvalidInput(
+                "duty_factor",
+                f"{self.name} needs a duty factor in [{lo:g}, {hi:g}), got {duty_factor!r}",
+            )
+        return alpha
+
+    def gait(
+        self, *, duty_factor: float | None = None, legs: tuple[str, ...] = DEFAULT_LEGS
+    ) -> Gait:
+        r"""The schedule of this gait for four legs.
+
+        Args:
+            duty_factor: :math:`\alpha` in :attr:`duty_factor_range`; default the record's.
+            legs: Four unique leg names in the role order of :data:`LEG_ROLES`.
+
+        Raises:
+            InvalidInput: If ``legs`` is not four unique names or the duty factor is out of range.
+        """
+        legs = tuple(legs)
+        if len(legs) != len(LEG_ROLES):
+            raise InvalidInput(
+                "legs",
+                "need 4 names (fore-right, hind-right, fore-left, hind-left), "
+                f"got {len(legs)}: {legs!r}",
+            )
+        alpha = self.check_duty_factor(duty_factor)
+        return Gait(name=self.name, duty_factor=alpha, phase_offsets=self.phase_offsets, legs=legs)
+
+
+def _registry(*records: GaitRecord) -> Mapping[str, GaitRecord]:
+    names = [r.name for r in records]
+    if len(set(names)) != len(names):
+        raise InvalidInput("GAITS", f"gait names must be unique, got {names}")
+    return MappingProxyType({r.name: r for r in sorted(records, key=lambda r: r.name)})
+
+
+GAITS: Mapping[str, GaitRecord] = _registry(
+    GaitRecord(
+        name="trot",
+        summary="diagonal pairs move together: FR + HL, then FL + HR",
+        phase_offsets=(0.0, 0.5, 0.5, 0.0),
+        duty_factor=0.5,
+        duty_factor_range=(0.5, 1.0),
+        roll_model=RollModel.DIAGONAL_PENDULUM,
+        stability=StabilityCriterion.DIAGONAL_PENDULUM,
+    ),
+    GaitRecord(
+        name="pace",
+        summary="lateral pairs move together: FR + HR, then FL + HL",
+        phase_offsets=(0.0, 0.0, 0.5, 0.5),
+        duty_factor=0.5,
+        duty_factor_range=(0.5, 1.0),
+        roll_model=RollModel.LATERAL_PENDULUM,
+        stability=StabilityCriterion.LATERAL_PENDULUM,
+    ),
+    GaitRecord(
+        name="bound",
+        summary="the fore pair FR + FL, then the hind pair HR + HL",
+        phase_offsets=(0.0, 0.5, 0.0, 0.5),
+        duty_factor=0.5,
+        duty_factor_range=(0.5, 1.0),
+        roll_model=RollModel.NONE,
+        stability=StabilityCriterion.PITCH_PENDULUM,
+    ),
+    GaitRecord(
+        name="crawl",
+        summary="static lateral-sequence walk: footfalls HL, FL, HR, FR a quarter period apart",
+        # touch-down phases HL 0, FL 1/4, HR 1/2, FR 3/4, in the role order FR, HR, FL, HL
+        phase_offsets=(0.75, 0.5, 0.25, 0.0),
+        duty_factor=0.75,
+        duty_factor_range=(0.75, 1.0),
+        roll_model=RollModel.NONE,
+        stability=StabilityCriterion.STATIC_MARGIN,
+    ),
+)
+"""The named gaits, name -> :class:`GaitRecord`, sorted by name (read only)."""
+
+
+def gait_record(name: str) -> GaitRecord:
+    """The record of a named gait.
+
+    Args:
+        name: A name of :data:`GAITS`, case-insensitive.
+
+    Raises:
+        UnknownGait: If the name is not registered (the message lists the valid names).
+    """
+    key = name.lower() if isinstance(name, str) else ""
+    if key not in GAITS:
+        raise UnknownGait(str(name), GAITS)
+    return GAITS[key]
+
+
 def make_gait(
     name: str,
     *,
     duty_factor: float | None = None,
     legs: tuple[str, ...] = DEFAULT_LEGS,
 ) -> Gait:
-    r"""Build one of the named gaits (sec. 3.1, eq. 4; crawl of sec. 7).
+    r"""Build one of the named gaits of :data:`GAITS` (sec. 3.1, eq. 4; crawl of sec. 7).
 
     Args:
-        name: ``"trot"``, ``"pace"``, ``"bound"`` or ``"crawl"`` (case-insensitive).
-        duty_factor: Duty factor :math:`\alpha`. Default 0.5 (eq. 4) for trot, pace and bound, which
-            accept :math:`[0.5, 1)`; default 0.75 for crawl, which accepts :math:`[0.75, 1)`.
+        name: A registered name (``"trot"``, ``"pace"``, ``"bound"``, ``"crawl"``),
+            case-insensitive.
+        duty_factor: Duty factor :math:`\alpha`; default and allowed range from the gait's record
+            (0.5 in :math:`[0.5, 1)` for trot, pace and bound, eq. 4; 0.75 in :math:`[0.75, 1)` for
+            crawl).
         legs: Four unique leg names in the role order fore-right, hind-right, fore-left, hind-left.
 
     Returns:
-        The gait, with the touch-down offsets listed in the module docstring.
+        The gait, with the record's touch-down offsets.
 
     Raises:
         UnknownGait: If ``name`` is not one of :data:`GAITS`.
         InvalidInput: If ``duty_factor`` is outside the gait's range or ``legs`` is not four unique
             names.
     """
-    key = name.lower() if isinstance(name, str) else ""
-    if key not in _OFFSETS:
-        raise UnknownGait(str(name), GAITS)
-    legs = tuple(legs)
-    if len(legs) != 4:
-        raise InvalidInput(
-            "legs",
-            "need 4 names (fore-right, hind-right, fore-left, hind-left), "
-            f"got {len(legs)}: {legs!r}",
-        )
-    alpha = _DEFAULT_DUTY[key] if duty_factor is None else duty_factor
-    try:
-        alpha_f = float(alpha)
-    except (TypeError, ValueError):
-        raise InvalidInput("duty_factor", f"must be a number, got {duty_factor!r}") from None
-    lo = _MIN_DUTY[key]
-    if not (lo <= alpha_f < 1.0):
-        raise InvalidInput("duty_factor", f"{key} needs a duty factor in [{lo}, 1), got {alpha!r}")
-    return Gait(name=key, duty_factor=alpha_f, phase_offsets=_OFFSETS[key], legs=legs)
+    return gait_record(name).gait(duty_factor=duty_factor, legs=legs)
 
 
 def contact_schedule(gait: Gait, period: float, times: ArrayLike) -> NDArray[np.bool_]:

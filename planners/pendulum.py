@@ -31,6 +31,24 @@ and :math:`\xi_{1max} = bT_0^2/8 = bT^2/32`, hence eq. (10), :math:`T < \sqrt{32
 It is the limit :math:`\sqrt a T \to 0` of the exact result; since
 :math:`1 - 1/\cosh x < x^2/2`, the exact :math:`T_{max}` is always the larger one.
 
+**Bound** (sec. 3.1, the paper's third basic gait; not analysed there). With the fore pair on
+the floor the robot pitches about the line through the two fore soles, exactly as pace rolls
+about its lateral support line: link 1 is the two support legs below their hip **pitch** joints,
+link 2 the body with the hind legs, held level by the hip pitch torques, its centre of mass the
+fore-hind half distance :math:`p_2` behind the fore hip pitch axis. Eq. (41)-(45) hold with the
+pitch inertia :math:`J_1` about the support line and that :math:`p_2`: the same
+:class:`PacePendulum`, built by :func:`bound_pendulum_parameters`, and the same steady solution
+and eq. (10). The hind pair is the mirror image (link 2 ahead of its hips). The stride enters
+linearly: the support legs sweep from :math:`-\sigma` to :math:`\sigma = S/(2 l_1)` while the body
+passes over the feet, the solution of eq. (8) with those end angles is the steady pace solution
+plus :math:`\sigma\sinh\sqrt a (t - T_0/2)/\sinh(\sqrt a T_0/2)`, and the hind phase of a
+fore-hind symmetric robot is the fore phase reversed in time, which makes the body's velocity
+continuous at every change of support; the gravity-driven excursion beyond the stride's sweep is
+therefore the pace :math:`\xi_{1max}(T)` with the pitch ``a``, ``b`` at every stride. Holding link 2
+level takes the hip pitch torque :math:`m_2 p_2 g` (eq. 41, second row, at :math:`\xi_1 = 0`),
+which with the long :math:`p_2` is why "bound needs large power actuators at the pitch hip
+joints" (sec. 3.1).
+
 **Trot** (sec. 4.2). :class:`TrotPendulum` is the inverted pendulum about the diagonal support
 line (two diagonal soles). The hip roll joints are locked, as in the paper's trot experiments,
 so the whole robot tilts rigidly about that line: :math:`\ddot\theta = a\theta` with
@@ -81,6 +99,7 @@ __all__ = [
     "RollTrajectory",
     "TROT_T_MAX_S0_PAPER",
     "TrotPendulum",
+    "bound_pendulum_parameters",
     "pace_pendulum_parameters",
     "swing_leg_inertia",
     "trot_pendulum_parameters",
@@ -250,7 +269,9 @@ class PacePendulum:
 
     Build it with :func:`pace_pendulum_parameters` (from a Pinocchio model) or
     :meth:`from_parts`. The constructor checks that ``J``, ``a``, ``b`` agree with the parts by
-    eq. (45).
+    eq. (45). The same pendulum in the pitch plane is bound's (:func:`bound_pendulum_parameters`):
+    there "roll" below reads "pitch", the hip roll axis is the support pair's hip pitch axis and
+    ``p2`` the distance along the walking direction.
 
     Attributes:
         J: :math:`J = J_1 + m_1 p_1^2 + m_2 l_1^2` [kg m^2], eq. (45).
@@ -661,6 +682,71 @@ def pace_pendulum_parameters(
         g=g,
         h2=float(c2[2] - hip_mid[2]),
         support_legs=legs,
+    )
+
+
+def bound_pendulum_parameters(
+    model,
+    q=None,
+    support_legs: Sequence[str] = ("FR", "FL"),
+    *,
+    data: pin.Data | None = None,
+    hip_pitch_joint: str = "{leg}_hip_pitch",
+    foot_frame: str = "{leg}_foot",
+) -> PacePendulum:
+    r"""The pitch pendulum of bound about a fore or hind support line (module docstring).
+
+    :func:`pace_pendulum_parameters` with the support pair's hip **pitch** joints as the joints
+    between link 1 and link 2: link 1 is the two support legs below their hip pitch joints, link 2
+    everything else; ``J1`` is link 1's inertia about the (lateral) support line's direction,
+    ``p2`` the horizontal distance from the hip pitch axis to link 2's centre of mass across that
+    line (the fore-hind half distance). The hip pitch axes must be parallel to the support line,
+    as the model's pivot and hip axes are.
+
+    Args:
+        model: A ``pinocchio.Model`` (paper base, free flyer or fixed base), or a robot object
+            with a ``.model`` attribute.
+        q: Configuration, shape (model.nq,); default ``pin.neutral(model)`` (legs straight and
+            vertical). The support soles and hips must be level.
+        support_legs: The fore pair ``("FR", "FL")`` or the hind pair ``("HR", "HL")``.
+        data: Pinocchio data to use (overwritten); default a new one.
+        hip_pitch_joint: Name pattern of a leg's hip pitch joint (a 1-dof revolute joint).
+        foot_frame: Name pattern of a leg's sole frame.
+
+    Returns:
+        The pendulum (``support_legs`` set), with ``g`` from ``model.gravity``.
+
+    Raises:
+        InvalidInput: On a wrong q or support_legs, if the soles or hips are not level, or if a
+            hip pitch axis is not parallel to the support line (within 1e-6 rad).
+        UnknownLeg: If a support leg has no hip pitch joint.
+        UnknownFrame: If a support leg has no sole frame.
+    """
+    inner = _as_model(model)
+    qv = _configuration(inner, q)
+    legs = _leg_pair(support_legs)
+    data = inner.createData() if data is None else data
+    joints = [_joint_id(inner, leg, hip_pitch_joint) for leg in legs]
+    frames = [_frame_id(inner, leg, foot_frame) for leg in legs]
+    pin.computeJointJacobians(inner, data, qv)
+    pin.updateFramePlacements(inner, data)
+    u, _ = _level_line(
+        data.oMf[frames[0]].translation, data.oMf[frames[1]].translation, "support soles"
+    )
+    for leg, jid in zip(legs, joints, strict=True):
+        joint = inner.joints[jid]
+        if joint.nv != 1:
+            raise InvalidInput("hip_pitch_joint", f"{joint.shortname()} of {leg} is not 1-dof")
+        w = pin.getJointJacobian(inner, data, jid, pin.ReferenceFrame.WORLD)[3:, joint.idx_v]
+        norm = float(np.linalg.norm(w))
+        if norm == 0.0 or float(np.linalg.norm(np.cross(w / norm, u))) > 1e-6:
+            raise InvalidInput(
+                "support_legs",
+                f"the hip pitch axis of {leg} ({np.round(w / max(norm, 1e-300), 6).tolist()}) is "
+                f"not parallel to the support line {np.round(u, 6).tolist()}",
+            )
+    return pace_pendulum_parameters(
+        inner, qv, legs, data=data, hip_roll_joint=hip_pitch_joint, foot_frame=foot_frame
     )
 
 

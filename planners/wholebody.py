@@ -6,19 +6,22 @@ of the whole robot:
 * **Contact schedule** from :mod:`planners.gaits`; speed ``V_G = S / (α T)`` (eq. 11 at α = 0.5).
 * **Base**: forward at constant speed ``V_G`` (steady walk, assumptions 6-7); the body angle is
   held level (eq. 42 with ``ξ2max = 0``, the paper's choice), so roll and pitch of the base are 0.
-* **Roll motion** (``roll="pendulum"``): in pace, the support legs tilt about the line through
-  their soles as link 1 of the App. B pendulum, ``ξ1(t)`` the exact steady solution of eq. (8)
-  with J, a, b computed from the robot (:func:`planners.pendulum.pace_pendulum_parameters`); the
-  body (link 2) hangs level from the hip roll axes, so the base sways sideways by
-  ``l1 sin ξ1`` and drops by ``l1 (1 − cos ξ1)``. In trot the pendulum about the diagonal support
-  line is upright (``θ = 0``): the symmetric body's CoM lies on that line for every stride (both
-  diagonal feet are displaced by ±S/2), so the planned roll is zero and the pendulum only sets
-  the stability limit (:class:`planners.pendulum.TrotPendulum`). For **point feet** (no ankle
-  moment at all) the pendulum condition is imposed exactly on the full dynamics: a lateral base
-  sway, solved by Newton's method as a periodic spline, makes the moment about every two-foot
-  support line vanish (:func:`line_moment`), which is the inverted pendulum of sec. 3.2 with no
-  ankle actuator, swing-leg reactions included. ``roll="none"`` holds the body on the straight
-  line (the walk of sec. 3.2 that the paper shows unrealisable).
+* **Roll motion** (``roll="pendulum"``), chosen by the gait record's
+  :class:`~planners.gaits.RollModel`: with the lateral pendulum (pace) the support legs tilt about
+  the line through their soles as link 1 of the App. B pendulum, ``ξ1(t)`` the exact steady solution
+  of eq. (8) with J, a, b computed from the robot
+  (:func:`planners.pendulum.pace_pendulum_parameters`); the body (link 2) hangs level from the hip
+  roll axes, so the base sways sideways by ``l1 sin ξ1`` and drops by ``l1 (1 − cos ξ1)``. In trot
+  the pendulum about the diagonal support line is upright (``θ = 0``): the symmetric body's CoM lies
+  on that line for every stride (both diagonal feet are displaced by ±S/2), so the planned roll is
+  zero and the pendulum only sets the stability limit (:class:`planners.pendulum.TrotPendulum`). For
+  **point feet** (no ankle moment at all) the pendulum condition is imposed exactly on the full
+  dynamics: a lateral base sway, solved by Newton's method as a periodic spline, makes the moment
+  about every two-foot support line vanish (:func:`line_moment`), which is the inverted pendulum of
+  sec. 3.2 with no ankle actuator, swing-leg reactions included. Gaits whose record has no roll
+  model (crawl: three legs always down; bound: a lateral sway cannot act on its lateral support
+  lines, and its pitch pendulum is not planned) move level at constant speed. ``roll="none"`` holds
+  the body on the straight line (the walk of sec. 3.2 that the paper shows unrealisable).
 * **Feet**: a stance foot stays where it touched down, ``S/2`` ahead of its hip; a swinging foot
   follows :class:`planners.swing.SwingTrajectory` (App. C's cubic, with a lift of height ΔH)
   from lift-off to the next touch-down. Feet are kept level (sole parallel to the floor).
@@ -43,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from planners.gaits import Gait, make_gait, walking_speed
+from planners.gaits import Gait, GaitRecord, RollModel, gait_record, make_gait, walking_speed
 from planners.swing import SwingTrajectory
 from quadruped_dyn.contact import ContactSettings
 from quadruped_dyn.exceptions import InvalidInput, UnreachableTarget
@@ -59,6 +62,7 @@ __all__ = [
     "WalkResult",
     "WalkSpec",
     "WalkSummary",
+    "bound_pendulum",
     "foot_task_rows",
     "knee_bends_forward",
     "leg_length",
@@ -82,10 +86,11 @@ class WalkSpec:
     """A steady walk to plan.
 
     Attributes:
-        gait: ``"trot"``, ``"pace"``, ``"bound"`` or ``"crawl"``.
+        gait: A name of :data:`planners.gaits.GAITS` (``"trot"``, ``"pace"``, ``"bound"``,
+            ``"crawl"``).
         period: Period T [s], > 0.
         stride: Stride S relative to the body [m], >= 0 (sec. 5).
-        duty_factor: α; default the gait's (0.5, crawl 0.75).
+        duty_factor: α; default the gait record's (0.5, crawl 0.75).
         samples_per_cycle: Samples per period, >= 8.
         cycles: Number of steady cycles sampled, >= 1.
         roll: ``"pendulum"`` (sec. 3.2, App. B) or ``"none"``.
@@ -94,7 +99,7 @@ class WalkSpec:
         support: Body height during support: ``"constant"``, or ``"galerkin"``, the supporting
             leg's pitch motion of sec. 6.2.2 (the height profile minimising eq. 25 under the linear
             model eq. 24, :func:`planners.support.optimize_support_height`), for the pair gaits
-            with α = 0.5.
+            (a record with support pairs) with α = 0.5.
     """
 
     gait: str
@@ -523,30 +528,63 @@ def pace_pendulum(robot: Robot, q: np.ndarray, support_legs: tuple[str, str]):
     """
     from planners.pendulum import pace_pendulum_parameters
 
-    legs = robot.check_legs(support_legs)
-    model = robot.model
-    hip, foot = "{leg}_hip_roll", "{leg}_foot"
-    if any(
-        robot.leg_joints[leg][0] != hip.format(leg=leg)
-        or robot.foot_frames[robot.leg_index(leg)] != foot.format(leg=leg)
-        for leg in legs
-    ):
-        model = pin.Model(model)
-        hip, foot = "__pendulum_{leg}_hip_roll", "__pendulum_{leg}_foot"
-        for leg in legs:
-            model.names[robot.joint_id(robot.leg_joints[leg][0])] = hip.format(leg=leg)
-            fid = robot.foot_frame_ids[robot.leg_index(leg)]
-            frame = model.frames[fid]
-            frame.name = foot.format(leg=leg)
-            model.frames[fid] = frame
+    model, hip, foot = _renamed(robot, support_legs, 0, "{leg}_hip_roll")
     return pace_pendulum_parameters(
         model, q, tuple(support_legs), hip_roll_joint=hip, foot_frame=foot
     )
 
 
-def _pace_roll(robot: Robot, spec: WalkSpec, q_stand: np.ndarray):
-    right = tuple(robot.legs[:2])  # role order: fore-right, hind-right, fore-left, hind-left
-    return pace_pendulum(robot, q_stand, right)
+def bound_pendulum(robot: Robot, q: np.ndarray, support_legs: tuple[str, str]):
+    r"""Bound's pitch pendulum of any robot about a fore or hind support line.
+
+    :func:`planners.pendulum.bound_pendulum_parameters` with each leg's second joint as its hip
+    pitch joint (the chain is hip roll, hip pitch, knee, ...) and its foot frame as the sole,
+    renamed on a copy of the model as :func:`pace_pendulum` does.
+
+    Args:
+        robot: The robot.
+        q: A standing configuration with level soles and hips, shape (nq,).
+        support_legs: The fore pair ``(legs[0], legs[2])`` or the hind pair
+            ``(legs[1], legs[3])``.
+
+    Returns:
+        The :class:`~planners.pendulum.PacePendulum` in the pitch plane.
+    """
+    from planners.pendulum import bound_pendulum_parameters
+
+    model, hip, foot = _renamed(robot, support_legs, 1, "{leg}_hip_pitch")
+    return bound_pendulum_parameters(
+        model, q, tuple(support_legs), hip_pitch_joint=hip, foot_frame=foot
+    )
+
+
+def _renamed(
+    robot: Robot, support_legs: tuple[str, str], joint: int, hip: str
+) -> tuple[pin.Model, str, str]:
+    """The model with the legs' ``joint``-th joints and foot frames named by the patterns."""
+    legs = robot.check_legs(support_legs)
+    model, foot = robot.model, "{leg}_foot"
+    if all(
+        robot.leg_joints[leg][joint] == hip.format(leg=leg)
+        and robot.foot_frames[robot.leg_index(leg)] == foot.format(leg=leg)
+        for leg in legs
+    ):
+        return model, hip, foot
+    model = pin.Model(model)
+    hip, foot = "__pendulum_{leg}_hip", "__pendulum_{leg}_foot"
+    for leg in legs:
+        model.names[robot.joint_id(robot.leg_joints[leg][joint])] = hip.format(leg=leg)
+        fid = robot.foot_frame_ids[robot.leg_index(leg)]
+        frame = model.frames[fid]
+        frame.name = foot.format(leg=leg)
+        model.frames[fid] = frame
+    return model, hip, foot
+
+
+def _pace_roll(robot: Robot, record: GaitRecord, q_stand: np.ndarray):
+    """The lateral pendulum of the record's first support pair (pace: fore-right, hind-right)."""
+    first = record.support_pairs[0]  # validated lateral: (0, 1) or (2, 3)
+    return pace_pendulum(robot, q_stand, tuple(robot.legs[i] for i in first))
 
 
 def check_walkable(robot: Robot) -> None:
@@ -592,7 +630,7 @@ def _galerkin_height(robot, gait, spec, q_stand, h_hip, t) -> np.ndarray:
     from planners.support import SupportLegModel, optimize_support_height
 
     alpha = gait.duty_factor
-    if gait.name == "crawl" or abs(alpha - 0.5) > 1e-12:
+    if gait_record(gait.name).support_pairs is None or abs(alpha - 0.5) > 1e-12:
         raise InvalidInput(
             "support",
             f"'galerkin' needs a pair gait with duty factor 0.5, got {gait.name} with {alpha}",
@@ -647,15 +685,18 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
     sway = np.zeros((N, 3))  # y, ydot, yddot
     drop = np.zeros((N, 3))  # z offset and its derivatives
     xi = np.zeros(N)
-    if spec.roll == "pendulum" and gait.name == "pace":
-        pend = _pace_roll(robot, spec, q_stand)
+    record = gait_record(gait.name)
+    if spec.roll == "pendulum" and record.roll_model is RollModel.LATERAL_PENDULUM:
+        pend = _pace_roll(robot, record, q_stand)
         T0 = T / 2.0
         tau = np.mod(t, T)
-        right = tau < T0 - 1e-12 * T
-        local = np.where(right, tau, tau - T0)
+        first = tau < T0 - 1e-12 * T  # the record's first pair supports (pace: the right pair)
+        local = np.where(first, tau, tau - T0)
         local = np.clip(local, 0.0, T0)
         rt = pend.trajectory(T, local)
-        side = np.where(right, -1.0, 1.0)  # right support: hip sways to -y (outwards)
+        # a support pair's hips sway outwards: the right pair's to -y, the left pair's to +y
+        out_first = -1.0 if record.support_pairs[0] == (0, 1) else 1.0
+        side = np.where(first, out_first, -out_first)
         l1 = pend.l1
         s_, c_ = np.sin(rt.xi1), np.cos(rt.xi1)
         xi = np.asarray(rt.xi1)
@@ -695,7 +736,11 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
     del t_stance
 
     ik = _LegIK(robot)
-    balance = spec.roll == "pendulum" and robot.contact_model == "point"
+    balance = (
+        spec.roll == "pendulum"
+        and robot.contact_model == "point"
+        and record.roll_model is not RollModel.NONE
+    )
     if balance:
         n_c = spec.samples_per_cycle
         one = slice(0, n_c)

@@ -102,8 +102,9 @@ def test_gait_stability_limits(robot):
     assert st.max_stable_stride("pace", 0.8) == math.inf
     assert st.max_stable_stride("pace", 0.9) == -1.0
     assert st.max_stable_stride("crawl", 5.0) == math.inf
-    with pytest.raises(UnknownGait, match="bound"):
-        st.T_max("bound", 0.0)
+    # every registered gait has a limit (bound: its pitch pendulum); unknown names are refused
+    with pytest.raises(UnknownGait, match="gallop.*valid: bound, crawl, pace, trot"):
+        st.T_max("gallop", 0.0)
 
 
 def test_pace_pendulum_of_any_robot_at_the_neutral_pose(robot):
