@@ -41,7 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.robot import Robot
 
-__all__ = ["StaticMargin", "polygon_margin", "static_margin", "support_polygon"]
+__all__ = ["StaticMargin", "polygon_margin", "static_margin", "support_points", "support_polygon"]
 
 _PERIOD = 1.0  # [s] the margin does not depend on it (module docstring)
 
@@ -155,10 +155,20 @@ def polygon_margin(point: ArrayLike, vertices: ArrayLike) -> float:
     return inside if inside > 0.0 else outside
 
 
-def _support_points(robot: Robot, data: pin.Data, stance: np.ndarray) -> np.ndarray:
-    """Floor-plane points of the stance feet's contact areas, shape (K, 2)."""
+def support_points(robot: Robot, data: pin.Data, stance: ArrayLike) -> NDArray[np.float64]:
+    """Floor-plane points of the stance feet's contact areas: sole corners, or the feet.
+
+    Args:
+        robot: The robot; ``robot.sole`` (hx, hy) gives the sole rectangles, None point feet.
+        data: Pinocchio data with the frame placements of the configuration (world frame).
+        stance: Stance flags, shape (L,), robot leg order.
+
+    Returns:
+        World x, y [m] of the four corners of every stance sole (or of every stance foot),
+        shape (K, 2).
+    """
     pts = []
-    for j in np.flatnonzero(stance):
+    for j in np.flatnonzero(np.asarray(stance, dtype=bool)):
         M = data.oMf[robot.foot_frame_ids[j]]
         if robot.sole is None:
             pts.append(M.translation[:2])
@@ -227,7 +237,7 @@ def static_margin(
         if not np.array_equal(plan.contact[k - 1], plan.contact[k]):
             supports.append(plan.contact[k - 1])  # the support that ends here (cyclic: k = 0)
         for stance in supports:
-            m = polygon_margin(com, support_polygon(_support_points(robot, data, stance)))
+            m = polygon_margin(com, support_polygon(support_points(robot, data, stance)))
             if m < worst[0]:
                 worst = (m, k, stance)
     m, k, stance = worst

@@ -119,3 +119,17 @@ def test_plan_with_a_user_urdf_and_bad_files(tmp_path, capsys):
         assert main(["plan", "--robot", str(path), *args]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) >= 1 and pattern in err[-1]
+
+
+def test_plan_and_sweep_accept_every_registered_gait(capsys):
+    from planners.gaits import GAITS
+
+    out = run("plan", "--help").stdout
+    assert "{" + ",".join(GAITS) + "}" in out
+    # bound: planned level at constant speed, its pitch moment about the fore/hind soles and
+    # the hip pitch torque it needs are beyond Collie-2 (sec. 3.1): infeasible, exit status 1
+    args = ["--period", "0.4", "--stride", "0.05", "--samples-per-cycle", "16", "--cycles", "1"]
+    assert main(["plan", "--gait", "bound", *args]) == 1
+    printed = capsys.readouterr().out
+    assert "collie2 bound" in printed and "INFEASIBLE" in printed and "cop_x" in printed
+    assert ", ".join(GAITS) in " ".join(run("sweep", "--help").stdout.split())

@@ -30,6 +30,10 @@ from quadruped_dyn.analysis.criteria.max_speed import (
 )
 from quadruped_dyn.analysis.criteria.stability import (
     TROT_CAP_RULE_POINT_FEET,
+    NoCriterion,
+    PitchPendulumLimit,
+    StaticMarginLimit,
+    bound_stability,
     gait_stability,
     pace_stability,
     trot_stability,
@@ -160,6 +164,120 @@ def test_trot_stability_default_pair_is_fore_right_and_hind_left(robot):
     assert st.pendulum.support_legs == ("FR", "HL")
     assert trot_stability(robot, support_legs=("FR", "HL")) == st
     assert gait_stability(robot).trot_T_max_at_S0 == 0.8
+
+
+def test_every_registered_gait_has_a_criterion_or_a_reason(robot):
+    from planners.gaits import GAITS
+
+    st = gait_stability(robot)
+    assert set(st.limits) == set(GAITS)
+    for name, record in GAITS.items():
+        lim = st.limit(name)
+        assert lim.gait == name and lim.criterion == record.stability and st.rule(name)
+        if record.stability is None:
+            assert isinstance(lim, NoCriterion) and record.no_stability_reason in st.rule(name)
+        else:
+            assert st.T_max(name, 0.0) > 0.0  # Collie-2: every gait is stable somewhere
+    assert isinstance(st.limit("bound"), PitchPendulumLimit)
+    assert isinstance(st.limit("crawl"), StaticMarginLimit)
+
+
+def test_bound_maximum_period_from_its_pitch_pendulums(robot):
+    from planners.wholebody import bound_pendulum
+
+    st = bound_stability(robot)
+    assert st.fore == bound_pendulum(robot, robot.neutral(), ("FR", "FL"))
+    assert st.hind == bound_pendulum(robot, robot.neutral(), ("HR", "HL"))
+    assert st.xi_limit == PACE_XI1_LIMIT_PAPER  # assumed: pace's experimental limit angle
+    b = max(st.fore.b, st.hind.b)
+    assert st.T_max == st.T_max_eq10 == pytest.approx(math.sqrt(32 * st.xi_limit / b), rel=1e-14)
+    a = st.pendulum.a
+    closed = 4 / math.sqrt(a) * math.acosh(1 / (1 - a * st.xi_limit / st.pendulum.b))
+    assert st.T_max_exact == pytest.approx(closed, rel=1e-10)
+    # the long fore-hind lever: bound must step much faster than pace to stay up
+    assert st.T_max < 0.7 * pace_stability(robot).T_max
+    gs = gait_stability(robot)
+    assert gs.T_max("bound", 0.1) == st.T_max  # stride independent, like pace
+    assert gs.is_stable("bound", st.T_max, 0.0) and not gs.is_stable("bound", 1.01 * st.T_max, 0)
+    assert gs.max_stable_stride("bound", 0.9 * st.T_max) == math.inf
+    assert gs.max_stable_stride("bound", 1.1 * st.T_max) == -1.0
+    # its own limit angle, when given, moves only bound's limit
+    other = gait_stability(robot, bound_xi_limit=math.radians(5.0))
+    assert other.T_max("bound", 0.0) == pytest.approx(st.T_max / math.sqrt(2), rel=1e-14)
+    assert other.T_max("pace", 0.0) == gs.T_max("pace", 0.0)
+    with pytest.raises(InvalidInput, match="bound_xi_limit"):
+        gait_stability(robot, bound_xi_limit=0.0)
+    with pytest.raises(InvalidInput, match="b/a"):
+        bound_stability(robot, xi_limit=1.0)  # beyond the saddle
+    assert bound_stability(robot, xi_limit=1.0, beyond_saddle="none").T_max_exact is None
+
+
+def test_bound_of_a_robot_with_unequal_fore_and_hind_pendulums():
+    from quadruped_dyn.registry import get_robot
+
+    go2 = get_robot("go2")
+    st = bound_stability(go2, beyond_saddle="none")
+    assert st.fore.b != pytest.approx(st.hind.b, rel=0.01)  # go2's CoM is not centred
+    assert st.T_max == min(st.fore.t_max_eq10(st.xi_limit), st.hind.t_max_eq10(st.xi_limit))
+    assert st.pendulum.b == max(st.fore.b, st.hind.b)
+
+
+def test_crawl_is_stable_where_its_static_margin_is_positive(robot):
+    from planners.static_margin import static_margin
+    from quadruped_dyn.registry import get_robot
+
+    st = gait_stability(robot)
+    lim = st.limit("crawl")
+    assert lim.margin(0.05) == static_margin(robot, 0.05)
+    assert lim.margin(0.05).stable  # Collie-2's soles keep the CoM ~17 mm inside
+    assert st.T_max("crawl", 0.05) == math.inf
+    assert st.is_stable("crawl", 0.3, 0.05) and st.is_stable("crawl", 30.0, 0.05)
+    # stable at every stride the legs can make: the reach, not the stability, bounds the stride
+    assert st.max_stable_stride("crawl", 0.8) == math.inf
+    assert max(lim.margins) >= 0.25 and all(m.stable for m in lim.margins.values())
+    # Solo-12's point feet: at alpha = 0.75 the CoM crosses the diagonal (margin 0): not a static
+    # walk at any period or stride
+    solo = gait_stability(get_robot("solo12"))
+    assert abs(solo.limit("crawl").margin(0.0).margin) < 1e-9
+    assert solo.T_max("crawl", 0.0) == 0.0 and not solo.is_stable("crawl", 1.0, 0.0)
+    assert solo.max_stable_stride("crawl", 1.0) == -1.0
+    with pytest.raises(InvalidInput, match="period"):
+        st.is_stable("crawl", 0.0, 0.05)
+
+
+def test_a_new_record_is_dispatched_by_its_criterion_or_says_why_not(robot):
+    from planners.gaits import GaitRecord, RollModel, StabilityCriterion
+
+    # a slower trot (alpha 0.6 by default) reuses the diagonal pendulum with no code here
+    slow = GaitRecord(
+        name="slowtrot",
+        summary="diagonal pairs, longer stance",
+        phase_offsets=(0.0, 0.5, 0.5, 0.0),
+        duty_factor=0.6,
+        duty_factor_range=(0.5, 1.0),
+        roll_model=RollModel.DIAGONAL_PENDULUM,
+        stability=StabilityCriterion.DIAGONAL_PENDULUM,
+    )
+    amble = GaitRecord(
+        name="amble",
+        summary="four-beat, lateral sequence, alpha 0.5",
+        phase_offsets=(0.75, 0.5, 0.25, 0.0),
+        duty_factor=0.5,
+        duty_factor_range=(0.5, 1.0),
+        roll_model=RollModel.NONE,
+        stability=None,
+        no_stability_reason="two- and three-leg support alternate; no pendulum model here",
+    )
+    st = gait_stability(robot, records=[slow, amble])
+    assert set(st.limits) == {"slowtrot", "amble"}
+    assert st.T_max("slowtrot", 0.06) == trot_stability(robot).T_max(0.06)
+    assert st.rule("amble") == "no stability criterion: " + amble.no_stability_reason
+    with pytest.raises(InvalidInput, match="amble has no stability criterion: two- and"):
+        st.T_max("amble", 0.0)
+    with pytest.raises(InvalidInput, match="no stability criterion"):
+        st.is_stable("amble", 0.5, 0.0)
+    with pytest.raises(UnknownGait, match="valid: slowtrot, amble"):
+        st.T_max("trot", 0.0)
 
 
 # ---- maximum speed: analytic -------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Tests of planners.gaits: schedules of the four gaits, phases, boundaries, eq. (11)."""
+"""Tests of planners.gaits: the gait records, schedules of the four gaits, phases, eq. (11)."""
 
 import numpy as np
 import pytest
@@ -8,7 +8,11 @@ from planners.gaits import (
     GAITS,
     PHASE_TOL,
     Gait,
+    GaitRecord,
+    RollModel,
+    StabilityCriterion,
     contact_schedule,
+    gait_record,
     make_gait,
     stride_for_speed,
     walking_speed,
@@ -223,3 +227,125 @@ def test_speed_errors():
         stride_for_speed(-1.0, 0.8)
     with pytest.raises(InvalidInput, match="period.*finite"):
         stride_for_speed(1.0, np.inf)
+
+
+# ---- the registry: one record per gait -----------------------------------------------------------
+
+
+def test_registry_holds_one_record_per_gait():
+    assert list(GAITS) == sorted(GAITS)  # the order of "valid: ..." messages
+    with pytest.raises(TypeError):
+        GAITS["gallop"] = GAITS["trot"]  # read only
+    for name, record in GAITS.items():
+        assert record.name == name and gait_record(name.upper()) is record
+        gait = make_gait(name)
+        assert gait.phase_offsets == record.phase_offsets
+        assert gait.duty_factor == record.duty_factor
+        lo, hi = record.duty_factor_range
+        assert make_gait(name, duty_factor=lo).duty_factor == lo
+        with pytest.raises(InvalidInput, match=f"{name} needs a duty factor"):
+            make_gait(name, duty_factor=hi)
+        # every gait has a stability criterion or says why it has none (exactly one)
+        assert (record.stability is None) != (record.no_stability_reason == "")
+    assert {r.name: r.stability for r in GAITS.values()} == {
+        "trot": StabilityCriterion.DIAGONAL_PENDULUM,
+        "pace": StabilityCriterion.LATERAL_PENDULUM,
+        "bound": StabilityCriterion.PITCH_PENDULUM,
+        "crawl": StabilityCriterion.STATIC_MARGIN,
+    }
+    assert {r.name: r.roll_model for r in GAITS.values()} == {
+        "trot": RollModel.DIAGONAL_PENDULUM,
+        "pace": RollModel.LATERAL_PENDULUM,
+        "bound": RollModel.NONE,
+        "crawl": RollModel.NONE,
+    }
+    with pytest.raises(UnknownGait, match="gallop.*valid: bound, crawl, pace, trot"):
+        gait_record("gallop")
+
+
+@pytest.mark.parametrize("name", sorted(GAITS))
+def test_stance_sets_and_support_pairs_follow_the_schedule(name):
+    record = GAITS[name]
+    for alpha in (record.duty_factor, record.duty_factor + 0.1):
+        gait = make_gait(name, duty_factor=alpha)
+        n = 4000
+        phases = (np.arange(n) + 0.5) / n
+        sched = contact_schedule(gait, T, phases * T)
+        sets = record.stance_sets(alpha)
+        starts = [s for s, _ in sets]
+        assert starts == sorted(starts)
+        for ph, flags in zip(phases, sched, strict=True):
+            # the support of the last set that started at or before ph (the first one wraps)
+            current = [roles for s, roles in sets if s <= ph]
+            roles = current[-1] if current else sets[-1][1]
+            assert roles == frozenset(np.flatnonzero(flags)), (alpha, ph)
+        assert min(len(r) for _, r in sets) == sched.sum(axis=1).min() >= 1  # no flight
+    pairs = record.support_pairs
+    if name == "crawl":
+        assert pairs is None
+        assert [sorted(r) for _, r in record.stance_sets()] == [
+            [0, 1, 3],
+            [0, 2, 3],
+            [1, 2, 3],
+            [0, 1, 2],
+        ]
+    else:
+        # at alpha = 0.5 the first pair holds the first half period, the second the other half
+        assert [r for _, r in record.stance_sets(0.5)] == [frozenset(p) for p in pairs]
+        assert sets[0][0] == 0.0
+
+
+def _record(**changes):
+    fields = dict(
+        name="test",
+        summary="a test record",
+        phase_offsets=(0.0, 0.5, 0.5, 0.0),
+        duty_factor=0.5,
+        duty_factor_range=(0.5, 1.0),
+        roll_model=RollModel.DIAGONAL_PENDULUM,
+        stability=StabilityCriterion.DIAGONAL_PENDULUM,
+    )
+    return GaitRecord(**{**fields, **changes})
+
+
+def test_a_new_gait_is_one_record():
+    amble = _record(
+        name="amble",
+        phase_offsets=(0.75, 0.5, 0.25, 0.0),
+        roll_model=RollModel.NONE,
+        stability=None,
+        no_stability_reason="no pendulum model",
+    )
+    gait = amble.gait(legs=("rf", "rh", "lf", "lh"))
+    assert gait.name == "amble" and gait.legs == ("rf", "rh", "lf", "lh")
+    sched = contact_schedule(gait, T, MID)
+    np.testing.assert_array_equal(sched.sum(axis=1), 2)  # alpha 0.5, four beats: two legs down
+    assert amble.support_pairs is None
+
+
+def test_record_validation():
+    _record()  # valid
+    with pytest.raises(InvalidInput, match="lower-case"):
+        _record(name="Trot")
+    with pytest.raises(InvalidInput, match="4 offsets"):
+        _record(phase_offsets=(0.0, 0.5, 0.5))
+    with pytest.raises(InvalidInput, match="4 offsets"):
+        _record(phase_offsets=(0.0, 0.5, 0.5, 1.0))
+    with pytest.raises(InvalidInput, match="low <= default < high"):
+        _record(duty_factor=0.4)
+    with pytest.raises(InvalidInput, match="flight phase"):
+        _record(duty_factor=0.4, duty_factor_range=(0.4, 1.0))
+    with pytest.raises(InvalidInput, match="exactly one"):
+        _record(no_stability_reason="both given")
+    with pytest.raises(InvalidInput, match="exactly one"):
+        _record(stability=None)
+    with pytest.raises(InvalidInput, match="lateral_pendulum needs the support pairs"):
+        _record(stability=StabilityCriterion.LATERAL_PENDULUM)  # trot's pairs are diagonal
+    with pytest.raises(InvalidInput, match="pitch_pendulum needs the support pairs"):
+        _record(phase_offsets=(0.75, 0.5, 0.25, 0.0), stability=StabilityCriterion.PITCH_PENDULUM)
+    with pytest.raises(InvalidInput, match="static_margin needs three legs"):
+        _record(stability=StabilityCriterion.STATIC_MARGIN)  # trot has two-leg phases
+    with pytest.raises(InvalidInput, match="duty_factor"):
+        GAITS["trot"].stance_sets(1.0)
+    with pytest.raises(InvalidInput, match="must be a number"):
+        make_gait("trot", duty_factor="fast")

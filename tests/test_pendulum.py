@@ -17,6 +17,7 @@ from planners.pendulum import (
     TROT_T_MAX_S0_PAPER,
     PacePendulum,
     TrotPendulum,
+    bound_pendulum_parameters,
     pace_pendulum_parameters,
     swing_leg_inertia,
     trot_pendulum_parameters,
@@ -325,3 +326,103 @@ def test_trot_bad_inputs(model, trot):
 def test_swing_leg_inertia_bad_leg(model):
     with pytest.raises(UnknownLeg, match="unknown leg .XX.; valid: FL, FR, HL, HR"):
         swing_leg_inertia(model, "XX")
+
+
+# ---- bound: App. B's pendulum in the pitch plane -------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def bound(model) -> PacePendulum:
+    return bound_pendulum_parameters(model, None, ("FR", "FL"))
+
+
+def _pitch_motion(model, pend, legs, omega):
+    """Velocity of the pendulum's motion at q = neutral: link 1 (the pair's legs below the hip
+    pitch joints) turns at ``omega`` about the support line, link 2 translates with the hips."""
+    data = model.createData()
+    q = pin.neutral(model)
+    pin.computeJointJacobians(model, data, q)
+    v = np.zeros(model.nv)
+    v[0] = pend.l1 * omega  # paper base PX: the hip moves by omega y x (l1 z) = l1 omega x
+    for leg in legs:
+        jid = model.getJointId(f"{leg}_hip_pitch")
+        iv = model.joints[jid].idx_v
+        axis = pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.WORLD)[3:, iv]
+        v[iv] = omega * np.sign(axis[1])  # link 1 turns at omega about +y, link 2 does not
+    return q, v
+
+
+@pytest.mark.parametrize("legs", [("FR", "FL"), ("HR", "HL")])
+def test_bound_pendulum_from_the_whole_robot(model, legs):
+    """J, a, b of the pitch pendulum from Pinocchio's whole-robot quantities, not from the
+    crba subtree split: J = 2 K / omega^2 of the pendulum motion, a J = m g dx_com/dxi (the CoM
+    velocity of that motion), b J = m g d, d the CoM's distance behind (ahead of) the line."""
+    pend = bound_pendulum_parameters(model, None, legs)
+    assert pend.support_legs == legs
+    omega = 0.7
+    q, v = _pitch_motion(model, pend, legs, omega if legs[0] == "FR" else -omega)
+    data = model.createData()
+    K = pin.computeKineticEnergy(model, data, q, v)
+    # eq. 45's J neglects m1 d1^2 (link 1's CoM off the vertical through the line): 0 here
+    assert 2 * K / omega**2 == pytest.approx(pend.J, rel=1e-12)
+    m = sum(inertia.mass for inertia in model.inertias)
+    pin.centerOfMass(model, data, q, v)
+    vx = abs(data.vcom[0][0])
+    assert m * pend.g * vx / omega == pytest.approx(pend.a * pend.J, rel=1e-12)
+    pin.framesForwardKinematics(model, data, q)
+    line_x = data.oMf[model.getFrameId(f"{legs[0]}_foot")].translation[0]
+    d = abs(data.com[0][0] - line_x)
+    assert m * pend.g * d == pytest.approx(pend.b * pend.J, rel=1e-10)
+
+
+def test_bound_pendulum_geometry(model, bound, pace):
+    # link 2's CoM the fore-hind half distance behind the fore hip pitch axis (hips at x = +-0.2)
+    assert bound.p2 == pytest.approx(0.2, rel=0.3)
+    assert bound.l1 == pytest.approx(0.3, abs=1e-12)  # hip pitch axis 0.3 m above the soles
+    hind = bound_pendulum_parameters(model, None, ("HR", "HL"))
+    for name in ("J", "a", "b", "p2"):  # Collie-2 is fore-hind symmetric at q = neutral
+        assert getattr(hind, name) == pytest.approx(getattr(bound, name), rel=1e-12)
+    assert bound.b > 2.5 * pace.b  # the long lever: bound's limit is much shorter than pace's
+    assert PACE_XI1_LIMIT_PAPER < bound.saddle  # eq. (9) holds in pitch too
+
+
+@pytest.mark.parametrize("T", [0.3, 0.5, 0.8])
+@pytest.mark.parametrize("S", [0.0, 0.06, 0.12])
+def test_bound_steady_cycle_with_a_stride(bound, T, S):
+    """Fore phase: the legs sweep from -sigma to sigma = S/(2 l1); hind phase (its own sign, away
+    from link 2's CoM) from sigma to -sigma, starting with the body's velocity. Integrated, the
+    cycle closes (steady) and the gravity part of the angle is pace's steady solution, whose
+    maximum is xi1_max(T) at every stride."""
+    p, T0 = bound, T / 2
+    w, sig = math.sqrt(p.a), S / (2 * p.l1)
+    _, v_g = p.steady_initial_state(T)
+    v0 = v_g + sig * w / math.tanh(w * T0 / 2)  # + d/dt of sigma sinh(w(t - T0/2))/sinh(w T0/2)
+    t = np.linspace(0.0, T0, 401)
+    xi, xi_dot = integrate(p, -sig, v0, t)
+    assert xi[-1] == pytest.approx(sig, abs=1e-9)
+    gravity_part = xi - sig * np.sinh(w * (t - T0 / 2)) / math.sinh(w * T0 / 2)
+    # its maximum is at T0/2, sample 200 of the grid; 1e-9 of the saddle is the ODE's accuracy
+    assert gravity_part.max() == pytest.approx(p.xi1_max(T), rel=0, abs=1e-9 * p.saddle)
+    # the body's forward velocity l1 cos(xi) xi_dot is continuous: the hind phase starts with
+    # -xi_dot (its angle counts backwards) and, the hind pendulum being the same, ends where the
+    # fore phase began: the cycle repeats
+    xh, xh_dot = integrate(p, sig, -xi_dot[-1], t)
+    assert xh[-1] == pytest.approx(-sig, abs=1e-9)
+    assert -xh_dot[-1] == pytest.approx(v0, rel=1e-8)
+
+
+def test_bound_t_max_by_integration(bound):
+    T = bound.t_max_exact(PACE_XI1_LIMIT_PAPER)
+    x0, v0 = bound.steady_initial_state(T)
+    xi, _ = integrate(bound, x0, v0, np.linspace(0.0, T / 2, 2001))
+    assert xi.max() == pytest.approx(PACE_XI1_LIMIT_PAPER, rel=1e-6)  # grid of T/4000
+    assert bound.t_max_eq10(PACE_XI1_LIMIT_PAPER) < T
+
+
+def test_bound_pendulum_bad_inputs(model):
+    with pytest.raises(InvalidInput, match="not parallel to the support line"):
+        bound_pendulum_parameters(model, None, ("FR", "HR"))  # a lateral pair: roll, not pitch
+    with pytest.raises(UnknownLeg, match="XX"):
+        bound_pendulum_parameters(model, None, ("XX", "FL"))
+    with pytest.raises(InvalidInput, match="support_legs"):
+        bound_pendulum_parameters(model, None, ("FR",))

@@ -174,3 +174,10 @@ def test_walk_grid_and_walk_point(tmp_path):
     assert math.isnan(far["P"])
     # the point function is deterministic: recomputed, the stored result is bitwise the same
     assert json.dumps(walk_point(points[0]), sort_keys=True) == json.dumps(ok, sort_keys=True)
+
+
+def test_walk_grid_accepts_every_registered_gait():
+    from planners.gaits import GAITS
+
+    points = walk_grid(list(GAITS), [0.8], [0.1])
+    assert [p["gait"] for p in points] == list(GAITS)

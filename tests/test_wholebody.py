@@ -204,3 +204,35 @@ def test_galerkin_support_height_saves_energy_in_trot(collie2):
     assert energies["galerkin"] < energies["constant"]
     with pytest.raises(InvalidInput, match="galerkin"):
         plan_walk(collie2, WalkSpec(gait="crawl", period=1.0, stride=0.05, support="galerkin"))
+
+
+def test_record_fields_choose_the_roll_and_balance_motion(collie2, solo12):
+    """The planner reads the gait record: pace's lateral pendulum sways the body; bound and crawl
+    (no roll model) move level at constant speed, with point feet too (a lateral sway cannot act
+    on bound's lateral support lines: the moment about them stays for the QP to judge)."""
+    from planners.wholebody import bound_pendulum, line_moment
+
+    spec = {"period": 0.6, "stride": 0.05, "samples_per_cycle": 16, "cycles": 1}
+    pace = plan_walk(collie2, WalkSpec(gait="pace", **spec))
+    assert np.ptp(pace.q[:, 1]) > 0.01 and np.max(pace.roll_angle) > 0.02
+    for gait in ("bound", "crawl"):
+        for robot in (collie2, solo12):
+            plan = plan_walk(robot, WalkSpec(gait=gait, **spec))
+            np.testing.assert_array_equal(plan.roll_angle, 0.0)
+            assert np.ptp(plan.q[:, 1]) == 0.0  # no lateral sway
+    # bound on point feet: the moment about the fore support line is left unbalanced; at the
+    # first sample (at rest: S = 0) it is the weight's moment m g d, d the CoM's distance from
+    # the line, which the pitch pendulum's J b = m2 p2 g gives up to link 1's own lever m1 g d1
+    # (App. B's legs are straight; the planner's knees are bent: 3 % here)
+    plan = plan_walk(solo12, WalkSpec(gait="bound", period=0.6, stride=0.0, samples_per_cycle=16))
+    stance = _stance(solo12, plan.contact[0])
+    assert stance == ("FR", "FL")
+    assert not plan.v[0].any() and not plan.a[0].any()
+    moment = line_moment(solo12, plan.q[0], plan.v[0], plan.a[0], stance)
+    data = solo12.model.createData()
+    pin.centerOfMass(solo12.model, data, plan.q[0])
+    pin.framesForwardKinematics(solo12.model, data, plan.q[0])
+    d = data.com[0][0] - data.oMf[solo12.foot_frame_ids[0]].translation[0]
+    assert abs(moment) == pytest.approx(solo12.mass * 9.81 * abs(d), rel=1e-10)
+    pend = bound_pendulum(solo12, plan.q[0], stance)
+    assert abs(moment) == pytest.approx(pend.J * pend.b, rel=0.05)

@@ -6,6 +6,7 @@ import argparse
 
 import numpy as np
 
+from planners.gaits import GAITS
 from quadruped_dyn.cli.args import count, load_robot, positive
 
 __all__ = ["register"]
@@ -57,7 +58,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``plan`` subcommand to the ``quadruped-dyn`` sub-parsers ``sub``."""
     p = sub.add_parser("plan", help="plan one steady walk, compute its torques, write the file")
-    p.add_argument("--gait", required=True, choices=["trot", "pace", "crawl", "bound"])
+    p.add_argument(
+        "--gait",
+        required=True,
+        choices=list(GAITS),
+        help="a registered gait (planners.gaits.GAITS, docs/gaits.md)",
+    )
     p.add_argument("--period", type=positive(float), required=True, help="period T [s]")
     p.add_argument("--stride", type=float, required=True, help="stride S relative to the body [m]")
     p.add_argument("--robot", default="collie2", help="registered robot name (default collie2)")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from planners.gaits import GAITS
 from quadruped_dyn.cli.args import count, list_of, positive
 from quadruped_dyn.exceptions import InvalidInput
 
@@ -18,7 +19,6 @@ __all__ = ["register"]
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     """Run the sweep and print one line per point."""
-    from planners.gaits import GAITS
     from quadruped_dyn.analysis.sweep import run_sweep, walk_grid, walk_point
     from quadruped_dyn.exceptions import UnknownGait
 
@@ -28,6 +28,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     for g in gaits:
         if g not in GAITS:
             raise UnknownGait(g, GAITS)
+    for g in dict.fromkeys(gaits):
+        if GAITS[g].stability is None:
+            print(f"note: {g} has no stability criterion: {GAITS[g].no_stability_reason}")
     points = walk_grid(
         gaits,
         args.periods,
@@ -76,7 +79,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "and store feasibility and the energies of eq. 20-22 in OUT/results.jsonl as each point "
         "finishes; a rerun computes only the missing points.",
     )
-    s.add_argument("--gaits", default="trot,pace", help="comma-separated gaits (default trot,pace)")
+    s.add_argument(
+        "--gaits",
+        default="trot,pace",
+        help=f"comma-separated gaits of {', '.join(GAITS)} (default trot,pace)",
+    )
     s.add_argument(
         "--periods",
         type=list_of(float, "--periods"),

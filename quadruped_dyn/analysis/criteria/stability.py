@@ -596,6 +596,11 @@ class StaticMarginLimit(PeriodLimit):
             "the cycle (period independent)"
         )
 
+    @property
+    def margins(self) -> Mapping[float, StaticMargin]:
+        """The margins computed so far, stride [m] -> :class:`StaticMargin` (read only)."""
+        return MappingProxyType(self._margins)
+
     def margin(self, stride: float) -> StaticMargin:
         """The static margin of the planned walk at a stride (computed once per stride).
 
