@@ -310,7 +310,8 @@ class RollModel(StrEnum):
 
     With point feet the planner also cancels the moment about every two-foot support line by a
     lateral sway of the base (:func:`planners.wholebody.line_moment`) for the two pendulum models;
-    ``NONE`` plans no such sway (a lateral sway cannot act on bound's lateral support lines).
+    ``NONE`` plans no such sway (a lateral sway cannot act on bound's lateral support lines). The
+    two pendulum models need support pairs of their kind (lateral, diagonal).
     """
 
     LATERAL_PENDULUM = "lateral_pendulum"
@@ -350,6 +351,12 @@ _PENDULUM_PAIRS: dict[StabilityCriterion, frozenset[tuple[int, int]]] = {
     StabilityCriterion.PITCH_PENDULUM: frozenset({(0, 2), (1, 3)}),
 }
 
+# The support pairs each planned roll model swings about.
+_ROLL_PAIRS: dict[RollModel, frozenset[tuple[int, int]]] = {
+    RollModel.LATERAL_PENDULUM: _PENDULUM_PAIRS[StabilityCriterion.LATERAL_PENDULUM],
+    RollModel.DIAGONAL_PENDULUM: _PENDULUM_PAIRS[StabilityCriterion.DIAGONAL_PENDULUM],
+}
+
 
 @dataclass(frozen=True)
 class GaitRecord:
@@ -368,10 +375,10 @@ class GaitRecord:
         no_stability_reason: One line saying why ``stability`` is None (``""`` otherwise).
 
     Raises:
-        InvalidInput: If a field is out of range, the schedule has a flight phase at ``low``, or
-            the criterion does not fit the schedule (module docstring of
-            :class:`StabilityCriterion`), or ``stability`` and ``no_stability_reason`` are both
-            given or both missing.
+        InvalidInput: If a field is out of range, the schedule has a flight phase at ``low``,
+            the criterion or the roll model does not fit the schedule (docstrings of
+            :class:`StabilityCriterion` and :class:`RollModel`), or ``stability`` and
+            ``no_stability_reason`` are both given or both missing.
     """
 
     name: str
@@ -407,6 +414,13 @@ class GaitRecord:
                 "stability",
                 f"{self.name}: give a stability criterion or a one-line no_stability_reason "
                 "(exactly one of them)",
+            )
+        roll_pairs = _ROLL_PAIRS.get(self.roll_model)
+        if roll_pairs is not None and set(self.support_pairs or ()) != roll_pairs:
+            raise InvalidInput(
+                "roll_model",
+                f"{self.name}: {self.roll_model} needs the support pairs {sorted(roll_pairs)}, "
+                f"the schedule has {self.support_pairs}",
             )
         fewest = min(len(legs) for _, legs in self.stance_sets(lo))
         if fewest == 0:
@@ -478,6 +492,22 @@ class GaitRecord:
         if len(out) > 1 and out[0][1] == out[-1][1]:
             out.pop(0)  # the support at phase 0 began before it: listed once, with its start
         return tuple(out)
+
+    def pair(self, index: int) -> tuple[int, int]:
+        """Support pair ``index`` (0: the first to touch down, 1: the other), role indices.
+
+        Args:
+            index: 0 or 1.
+
+        Raises:
+            InvalidInput: If the gait does not use its legs in pairs, or the index is not 0 or 1.
+        """
+        pairs = self.support_pairs
+        if pairs is None:
+            raise InvalidInput("gait", f"{self.name} does not use its legs in pairs")
+        if index not in (0, 1):
+            raise InvalidInput("index", f"{index!r}; a pair gait has pairs 0 and 1")
+        return pairs[index]
 
     def check_duty_factor(self, duty_factor: float | None) -> float:
         r"""The duty factor to use: the record's default, or a given one checked against the range.

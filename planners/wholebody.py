@@ -583,8 +583,8 @@ def _renamed(
 
 def _pace_roll(robot: Robot, record: GaitRecord, q_stand: np.ndarray):
     """The lateral pendulum of the record's first support pair (pace: fore-right, hind-right)."""
-    first = record.support_pairs[0]  # validated lateral: (0, 1) or (2, 3)
-    return pace_pendulum(robot, q_stand, tuple(robot.legs[i] for i in first))
+    first = record.pair(0)  # validated lateral: (0, 1) or (2, 3)
+    return pace_pendulum(robot, q_stand, (robot.legs[first[0]], robot.legs[first[1]]))
 
 
 def check_walkable(robot: Robot) -> None:
@@ -695,7 +695,7 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
         local = np.clip(local, 0.0, T0)
         rt = pend.trajectory(T, local)
         # a support pair's hips sway outwards: the right pair's to -y, the left pair's to +y
-        out_first = -1.0 if record.support_pairs[0] == (0, 1) else 1.0
+        out_first = -1.0 if record.pair(0) == (0, 1) else 1.0
         side = np.where(first, out_first, -out_first)
         l1 = pend.l1
         s_, c_ = np.sin(rt.xi1), np.cos(rt.xi1)

@@ -342,9 +342,20 @@ def test_record_validation():
     with pytest.raises(InvalidInput, match="lateral_pendulum needs the support pairs"):
         _record(stability=StabilityCriterion.LATERAL_PENDULUM)  # trot's pairs are diagonal
     with pytest.raises(InvalidInput, match="pitch_pendulum needs the support pairs"):
-        _record(phase_offsets=(0.75, 0.5, 0.25, 0.0), stability=StabilityCriterion.PITCH_PENDULUM)
+        _record(
+            phase_offsets=(0.75, 0.5, 0.25, 0.0),
+            roll_model=RollModel.NONE,
+            stability=StabilityCriterion.PITCH_PENDULUM,
+        )
     with pytest.raises(InvalidInput, match="static_margin needs three legs"):
         _record(stability=StabilityCriterion.STATIC_MARGIN)  # trot has two-leg phases
+    with pytest.raises(InvalidInput, match="roll_model.*lateral_pendulum needs the support pairs"):
+        _record(roll_model=RollModel.LATERAL_PENDULUM)  # a pace roll on trot's diagonal pairs
+    assert GAITS["bound"].pair(1) == (1, 3)
+    with pytest.raises(InvalidInput, match="crawl does not use its legs in pairs"):
+        GAITS["crawl"].pair(0)
+    with pytest.raises(InvalidInput, match="index"):
+        GAITS["trot"].pair(2)
     with pytest.raises(InvalidInput, match="duty_factor"):
         GAITS["trot"].stance_sets(1.0)
     with pytest.raises(InvalidInput, match="must be a number"):

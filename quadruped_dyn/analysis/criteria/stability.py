@@ -383,7 +383,7 @@ def bound_stability(
             "robot", f"{robot.name} has {len(robot.legs)} legs; the pendulums need 4"
         )
     q0 = robot.neutral() if q is None else q
-    fore_roles, hind_roles = GAITS["bound"].support_pairs  # type: ignore[misc]
+    fore_roles, hind_roles = GAITS["bound"].pair(0), GAITS["bound"].pair(1)
     fore, hind = (
         bound_pendulum(robot, q0, (robot.legs[i], robot.legs[j]))
         for i, j in (fore_roles, hind_roles)
@@ -715,7 +715,7 @@ def _diagonal(record: GaitRecord, inp: _Inputs) -> PeriodLimit:
         return DiagonalPendulumLimit(
             gait=record.name, trot=None, cap=inp.pace, reason=TROT_CAP_RULE_POINT_FEET
         )
-    pair = record.support_pairs[0]  # type: ignore[index]
+    pair = record.pair(0)
     legs = (inp.robot.legs[pair[0]], inp.robot.legs[pair[1]])
     trot = trot_stability(inp.robot, T_max_at_S0=inp.trot_T_max_at_S0, support_legs=legs)
     return DiagonalPendulumLimit(gait=record.name, trot=trot, cap=inp.pace)
