@@ -216,7 +216,7 @@ def pace_stability(
     xi = _positive("xi_limit", xi_limit)
     if beyond_saddle not in ("raise", "none"):
         raise InvalidInput("beyond_saddle", f"{beyond_saddle!r}; valid: 'raise', 'none'")
-    legs = _pair(robot, support_legs, (0, 1))
+    legs = _pair(robot, support_legs, GAITS["pace"].pair(0))
     pend = pace_pendulum(robot, robot.neutral() if q is None else q, legs)
     if xi < pend.saddle or beyond_saddle == "raise":
         exact, reason = pend.t_max_exact(xi), ""
@@ -300,7 +300,7 @@ def trot_stability(
     T0 = _positive("T_max_at_S0", T_max_at_S0)
     if robot.sole is None:
         raise InvalidInput("robot.sole", "the trot pendulum needs soles (hx, hy)")
-    legs = _pair(robot, support_legs, (0, 3))
+    legs = _pair(robot, support_legs, GAITS["trot"].pair(0))
     model, pattern = robot.model, "{leg}_foot"
     if any(robot.foot_frames[robot.leg_index(leg)] != pattern.format(leg=leg) for leg in legs):
         # other sole-frame names: measure on a copy whose two sole frames follow the pattern
