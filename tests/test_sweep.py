@@ -282,3 +282,10 @@ def test_load_sweep_of_real_walks(tmp_path):
     assert (
         pivot.loc["trot", 0.06] == feasible[feasible["params.gait"] == "trot"]["result.P"].iloc[0]
     )
+
+
+def test_walk_grid_accepts_every_registered_gait():
+    from planners.gaits import GAITS
+
+    points = walk_grid(list(GAITS), [0.8], [0.1])
+    assert [p["gait"] for p in points] == list(GAITS)
