@@ -14,6 +14,7 @@ __all__ = [
     "InvalidInput",
     "InvalidURDF",
     "QuadrupedDynError",
+    "QuadrupedDynWarning",
     "SingularConfiguration",
     "SolverError",
     "UnknownFrame",
@@ -23,6 +24,7 @@ __all__ = [
     "UnknownName",
     "UnknownRobot",
     "UnreachableTarget",
+    "WriteFailed",
 ]
 
 
@@ -173,3 +175,27 @@ class InfeasibleContact(QuadrupedDynError):
 
 class SolverError(QuadrupedDynError):
     """A numerical solver failed for a reason other than infeasibility."""
+
+
+class WriteFailed(QuadrupedDynError):
+    """The operating system refused to write an output file (full disk, read-only folder, ...).
+
+    The write was atomic (:func:`quadruped_dyn.fileio.atomic_write`): an existing file at that
+    path is unchanged and no partial file is left.
+
+    Attributes:
+        path: The output file.
+        reason: The operating system's reason.
+    """
+
+    def __init__(self, path, reason: str):
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"cannot write {self.path}: {reason} (an existing file is unchanged)")
+
+
+class QuadrupedDynWarning(UserWarning):
+    """Something was dropped or recomputed on purpose, and the user should know.
+
+    For example a sweep journal record that failed its checksum, or a robot mesh not found.
+    """
