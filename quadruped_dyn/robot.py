@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from quadruped_dyn.exceptions import InvalidInput, InvalidURDF, UnknownFrame, UnknownLeg
-from quadruped_dyn.urdf_io import MotorSpec, read_urdf
+from quadruped_dyn.urdf_io import MotorSpec, mesh_references, read_urdf
 
 __all__ = ["BASES", "CONTACT_MODELS", "Motor", "Robot", "repository_root"]
 
@@ -228,7 +228,8 @@ class Robot:
                 per leg as the paper) or ``"flat"`` (6 rows).
             sole: Sole half-lengths ``(hx, hy)`` [m] along world x, y when the foot is level;
                 needed by the ``paper`` and ``flat`` models (centre-of-pressure limits).
-            package_dirs: Folders in which ``package://`` URIs resolve (meshes, for display only).
+            package_dirs: Folders in which ``package://`` URIs resolve (meshes, for display and
+                MuJoCo only).
             name: Robot name (default: the file's stem).
             knee_forward: Per leg, True when the knee bends forward (knee ahead of the hip-foot
                 line); used by inverse kinematics. Default: planners choose per robot.
@@ -237,13 +238,17 @@ class Robot:
             The robot.
 
         Raises:
-            InvalidURDF: Missing, unreadable, malformed, unsafe or physically invalid file.
+            InvalidURDF: Missing, unreadable, malformed, unsafe or physically invalid file, over
+                a limit of ``docs/limits.md`` (size, joints, links, depth), or a mesh reference
+                outside the URDF's folder and the package folders (absolute, ``..``, other URI
+                schemes); a mesh that merely does not exist is accepted (dynamics need none).
             InvalidInput: Unknown base or contact model, bad sole, legs that are not serial chains.
             UnknownFrame: A foot frame that is not in the model (the message lists the frames).
         """
         if base not in BASES:
             raise InvalidInput("base", f"{base!r}; valid: {', '.join(BASES)}")
         desc = read_urdf(path)
+        mesh_references(desc, package_dirs)  # refuses meshes outside the allowed folders
         root = _base_joint(base)
         try:
             if root is None:
