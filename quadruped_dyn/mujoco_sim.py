@@ -17,7 +17,11 @@ slide or tip and the PD has to make up the difference, or the robot falls.
 
 Model. ``mujoco.MjSpec`` reads the URDF (with an in-memory ``<mujoco><compiler .../></mujoco>``
 element that keeps the feet as separate bodies, ``fusestatic="false"``, and the URDF inertias
-as written, ``balanceinertia="false"``); the file itself is not changed. Added
+as written, ``balanceinertia="false"``); the file itself is not changed. MuJoCo gets the text
+that :func:`quadruped_dyn.urdf_io.read_urdf` checked, with the collision geometry only and every
+collision mesh replaced by the file the URDF confinement rule resolved
+(:func:`quadruped_dyn.urdf_io.resolved_geometry_xml`: inside the URDF's folder or a package
+folder, never an absolute path or one climbing out; a missing collision mesh is an error). Added
 programmatically: the floor plane, the base joints (``"paper"``: slide x, y, z then hinge x
 (roll φ1) then hinge y (pitch φ2), the same coordinates and order as Pinocchio's composite joint,
 so ``qpos`` equals the Pinocchio ``q``; ``"free"``: a free joint, yaw included), the motors, and
@@ -33,15 +37,16 @@ spent in simulation next to the plan's prediction.
 
 from __future__ import annotations
 
-import re
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.exceptions import InvalidInput, InvalidURDF
 from quadruped_dyn.replay import PlannedMotion, TrackingErrors, extend_trajectory, tracking_errors
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
+from quadruped_dyn.urdf_io import read_urdf, resolved_geometry_xml
 
 __all__ = [
     "MUJOCO_BASES",
@@ -122,6 +127,9 @@ def build_mujoco_model(
     Raises:
         InvalidInput: Unknown base, non-positive μ or timestep, a sole without a box geom, or
             MuJoCo not installed.
+        InvalidURDF: The URDF no longer passes :func:`~quadruped_dyn.urdf_io.read_urdf`, a
+            collision mesh is outside the URDF's folder and the package folders or missing, or
+            MuJoCo cannot compile the model (e.g. a mesh format it does not read).
     """
     mujoco = _import_mujoco()
 
@@ -132,11 +140,13 @@ def build_mujoco_model(
             raise InvalidInput(name, f"{val!r}; must be finite and > 0")
     if contact_timeconst < 2 * timestep:
         raise InvalidInput("contact_timeconst", "must be at least two timesteps (MuJoCo's rule)")
-    xml = robot.urdf_path.read_text(encoding="utf-8")
-    xml, n = re.subn(r"(<robot\b[^>]*>)", lambda m: m.group(1) + _COMPILER, xml, count=1)
-    if n != 1:
-        raise InvalidInput("urdf", f"{robot.urdf_path}: no <robot> element")
-    spec = mujoco.MjSpec.from_string(xml)
+    desc = read_urdf(robot.urdf_path)  # read again: the checked text is what MuJoCo gets
+    root_el = resolved_geometry_xml(desc, robot.package_dirs, kind="collision", missing="error")
+    root_el.insert(0, ET.fromstring(_COMPILER))
+    try:
+        spec = mujoco.MjSpec.from_string(ET.tostring(root_el, encoding="unicode"))
+    except ValueError as exc:
+        raise InvalidURDF(str(robot.urdf_path), f"MuJoCo cannot read it: {_first(exc)}") from exc
     spec.option.timestep = float(timestep)
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -181,13 +191,21 @@ def build_mujoco_model(
         act = spec.add_actuator(name=f"{jn}_motor", target=jn)
         act.trntype = mujoco.mjtTrn.mjTRN_JOINT
         act.set_to_motor()
-    model = spec.compile()
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise InvalidURDF(str(robot.urdf_path), f"MuJoCo cannot compile it: {_first(exc)}") from exc
     jq = np.array([model.jnt_qposadr[model.joint(jn).id] for jn in robot.actuated_joints])
     jd = np.array([model.jnt_dofadr[model.joint(jn).id] for jn in robot.actuated_joints])
     fb = np.array([model.body(f).id for f in feet])
     sg = np.array([model.geom(nm).id for _, nm in sorted(sole_names)])
     floor = model.geom("floor").id if base != "fixed" else -1
     return MujocoModel(model, base, jq, jd, fb, sg, floor, float(mu))
+
+
+def _first(exc: Exception) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 # ------------------------------------------------------------------------------ the controller

@@ -4,8 +4,12 @@ Every function takes an existing :class:`meshcat.Visualizer` (``meshcat.Visualiz
 local zmq server on 127.0.0.1; :func:`local_viewer` starts one and stops it afterwards).
 
 * :class:`RobotVisual` (:func:`load_robot`) loads the robot's URDF visual geometry with Pinocchio
-  (``pin.buildGeomFromUrdf`` with ``robot.urdf_path`` and ``robot.package_dirs``; the meshes are
-  made by ``pinocchio.visualize.MeshcatVisualizer``) and places it at a configuration.
+  (``pin.buildGeomFromUrdfString``; the meshes are made by
+  ``pinocchio.visualize.MeshcatVisualizer``) and places it at a configuration. The viewer
+  embeds the bytes of every mesh (and Collada texture) it loads, so it is given only files that
+  the URDF confinement rule of :func:`quadruped_dyn.urdf_io.resolve_resource` allows: a reference
+  outside the URDF's folder and the robot's package folders is refused, a missing mesh is dropped
+  with a warning.
 * :func:`animate_trajectory` turns a :class:`~quadruped_dyn.trajectory.Trajectory` into a meshcat
   animation played in real time, with a time scrubber in the browser's control panel. It draws
 
@@ -20,7 +24,8 @@ local zmq server on 127.0.0.1; :func:`local_viewer` starts one and stops it afte
   - highlighted samples (by default the infeasible ones, where the torques are NaN): the whole robot
     turns red.
 * :func:`export_html` writes the scene with its animation as one standalone HTML file that opens in
-  a browser with no server running (meshcat's ``static_html``).
+  a browser with no server running (meshcat's ``static_html``), atomically
+  (:func:`quadruped_dyn.fileio.atomic_write`).
 
 Scene layout. Meshcat's standalone page replays the animation before the objects it moves, and
 creating an object replaces its scene node; so every animated node here is a pure group whose
@@ -32,6 +37,7 @@ meshes sit in child nodes: ``<root>/links/<joint>`` (placement of a joint), ``..
 from __future__ import annotations
 
 import contextlib
+import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,9 +50,11 @@ import pinocchio as pin
 from pinocchio.visualize import MeshcatVisualizer
 
 from quadruped_dyn.contact import friction_margin
-from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.exceptions import InvalidInput, InvalidURDF
+from quadruped_dyn.fileio import atomic_write, make_parent
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
+from quadruped_dyn.urdf_io import read_urdf, resolved_geometry_xml
 
 __all__ = [
     "ALERT_COLOR",
@@ -145,21 +153,24 @@ def export_html(viewer: meshcat.Visualizer, path: str | Path) -> Path:
 
     Args:
         viewer: The meshcat visualizer.
-        path: Output file; must end in ``.html``; folders are created.
+        path: Output file; must end in ``.html``; folders are created. Written atomically: an
+            existing page is replaced whole or, on failure, left as it was.
 
     Returns:
         The path written.
 
     Raises:
-        InvalidInput: The path does not end in ``.html``.
+        InvalidInput: The path does not end in ``.html``, or is a folder.
+        WriteFailed: The page could not be written (full disk, read-only folder).
     """
     path = Path(path)
     if path.suffix.lower() != ".html":
         raise InvalidInput("path", f"{path}: standalone pages end in .html")
+    if path.is_dir():
+        raise InvalidInput("path", f"{path} is a folder; give a file name ending in .html")
     html = viewer.static_html()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(html, encoding="utf-8")
-    return path
+    make_parent(path)
+    return atomic_write(path, html)
 
 
 # ---------------------------------------------------------------------------------------- robot
@@ -195,10 +206,7 @@ class RobotVisual:
         self.robot = robot
         self.viewer = viewer
         self.root = root
-        kwargs = {"package_dirs": list(robot.package_dirs)} if robot.package_dirs else {}
-        self.visual_model = pin.buildGeomFromUrdf(
-            robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL, **kwargs
-        )
+        self.visual_model = _visual_model(robot)
         model = robot.model
         viz = _PathMeshcatVisualizer(model, None, self.visual_model)
         viz.initViewer(viewer=viewer)
@@ -252,6 +260,20 @@ class RobotVisual:
             self.viewer[f"{path}/alert"].set_property("visible", bool(alert))
 
 
+def _visual_model(robot: Robot) -> pin.GeometryModel:
+    """The robot's visual geometry, read from the URDF with only the meshes the rule allows."""
+    desc = read_urdf(robot.urdf_path)  # read again: the checked text is what is loaded
+    xml = ET.tostring(
+        resolved_geometry_xml(desc, robot.package_dirs, kind="visual", missing="drop"),
+        encoding="unicode",
+    )
+    try:
+        return pin.buildGeomFromUrdfString(robot.model, xml, pin.GeometryType.VISUAL)
+    except (RuntimeError, ValueError) as exc:  # a mesh file that does not parse
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InvalidURDF(str(robot.urdf_path), f"visual geometry: {first}") from exc
+
+
 def load_robot(viewer: meshcat.Visualizer, robot: Robot, *, root: str = "robot") -> RobotVisual:
     """Load a robot's URDF visual geometry into a meshcat viewer, at its neutral configuration.
 
@@ -265,6 +287,9 @@ def load_robot(viewer: meshcat.Visualizer, robot: Robot, *, root: str = "robot")
 
     Raises:
         InvalidInput: An empty or absolute root path.
+        InvalidURDF: A mesh or texture reference outside the URDF's folder and the robot's
+            package folders, or a mesh file that does not parse (a missing mesh file is dropped
+            with a :class:`~quadruped_dyn.exceptions.QuadrupedDynWarning`).
     """
     return RobotVisual(viewer, robot, root=root)
 
