@@ -3,7 +3,15 @@
 One file holds exactly the arrays ``t, q, v, a, u, wrench, contact, meta``. ``meta`` is a 0-d
 string holding JSON. Files are read without pickle (``allow_pickle=False``) and every array's
 shape and dtype is checked, so a file cannot smuggle in code or mismatched data. Writing is
-deterministic: the same trajectory gives a bitwise identical file.
+deterministic: the same trajectory gives a bitwise identical file, written atomically
+(:func:`quadruped_dyn.fileio.atomic_write`: on a full disk an existing file is left intact).
+
+A file is untrusted input: before any array is decompressed, the zip directory (member count,
+names, compression, encryption) and every member's ``.npy`` header (dtype, shape, and the size it
+implies against the member's uncompressed size) are checked against the limits of
+``docs/limits.md``, so a small file cannot expand into gigabytes; a CRC or truncation error, fewer
+than :data:`MIN_SAMPLES` samples, and a ``meta`` string too long or nested too deep for JSON
+parsing are refused with :class:`~quadruped_dyn.exceptions.InvalidInput`.
 
 Infeasible samples carry NaN torques and wrenches (never torques presented as valid); their
 indices and violated conditions are listed in ``meta["infeasible"]``.
@@ -12,13 +20,19 @@ indices and violated conditions are listed in ``meta["infeasible"]``.
 from __future__ import annotations
 
 import json
+import math
+import re
+import struct
 import zipfile
+import zlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 
 from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.fileio import atomic_write, make_parent
 
 __all__ = ["META_KEYS", "TRAJECTORY_KEYS", "Trajectory"]
 
@@ -47,6 +61,31 @@ META_KEYS = (
 
 #: Largest trajectory file read [bytes] (a 10-cycle, 1000-samples-per-cycle walk is ~20 MB).
 MAX_TRAJECTORY_BYTES = 512 * 1024 * 1024
+
+#: Largest total size of the arrays once decompressed [bytes], read from the headers before any
+#: data is: a 7.8 MB file can otherwise expand into 8 GB.
+MAX_TRAJECTORY_ARRAY_BYTES = 512 * 1024 * 1024
+
+#: Fewest samples of a trajectory file (a time step needs two).
+MIN_SAMPLES = 2
+
+#: Longest ``meta`` JSON text [characters] (a 10 000-sample walk infeasible everywhere: ~4 M).
+MAX_META_CHARS = 8 * 1024 * 1024
+
+#: Deepest nesting of ``[`` and ``{`` in the ``meta`` JSON (the contract's meta needs 4).
+MAX_META_DEPTH = 32
+
+#: Dimensions and dtype kinds of the arrays, checked from the ``.npy`` headers.
+_LAYOUT = {
+    "t": (1, "f"),
+    "q": (2, "f"),
+    "v": (2, "f"),
+    "a": (2, "f"),
+    "u": (2, "f"),
+    "wrench": (3, "f"),
+    "contact": (2, "b"),
+    "meta": (0, "U"),
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,61 +143,208 @@ class Trajectory:
         return replace(self, u=u)
 
     def save(self, path: str | Path) -> Path:
-        """Write the ``.npz`` file (exactly the contract's arrays); returns the path."""
+        """Write the ``.npz`` file (exactly the contract's arrays), atomically; returns the path.
+
+        Missing folders are created. The file is written to a temporary file beside it and moved
+        over ``path`` only when complete: on any failure an existing file is left unchanged.
+
+        Raises:
+            InvalidInput: A path not ending in ``.npz`` or that is a folder, fewer than
+                :data:`MIN_SAMPLES` samples, a meta that is not JSON or over
+                :data:`MAX_META_CHARS` or :data:`MAX_META_DEPTH` (a file :meth:`load` would
+                refuse), arrays over :data:`MAX_TRAJECTORY_ARRAY_BYTES`.
+            WriteFailed: The file could not be written (full disk, read-only folder).
+        """
         path = Path(path)
         if path.suffix != ".npz":
             raise InvalidInput("path", f"{path}: trajectory files end in .npz")
-        meta = json.dumps(self.meta, sort_keys=True, allow_nan=True)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(
-            path,
-            t=self.t,
-            q=self.q,
-            v=self.v,
-            a=self.a,
-            u=self.u,
-            wrench=self.wrench,
-            contact=self.contact,
-            meta=np.array(meta),
-        )
-        return path
+        if path.is_dir():
+            raise InvalidInput("path", f"{path} is a folder; give a file name ending in .npz")
+        if self.n_samples < MIN_SAMPLES:
+            raise InvalidInput(
+                "trajectory", f"{self.n_samples} samples; a trajectory file needs >= {MIN_SAMPLES}"
+            )
+        try:
+            meta = json.dumps(self.meta, sort_keys=True, allow_nan=True)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInput("meta", f"not JSON-serialisable ({exc})") from None
+        _check_meta_text(meta, "trajectory")
+        arrays = {k: getattr(self, k) for k in TRAJECTORY_KEYS if k != "meta"}
+        arrays["meta"] = np.array(meta)
+        total = sum(a.nbytes for a in arrays.values())
+        if total > MAX_TRAJECTORY_ARRAY_BYTES:
+            raise InvalidInput(
+                "trajectory",
+                f"arrays of {total} bytes, more than the limit of {MAX_TRAJECTORY_ARRAY_BYTES}",
+            )
+        make_parent(path)
+        return atomic_write(path, lambda fh: np.savez(fh, **arrays))
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
-        """Read a trajectory file written by :meth:`save` (no pickle; shapes checked).
+        """Read a trajectory file written by :meth:`save` (no pickle; sizes checked first).
 
         Raises:
-            InvalidInput: Missing file, not an npz, missing or extra arrays, wrong shapes or
-                dtypes, object arrays, bad meta JSON.
+            InvalidInput: Missing file, not an npz, missing, extra or duplicated arrays, an
+                encrypted or unusually compressed member, a damaged file (CRC error,
+                truncation), arrays over :data:`MAX_TRAJECTORY_ARRAY_BYTES` once decompressed,
+                a header whose shape does not match the member's size, wrong shapes or dtypes,
+                object arrays, fewer than :data:`MIN_SAMPLES` samples, a meta over
+                :data:`MAX_META_CHARS` or :data:`MAX_META_DEPTH`, bad meta JSON.
         """
         path = Path(path)
         if not path.is_file():
             raise InvalidInput("path", f"{path}: no such trajectory file")
         if path.stat().st_size > MAX_TRAJECTORY_BYTES:
             raise InvalidInput("path", f"{path}: larger than {MAX_TRAJECTORY_BYTES} bytes")
-        if not zipfile.is_zipfile(path):
-            raise InvalidInput("path", f"{path}: not an .npz file")
+        arrays = _read_npz(path)
+        meta_text = _meta_text(path, arrays.pop("meta"))
         try:
-            with np.load(path, allow_pickle=False) as npz:
-                keys = set(npz.files)
-                if keys != set(TRAJECTORY_KEYS):
-                    raise InvalidInput(
-                        "trajectory file",
-                        f"{path}: arrays {sorted(keys)}, expected exactly {list(TRAJECTORY_KEYS)}",
-                    )
-                arrays = {k: npz[k] for k in TRAJECTORY_KEYS}
-        except ValueError as exc:  # object arrays need pickle: refused
-            raise InvalidInput("trajectory file", f"{path}: {exc}") from exc
-        meta_arr = arrays.pop("meta")
-        if meta_arr.shape != () or meta_arr.dtype.kind != "U":
-            raise InvalidInput("meta", f"{path}: must be a 0-d string, got {meta_arr.dtype}")
-        try:
-            meta = json.loads(str(meta_arr))
-        except json.JSONDecodeError as exc:
+            meta = json.loads(meta_text)
+        except (ValueError, RecursionError) as exc:  # JSONDecodeError, over-long integers
             raise InvalidInput("meta", f"{path}: not JSON ({exc})") from exc
         if not isinstance(meta, dict):
             raise InvalidInput("meta", f"{path}: JSON must be an object")
         return cls(**arrays, meta=meta)
+
+
+# ------------------------------------------------------------------------------ npz container
+def _bad(path: Path, problem: str) -> InvalidInput:
+    return InvalidInput("trajectory file", f"{path}: {problem}")
+
+
+def _zip_entry_count(path: Path, fh: IO[bytes]) -> None:
+    """Refuse a zip whose directory is far larger than 8 members before zipfile parses it."""
+    size = fh.seek(0, 2)
+    tail = min(size, 22 + 65535)
+    fh.seek(size - tail)
+    data = fh.read(tail)
+    at = data.rfind(b"PK\x05\x06")
+    if at < 0 or len(data) - at < 22:
+        raise _bad(path, "not an .npz file (no zip directory)")
+    _, _, _, n_disk, n_total, cd_size, _, _ = struct.unpack("<4s4H2LH", data[at : at + 22])
+    limit = 2 * len(TRAJECTORY_KEYS)
+    if n_total > limit or n_disk > limit or cd_size > limit * 1024:
+        raise _bad(
+            path, f"its zip directory lists {n_total} members; a trajectory has "
+            f"{len(TRAJECTORY_KEYS)} ({', '.join(TRAJECTORY_KEYS)})",
+        )  # fmt: skip
+
+
+def _member_header(
+    path: Path, zf: zipfile.ZipFile, info: zipfile.ZipInfo
+) -> tuple[tuple[int, ...], np.dtype]:
+    """Shape and dtype of one member, from its ``.npy`` header; checked against its size."""
+    key = info.filename[: -len(".npy")]
+    with zf.open(info) as fp:
+        version = np.lib.format.read_magic(fp)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(fp)
+        elif version == (2, 0):
+            shape, _, dtype = np.lib.format.read_array_header_2_0(fp)
+        else:
+            raise _bad(path, f"array {key}: .npy format version {version} (1.0 and 2.0 are read)")
+        offset = fp.tell()
+    ndim, kind = _LAYOUT[key]
+    if dtype.hasobject or dtype.fields is not None or dtype.subdtype is not None:
+        raise _bad(
+            path,
+            f"array {key}: dtype {dtype} refused (object arrays need pickle; structured "
+            "dtypes are not the contract's)",
+        )
+    if dtype.kind != kind or len(shape) != ndim or any(d < 0 for d in shape):
+        want = {"f": "float", "b": "bool", "U": "string"}[kind]
+        raise _bad(path, f"array {key}: shape {shape} dtype {dtype}, expected {ndim}-d {want}")
+    nbytes = math.prod(shape) * dtype.itemsize
+    if nbytes != info.file_size - offset:
+        raise _bad(
+            path, f"array {key}: its header says {nbytes} bytes of data, the member holds "
+            f"{info.file_size - offset}",
+        )  # fmt: skip
+    return shape, dtype
+
+
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    """The arrays of a trajectory file, every size checked before the data is decompressed."""
+    names = {f"{k}.npy" for k in TRAJECTORY_KEYS}
+    try:
+        with path.open("rb") as fh:
+            _zip_entry_count(path, fh)
+            with zipfile.ZipFile(fh) as zf:
+                infos = zf.infolist()
+                found = [i.filename for i in infos]
+                if sorted(found) != sorted(names):
+                    raise _bad(
+                        path, f"arrays {sorted(found)[:12]}, expected exactly "
+                        f"{list(TRAJECTORY_KEYS)} (as .npy members, each once)",
+                    )  # fmt: skip
+                for info in infos:
+                    if info.flag_bits & 0x1:
+                        raise _bad(path, f"member {info.filename} is encrypted")
+                    if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+                        raise _bad(
+                            path, f"member {info.filename}: compression method "
+                            f"{info.compress_type} (stored and deflated are read)",
+                        )  # fmt: skip
+                total = sum(i.file_size for i in infos)
+                if total > MAX_TRAJECTORY_ARRAY_BYTES:
+                    raise _bad(
+                        path, f"arrays of {total} bytes once decompressed, more than the limit "
+                        f"of {MAX_TRAJECTORY_ARRAY_BYTES}",
+                    )  # fmt: skip
+                headers = {i.filename[:-4]: _member_header(path, zf, i) for i in infos}
+                n = headers["t"][0][0]
+                if n < MIN_SAMPLES:
+                    raise _bad(path, f"{n} samples; a trajectory file needs >= {MIN_SAMPLES}")
+                if headers["meta"][1].itemsize // 4 > MAX_META_CHARS:
+                    raise _bad(path, f"meta longer than the limit of {MAX_META_CHARS} characters")
+                arrays = {}
+                for info in infos:
+                    with zf.open(info) as fp:
+                        arrays[info.filename[:-4]] = np.lib.format.read_array(
+                            fp, allow_pickle=False
+                        )
+                        fp.read(1)  # at the end: zipfile checks the CRC here at the latest
+    except InvalidInput:
+        raise
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, struct.error) as exc:
+        raise _bad(path, f"damaged or not an .npz file ({exc})") from exc
+    return arrays
+
+
+def _meta_text(path: Path, meta_arr: np.ndarray) -> str:
+    """The meta JSON text of a 0-d string array: code points, size and nesting checked."""
+    if meta_arr.shape != () or meta_arr.dtype.kind != "U":
+        raise InvalidInput("meta", f"{path}: must be a 0-d string, got {meta_arr.dtype}")
+    codes = np.frombuffer(
+        meta_arr.tobytes(), dtype=meta_arr.dtype.byteorder.replace("|", "=") + "u4"
+    )
+    if codes.size and int(codes.max()) > 0x10FFFF:
+        raise InvalidInput("meta", f"{path}: not text (a code point above U+10FFFF)")
+    text = str(meta_arr)
+    _check_meta_text(text, str(path))
+    return text
+
+
+#: A JSON string literal, closed or not (so that scanning stays linear on any input).
+_JSON_STRING = re.compile(r'"[^"\\]*(?:\\.[^"\\]*)*"?', re.S)
+
+
+def _check_meta_text(text: str, where: str) -> None:
+    """Refuse meta JSON longer than MAX_META_CHARS or nested deeper than MAX_META_DEPTH."""
+    if len(text) > MAX_META_CHARS:
+        raise InvalidInput(
+            "meta", f"{where}: {len(text)} characters, more than the limit of {MAX_META_CHARS}"
+        )
+    bare = _JSON_STRING.sub("", text).encode("ascii", "replace")
+    c = np.frombuffer(bare, dtype=np.uint8)
+    step = np.isin(c, (91, 123)).astype(np.int32) - np.isin(c, (93, 125)).astype(np.int32)
+    depth = int(np.cumsum(step).max()) if step.size else 0
+    if depth > MAX_META_DEPTH:
+        raise InvalidInput(
+            "meta", f"{where}: JSON nested {depth} levels deep, more than the limit of "
+            f"{MAX_META_DEPTH}",
+        )  # fmt: skip
 
 
 def _validate(arrays: dict, meta: dict, where: str) -> None:
