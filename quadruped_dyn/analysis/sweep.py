@@ -6,14 +6,22 @@ function** ``func(params) -> dict`` (a picklable top-level function returning JS
 * **Keys.** A point's key is the SHA-256 of its canonical JSON (sorted keys, floats by ``repr``,
   which round-trips exactly), so the same parameters always have the same key.
 * **Storage.** Results are stored as each point finishes: one JSON line
-  ``{"key", "params", "result"}`` appended to ``DIR/results.jsonl``, flushed and ``fsync``-ed. An
-  interrupted sweep (Ctrl-C, a crash, a failing point) keeps every finished point; a rerun reads
-  the file and computes only the missing points. A torn last line (a crash mid-write) is ignored.
+  ``{"check", "key", "params", "result"}`` appended to ``DIR/results.jsonl``, flushed and
+  ``fsync``-ed. An interrupted sweep (Ctrl-C, a crash, a failing point) keeps every finished
+  point; a rerun reads the file and computes only the missing points.
+* **Integrity.** ``check`` is the SHA-256 of the record's canonical JSON without it
+  (:func:`record_check`). A record is used only if its check and its key hold; any other line (a
+  flipped digit, a torn last line after a crash, bytes that are not UTF-8 or not JSON, a line
+  longer than :data:`MAX_RECORD_BYTES`, a record of the older format without ``check``) is
+  dropped, its point recomputed, and a :class:`~quadruped_dyn.exceptions.QuadrupedDynWarning`
+  says how many were dropped; the journal is then rewritten (atomically) with the valid records
+  only, so the warning is given once. Old journals are thus recomputed, never trusted: their
+  results cannot be told from corrupted ones (docs/limits.md).
 * **Determinism.** Each point is computed by a deterministic function of its parameters alone,
   and JSON floats round-trip bitwise, so a result does not depend on which worker computed it,
   in which order, or in which run. On completion the sweep writes ``DIR/results.json``, every
-  point sorted by key: it is bitwise identical whatever the worker count and whether the sweep
-  was interrupted and resumed.
+  point sorted by key, atomically (:func:`quadruped_dyn.fileio.atomic_write`): it is bitwise
+  identical whatever the worker count and whether the sweep was interrupted and resumed.
 * **Execution.** ``workers=1``: in this process. Otherwise local worker processes
   (:class:`concurrent.futures.ProcessPoolExecutor`, ``spawn`` start method, so workers do not
   inherit the parent's threads or Pinocchio state; default one per core). With ``scheduler`` the
@@ -33,17 +41,26 @@ import json
 import math
 import multiprocessing
 import os
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from quadruped_dyn.exceptions import InvalidInput, QuadrupedDynError
+from quadruped_dyn.exceptions import (
+    InvalidInput,
+    QuadrupedDynError,
+    QuadrupedDynWarning,
+    WriteFailed,
+)
+from quadruped_dyn.fileio import atomic_write, make_dir
 
 __all__ = [
+    "MAX_RECORD_BYTES",
     "RESULTS_FILE",
     "SORTED_FILE",
+    "JournalScan",
     "SweepResult",
     "cached_robot",
     "describe_failure",
@@ -51,7 +68,9 @@ __all__ = [
     "evaluate_walk",
     "load_results",
     "point_key",
+    "record_check",
     "run_sweep",
+    "scan_journal",
     "walk_grid",
     "walk_params",
     "walk_point",
@@ -62,6 +81,10 @@ RESULTS_FILE = "results.jsonl"
 
 SORTED_FILE = "results.json"
 """All points of a completed sweep, sorted by key (bitwise reproducible)."""
+
+MAX_RECORD_BYTES = 1024 * 1024
+"""Longest journal line read [bytes]; a walk point's record is about 1 kB. Longer lines are
+dropped (and their points recomputed) without being held in memory."""
 
 
 def _canonical(obj) -> str:
@@ -84,29 +107,137 @@ def point_key(params: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def load_results(directory: str | Path) -> dict[str, dict]:
-    """The finished points of a sweep directory, ``{key: {"params", "result"}}``.
+def record_check(key: str, params: dict, result: dict) -> str:
+    """Checksum of a journal record: SHA-256 (hex) of the canonical JSON of its three fields.
 
-    Lines that do not parse (a torn last line) or whose key does not match their parameters are
-    ignored; the first record of a key wins.
+    Args:
+        key: The point's key (:func:`point_key` of ``params``).
+        params: The point's parameters.
+        result: The point function's result.
+    """
+    text = _canonical({"key": key, "params": params, "result": result})
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class JournalScan:
+    """What a sweep journal holds.
+
+    Attributes:
+        records: The valid records, ``{key: {"params", "result"}}`` (the first valid one of a key).
+        n_dropped: Lines dropped: not UTF-8, not JSON, too long, not a record, a failed checksum
+            or key, or without a checksum (``n_unchecked`` of them).
+        n_unchecked: Of those, records of the older format without a ``check`` field.
+        n_lines: Lines read.
+    """
+
+    records: dict[str, dict]
+    n_dropped: int
+    n_unchecked: int
+    n_lines: int
+
+
+def _journal_lines(path: Path) -> Iterable[bytes | None]:
+    """The journal's lines as bytes; None for a line longer than MAX_RECORD_BYTES (skipped)."""
+    with path.open("rb") as fh:
+        while True:
+            line = fh.readline(MAX_RECORD_BYTES + 1)
+            if not line:
+                return
+            if len(line) > MAX_RECORD_BYTES and not line.endswith(b"\n"):
+                while line and not line.endswith(b"\n"):  # skip the rest, in bounded pieces
+                    line = fh.readline(MAX_RECORD_BYTES)
+                yield None
+                continue
+            yield line
+
+
+def _parse_record(line: bytes) -> tuple[str, dict] | str:
+    """A verified record ``(key, {"params", "result"})``, or why the line is dropped."""
+    try:
+        rec = json.loads(line.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError):  # also over-long integers
+        return "unreadable"
+    if not isinstance(rec, dict):
+        return "unreadable"
+    key, params, result = rec.get("key"), rec.get("params"), rec.get("result")
+    if not (isinstance(key, str) and isinstance(params, dict) and isinstance(result, dict)):
+        return "unreadable"
+    if "check" not in rec:
+        return "unchecked"
+    if set(rec) != {"check", "key", "params", "result"}:
+        return "unreadable"
+    try:
+        if rec["check"] != record_check(key, params, result) or key != point_key(params):
+            return "mismatch"
+    except (InvalidInput, ValueError, RecursionError):
+        return "unreadable"
+    return key, {"params": params, "result": result}
+
+
+def scan_journal(directory: str | Path) -> JournalScan:
+    """Read and verify a sweep directory's journal (module docstring, "Integrity").
+
+    Args:
+        directory: The sweep directory.
+
+    Returns:
+        The valid records and the counts of dropped lines (all zero for no journal).
+
+    Raises:
+        InvalidInput: The journal exists but is not a regular file, or cannot be read.
+    """
+    path = Path(directory) / RESULTS_FILE
+    out: dict[str, dict] = {}
+    dropped = unchecked = lines = 0
+    if not path.exists():
+        return JournalScan(out, 0, 0, 0)
+    if not path.is_file():
+        raise InvalidInput("directory", f"{path} is not a regular file; it must be the journal")
+    try:
+        for line in _journal_lines(path):
+            if line is not None and not line.strip():
+                continue  # an empty line (e.g. the newline after a torn record) is no record
+            lines += 1
+            parsed = _parse_record(line) if line is not None else "too long"
+            if isinstance(parsed, str):
+                dropped += 1
+                unchecked += parsed == "unchecked"
+                continue
+            key, rec = parsed
+            out.setdefault(key, rec)
+    except OSError as exc:
+        raise InvalidInput("directory", f"{path}: cannot read ({exc.strerror or exc})") from exc
+    return JournalScan(out, dropped, unchecked, lines)
+
+
+def load_results(directory: str | Path) -> dict[str, dict]:
+    """The verified finished points of a sweep directory, ``{key: {"params", "result"}}``.
+
+    Only records whose checksum and key hold are returned (:func:`scan_journal`); the first valid
+    record of a key wins.
 
     Args:
         directory: The sweep directory.
     """
-    path = Path(directory) / RESULTS_FILE
-    out: dict[str, dict] = {}
-    if not path.is_file():
-        return out
-    with path.open("r", encoding="utf-8") as fh:
-        for line in fh:
-            try:
-                rec = json.loads(line)
-                key, params, result = rec["key"], rec["params"], rec["result"]
-            except (json.JSONDecodeError, KeyError, TypeError):
-                continue
-            if key == point_key(params) and key not in out:
-                out[key] = {"params": params, "result": result}
-    return out
+    return scan_journal(directory).records
+
+
+def _rewrite_journal(directory: Path, records: dict[str, dict]) -> None:
+    """Replace the journal by its valid records (after some were dropped), atomically."""
+    text = "".join(
+        _record_line(key, rec["params"], rec["result"]).decode() for key, rec in records.items()
+    )
+    atomic_write(directory / RESULTS_FILE, text)
+
+
+def _record_line(key: str, params: dict, result: dict) -> bytes:
+    try:
+        check = record_check(key, params, result)
+        line = _canonical({"check": check, "key": key, "params": params, "result": result})
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput("result", f"point function returned non-JSON values: {exc}") from None
+    return line.encode() + b"\n"
 
 
 @dataclass(frozen=True)
@@ -120,6 +251,8 @@ class SweepResult:
         n_cached: Points found already computed in the directory.
         n_computed: Points computed by this run.
         directory: The sweep directory.
+        n_dropped: Journal lines dropped as invalid when the run started (their points, if
+            part of this sweep, are among ``n_computed``).
     """
 
     points: tuple[dict, ...]
@@ -128,31 +261,43 @@ class SweepResult:
     n_cached: int
     n_computed: int
     directory: Path
+    n_dropped: int = 0
 
 
 class _Journal:
-    """Appends finished points to the results file, one fsync-ed line each."""
+    """Appends finished points to the results file, one checksummed, fsync-ed line each.
+
+    The file is unbuffered: a record is on disk when :meth:`append` returns, and a failed write
+    (a full disk) leaves at most a torn last line, which the next run drops and says so.
+    """
 
     def __init__(self, directory: Path):
-        directory.mkdir(parents=True, exist_ok=True)
         self.path = directory / RESULTS_FILE
-        self._fh = self.path.open("ab")
-        if self._fh.tell() > 0:  # a torn last line must not swallow the next record
-            with self.path.open("rb") as rd:
-                rd.seek(-1, os.SEEK_END)
-                if rd.read(1) != b"\n":
-                    self._fh.write(b"\n")
+        try:
+            self._fh = self.path.open("ab", buffering=0)
+        except OSError as exc:
+            raise WriteFailed(self.path, exc.strerror or type(exc).__name__) from exc
+        try:
+            if self._fh.tell() > 0:  # a torn last line must not swallow the next record
+                with self.path.open("rb") as rd:
+                    rd.seek(-1, os.SEEK_END)
+                    if rd.read(1) != b"\n":
+                        self._write(b"\n")
+        except BaseException:
+            self._fh.close()
+            raise
+
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
+        try:
+            while view:
+                view = view[self._fh.write(view) :]
+            os.fsync(self._fh.fileno())
+        except OSError as exc:  # e.g. a full disk: the records written before are kept
+            raise WriteFailed(self.path, exc.strerror or type(exc).__name__) from exc
 
     def append(self, key: str, params: dict, result: dict) -> None:
-        try:
-            line = _canonical({"key": key, "params": params, "result": result})
-        except (TypeError, ValueError) as exc:
-            raise InvalidInput(
-                "result", f"point function returned non-JSON values: {exc}"
-            ) from None
-        self._fh.write(line.encode() + b"\n")
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
+        self._write(_record_line(key, params, result))
 
     def close(self) -> None:
         self._fh.close()
@@ -188,8 +333,8 @@ def run_sweep(
         func: Point function, params dict -> result dict (JSON values); top level and picklable.
             Deterministic: its result must depend on the parameters only.
         points: The points' parameters (JSON values); duplicates are computed once.
-        directory: The sweep directory (created); holds ``results.jsonl`` and, on completion,
-            ``results.json``.
+        directory: The sweep directory (created, with its parents); holds ``results.jsonl``
+            and, on completion, ``results.json``.
         workers: Local worker processes (default: one per core; 1 runs in this process).
             Ignored with ``scheduler``.
         scheduler: Address of a Dask distributed scheduler, or None for local processes.
@@ -199,8 +344,14 @@ def run_sweep(
     Returns:
         Every point's result, in the order of ``points``.
 
+    Warns:
+        QuadrupedDynWarning: Journal lines were dropped (failed checksum, unreadable, older
+            format); their points are recomputed.
+
     Raises:
-        InvalidInput: On bad workers or non-JSON parameters or results.
+        InvalidInput: On bad workers or non-JSON parameters or results, or a ``directory``
+            that is a file.
+        WriteFailed: The journal or ``results.json`` cannot be written (full disk, read-only).
         Exception: Whatever a point raises; the points finished before are kept.
         KeyboardInterrupt: On Ctrl-C; the points finished before are kept.
     """
@@ -211,7 +362,20 @@ def run_sweep(
         if not isinstance(params, dict):
             raise InvalidInput("points", f"each point must be a dict of parameters, got {params!r}")
         ordered.setdefault(point_key(params), params)
-    done = {k: v for k, v in load_results(directory).items() if k in ordered}
+    make_dir(directory, name="directory")
+    scan = scan_journal(directory)
+    if scan.n_dropped:
+        old = f", {scan.n_unchecked} of them without a checksum (older format)"
+        warnings.warn(
+            QuadrupedDynWarning(
+                f"sweep journal {directory / RESULTS_FILE}: {scan.n_dropped} of {scan.n_lines} "
+                f"records dropped (failed checksum or unreadable"
+                f"{old if scan.n_unchecked else ''}); their points are recomputed"
+            ),
+            stacklevel=2,
+        )
+        _rewrite_journal(directory, scan.records)
+    done = {k: v for k, v in scan.records.items() if k in ordered}
     missing = [(k, p) for k, p in ordered.items() if k not in done]
     journal = _Journal(directory)
     bar = _progress(len(ordered), len(done), desc, progress)
@@ -234,9 +398,7 @@ def run_sweep(
     # Results as read back from JSON, so a fresh and a resumed run return identical values.
     stored = load_results(directory)
     records = [{"key": k, **stored[k]} for k in sorted(ordered)]
-    tmp = directory / (SORTED_FILE + ".tmp")
-    tmp.write_text(_canonical(records) + "\n", encoding="utf-8")
-    os.replace(tmp, directory / SORTED_FILE)
+    atomic_write(directory / SORTED_FILE, _canonical(records) + "\n")
     keys = tuple(ordered)
     return SweepResult(
         points=tuple(stored[k]["params"] for k in keys),
@@ -245,6 +407,7 @@ def run_sweep(
         n_cached=len(ordered) - len(missing),
         n_computed=len(missing),
         directory=directory,
+        n_dropped=scan.n_dropped,
     )
 
 
