@@ -229,11 +229,12 @@ def stats_us(per_sample_s: np.ndarray) -> dict:
 
 
 def write_json(path: Path, data: dict) -> Path:
-    """Write ``data`` as indented JSON, creating the folder."""
+    """Write ``data`` as indented JSON, creating the folder (atomically: no torn file)."""
+    from quadruped_dyn.fileio import atomic_write
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=2, default=float))
-    return path
+    return atomic_write(path, json.dumps(data, indent=2, default=float))
 
 
 def table(rows: list[dict], columns: list[tuple[str, str, str]]) -> str:

@@ -71,6 +71,7 @@ import numpy as np
 
 from planners.pendulum import PACE_XI1_LIMIT_PAPER, TROT_T_MAX_S0_PAPER
 from quadruped_dyn.exceptions import InvalidInput, UnknownGait
+from quadruped_dyn.fileio import atomic_write
 
 __all__ = [
     "CONCLUSIONS",
@@ -540,10 +541,10 @@ def build_report(
     # (worker count, cache state, time taken); those run facts go to report.md and the caller
     stored = {k: v for k, v in report.items() if k != "runtime_s"}
     stored["sweep"] = {"directory": "sweep", "points": report["sweep"]["points"]}
-    (out / "report.json").write_text(
-        json.dumps(stored, indent=2, sort_keys=False, allow_nan=False) + "\n", encoding="utf-8"
+    atomic_write(
+        out / "report.json", json.dumps(stored, indent=2, sort_keys=False, allow_nan=False) + "\n"
     )
-    (out / "report.md").write_text(_markdown(report), encoding="utf-8")
+    atomic_write(out / "report.md", _markdown(report))
     return report
 
 
@@ -1331,7 +1332,8 @@ def _figures(out, rep, stab, speed_par, grids, periods, stride_res, settings) ->
 
 
 def _save(fig, path: Path) -> str:
-    fig.savefig(path, dpi=110, metadata={"Software": None})
+    png = {"format": "png", "dpi": 110, "metadata": {"Software": None}}
+    atomic_write(path, lambda fh: fig.savefig(fh, **png))
     return path.name
 
 
