@@ -14,7 +14,7 @@ from pathlib import Path
 
 from quadruped_dyn.robot import Robot
 
-__all__ = ["count", "list_of", "load_robot", "positive"]
+__all__ = ["count", "list_of", "load_robot", "output_dir", "output_file", "positive"]
 
 
 def positive(kind: type[float] | type[int]) -> Callable[[str], float]:
@@ -67,6 +67,42 @@ def list_of(
         return tuple(out)
 
     return parse
+
+
+def output_file(suffix: str) -> Callable[[str], str]:
+    """An argparse type for an output file ending in ``suffix``, checked before any work.
+
+    Refused (one line, exit status 2): a wrong extension, an existing folder, a parent folder
+    that does not exist or is a file, a folder where no file can be created (read-only).
+    """
+
+    def parse(text: str) -> str:
+        from quadruped_dyn.exceptions import InvalidInput
+        from quadruped_dyn.fileio import check_output_file
+
+        try:
+            check_output_file(text, suffix=suffix)
+        except InvalidInput as exc:
+            raise argparse.ArgumentTypeError(exc.problem) from None
+        return text
+
+    return parse
+
+
+def output_dir(text: str) -> str:
+    """An argparse type for an output folder, checked before any work.
+
+    The folder may be missing (it is created) but its parent must exist; a file, a missing parent
+    or a read-only folder is refused (one line, exit status 2).
+    """
+    from quadruped_dyn.exceptions import InvalidInput
+    from quadruped_dyn.fileio import check_output_dir
+
+    try:
+        check_output_dir(text)
+    except InvalidInput as exc:
+        raise argparse.ArgumentTypeError(exc.problem) from None
+    return text
 
 
 def load_robot(name: str, base: str | None = None) -> Robot:

@@ -10,9 +10,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 from collections.abc import Sequence
 
-from quadruped_dyn.exceptions import QuadrupedDynError
+from quadruped_dyn.exceptions import QuadrupedDynError, QuadrupedDynWarning
 
 __all__ = ["SUBCOMMANDS", "main"]
 
@@ -44,7 +45,16 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``quadruped-dyn`` console script; returns the exit status."""
     args = parser().parse_args(argv)
+    show = warnings.showwarning
+
+    def one_line(message, category, filename, lineno, file=None, line=None) -> None:
+        if issubclass(category, QuadrupedDynWarning):  # said to the user, as one line
+            print(f"quadruped-dyn {args.command}: warning: {message}", file=sys.stderr)
+        else:
+            show(message, category, filename, lineno, file, line)
+
     try:
+        warnings.showwarning = one_line
         return int(args.func(args) or 0)
     except QuadrupedDynError as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
@@ -53,3 +63,5 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"quadruped-dyn {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        warnings.showwarning = show

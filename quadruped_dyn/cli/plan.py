@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from quadruped_dyn.cli.args import count, load_robot, positive
+from quadruped_dyn.cli.args import count, load_robot, output_file, positive
 
 __all__ = ["register"]
 
@@ -74,5 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="constant",
         help="body height in support: constant, or the sec. 6.2.2 Galerkin motion",
     )
-    p.add_argument("--out", default=None, help="trajectory file to write (.npz)")
+    p.add_argument(
+        "--out", type=output_file(".npz"), default=None, help="trajectory file to write (.npz)"
+    )
     p.set_defaults(func=_cmd_plan)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from quadruped_dyn.cli.args import count, positive
+from quadruped_dyn.cli.args import count, output_dir, positive
 
 __all__ = ["register"]
 
@@ -52,7 +52,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Reproduce the paper's criteria (stability, maximum speed, energy) from the "
         "engine's computations. The sweep is cached in OUT/sweep and resumes when rerun.",
     )
-    r.add_argument("--out", default="reports", help="output directory (default reports/)")
+    r.add_argument(
+        "--out", type=output_dir, default="reports", help="output directory (default reports/)"
+    )
     r.add_argument(
         "--quick", action="store_true", help="coarse grid, 40 samples per cycle (for tests)"
     )

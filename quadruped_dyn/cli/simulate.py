@@ -2,7 +2,9 @@
 
 ``quadruped-dyn simulate TRAJ.npz [--engine pinocchio|mujoco] [--cycles N] [--out SIM.npz]``
 prints the tracking errors (exact replay) or the walking figures (contact simulation) and can
-write the simulated motion in the trajectory file format (docs/trajectory-file.md).
+write the simulated motion in the trajectory file format (docs/trajectory-file.md). ``--out`` is
+checked before the simulation starts, and may not name the input file (by any path: a hard or
+symbolic link, ``sub/../TRAJ.npz``): the input is never overwritten in place.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import argparse
 
 import numpy as np
 
-from quadruped_dyn.cli.args import count, positive
+from quadruped_dyn.cli.args import count, output_file, positive
 
 __all__ = ["register"]
 
@@ -21,8 +23,11 @@ def _robot_for(traj):
     from quadruped_dyn.registry import ROBOTS, get_robot
 
     name = traj.meta.get("robot", "collie2")
-    if name not in ROBOTS:
-        raise InvalidInput("trajectory", f"meta robot {name!r} is not a registered robot")
+    if not isinstance(name, str) or name not in ROBOTS:
+        raise InvalidInput(
+            "trajectory",
+            f"meta robot {name!r} is not a registered robot; valid: {', '.join(sorted(ROBOTS))}",
+        )
     return get_robot(name, base=traj.meta.get("base", "paper"))
 
 
@@ -32,8 +37,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     Returns 0, or 1 when the MuJoCo walk fell.
     """
     from quadruped_dyn.exceptions import InvalidInput
+    from quadruped_dyn.fileio import same_file
     from quadruped_dyn.trajectory import Trajectory
 
+    if args.out and same_file(args.trajectory, args.out):
+        raise InvalidInput(
+            "--out", f"{args.out} is the input trajectory; write the simulation to another file"
+        )
     traj = Trajectory.load(args.trajectory)
     robot = _robot_for(traj)
     if not np.all(np.isfinite(traj.u)):
@@ -103,7 +113,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="periods to simulate (walk repeated periodically); default: the file's samples "
         "(pinocchio) or 5 (mujoco)",
     )  # fmt: skip
-    s.add_argument("--out", default=None, help="write the simulated trajectory (.npz)")
+    s.add_argument(
+        "--out",
+        type=output_file(".npz"),
+        default=None,
+        help="write the simulated trajectory (.npz; not the input file)",
+    )
     s.add_argument(
         "--method", choices=["rk4", "euler"], default="rk4", help="pinocchio: integration scheme"
     )

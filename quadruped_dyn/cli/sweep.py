@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from quadruped_dyn.cli.args import count, list_of, positive
+from quadruped_dyn.cli.args import count, list_of, output_dir, positive
 from quadruped_dyn.exceptions import InvalidInput
 
 __all__ = ["register"]
@@ -98,7 +98,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--max-iter", type=count, default=1000, help="ProxSuite iteration cap per sample"
     )
-    s.add_argument("--out", default="sweeps", help="sweep directory (default sweeps/)")
+    s.add_argument(
+        "--out", type=output_dir, default="sweeps", help="sweep directory (default sweeps/)"
+    )
     s.add_argument("--workers", type=count, default=None, help="local processes (default: cores)")
     s.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
