@@ -180,18 +180,19 @@ class SolverError(QuadrupedDynError):
 class WriteFailed(QuadrupedDynError):
     """The operating system refused to write an output file (full disk, read-only folder, ...).
 
-    The write was atomic (:func:`quadruped_dyn.fileio.atomic_write`): an existing file at that
-    path is unchanged and no partial file is left.
+    Writes are atomic (:func:`quadruped_dyn.fileio.atomic_write`): an existing file at that
+    path is unchanged and no partial file is left; an append-only journal keeps the records
+    written before. The message ends with what was kept (``kept``).
 
     Attributes:
         path: The output file.
         reason: The operating system's reason.
     """
 
-    def __init__(self, path, reason: str):
+    def __init__(self, path, reason: str, kept: str = "an existing file is unchanged"):
         self.path = str(path)
         self.reason = reason
-        super().__init__(f"cannot write {self.path}: {reason} (an existing file is unchanged)")
+        super().__init__(f"cannot write {self.path}: {reason} ({kept})")
 
 
 class QuadrupedDynWarning(UserWarning):

@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import stat
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -52,6 +53,25 @@ def _reason(exc: OSError) -> str:
     return exc.strerror or type(exc).__name__
 
 
+def _kind(path: Path, name: str) -> str:
+    """What is at ``path``: ``"missing"``, ``"dir"``, ``"file"`` or ``"other"``.
+
+    An unusable path (a name too long, a symbolic-link loop, no permission to look) is an
+    :class:`InvalidInput` naming ``name``.
+    """
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return "missing"
+    except NotADirectoryError:
+        raise InvalidInput(name, f"{path}: a part of its folder path is a file") from None
+    except OSError as exc:
+        raise InvalidInput(name, f"{path}: unusable path ({_reason(exc)})") from None
+    if stat.S_ISDIR(st.st_mode):
+        return "dir"
+    return "file" if stat.S_ISREG(st.st_mode) else "other"
+
+
 def atomic_write(
     path: str | Path,
     content: bytes | str | Callable[[IO[bytes]], object],
@@ -77,16 +97,19 @@ def atomic_write(
     """
     path = Path(path)
     folder = path.parent
-    if path.is_dir():
+    kind = _kind(path, "path")
+    if kind == "dir":
         raise InvalidInput("path", f"{path} is a folder; a file name is needed")
-    if not folder.is_dir():
+    if _kind(folder, "path") != "dir":
         raise InvalidInput("path", f"{path}: folder {folder} does not exist")
     try:
         mode = path.stat().st_mode & 0o7777  # keep an existing file's permissions
     except OSError:
         mode = 0o666 & ~_UMASK
+    # the temporary name must fit where the final one does (names are limited to 255 bytes)
+    prefix = f".{path.name[:64]}."
     try:
-        fd, tmp_name = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=_TMP_SUFFIX)
+        fd, tmp_name = tempfile.mkstemp(dir=folder, prefix=prefix, suffix=_TMP_SUFFIX)
     except OSError as exc:
         raise WriteFailed(path, _reason(exc)) from exc
     tmp = Path(tmp_name)
@@ -143,6 +166,8 @@ def make_dir(folder: str | Path, *, name: str = "path") -> Path:
         WriteFailed: A folder could not be created (read-only, no permission, ...).
     """
     folder = Path(folder)
+    if _kind(folder, name) == "dir":
+        return folder
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except (FileExistsError, NotADirectoryError):
@@ -191,19 +216,22 @@ def check_output_file(path: str | Path, *, suffix: str | None = None, name: str 
 
     Raises:
         InvalidInput: Wrong extension, an existing folder at ``path``, a parent folder that does
-            not exist or is a file, or a parent folder where no file can be created.
+            not exist or is a file, a parent folder where no file can be created, or a path the
+            system cannot use (a name too long, a symbolic-link loop).
     """
     path = Path(path)
-    if suffix is not None and path.suffix.lower() != suffix:
+    if suffix is not None and path.suffix != suffix:
         raise InvalidInput(name, f"{path}: the file name must end in {suffix}")
-    if path.is_dir():
-        raise InvalidInput(name, f"{path} is a folder; give a file name ending in {suffix or ''}")
     folder = path.parent
-    if not folder.exists():
+    folder_kind = _kind(folder, name)
+    if folder_kind == "missing":
         raise InvalidInput(name, f"{path}: folder {folder} does not exist")
-    if not folder.is_dir():
+    if folder_kind != "dir":
         raise InvalidInput(name, f"{path}: {folder} is a file, not a folder")
-    if path.exists() and not path.is_file():
+    kind = _kind(path, name)
+    if kind == "dir":
+        raise InvalidInput(name, f"{path} is a folder; give a file name ending in {suffix or ''}")
+    if kind == "other":
         raise InvalidInput(name, f"{path} exists and is not a regular file")
     _check_writable_dir(name, path, folder)
     return path
@@ -226,15 +254,17 @@ def check_output_dir(path: str | Path, *, name: str = "out") -> Path:
             be created in it (or in its parent, when it does not exist yet).
     """
     path = Path(path)
-    if path.exists():
-        if not path.is_dir():
-            raise InvalidInput(name, f"{path} is a file; an output folder is needed")
+    kind = _kind(path, name)
+    if kind == "dir":
         _check_writable_dir(name, path, path)
         return path
+    if kind != "missing":
+        raise InvalidInput(name, f"{path} is a file; an output folder is needed")
     folder = path.parent
-    if not folder.exists():
+    folder_kind = _kind(folder, name)
+    if folder_kind == "missing":
         raise InvalidInput(name, f"{path}: parent folder {folder} does not exist")
-    if not folder.is_dir():
+    if folder_kind != "dir":
         raise InvalidInput(name, f"{path}: {folder} is a file, not a folder")
     _check_writable_dir(name, path, folder)
     return path

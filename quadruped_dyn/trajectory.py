@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import stat
 import struct
 import zipfile
 import zlib
@@ -158,8 +159,6 @@ class Trajectory:
         path = Path(path)
         if path.suffix != ".npz":
             raise InvalidInput("path", f"{path}: trajectory files end in .npz")
-        if path.is_dir():
-            raise InvalidInput("path", f"{path} is a folder; give a file name ending in .npz")
         if self.n_samples < MIN_SAMPLES:
             raise InvalidInput(
                 "trajectory", f"{self.n_samples} samples; a trajectory file needs >= {MIN_SAMPLES}"
@@ -193,9 +192,15 @@ class Trajectory:
                 :data:`MAX_META_CHARS` or :data:`MAX_META_DEPTH`, bad meta JSON.
         """
         path = Path(path)
-        if not path.is_file():
-            raise InvalidInput("path", f"{path}: no such trajectory file")
-        if path.stat().st_size > MAX_TRAJECTORY_BYTES:
+        try:
+            st = path.stat()
+        except OSError as exc:
+            raise InvalidInput(
+                "path", f"{path}: no such trajectory file ({exc.strerror})"
+            ) from None
+        if not stat.S_ISREG(st.st_mode):
+            raise InvalidInput("path", f"{path}: no such trajectory file (not a regular file)")
+        if st.st_size > MAX_TRAJECTORY_BYTES:
             raise InvalidInput("path", f"{path}: larger than {MAX_TRAJECTORY_BYTES} bytes")
         arrays = _read_npz(path)
         meta_text = _meta_text(path, arrays.pop("meta"))

@@ -25,6 +25,7 @@ from __future__ import annotations
 import io
 import math
 import re
+import stat
 import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
@@ -169,11 +170,15 @@ def read_urdf(path: str | Path) -> UrdfDescription:
     """
     p = Path(path)
     spath = str(path)
-    if not p.exists():
-        raise InvalidURDF(spath, "no such file")
-    if not p.is_file():
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        raise InvalidURDF(spath, "no such file") from None
+    except OSError as exc:
+        raise InvalidURDF(spath, f"unusable path ({exc.strerror or exc})") from None
+    if not stat.S_ISREG(st.st_mode):
         raise InvalidURDF(spath, "not a regular file")
-    size = p.stat().st_size
+    size = st.st_size
     if size > MAX_URDF_BYTES:
         raise InvalidURDF(
             spath, f"{size} bytes is far larger than a robot description (limit {MAX_URDF_BYTES})"
@@ -445,6 +450,15 @@ def resolve_resource(
         raise InvalidURDF(urdf, f"{where}: empty file name")
     if any(ord(c) < 32 for c in uri):
         raise InvalidURDF(urdf, f"{where}: control characters in file name {uri!r}")
+    try:
+        return _resolve(uri, Path(urdf_dir), package_dirs, urdf, where)
+    except (OSError, RuntimeError) as exc:  # a name too long, a symbolic-link loop (Path.resolve)
+        raise InvalidURDF(urdf, f"{where}: unusable path {uri!r} ({exc})") from None
+
+
+def _resolve(
+    uri: str, urdf_dir: Path, package_dirs: Sequence[str | Path], urdf: str, where: str
+) -> tuple[Path | None, Path]:
     rule = "mesh files must be inside the URDF's folder or a declared package folder"
     if uri.startswith("package://"):
         name, _, rest = uri[len("package://") :].partition("/")
@@ -556,15 +570,33 @@ def _check_dae_textures(dae: Path, ref: ResourceRef, urdf: str) -> None:
         raise InvalidURDF(urdf, f"{where}: unreadable Collada file ({exc})") from exc
 
 
+def _check_obj_materials(obj: Path, ref: ResourceRef, urdf: str) -> None:
+    """A Wavefront mesh's ``mtllib`` files obey the same rule (the mesh loader opens them)."""
+    where = f"visual mesh {ref.uri!r} of link {ref.link!r}"
+    try:
+        with obj.open("rb") as fh:
+            for raw in fh:
+                if raw.lstrip().startswith(b"mtllib"):
+                    for name in raw.decode("utf-8", "replace").split()[1:]:
+                        _check_texture(name, obj.parent, ref.root, urdf, where)
+    except OSError as exc:
+        raise InvalidURDF(urdf, f"{where}: unreadable ({exc.strerror or exc})") from exc
+
+
 def _check_texture(image: str, folder: Path, root: Path, urdf: str, where: str) -> None:
-    rule = "textures must be inside the mesh's own folder tree"
+    rule = "files a mesh refers to must be inside its own folder tree"
     if _SCHEME.match(image) or image.startswith(("/", "\\")) or Path(image).is_absolute():
-        raise InvalidURDF(urdf, f"{where}: texture {image!r} refused; {rule}")
-    target = (folder / image).resolve()
-    if not _inside(target, root):
-        raise InvalidURDF(urdf, f"{where}: texture {image!r} leads outside {root}; {rule}")
-    if target.exists():
-        _regular(target, image, urdf, where + " texture")
+        raise InvalidURDF(urdf, f"{where}: referenced file {image!r} refused; {rule}")
+    try:
+        target = (folder / image).resolve()
+        if not _inside(target, root):
+            raise InvalidURDF(
+                urdf, f"{where}: referenced file {image!r} leads outside {root}; {rule}"
+            )
+        if target.exists():
+            _regular(target, image, urdf, where + ", referenced file")
+    except (OSError, RuntimeError) as exc:
+        raise InvalidURDF(urdf, f"{where}: unusable path {image!r} ({exc})") from None
 
 
 def resolved_geometry_xml(
@@ -617,6 +649,8 @@ def resolved_geometry_xml(
             continue
         if kind == "visual" and ref.path.suffix.lower() == ".dae":
             _check_dae_textures(ref.path, ref, urdf)
+        if kind == "visual" and ref.path.suffix.lower() == ".obj":
+            _check_obj_materials(ref.path, ref, urdf)
         elem.set("filename", str(ref.path))
     other = "collision" if kind == "visual" else "visual"
     for link in root.findall("link"):

@@ -166,8 +166,6 @@ def export_html(viewer: meshcat.Visualizer, path: str | Path) -> Path:
     path = Path(path)
     if path.suffix.lower() != ".html":
         raise InvalidInput("path", f"{path}: standalone pages end in .html")
-    if path.is_dir():
-        raise InvalidInput("path", f"{path} is a folder; give a file name ending in .html")
     html = viewer.static_html()
     make_parent(path)
     return atomic_write(path, html)

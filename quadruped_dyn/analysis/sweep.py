@@ -190,10 +190,13 @@ def scan_journal(directory: str | Path) -> JournalScan:
     path = Path(directory) / RESULTS_FILE
     out: dict[str, dict] = {}
     dropped = unchecked = lines = 0
-    if not path.exists():
+    if not path.exists() and not path.is_symlink():
         return JournalScan(out, 0, 0, 0)
-    if not path.is_file():
-        raise InvalidInput("directory", f"{path} is not a regular file; it must be the journal")
+    if path.is_symlink() or not path.is_file():
+        raise InvalidInput(
+            "directory",
+            f"{path} is not a regular file (a folder or a link); it must be the journal",
+        )
     try:
         for line in _journal_lines(path):
             if line is not None and not line.strip():
@@ -294,7 +297,8 @@ class _Journal:
                 view = view[self._fh.write(view) :]
             os.fsync(self._fh.fileno())
         except OSError as exc:  # e.g. a full disk: the records written before are kept
-            raise WriteFailed(self.path, exc.strerror or type(exc).__name__) from exc
+            reason = exc.strerror or type(exc).__name__
+            raise WriteFailed(self.path, reason, "the points finished before are kept") from exc
 
     def append(self, key: str, params: dict, result: dict) -> None:
         self._write(_record_line(key, params, result))

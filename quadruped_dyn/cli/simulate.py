@@ -10,12 +10,17 @@ symbolic link, ``sub/../TRAJ.npz``): the input is never overwritten in place.
 from __future__ import annotations
 
 import argparse
+import math
 
 import numpy as np
 
 from quadruped_dyn.cli.args import count, output_file, positive
 
-__all__ = ["register"]
+__all__ = ["MAX_SIMULATED_SAMPLES", "register"]
+
+#: Most samples a simulation may extend the walk to (``--cycles`` × samples per cycle); the
+#: extended walk and its replay hold a few kB per sample, so this bounds memory near 1 GB.
+MAX_SIMULATED_SAMPLES = 200_000
 
 
 def _robot_for(traj):
@@ -52,6 +57,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             "trajectory", f"{bad} infeasible samples without torques; nothing to simulate"
         )
     cycles = args.cycles
+    if cycles is not None:
+        period, ds = traj.meta.get("period"), float(traj.t[1] - traj.t[0])
+        ratio = period / ds if isinstance(period, int | float) and period > 0 else math.nan
+        per_cycle = round(ratio) if math.isfinite(ratio) and ratio >= 1 else traj.n_samples
+        if cycles * per_cycle > MAX_SIMULATED_SAMPLES:
+            raise InvalidInput(
+                "--cycles",
+                f"{cycles} cycles of {per_cycle} samples exceed the limit of "
+                f"{MAX_SIMULATED_SAMPLES} simulated samples",
+            )
     if args.engine == "pinocchio":
         from quadruped_dyn.replay import replay
 
