@@ -177,6 +177,8 @@ def build_mujoco_model(
             geom.friction = [float(mu), 0.0, 0.0]
             geom.condim = 3
             geom.solref = solref
+            if not geom.name:  # URDF collision elements have no names; the soles need one
+                geom.name = f"{body_name}_sole"
             sole_names.append((feet.index(body_name), geom.name))
         else:
             geom.contype, geom.conaffinity = 2, 0
