@@ -270,7 +270,7 @@ def _check_tree(path: str, root: ET.Element, links: list[ET.Element]) -> None:
             path, f"{dof} degrees of freedom, more than the limit of {MAX_URDF_DOF} (Pinocchio's "
             "memory grows with their cube)",
         )  # fmt: skip
-    names = [link.get("name") for link in links]
+    names = [link.get("name") or "" for link in links]
     if any(not n for n in names):
         raise InvalidURDF(path, "a <link> without a name")
     if len(set(names)) != len(names):
@@ -280,7 +280,7 @@ def _check_tree(path: str, root: ET.Element, links: list[ET.Element]) -> None:
     parent_of: dict[str, str] = {}
     for joint in joints:
         jname = joint.get("name", "?")
-        ends = []
+        ends: list[str] = []
         for end in ("parent", "child"):
             el = joint.find(end)
             link = el.get("link") if el is not None else None
@@ -467,7 +467,7 @@ def _resolve(
         candidates = [Path(d) / name for d in package_dirs]
         if not candidates:
             return None, Path(name)
-        found: tuple[Path | None, Path] | None = None
+        found: tuple[Path, Path] | None = None
         for base in candidates:
             root = base.resolve()
             target = (base / rest).resolve()
@@ -502,11 +502,13 @@ def _regular(target: Path, uri: str, urdf: str, where: str) -> Path:
     return target
 
 
-def _references(desc: UrdfDescription, root: ET.Element, package_dirs) -> list[tuple]:
-    """(kind, link, element, ResourceRef) for every mesh and texture element of a parsed URDF."""
+def _references(
+    desc: UrdfDescription, root: ET.Element, package_dirs: Sequence[str | Path]
+) -> list[tuple[ET.Element | None, ET.Element, ResourceRef]]:
+    """(visual/collision element or None, mesh/texture element, reference), in file order."""
     urdf = str(desc.path)
     urdf_dir = desc.path.resolve().parent
-    out = []
+    out: list[tuple[ET.Element | None, ET.Element, ResourceRef]] = []
     for link in root.findall("link"):
         lname = link.get("name", "?")
         for kind in ("visual", "collision"):
@@ -519,13 +521,13 @@ def _references(desc: UrdfDescription, root: ET.Element, package_dirs) -> list[t
                     )
                     out.append((item, mesh, ResourceRef(kind, lname, uri, path, base)))
     for tex in root.iter("texture"):
-        uri = tex.get("filename")
-        if uri is None:
+        tex_uri = tex.get("filename")
+        if tex_uri is None:
             continue
         path, base = resolve_resource(
-            uri, urdf_dir=urdf_dir, package_dirs=package_dirs, urdf=urdf, where="texture"
+            tex_uri, urdf_dir=urdf_dir, package_dirs=package_dirs, urdf=urdf, where="texture"
         )
-        out.append((None, tex, ResourceRef("texture", "", uri, path, base)))
+        out.append((None, tex, ResourceRef("texture", "", tex_uri, path, base)))
     return out
 
 
@@ -635,9 +637,7 @@ def resolved_geometry_xml(
     refs = _references(desc, root, package_dirs)
     dropped = []
     for item, elem, ref in refs:
-        if ref.kind == "texture":
-            continue
-        if ref.kind != kind:
+        if item is None or ref.kind != kind:  # textures (item None) are removed below
             continue
         if ref.path is None:
             if missing == "error":

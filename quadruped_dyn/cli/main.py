@@ -12,6 +12,7 @@ import importlib
 import sys
 import warnings
 from collections.abc import Sequence
+from typing import TextIO
 
 from quadruped_dyn.exceptions import QuadrupedDynError, QuadrupedDynWarning
 
@@ -47,7 +48,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     show = warnings.showwarning
 
-    def one_line(message, category, filename, lineno, file=None, line=None) -> None:
+    def one_line(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
         if issubclass(category, QuadrupedDynWarning):  # said to the user, as one line
             print(f"quadruped-dyn {args.command}: warning: {message}", file=sys.stderr)
         else:
