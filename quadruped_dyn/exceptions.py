@@ -15,6 +15,7 @@ __all__ = [
     "InvalidMJCF",
     "InvalidURDF",
     "QuadrupedDynError",
+    "QuadrupedDynWarning",
     "SingularConfiguration",
     "SolverError",
     "UnknownFrame",
@@ -25,6 +26,7 @@ __all__ = [
     "UnknownName",
     "UnknownRobot",
     "UnreachableTarget",
+    "WriteFailed",
 ]
 
 
@@ -195,3 +197,28 @@ class InfeasibleContact(QuadrupedDynError):
 
 class SolverError(QuadrupedDynError):
     """A numerical solver failed for a reason other than infeasibility."""
+
+
+class WriteFailed(QuadrupedDynError):
+    """The operating system refused to write an output file (full disk, read-only folder, ...).
+
+    Writes are atomic (:func:`quadruped_dyn.fileio.atomic_write`): an existing file at that
+    path is unchanged and no partial file is left; an append-only journal keeps the records
+    written before. The message ends with what was kept (``kept``).
+
+    Attributes:
+        path: The output file.
+        reason: The operating system's reason.
+    """
+
+    def __init__(self, path, reason: str, kept: str = "an existing file is unchanged"):
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"cannot write {self.path}: {reason} ({kept})")
+
+
+class QuadrupedDynWarning(UserWarning):
+    """Something was dropped or recomputed on purpose, and the user should know.
+
+    For example a sweep journal record that failed its checksum, or a robot mesh not found.
+    """

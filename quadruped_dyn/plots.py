@@ -50,6 +50,7 @@ from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
 from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.fileio import atomic_write
 from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot
 from quadruped_dyn.trajectory import Trajectory
 
@@ -582,7 +583,9 @@ def contact_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI, metadata={"Software": None})
+    """Write the figure as PNG atomically (a full disk leaves no half-written file)."""
+    png = {"format": "png", "dpi": DPI, "metadata": {"Software": None}}
+    atomic_write(path, lambda fh: fig.savefig(fh, **png))
     return path
 
 

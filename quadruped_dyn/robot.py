@@ -28,6 +28,7 @@ leg order (then any other moving joint), and fix the order of the torque vector 
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import FrozenInstanceError, dataclass
 from pathlib import Path
@@ -51,7 +52,13 @@ from quadruped_dyn.exceptions import (
     UnknownJoint,
     UnknownLeg,
 )
-from quadruped_dyn.urdf_io import MotorSpec, check_mjcf, read_urdf
+from quadruped_dyn.urdf_io import (
+    MotorSpec,
+    check_mjcf,
+    mesh_references,
+    read_urdf,
+    resolved_geometry_xml,
+)
 
 __all__ = [
     "BASES",
@@ -481,7 +488,8 @@ class Robot:
                 per leg as the paper) or ``"flat"`` (6 rows).
             sole: Sole half-lengths ``(hx, hy)`` [m] along world x, y when the foot is level;
                 needed by the ``paper`` and ``flat`` models (centre-of-pressure limits).
-            package_dirs: Folders in which ``package://`` URIs resolve (meshes, for display only).
+            package_dirs: Folders in which ``package://`` URIs resolve (meshes, for display and
+                MuJoCo only).
             name: Robot name (default: the file's stem).
             knee_forward: Per leg, True when the knee bends forward (knee ahead of the hip-foot
                 line); used by inverse kinematics. Default: planners choose per robot.
@@ -494,7 +502,10 @@ class Robot:
             The robot.
 
         Raises:
-            InvalidURDF: Missing, unreadable, malformed, unsafe or physically invalid file.
+            InvalidURDF: Missing, unreadable, malformed, unsafe or physically invalid file, over
+                a limit of ``docs/limits.md`` (size, joints, links, depth), or a mesh reference
+                outside the URDF's folder and the package folders (absolute, ``..``, other URI
+                schemes); a mesh that merely does not exist is accepted (dynamics need none).
             InvalidInput: Unknown base or contact model, bad sole, legs that are not serial
                 chains, no four leg tips to discover, a non-positive torque limit.
             UnknownFrame: A foot frame that is not in the model (the message lists the frames).
@@ -502,6 +513,7 @@ class Robot:
         """
         _check_base(base)
         desc = read_urdf(path)
+        mesh_references(desc, package_dirs)  # refuses meshes outside the allowed folders
         root = _base_joint(base)
         try:
             if root is None:
@@ -762,7 +774,9 @@ class Robot:
         """The robot's collision or visual geometry, as a new ``pin.GeometryModel``.
 
         From the geometry models given at construction (:meth:`from_model`), else read from the
-        URDF (``pin.buildGeomFromUrdf`` with :attr:`package_dirs`) or the MJCF
+        URDF (with :attr:`package_dirs`, only the mesh files the confinement rule of
+        :func:`~quadruped_dyn.urdf_io.resolve_resource` allows; a missing one is dropped with a
+        warning) or the MJCF
         (``pin.buildGeomFromMJCF``); an empty model when there is none. Each call returns a new
         object, so changing it does not change the robot.
 
@@ -774,7 +788,8 @@ class Robot:
 
         Raises:
             InvalidInput: ``geom_type`` is not a ``pin.GeometryType``.
-            InvalidURDF: Pinocchio cannot load the URDF's geometry (a mesh not found, say).
+            InvalidURDF: A mesh reference outside the allowed folders, or Pinocchio cannot load
+                the URDF's geometry (a mesh that does not parse, say).
             InvalidMJCF: Pinocchio cannot load the MJCF's geometry.
         """
         if not isinstance(geom_type, pin.GeometryType):
@@ -788,8 +803,16 @@ class Robot:
             return stored.clone()
         try:
             if self.urdf_path is not None:
-                kwargs = {"package_dirs": list(self.package_dirs)} if self.package_dirs else {}
-                return pin.buildGeomFromUrdf(self.model, str(self.urdf_path), geom_type, **kwargs)
+                # only the meshes the confinement rule allows, at their resolved paths
+                # (docs/limits.md): a reference outside the URDF's folder and the package
+                # folders is refused, a missing mesh is dropped with a warning
+                kind = "collision" if geom_type == pin.GeometryType.COLLISION else "visual"
+                desc = read_urdf(self.urdf_path)
+                xml = ET.tostring(
+                    resolved_geometry_xml(desc, self.package_dirs, kind=kind, missing="drop"),
+                    encoding="unicode",
+                )
+                return pin.buildGeomFromUrdfString(self.model, xml, geom_type)
             if self.mjcf_path is not None:
                 return pin.buildGeomFromMJCF(self.model, str(self.mjcf_path), geom_type)
         except (RuntimeError, ValueError) as exc:

@@ -635,8 +635,8 @@ class TrajectoryMeta:
         """
         try:
             data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InvalidInput("meta", f"not JSON ({exc})") from None
+        except ValueError as exc:  # JSONDecodeError, or an integer of more than 4300 digits
+            raise InvalidInput("meta", f"not JSON ({str(exc)[:120]})") from None
         except RecursionError:
             raise InvalidInput("meta", "JSON nested too deeply to read") from None
         return cls.from_json(data)

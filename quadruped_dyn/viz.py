@@ -6,7 +6,11 @@ local zmq server on 127.0.0.1; :func:`local_viewer` starts one and stops it afte
 * :class:`RobotVisual` (:func:`load_robot`) loads the robot's visual geometry
   (:meth:`~quadruped_dyn.robot.Robot.geometry_model`: the models given to ``Robot.from_model``, or
   read by Pinocchio from the URDF with ``robot.package_dirs``, or from the MJCF; the meshes are
-  made by ``pinocchio.visualize.MeshcatVisualizer``) and places it at a configuration.
+  made by ``pinocchio.visualize.MeshcatVisualizer``) and places it at a configuration. The viewer
+  embeds the bytes of every mesh (and Collada texture) it loads, so a URDF robot's geometry
+  holds only files that the confinement rule of :func:`quadruped_dyn.urdf_io.resolve_resource`
+  allows: a reference outside the URDF's folder and the robot's package folders is refused, a
+  missing mesh is dropped with a warning.
 * :func:`animate_trajectory` turns a :class:`~quadruped_dyn.trajectory.Trajectory` into a meshcat
   animation played in real time, with a time scrubber in the browser's control panel. It draws
 
@@ -21,7 +25,8 @@ local zmq server on 127.0.0.1; :func:`local_viewer` starts one and stops it afte
   - highlighted samples (by default the infeasible ones, where the torques are NaN): the whole robot
     turns red.
 * :func:`export_html` writes the scene with its animation as one standalone HTML file that opens in
-  a browser with no server running (meshcat's ``static_html``).
+  a browser with no server running (meshcat's ``static_html``), atomically
+  (:func:`quadruped_dyn.fileio.atomic_write`).
 * :func:`export_walk_html` makes a talk-ready page of a trajectory (file): the camera framed on
   the robot over the whole walk (:func:`walk_points`, :func:`frame_camera`), no axes or grid on a
   plain background (:func:`plain_scene`), and a title and colour legend overlaid in HTML
@@ -40,7 +45,6 @@ import contextlib
 import html
 import io
 import os
-import tempfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,6 +59,7 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from quadruped_dyn.contact import friction_margin
 from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.fileio import atomic_write, make_parent
 from quadruped_dyn.registry import robot_for_trajectory
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
@@ -193,13 +198,15 @@ def export_html(viewer: meshcat.Visualizer, path: str | Path) -> Path:
 
     Args:
         viewer: The meshcat visualizer.
-        path: Output file; must end in ``.html``; folders are created.
+        path: Output file; must end in ``.html``; folders are created. Written atomically: an
+            existing page is replaced whole or, on failure, left as it was.
 
     Returns:
         The path written.
 
     Raises:
         InvalidInput: The path does not end in ``.html``, is a folder, or cannot be written.
+        WriteFailed: The page could not be written (full disk, read-only folder).
     """
     path = _html_path("path", path)
     _write_atomic(path, viewer.static_html(), "path")
@@ -220,36 +227,19 @@ def _html_path(name: str, path: str | Path) -> Path:
 
 
 def _write_atomic(path: Path, text: str, name: str) -> None:
-    """Write a text file atomically: a temporary file beside it, fsync, then rename over it.
+    """Write a page atomically (:func:`quadruped_dyn.fileio.atomic_write`), its folder created.
 
     A reader never sees a half-written page, and a failed write leaves any old file intact.
 
     Raises:
-        InvalidInput: The folder cannot be created or the file cannot be written (``name`` is
-            the argument reported).
+        InvalidInput: The folder cannot be created (``name`` is the argument reported).
+        WriteFailed: The page could not be written (full disk, read-only folder).
     """
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        make_parent(path)
     except OSError as exc:
         raise InvalidInput(name, f"{path}: cannot write there ({exc.strerror})") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise InvalidInput(name, f"{path}: cannot write ({exc.strerror})") from None
-    with contextlib.suppress(OSError):  # make the rename durable where folders can be synced
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
+    atomic_write(path, text)
 
 
 # ---------------------------------------------------------------------------------------- robot
@@ -352,6 +342,9 @@ def load_robot(viewer: meshcat.Visualizer, robot: Robot, *, root: str = "robot")
 
     Raises:
         InvalidInput: An empty or absolute root path.
+        InvalidURDF: A mesh or texture reference outside the URDF's folder and the robot's
+            package folders, or a mesh file that does not parse (a missing mesh file is dropped
+            with a :class:`~quadruped_dyn.exceptions.QuadrupedDynWarning`).
     """
     return RobotVisual(viewer, robot, root=root)
 

@@ -413,7 +413,7 @@ def test_bad_meta_in_a_file_names_the_file_and_key(robot, trot, tmp_path):
         Trajectory.load(tmp_path / "bad.npz")
     assert "meta key 'legs'" in str(info.value)
     for text, match in (
-        ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+        ("[" * 100_000 + "]" * 100_000, "nested too deeply|nested 100000 levels deep"),
         ("[1, 2]", "got list; expected a JSON object"),
         ("{nope", "not JSON"),
     ):

@@ -646,7 +646,7 @@ def test_export_walk_html_rejects_bad_input(tmp_path, walk_file, walk, collie2_f
     blocker.write_text("x")
     with pytest.raises(InvalidInput) as e:
         viz.export_walk_html(walk_file, blocker / "a.html")
-    check(e, "cannot write")
+    check(e, "is a file")
     with pytest.raises(InvalidInput, match="nq"):
         viz.export_walk_html(walk_file, tmp_path / "a.html", robot=collie2_ff)
     with pytest.raises(InvalidInput, match="robot"):

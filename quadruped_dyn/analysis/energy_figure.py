@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from quadruped_dyn.analysis.criteria.energy_fit import EnergyFit, fit_energy_model, t_opt_model
 from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.fileio import atomic_write
 from quadruped_dyn.plots import DPI, WalkFigure, check_png_path
 
 __all__ = ["EnergyGrid", "energy_period_figure", "plot_energy_vs_period"]
@@ -272,5 +273,6 @@ def plot_energy_vs_period(
     """
     path = check_png_path(path)
     fig, caption = energy_period_figure(grids, paper_T_opt=paper_T_opt)
-    fig.savefig(path, dpi=DPI, metadata={"Software": None})
+    png = {"format": "png", "dpi": DPI, "metadata": {"Software": None}}
+    atomic_write(path, lambda fh: fig.savefig(fh, **png))
     return WalkFigure(path, caption)

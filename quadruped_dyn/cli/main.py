@@ -17,9 +17,11 @@ import importlib
 import os
 import sys
 import traceback
+import warnings
 from collections.abc import Sequence
+from typing import TextIO
 
-from quadruped_dyn.exceptions import QuadrupedDynError
+from quadruped_dyn.exceptions import QuadrupedDynError, QuadrupedDynWarning
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_INFEASIBLE", "EXIT_INTERNAL", "SUBCOMMANDS", "main"]
 
@@ -86,7 +88,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     debug = bool(args.debug) or os.environ.get("QUADRUPED_DYN_DEBUG") == "1"
     command = args.command
+    show = warnings.showwarning
+
+    def one_line(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
+        if issubclass(category, QuadrupedDynWarning):  # said to the user, as one line
+            print(f"quadruped-dyn {args.command}: warning: {message}", file=sys.stderr)
+        else:
+            show(message, category, filename, lineno, file, line)
+
     try:
+        warnings.showwarning = one_line
         return int(args.func(args) or 0)
     except QuadrupedDynError as exc:
         return _fail(command, _one_line(exc), EXIT_BAD_INPUT, debug)
@@ -108,3 +126,5 @@ def main(argv: Sequence[str] | None = None) -> int:
             "rerun with --debug for the traceback and report it"
         )
         return _fail(command, message, EXIT_INTERNAL, debug)
+    finally:
+        warnings.showwarning = show

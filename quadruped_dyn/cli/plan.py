@@ -7,7 +7,7 @@ import argparse
 import numpy as np
 
 from planners.gaits import GAITS
-from quadruped_dyn.cli.args import add_solver_argument, count, load_robot, positive
+from quadruped_dyn.cli.args import add_solver_argument, count, load_robot, output_file, positive
 
 __all__ = ["register"]
 
@@ -89,7 +89,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="constant",
         help="body height in support: constant, or the sec. 6.2.2 Galerkin motion",
     )
-    p.add_argument("--out", default=None, help="trajectory file to write (.npz)")
+    p.add_argument(
+        "--out", type=output_file(".npz"), default=None, help="trajectory file to write (.npz)"
+    )
     p.add_argument(
         "--plots",
         default=None,

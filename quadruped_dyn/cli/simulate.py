@@ -5,6 +5,8 @@ prints the tracking errors, the horizon of validity and the error's growth rate 
 docs/simulation.md) or the walking figures (contact simulation) and can write the simulated
 motion in the trajectory file format (docs/trajectory-file.md). Exit 0; 1 when the replay
 diverged or the MuJoCo walk fell (computed, but the motion left the plan); 2 on bad input.
+``--out`` is checked before the simulation starts, and may not name the input file (by any
+path: a hard or symbolic link, ``sub/../TRAJ.npz``): the input is never overwritten in place.
 """
 
 from __future__ import annotations
@@ -15,14 +17,18 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from quadruped_dyn.cli.args import count, positive
+from quadruped_dyn.cli.args import count, output_file, positive
 
 if TYPE_CHECKING:
     from quadruped_dyn.replay import TrackingErrors
     from quadruped_dyn.robot import Robot
     from quadruped_dyn.trajectory import Trajectory
 
-__all__ = ["register"]
+__all__ = ["MAX_SIMULATED_SAMPLES", "register"]
+
+#: Most samples a simulation may extend the walk to (``--cycles`` × samples per cycle); the
+#: extended walk and its replay hold a few kB per sample, so this bounds memory near 1 GB.
+MAX_SIMULATED_SAMPLES = 200_000
 
 
 def _torques(robot: Robot, traj: Trajectory, choice: str) -> np.ndarray | None:
@@ -140,11 +146,26 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     Returns 0, or 1 when the replay diverged or the MuJoCo walk fell.
     """
+    from quadruped_dyn.exceptions import InvalidInput
+    from quadruped_dyn.fileio import same_file
     from quadruped_dyn.registry import robot_for_trajectory
     from quadruped_dyn.trajectory import Trajectory
 
+    if args.out and same_file(args.trajectory, args.out):
+        raise InvalidInput(
+            "--out", f"{args.out} is the input trajectory; write the simulation to another file"
+        )
     traj = Trajectory.load(args.trajectory)
     robot = robot_for_trajectory(traj)
+    cycles = args.cycles
+    if cycles is not None:
+        per_cycle = max(1, round(traj.meta.period / float(traj.t[1] - traj.t[0])))
+        if cycles * per_cycle > MAX_SIMULATED_SAMPLES:
+            raise InvalidInput(
+                "--cycles",
+                f"{cycles} cycles of {per_cycle} samples exceed the limit of "
+                f"{MAX_SIMULATED_SAMPLES} simulated samples",
+            )
     out: Trajectory | None
     if args.engine == "pinocchio":
         from quadruped_dyn.replay import check_replay_step
@@ -209,7 +230,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="periods to simulate (walk repeated periodically); default: the file's samples "
         "(pinocchio) or 5 (mujoco)",
     )  # fmt: skip
-    s.add_argument("--out", default=None, help="write the simulated trajectory (.npz)")
+    s.add_argument(
+        "--out",
+        type=output_file(".npz"),
+        default=None,
+        help="write the simulated trajectory (.npz; not the input file)",
+    )
     s.add_argument(
         "--infeasible", choices=["refuse", "closest"], default="refuse",
         help="samples without torques (NaN, infeasible): refuse (default), or fill each with "

@@ -11,7 +11,7 @@ import argparse
 import math
 
 from planners.gaits import GAITS
-from quadruped_dyn.cli.args import add_solver_argument, count, list_of, positive
+from quadruped_dyn.cli.args import add_solver_argument, count, list_of, output_dir, positive
 from quadruped_dyn.exceptions import InvalidInput
 
 __all__ = ["register"]
@@ -107,7 +107,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--max-iter", type=count, default=1000, help="ProxSuite iteration cap per sample"
     )
-    s.add_argument("--out", default="sweeps", help="sweep directory (default sweeps/)")
+    s.add_argument(
+        "--out", type=output_dir, default="sweeps", help="sweep directory (default sweeps/)"
+    )
     s.add_argument("--workers", type=count, default=None, help="local processes (default: cores)")
     s.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")

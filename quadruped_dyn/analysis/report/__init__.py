@@ -82,6 +82,7 @@ from quadruped_dyn.analysis.report.settings import (
     grid_scale,
     scaled_settings,
 )
+from quadruped_dyn.fileio import atomic_write
 
 __all__ = [
     "COLLIE2",
@@ -168,5 +169,5 @@ def write_report(out: str | Path, report: Report) -> None:
     """
     out = Path(out)
     text = json.dumps(report.to_json(), indent=2, sort_keys=False, allow_nan=False)
-    (out / "report.json").write_text(text + "\n", encoding="utf-8")
-    (out / "report.md").write_text(markdown(report), encoding="utf-8")
+    atomic_write(out / "report.json", text + "\n")
+    atomic_write(out / "report.md", markdown(report))

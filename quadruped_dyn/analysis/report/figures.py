@@ -32,6 +32,7 @@ from quadruped_dyn.analysis.criteria.stability import GaitStability
 from quadruped_dyn.analysis.report.model import Report
 from quadruped_dyn.analysis.report.paper import PAPER_VALUES
 from quadruped_dyn.analysis.report.settings import CRAWL, PACE, TROT
+from quadruped_dyn.fileio import atomic_write
 
 __all__ = ["FIGURES", "GAIT_COLORS", "ShowcaseWalk", "draw", "showcase_walk"]
 
@@ -119,7 +120,8 @@ def draw(
     for name, paint in painters.items():
         fig = paint()
         path = out / FIGURES[name]
-        fig.savefig(path, dpi=110, metadata={"Software": None})
+        png = {"format": "png", "dpi": 110, "metadata": {"Software": None}}
+        atomic_write(path, lambda fh, fig=fig, png=png: fig.savefig(fh, **png))
         files[name] = path.name
     plt.close("all")
     captions = {"energy_period": _energy_period(out, report)}
