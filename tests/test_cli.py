@@ -225,3 +225,14 @@ def test_plan_and_sweep_accept_every_registered_gait(capsys):
     printed = capsys.readouterr().out
     assert "collie2 bound" in printed and "INFEASIBLE" in printed and "cop_x" in printed
     assert ", ".join(GAITS) in " ".join(run("sweep", "--help").stdout.split())
+
+
+def test_report_takes_any_registered_gait():
+    from quadruped_dyn.cli.main import parser
+
+    args = parser().parse_args(["report", "--quick", "--gaits", "trot,bound"])
+    assert args.gaits == ("trot", "bound")
+    for bad in ("trot,gallop", "trot,trot", ","):
+        with pytest.raises(SystemExit) as info:
+            parser().parse_args(["report", "--gaits", bad])
+        assert info.value.code == 2

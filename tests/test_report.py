@@ -281,3 +281,15 @@ def test_cli_report_and_sweep(out, report, tmp_path, capsys):
     assert parser().parse_args(["report"]).compare is None
     args = parser().parse_args(["report", "--robot", "go2", "--compare", "all"])
     assert (args.robot, args.compare) == ("go2", "all")
+
+
+def test_the_report_takes_a_gait_beyond_the_papers_three(tmp_path):
+    """bound (docs/gaits.md) on a one-point grid: judged by its own stability criterion."""
+    settings = ReportSettings.quick(gaits=("trot", "bound"), periods=(0.5,), speeds=(0.06,))
+    rep = build_report(tmp_path, settings=settings, workers=1, progress=False, compare="none")
+    on_disk = json.loads((tmp_path / "report.json").read_text())
+    assert list(on_disk["energy"]) == ["trot", "bound"] == list(rep.energy)
+    bound = rep.max_speed.numeric["bound"]
+    # Collie-2's bound pitch pendulum allows T <= 0.47 s (eq. 10 in pitch): T = 0.5 s is unstable
+    assert bound.limited_by == ("unstable",) and on_disk["max_speed"]["by_gait"]["bound"] == 0.0
+    assert "| bound |" in (tmp_path / "report.md").read_text()

@@ -17,6 +17,7 @@ from quadruped_dyn.robot import Robot
 __all__ = [
     "add_solver_argument",
     "count",
+    "gait_list",
     "list_of",
     "load_robot",
     "output_dir",
@@ -111,6 +112,21 @@ def output_dir(text: str) -> str:
     except InvalidInput as exc:
         raise argparse.ArgumentTypeError(exc.problem) from None
     return text
+
+
+def gait_list(text: str) -> tuple[str, ...]:
+    """An argparse type for comma-separated registered gait names (``planners.gaits.GAITS``)."""
+    from planners.gaits import GAITS
+
+    names = tuple(g.strip() for g in text.split(",") if g.strip())
+    if not names:
+        raise argparse.ArgumentTypeError("needs at least one gait")
+    for g in names:
+        if g not in GAITS:
+            raise argparse.ArgumentTypeError(f"unknown gait {g!r}; valid: {', '.join(GAITS)}")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"{text!r} names a gait twice")
+    return names
 
 
 def load_robot(name: str, base: str | None = None) -> Robot:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from quadruped_dyn.cli.args import count, output_dir, positive
+from quadruped_dyn.cli.args import count, gait_list, output_dir, positive
 
 __all__ = ["register"]
 
@@ -26,6 +26,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
         overrides["trot_T_max_at_S0"] = args.trot_tmax_s0
     if args.samples_per_cycle is not None:
         overrides["samples_per_cycle"] = args.samples_per_cycle
+    if args.gaits is not None:
+        overrides["gaits"] = args.gaits
     settings = preset(**overrides)
     rep = build_report(
         args.out,
@@ -60,6 +62,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--quick", action="store_true", help="coarse grid, 40 samples per cycle (for tests)"
     )
     r.add_argument("--robot", default="collie2", help="registered robot name (default collie2)")
+    r.add_argument(
+        "--gaits",
+        type=gait_list,
+        default=None,
+        metavar="G1,G2",
+        help="comma-separated registered gaits (bound, crawl, pace, trot); default the paper's "
+        "trot,pace,crawl",
+    )
     r.add_argument(
         "--compare",
         default=None,

@@ -22,6 +22,7 @@ give the same bytes.
 from __future__ import annotations
 
 import math
+from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,8 +37,10 @@ from quadruped_dyn.fileio import atomic_write
 
 __all__ = ["FIGURES", "GAIT_COLORS", "ShowcaseWalk", "draw", "showcase_walk"]
 
-GAIT_COLORS = {TROT: "tab:blue", PACE: "tab:red", CRAWL: "tab:green"}
-"""Colour of each gait in every figure."""
+GAIT_COLORS: dict[str, str] = defaultdict(
+    lambda: "tab:purple", {TROT: "tab:blue", PACE: "tab:red", CRAWL: "tab:green"}
+)
+"""Colour of each gait in every figure (a gait beyond the paper's three: purple)."""
 
 FIGURES = {
     "energy": "energy_P_vs_speed.png",

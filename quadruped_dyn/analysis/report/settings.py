@@ -47,7 +47,8 @@ PACE = "pace"
 CRAWL = "crawl"
 """The static crawl (duty factor 0.75), the reference of sec. 8.3.1."""
 GAITS = (TROT, PACE, CRAWL)
-"""The gaits the report sweeps, in report order (the only place their names are written)."""
+"""The gaits the report sweeps by default, in report order: the paper's three (sec. 7). Any gait
+of the registry (:data:`planners.gaits.GAITS`) can be added with ``ReportSettings(gaits=...)``."""
 
 L_REF = 0.3
 """Collie-2's leg length, the reference of the grid scaling [m] (sec. 5: l = 0.3 m)."""
@@ -64,7 +65,8 @@ class ReportSettings:
         robot: Registered robot name.
         periods: Periods of the sweeps [s].
         speeds: Speeds of the energy grid [m/s]; the stride is :math:`S = V_G\alpha T`.
-        gaits: Gaits (``trot``, ``pace``, ``crawl``).
+        gaits: Gaits of the registry (:data:`planners.gaits.GAITS`), in report order; default
+            the paper's ``trot``, ``pace``, ``crawl``.
         samples_per_cycle: Samples per cycle of every walk.
         cycles: Cycles of every walk (steady from t = 0; energies are per cycle).
         mu: Friction coefficient.
@@ -92,9 +94,13 @@ class ReportSettings:
     preset: str = "default"
 
     def __post_init__(self) -> None:
+        from planners.gaits import GAITS as REGISTERED
+
+        if not self.gaits or len(set(self.gaits)) != len(self.gaits):
+            raise InvalidInput("gaits", f"{self.gaits!r}; need distinct registered gaits")
         for g in self.gaits:
-            if g not in GAITS:
-                raise UnknownGait(g, GAITS)
+            if g not in REGISTERED:
+                raise UnknownGait(g, tuple(REGISTERED))
         for name in ("periods", "speeds"):
             vals = getattr(self, name)
             if len(vals) == 0 or not all(math.isfinite(x) and x > 0 for x in vals):
