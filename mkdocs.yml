@@ -45,6 +45,7 @@ nav:
       - Robots: robots.md
       - Results: results.md
       - Solvers: solvers.md
+      - Gaits: gaits.md
       - Simulating a walk: simulation.md
       - Conventions: conventions.md
       - Visualisation: visualisation.md
@@ -52,6 +53,7 @@ nav:
       - Sweeps: sweeps.md
       - The trajectory file: trajectory-file.md
       - report.json: report-json.md
+      - Limits of the inputs: limits.md
   - Developer guide:
       - Architecture: architecture.md
   - Notebooks:
