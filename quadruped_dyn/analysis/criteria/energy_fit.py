@@ -37,10 +37,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.optimize import nnls
 
 from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.typing import FloatArray
 
 __all__ = [
     "COEFFICIENTS",
@@ -56,24 +57,27 @@ COEFFICIENTS = ("C_sw", "C_up", "C_sp", "C_body")
 """Names of the coefficients of eq. (23), in the order of :func:`energy_model_features`."""
 
 
-def _grid(V: ArrayLike, T: ArrayLike, P: ArrayLike | None = None):
-    V = np.asarray(V, dtype=float).ravel()
-    T = np.asarray(T, dtype=float).ravel()
-    if V.shape != T.shape:
-        raise InvalidInput("V, T", f"shapes {V.shape}, {T.shape} differ")
-    if not (np.all(np.isfinite(V)) and np.all(np.isfinite(T))) or np.any(V <= 0) or np.any(T <= 0):
+def _speeds_periods(V: ArrayLike, T: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    v = np.asarray(V, dtype=float).ravel()
+    t = np.asarray(T, dtype=float).ravel()
+    if v.shape != t.shape:
+        raise InvalidInput("V, T", f"shapes {v.shape}, {t.shape} differ")
+    if not (np.all(np.isfinite(v)) and np.all(np.isfinite(t))) or np.any(v <= 0) or np.any(t <= 0):
         raise InvalidInput("V, T", "speeds and periods must be finite and > 0")
-    if P is None:
-        return V, T
-    P = np.asarray(P, dtype=float).ravel()
-    if P.shape != V.shape:
-        raise InvalidInput("P", f"shape {P.shape}; expected {V.shape}")
-    if not np.all(np.isfinite(P)) or np.any(P <= 0):
+    return v, t
+
+
+def _grid(V: ArrayLike, T: ArrayLike, P: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+    v, t = _speeds_periods(V, T)
+    p = np.asarray(P, dtype=float).ravel()
+    if p.shape != v.shape:
+        raise InvalidInput("P", f"shape {p.shape}; expected {v.shape}")
+    if not np.all(np.isfinite(p)) or np.any(p <= 0):
         raise InvalidInput("P", "energy consumptions must be finite and > 0 [J/m]")
-    return V, T, P
+    return v, t, p
 
 
-def energy_model_features(V: ArrayLike, T: ArrayLike) -> NDArray[np.float64]:
+def energy_model_features(V: ArrayLike, T: ArrayLike) -> FloatArray:
     r"""The four terms of eq. (23) per unit coefficient, shape (N, 4).
 
     Columns :math:`V/T^2`, :math:`1/(VT^4)`, :math:`T^2V`, :math:`1/V` (order of
@@ -86,8 +90,8 @@ def energy_model_features(V: ArrayLike, T: ArrayLike) -> NDArray[np.float64]:
     Raises:
         InvalidInput: On non-positive values or mismatched shapes.
     """
-    V, T = _grid(V, T)
-    return np.column_stack([V / T**2, 1.0 / (V * T**4), T**2 * V, 1.0 / V])
+    v, t = _speeds_periods(V, T)
+    return np.column_stack([v / t**2, 1.0 / (v * t**4), t**2 * v, 1.0 / v])
 
 
 @dataclass(frozen=True)
@@ -121,16 +125,16 @@ class EnergyFit:
         """The four coefficients by name."""
         return {name: getattr(self, name) for name in COEFFICIENTS}
 
-    def predict(self, V: ArrayLike, T: ArrayLike) -> NDArray[np.float64]:
+    def predict(self, V: ArrayLike, T: ArrayLike) -> FloatArray:
         """P of the model [J/m] at speeds V [m/s] and periods T [s] (broadcast, flattened).
 
         Args:
             V: Speeds [m/s], > 0.
             T: Periods [s], > 0.
         """
-        V, T = np.broadcast_arrays(np.asarray(V, float), np.asarray(T, float))
+        v, t = np.broadcast_arrays(np.asarray(V, float), np.asarray(T, float))
         c = np.array([self.C_sw, self.C_up, self.C_sp, self.C_body])
-        return energy_model_features(V, T) @ c
+        return energy_model_features(v, t) @ c
 
 
 def fit_energy_model(V: ArrayLike, T: ArrayLike, P: ArrayLike) -> EnergyFit:
@@ -144,24 +148,28 @@ def fit_energy_model(V: ArrayLike, T: ArrayLike, P: ArrayLike) -> EnergyFit:
     Raises:
         InvalidInput: On bad values, mismatched shapes or fewer than 4 points.
     """
-    V, T, P = _grid(V, T, P)
-    if V.size < 4:
-        raise InvalidInput("P", f"{V.size} points; the four coefficients need at least 4")
-    X = energy_model_features(V, T)
-    A = X / P[:, None]
+    v, t, p = _grid(V, T, P)
+    if v.size < 4:
+        raise InvalidInput("P", f"{v.size} points; the four coefficients need at least 4")
+    X = energy_model_features(v, t)
+    A = X / p[:, None]
     scale = np.linalg.norm(A, axis=0)  # column scaling: the terms differ by orders of magnitude
-    c_scaled, _ = nnls(A / scale, np.ones_like(P))
-    c = c_scaled / scale
+    c_scaled, _ = nnls(A / scale, np.ones_like(p))
+    c: FloatArray = c_scaled / scale
     model = X @ c
-    rel = (model - P) / P
-    ss_tot = float(np.sum((P - P.mean()) ** 2))
-    r2 = 1.0 - float(np.sum((model - P) ** 2)) / ss_tot if ss_tot > 0 else math.nan
+    rel = (model - p) / p
+    ss_tot = float(np.sum((p - p.mean()) ** 2))
+    r2 = 1.0 - float(np.sum((model - p) ** 2)) / ss_tot if ss_tot > 0 else math.nan
+    C_sw, C_up, C_sp, C_body = (float(x) for x in c)
     return EnergyFit(
-        *(float(x) for x in c),
+        C_sw=C_sw,
+        C_up=C_up,
+        C_sp=C_sp,
+        C_body=C_body,
         r2=r2,
         rel_rms=float(np.sqrt(np.mean(rel**2))),
         max_rel_error=float(np.max(np.abs(rel))),
-        n_points=int(V.size),
+        n_points=int(v.size),
         active_bounds=tuple(name for name, x in zip(COEFFICIENTS, c, strict=True) if x == 0.0),
     )
 
@@ -187,29 +195,29 @@ def constancy_check(V: ArrayLike, T: ArrayLike, P: ArrayLike) -> dict:
     Raises:
         InvalidInput: On bad values.
     """
-    V, T, P = _grid(V, T, P)
-    full = fit_energy_model(V, T, P)
+    v, t, p = _grid(V, T, P)
+    full = fit_energy_model(v, t, p)
     subsets = {
-        "T_low": T <= np.median(T),
-        "T_high": T > np.median(T),
-        "V_low": V <= np.median(V),
-        "V_high": V > np.median(V),
+        "T_low": t <= np.median(t),
+        "T_high": t > np.median(t),
+        "V_low": v <= np.median(v),
+        "V_high": v > np.median(v),
     }
-    subfits = {}
+    subfits: dict[str, dict[str, float]] = {}
     for name, mask in subsets.items():
         if np.count_nonzero(mask) >= 6:
-            subfits[name] = fit_energy_model(V[mask], T[mask], P[mask]).coefficients
-    dev = {}
+            subfits[name] = fit_energy_model(v[mask], t[mask], p[mask]).coefficients
+    dev: dict[str, float] = {}
     for coef in COEFFICIENTS:
         ref = full.coefficients[coef]
         vals = [fit[coef] for fit in subfits.values()]
         if ref == 0.0 or not vals:
             dev[coef] = math.nan
         else:
-            dev[coef] = float(max(abs(v - ref) / abs(ref) for v in vals))
-    rel = (full.predict(V, T) - P) / P
+            dev[coef] = float(max(abs(val - ref) / abs(ref) for val in vals))
+    rel = (full.predict(v, t) - p) / p
 
-    def corr(x):
+    def corr(x: FloatArray) -> float:
         if np.std(x) == 0 or np.std(rel) == 0:
             return math.nan
         return float(np.corrcoef(x, rel)[0, 1])
@@ -217,8 +225,8 @@ def constancy_check(V: ArrayLike, T: ArrayLike, P: ArrayLike) -> dict:
     return {
         "subfits": subfits,
         "max_rel_deviation": dev,
-        "residual_corr_T": corr(T),
-        "residual_corr_V": corr(V),
+        "residual_corr_T": corr(t),
+        "residual_corr_V": corr(v),
     }
 
 
@@ -262,15 +270,15 @@ def t_opt_grid(T: ArrayLike, P: ArrayLike) -> tuple[float, bool]:
     Raises:
         InvalidInput: On mismatched shapes.
     """
-    T = np.asarray(T, dtype=float).ravel()
-    P = np.asarray(P, dtype=float).ravel()
-    if T.shape != P.shape:
-        raise InvalidInput("T, P", f"shapes {T.shape}, {P.shape} differ")
-    ok = np.isfinite(P)
+    t = np.asarray(T, dtype=float).ravel()
+    p = np.asarray(P, dtype=float).ravel()
+    if t.shape != p.shape:
+        raise InvalidInput("T, P", f"shapes {t.shape}, {p.shape} differ")
+    ok = np.isfinite(p)
     if not np.any(ok):
         return math.nan, False
-    order = np.argsort(T[ok])
-    Ts, Ps = T[ok][order], P[ok][order]
+    order = np.argsort(t[ok])
+    Ts, Ps = t[ok][order], p[ok][order]
     i = int(np.argmin(Ps))
     if i == 0 or i == len(Ts) - 1:
         return float(Ts[i]), False
