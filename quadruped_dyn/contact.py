@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.typing import FloatArray
 
 __all__ = [
     "ContactSettings",
@@ -58,7 +59,7 @@ class ContactSettings:
     torque_limits: bool = True
     tol: float = 1e-6
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (np.isfinite(self.mu) and self.mu > 0):
             raise InvalidInput("mu", f"{self.mu!r}; the friction coefficient must be > 0")
         if int(self.friction_facets) != self.friction_facets or self.friction_facets < 3:
@@ -132,7 +133,7 @@ def contact_inequalities(
     c_rows: list[float] = []
     labels: list[tuple[str, str]] = []
 
-    def add(coeffs: dict[int, float], c: float, label: tuple[str, str]):
+    def add(coeffs: dict[int, float], c: float, label: tuple[str, str]) -> None:
         r = np.zeros(m)
         for j, val in coeffs.items():
             r[j] = val
@@ -167,7 +168,8 @@ def friction_margin(wrench: np.ndarray, mu: float) -> np.ndarray:
         mu: Friction coefficient.
     """
     w = np.asarray(wrench, dtype=float)
-    return mu * w[..., 2] - np.hypot(w[..., 0], w[..., 1])
+    margin: FloatArray = mu * w[..., 2] - np.hypot(w[..., 0], w[..., 1])
+    return margin
 
 
 def contact_violations(

@@ -22,9 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.robot import CONTACT_COMPONENTS, CONTACT_MODELS, Robot
+from quadruped_dyn.typing import BoolArray, FloatArray, IntArray
 
 __all__ = [
     "COMPONENT_NAMES",
@@ -62,29 +64,29 @@ class DynamicsTerms:
         v: Velocity, shape (n,).
     """
 
-    A: np.ndarray
-    g: np.ndarray
-    C: np.ndarray
-    E: np.ndarray
-    h: np.ndarray
+    A: FloatArray
+    g: FloatArray
+    C: FloatArray
+    E: FloatArray
+    h: FloatArray
     stance: tuple[str, ...]
     rows: tuple[tuple[str, int], ...]
     contact_model: str
     coriolis: bool
-    q: np.ndarray
-    v: np.ndarray
+    q: FloatArray
+    v: FloatArray
 
     @property
     def n(self) -> int:
         """Number of generalized velocities n."""
-        return self.A.shape[0]
+        return int(self.A.shape[0])
 
     @property
     def m(self) -> int:
         """Number of constraint rows m (= components per leg × stance legs)."""
-        return self.E.shape[0]
+        return int(self.E.shape[0])
 
-    def residual(self, a: np.ndarray, u: np.ndarray, f: np.ndarray) -> np.ndarray:
+    def residual(self, a: FloatArray, u: FloatArray, f: FloatArray) -> FloatArray:
         """Residual of the full equations of motion ``A ẍ − C u − g − Eᵀ f`` [N, N·m], shape (n,).
 
         Args:
@@ -105,8 +107,8 @@ def contact_rows(stance: Sequence[str], contact_model: str) -> tuple[tuple[str, 
 
 def compute_terms(
     robot: Robot,
-    q,
-    v,
+    q: ArrayLike,
+    v: ArrayLike,
     *,
     stance: Sequence[str],
     contact_model: str | None = None,
@@ -196,15 +198,15 @@ class TrajectoryTerms:
         coriolis: Whether ``tau`` contains the velocity terms.
     """
 
-    tau: np.ndarray
-    J: np.ndarray
-    acc: np.ndarray
-    contact: np.ndarray
+    tau: FloatArray
+    J: FloatArray
+    acc: FloatArray
+    contact: BoolArray
     contact_model: str
     coriolis: bool
 
 
-def stance_groups(contact: np.ndarray) -> tuple[list[tuple[int, ...]], np.ndarray]:
+def stance_groups(contact: BoolArray) -> tuple[list[tuple[int, ...]], IntArray]:
     """The distinct stance sets of N samples and each sample's set.
 
     Args:
@@ -223,10 +225,10 @@ def stance_groups(contact: np.ndarray) -> tuple[list[tuple[int, ...]], np.ndarra
 
 def compute_trajectory_terms(
     robot: Robot,
-    q: np.ndarray,
-    v: np.ndarray,
-    a: np.ndarray,
-    contact: np.ndarray,
+    q: FloatArray,
+    v: FloatArray,
+    a: FloatArray,
+    contact: BoolArray,
     *,
     contact_model: str | None = None,
     coriolis: bool = True,

@@ -160,7 +160,7 @@ class UnreachableTarget(QuadrupedDynError):
         reason: Why the target is not reached.
     """
 
-    def __init__(self, leg: str, time: float, target, reason: str):
+    def __init__(self, leg: str, time: float, target: Iterable[float], reason: str):
         self.leg = leg
         self.time = float(time)
         self.target = tuple(float(x) for x in target)

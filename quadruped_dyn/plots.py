@@ -197,7 +197,8 @@ def pyramid_tangential(wrench: ArrayLike, facets: int) -> NDArray[np.float64]:
         raise InvalidInput("wrench", f"shape {w.shape}; expected (..., 6)")
     ang = 2.0 * np.pi * np.arange(int(facets)) / int(facets)
     proj = w[..., 0, None] * np.cos(ang) + w[..., 1, None] * np.sin(ang)
-    return proj.max(axis=-1) / np.cos(np.pi / int(facets))
+    bound: NDArray[np.float64] = proj.max(axis=-1) / np.cos(np.pi / int(facets))
+    return bound
 
 
 def contact_series(trajectory: Trajectory) -> ContactSeries:
@@ -386,10 +387,11 @@ def _shade(ax: Axes, t: NDArray[np.float64], stance: NDArray[np.bool_]) -> None:
 
 def _legend(fig: Figure, curves: list[tuple[str, str, str]], infeasible: bool) -> None:
     """One legend below the panels: the curves' styles, stance shading and infeasible marks."""
+    from matplotlib.artist import Artist
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    handles: list = [Line2D([], [], ls=ls, color=c, label=text) for ls, c, text in curves]
+    handles: list[Artist] = [Line2D([], [], ls=ls, color=c, label=text) for ls, c, text in curves]
     handles.append(Patch(color=_STANCE_COLOR, label="stance"))
     if infeasible:
         handles.append(

@@ -22,12 +22,15 @@ regularized silently.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NoReturn
 
 import numpy as np
 import scipy.linalg as sla
+from numpy.typing import ArrayLike
 
 from quadruped_dyn.dynamics import DynamicsTerms
 from quadruped_dyn.exceptions import InvalidInput, SingularConfiguration
+from quadruped_dyn.typing import FloatArray
 
 __all__ = ["DEFAULT_SINGULAR_TOL", "Projection", "compute_projection"]
 
@@ -53,18 +56,18 @@ class Projection:
     """
 
     terms: DynamicsTerms
-    P: np.ndarray
-    E_p: np.ndarray
-    Q: np.ndarray
-    F: np.ndarray
-    f0: np.ndarray
-    QC: np.ndarray
+    P: FloatArray
+    E_p: FloatArray
+    Q: FloatArray
+    F: FloatArray
+    f0: FloatArray
+    QC: FloatArray
     sigma_min: float
-    _chol_A: tuple
-    _AinvEt: np.ndarray
-    _LamInv_h: np.ndarray
+    _chol_A: tuple[FloatArray, bool]
+    _AinvEt: FloatArray
+    _LamInv_h: FloatArray
 
-    def forces(self, u) -> np.ndarray:
+    def forces(self, u: ArrayLike) -> FloatArray:
         """Constraint wrench components f(u) of eq. (37), shape (m,), in ``terms.rows`` order.
 
         Args:
@@ -73,7 +76,7 @@ class Projection:
         u = _check_u(u, self.F.shape[1])
         return self.F @ u + self.f0
 
-    def accelerations(self, u) -> np.ndarray:
+    def accelerations(self, u: ArrayLike) -> FloatArray:
         """Accelerations ẍ(u) of eq. (38), shape (n,).
 
         Args:
@@ -83,23 +86,24 @@ class Projection:
         u = _check_u(u, t.C.shape[1])
         return self.P @ (t.C @ u + t.g) - self._AinvEt @ self._LamInv_h
 
-    def rhs(self, a) -> np.ndarray:
+    def rhs(self, a: ArrayLike) -> FloatArray:
         """Right-hand side ``Q (A ẍ − g)`` of eq. (3), shape (n − m,).
 
         Args:
             a: Accelerations ẍ, shape (n,).
         """
-        a = np.asarray(a, dtype=float)
-        if a.shape != (self.terms.n,):
-            raise InvalidInput("a", f"shape {a.shape}, expected ({self.terms.n},)")
-        return self.Q @ (self.terms.A @ a - self.terms.g)
+        acc = np.asarray(a, dtype=np.float64)
+        if acc.shape != (self.terms.n,):
+            raise InvalidInput("a", f"shape {acc.shape}, expected ({self.terms.n},)")
+        return self.Q @ (self.terms.A @ acc - self.terms.g)
 
-    def solve_A(self, b: np.ndarray) -> np.ndarray:
+    def solve_A(self, b: FloatArray) -> FloatArray:
         """``A⁻¹ b`` by the Cholesky factor of A."""
-        return sla.cho_solve(self._chol_A, b)
+        x: FloatArray = sla.cho_solve(self._chol_A, b)
+        return x
 
 
-def _check_u(u, k: int) -> np.ndarray:
+def _check_u(u: ArrayLike, k: int) -> FloatArray:
     u = np.asarray(u, dtype=float)
     if u.shape != (k,):
         raise InvalidInput("u", f"shape {u.shape}, expected ({k},)")
@@ -108,7 +112,7 @@ def _check_u(u, k: int) -> np.ndarray:
     return u
 
 
-def _diagnose_singular(terms: DynamicsTerms, s_rel: float, tol: float):
+def _diagnose_singular(terms: DynamicsTerms, s_rel: float, tol: float) -> NoReturn:
     """Name the stance leg whose own rows of E, on its own columns, are worst conditioned."""
     worst_leg, worst = terms.stance[0] if terms.stance else "", np.inf
     scale = np.linalg.norm(terms.E, 2) if terms.m else 1.0

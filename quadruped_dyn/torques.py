@@ -18,10 +18,12 @@ the solver's ``solve``), which :func:`solve_torques` always uses; both give the 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from quadruped_dyn.contact import ContactSettings, Violation
 from quadruped_dyn.dynamics import compute_terms, compute_trajectory_terms
@@ -37,11 +39,12 @@ from quadruped_dyn.solvers import (
     objective_weights,
 )
 from quadruped_dyn.solvers.wrench import solve_wrench_batch
+from quadruped_dyn.typing import BoolArray, FloatArray
 
 __all__ = ["SequenceSolution", "solve_sequence", "solve_torques"]
 
 
-def _wrench_by_leg(wrench: np.ndarray, legs: Sequence[str]) -> dict[str, dict[str, np.ndarray]]:
+def _wrench_by_leg(wrench: FloatArray, legs: Sequence[str]) -> dict[str, dict[str, FloatArray]]:
     """``wrench`` (N, L, 6) by leg name and component name, copies of shape (N,)."""
     return {
         leg: {c: wrench[:, j, i].copy() for i, c in enumerate(WRENCH_COMPONENTS)}
@@ -59,9 +62,9 @@ def _settings(settings: ContactSettings | None, mu: float | None) -> ContactSett
 
 def solve_torques(
     robot: Robot,
-    q,
-    v,
-    a,
+    q: ArrayLike,
+    v: ArrayLike,
+    a: ArrayLike,
     *,
     stance: Sequence[str],
     solver: str | TorqueSolver = DEFAULT_SOLVER,
@@ -124,11 +127,11 @@ class SequenceSolution:
         legs: Leg names of axis 1 of ``wrench`` (the robot's tuple).
     """
 
-    u: np.ndarray
-    wrench: np.ndarray
-    u_closest: np.ndarray
-    wrench_closest: np.ndarray
-    feasible: np.ndarray
+    u: FloatArray
+    wrench: FloatArray
+    u_closest: FloatArray
+    wrench_closest: FloatArray
+    feasible: BoolArray
     solutions: tuple[TorqueSolution, ...]
     actuated_joints: tuple[str, ...]
     legs: tuple[str, ...]
@@ -143,7 +146,7 @@ class SequenceSolution:
         """True when every sample is solved."""
         return bool(np.all(self.feasible))
 
-    def torques_by_joint(self, *, closest: bool = False) -> dict[str, np.ndarray]:
+    def torques_by_joint(self, *, closest: bool = False) -> dict[str, FloatArray]:
         """Torques [N·m] by actuated joint name, each of shape (N,) (copies).
 
         Args:
@@ -153,7 +156,7 @@ class SequenceSolution:
         u = self.u_closest if closest else self.u
         return {joint: u[:, i].copy() for i, joint in enumerate(self.actuated_joints)}
 
-    def wrench_by_leg(self, *, closest: bool = False) -> dict[str, dict[str, np.ndarray]]:
+    def wrench_by_leg(self, *, closest: bool = False) -> dict[str, dict[str, FloatArray]]:
         """Floor wrench by leg and component (fx, fy, fz [N], mx, my, mz [N·m]), each (N,).
 
         World-aligned axes at the sole centre; zeros while a leg swings; copies.
@@ -187,9 +190,9 @@ class SequenceSolution:
             f"wrenches [N, N·m], worst violation: {worst_txt})"
         )
 
-    def failures(self) -> list[dict]:
+    def failures(self) -> list[dict[str, Any]]:
         """Per infeasible sample: index, and each violated condition, leg and margin."""
-        out = []
+        out: list[dict[str, Any]] = []
         for i, sol in enumerate(self.solutions):
             if not sol.feasible:
                 out.append(
@@ -211,10 +214,10 @@ class SequenceSolution:
 
 def solve_sequence(
     robot: Robot,
-    q: np.ndarray,
-    v: np.ndarray,
-    a: np.ndarray,
-    contact: np.ndarray,
+    q: FloatArray,
+    v: FloatArray,
+    a: FloatArray,
+    contact: BoolArray,
     *,
     solver: str | TorqueSolver = DEFAULT_SOLVER,
     objective: str = "torque",
@@ -274,7 +277,7 @@ def solve_sequence(
     weights = objective_weights(robot, objective)
     legs = np.array(robot.legs)
     sols: list[TorqueSolution | None] = [None] * N
-    todo = range(N)
+    todo: Iterable[int] = range(N)
     caps = solver_obj.capabilities
     if trajectory_mode and caps.batched_wrench and N:
         tterms = compute_trajectory_terms(
@@ -291,12 +294,12 @@ def solve_sequence(
         )
         name = solver_obj.name
         joints, leg_names = robot.actuated_joints, robot.legs  # shared tuples, no copies
-        for i in np.flatnonzero(~batch.reroute):
+        for i in np.flatnonzero(~batch.reroute).tolist():
             u = batch.u[i]
             viol = batch.violations[i]
             sols[i] = TorqueSolution(
                 u=u,
-                f=batch.f[i],
+                f=cast(FloatArray, batch.f[i]),  # None only where reroute
                 wrench=batch.wrench[i],
                 status="infeasible" if viol else "solved",
                 violations=viol,
@@ -327,9 +330,11 @@ def solve_sequence(
         proj = compute_projection(terms)
         problem = build_problem(robot, proj, a[i], settings=settings, objective=objective)
         sols[i] = solver_obj.solve(problem)
-    u_all = np.array([s.u for s in sols]).reshape(N, robot.k)
-    w_all = np.array([s.wrench for s in sols]).reshape(N, len(robot.legs), 6)
-    feas = np.array([s.feasible for s in sols], dtype=bool)
+    # every sample is solved by now: by the batch (~reroute) or by the loop above (todo)
+    solved = cast(list[TorqueSolution], sols)
+    u_all = np.array([s.u for s in solved]).reshape(N, robot.k)
+    w_all = np.array([s.wrench for s in solved]).reshape(N, len(robot.legs), 6)
+    feas = np.array([s.feasible for s in solved], dtype=np.bool_)
     u_valid = u_all.copy()
     w_valid = w_all.copy()
     u_valid[~feas] = np.nan
@@ -340,7 +345,7 @@ def solve_sequence(
         u_closest=u_all,
         wrench_closest=w_all,
         feasible=feas,
-        solutions=tuple(sols),
+        solutions=tuple(solved),
         actuated_joints=robot.actuated_joints,
         legs=robot.legs,
     )

@@ -94,6 +94,19 @@ def test_not_installed_qpsolvers_solver():
         make_solver(3)
 
 
+def test_entry_capabilities_declared_or_from_the_class():
+    from quadruped_dyn.solvers import SolverEntry
+
+    def factory(**options):
+        return LagrangeSolver(**options)
+
+    declared = Capabilities(inequalities=False)
+    assert SolverEntry(factory, "a function", declared).capabilities is declared
+    assert SolverEntry(LagrangeSolver, "a class").capabilities is LagrangeSolver.capabilities
+    with pytest.raises(InvalidInput, match="not a TorqueSolver class"):
+        _ = SolverEntry(factory, "a function, nothing declared").capabilities
+
+
 def test_argparse_type(capsys):
     p = argparse.ArgumentParser(prog="x")
     p.add_argument("--solver", type=solver_argument, default="proxsuite")

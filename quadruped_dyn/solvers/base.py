@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from quadruped_dyn.contact import (
     ContactSettings,
@@ -41,6 +42,7 @@ from quadruped_dyn.contact import (
 from quadruped_dyn.exceptions import InvalidInput, SolverError
 from quadruped_dyn.projection import Projection
 from quadruped_dyn.robot import CONTACT_COMPONENTS, WRENCH_COMPONENTS, Robot
+from quadruped_dyn.typing import FloatArray
 
 __all__ = [
     "OBJECTIVES",
@@ -59,7 +61,7 @@ __all__ = [
 OBJECTIVES = ("torque", "joule")
 
 
-def objective_weights(robot: Robot, objective: str) -> np.ndarray:
+def objective_weights(robot: Robot, objective: str) -> FloatArray:
     """Per-joint weights of ``uᵀ W u``: ones (eq. 26) or ``R/(G K)²`` (eq. 21), shape (k,).
 
     Raises:
@@ -91,16 +93,16 @@ class StandardForm:
         ub: Upper torque bounds [N·m], shape (k,); ``+inf`` without limits.
     """
 
-    P: np.ndarray
-    q: np.ndarray
-    G: np.ndarray
-    h: np.ndarray
-    A: np.ndarray
-    b: np.ndarray
-    lb: np.ndarray
-    ub: np.ndarray
+    P: FloatArray
+    q: FloatArray
+    G: FloatArray
+    h: FloatArray
+    A: FloatArray
+    b: FloatArray
+    lb: FloatArray
+    ub: FloatArray
 
-    def astuple(self) -> tuple[np.ndarray, ...]:
+    def astuple(self) -> tuple[FloatArray, ...]:
         """``(P, q, G, h, A, b, lb, ub)``, the positional arguments of ``qpsolvers.solve_qp``."""
         return (self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub)
 
@@ -128,23 +130,23 @@ class TorqueProblem:
 
     robot: Robot
     projection: Projection
-    a: np.ndarray
+    a: FloatArray
     settings: ContactSettings
     objective: str
-    weights: np.ndarray
-    A_eq: np.ndarray
-    b_eq: np.ndarray
-    G: np.ndarray
-    c: np.ndarray
+    weights: FloatArray
+    A_eq: FloatArray
+    b_eq: FloatArray
+    G: FloatArray
+    c: FloatArray
     labels: tuple[tuple[str, str], ...]
-    lb: np.ndarray
-    ub: np.ndarray
+    lb: FloatArray
+    ub: FloatArray
     sole: tuple[float, float] | None
     _standard: StandardForm | None = field(default=None, init=False, repr=False)
     _standard_orthonormal: StandardForm | None = field(default=None, init=False, repr=False)
 
     @property
-    def key(self) -> tuple:
+    def key(self) -> tuple[tuple[str, ...], int, int]:
         """Problem structure (sizes): samples with the same key can share a warm-started QP."""
         return (self.projection.terms.stance, self.A_eq.shape[0], self.G.shape[0])
 
@@ -205,7 +207,7 @@ def _orthonormal_equalities(form: StandardForm) -> StandardForm:
 def build_problem(
     robot: Robot,
     projection: Projection,
-    a,
+    a: ArrayLike,
     *,
     settings: ContactSettings | None = None,
     objective: str = "torque",
@@ -286,9 +288,9 @@ class TorqueSolution:
         info: Solver details (status text, timings).
     """
 
-    u: np.ndarray
-    f: np.ndarray
-    wrench: np.ndarray
+    u: FloatArray
+    f: FloatArray
+    wrench: FloatArray
     status: str
     violations: tuple[Violation, ...]
     solver: str
@@ -298,7 +300,7 @@ class TorqueSolution:
     stance: tuple[str, ...]
     actuated_joints: tuple[str, ...]
     legs: tuple[str, ...]
-    info: dict = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
 
     @property
     def feasible(self) -> bool:
@@ -366,7 +368,7 @@ class QPResult:
         info: Backend details (at least ``"status"``: the backend's status text).
     """
 
-    x: np.ndarray | None
+    x: FloatArray | None
     iterations: int
     info: dict[str, Any]
 
@@ -386,13 +388,13 @@ class WrenchQP(ABC):
     @abstractmethod
     def solve(
         self,
-        H: np.ndarray,
-        g: np.ndarray,
-        A: np.ndarray,
-        b: np.ndarray,
-        C: np.ndarray,
-        l: np.ndarray,  # noqa: E741 - the usual name of the lower bound
-        u: np.ndarray,
+        H: FloatArray,
+        g: FloatArray,
+        A: FloatArray,
+        b: FloatArray,
+        C: FloatArray,
+        l: FloatArray,  # noqa: E741 - the usual name of the lower bound
+        u: FloatArray,
     ) -> QPResult:
         """Solve one QP.
 
@@ -429,15 +431,21 @@ class TorqueSolver(ABC):
     name: str = "?"
     #: What the solver can do (see :class:`Capabilities`).
     capabilities: Capabilities = Capabilities()
-    #: Tolerance of the fast path's KKT verification of its batched active-set solutions
-    #: (relative; see :func:`quadruped_dyn.solvers.wrench.solve_wrench_batch`).
-    kkt_tol: float = 1e-10
 
     def __init__(self, *, dynamics_tol: float = 1e-6):
         self.dynamics_tol = dynamics_tol
 
+    @property
+    def kkt_tol(self) -> float:
+        """Tolerance of the fast path's KKT verification of its batched active-set solutions.
+
+        Relative; see :func:`quadruped_dyn.solvers.wrench.solve_wrench_batch`. 1e-10 here; a
+        subclass overrides the property (ProxSuite: its ``eps_abs``).
+        """
+        return 1e-10
+
     @abstractmethod
-    def _solve_u(self, problem: TorqueProblem) -> tuple[np.ndarray, int, dict]:
+    def _solve_u(self, problem: TorqueProblem) -> tuple[FloatArray, int, dict[str, Any]]:
         """Return (u, iterations, info) for the problem."""
 
     def solve(self, problem: TorqueProblem) -> TorqueSolution:
@@ -469,10 +477,10 @@ class TorqueSolver(ABC):
 
 def finish_solution(
     problem: TorqueProblem,
-    u: np.ndarray,
+    u: FloatArray,
     solver: str,
     iterations: int,
-    info: dict,
+    info: dict[str, Any],
     dynamics_tol: float,
 ) -> TorqueSolution:
     """Wrench, violations and residual for torques ``u`` of a problem."""

@@ -37,11 +37,13 @@ from __future__ import annotations
 from abc import abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import proxsuite
 
 from quadruped_dyn.solvers.base import QPResult, TorqueProblem, TorqueSolver
+from quadruped_dyn.typing import FloatArray
 
 __all__ = [
     "ELASTIC_EPS_ABS",
@@ -79,7 +81,7 @@ class ElasticResult:
         slack: Total violation ``Σ max(s, 0)`` [N, N·m] (0 when the problem is feasible).
     """
 
-    u: np.ndarray
+    u: FloatArray
     iterations: int
     status: str
     slack: float
@@ -139,7 +141,7 @@ def diagnose_unsolved(
     dynamics_tol: float,
     eps_abs: float = ELASTIC_EPS_ABS,
     max_iter: int = ELASTIC_MAX_ITER,
-) -> tuple[np.ndarray, int, dict]:
+) -> tuple[FloatArray, int, dict[str, Any]]:
     """Torques of a problem the backend did not solve, decided as in the module docstring.
 
     Args:
@@ -159,7 +161,7 @@ def diagnose_unsolved(
     """
     form = problem.standard_form()
     info = dict(first.info)
-    u_ls, *_ = np.linalg.lstsq(form.A, form.b, rcond=None)
+    u_ls = np.asarray(np.linalg.lstsq(form.A, form.b, rcond=None)[0], dtype=np.float64)
     resid = np.max(np.abs(form.A @ u_ls - form.b), initial=0.0)
     if resid > dynamics_tol * dynamics_scale(problem):  # the test finish_solution applies
         info["qp_infeasible"] = True
@@ -190,9 +192,15 @@ class QPTorqueSolver(TorqueSolver):
     its backend does not solve is decided by :func:`diagnose_unsolved`, shared by all.
     """
 
-    #: Tolerance and iteration cap of the elastic QP of the diagnosis.
-    elastic_eps_abs: float = ELASTIC_EPS_ABS
-    elastic_max_iter: int = ELASTIC_MAX_ITER
+    @property
+    def elastic_eps_abs(self) -> float:
+        """Tolerance of the elastic QP of the diagnosis (:data:`ELASTIC_EPS_ABS` here)."""
+        return ELASTIC_EPS_ABS
+
+    @property
+    def elastic_max_iter(self) -> int:
+        """Iteration cap of the elastic QP of the diagnosis (:data:`ELASTIC_MAX_ITER` here)."""
+        return ELASTIC_MAX_ITER
 
     @abstractmethod
     def _solve_qp(self, problem: TorqueProblem) -> QPResult:
@@ -202,7 +210,7 @@ class QPTorqueSolver(TorqueSolver):
         """A second attempt after the diagnosis found the problem feasible (default: none)."""
         return None
 
-    def _solve_u(self, problem: TorqueProblem) -> tuple[np.ndarray, int, dict]:
+    def _solve_u(self, problem: TorqueProblem) -> tuple[FloatArray, int, dict[str, Any]]:
         first = self._solve_qp(problem)
         if first.solved:
             return np.asarray(first.x), first.iterations, first.info

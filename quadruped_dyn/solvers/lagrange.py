@@ -19,15 +19,18 @@ reported.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import scipy.linalg as sla
 
 from quadruped_dyn.solvers.base import Capabilities, TorqueProblem, TorqueSolver
+from quadruped_dyn.typing import FloatArray
 
 __all__ = ["LagrangeSolver", "kkt_system_27"]
 
 
-def kkt_system_27(problem: TorqueProblem) -> tuple[np.ndarray, np.ndarray]:
+def kkt_system_27(problem: TorqueProblem) -> tuple[FloatArray, FloatArray]:
     """The literal matrix and right-hand side of eq. (27) (torque objective), for checks.
 
     Returns:
@@ -47,7 +50,7 @@ class LagrangeSolver(TorqueSolver):
     name = "lagrange"
     capabilities = Capabilities(inequalities=False, batched_wrench=True, warm_start=False)
 
-    def _solve_u(self, problem: TorqueProblem) -> tuple[np.ndarray, int, dict]:
+    def _solve_u(self, problem: TorqueProblem) -> tuple[FloatArray, int, dict[str, Any]]:
         w_sqrt = np.sqrt(problem.weights)
         M = problem.A_eq / w_sqrt[None, :]
         if M.shape[0] == 0:

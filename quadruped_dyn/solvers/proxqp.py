@@ -37,6 +37,7 @@ import proxsuite
 
 from quadruped_dyn.solvers.base import Capabilities, QPResult, TorqueProblem, WrenchQP
 from quadruped_dyn.solvers.diagnosis import QPTorqueSolver
+from quadruped_dyn.typing import FloatArray
 
 __all__ = ["ProxQPSolver"]
 
@@ -45,7 +46,7 @@ _Status = proxsuite.proxqp.QPSolverOutput
 _Guess = proxsuite.proxqp.InitialGuess
 
 
-def _info(results) -> dict:
+def _info(results: Any) -> dict[str, Any]:
     """ProxSuite's status, solve time [µs] and residuals, as the solution's ``info``."""
     return {
         "status": results.info.status.name,
@@ -89,20 +90,20 @@ class ProxQPSolver(QPTorqueSolver):
         self.update_preconditioner = update_preconditioner
         if not warm_start:
             self.capabilities = replace(self.capabilities, warm_start=False)
-        self._qps: dict[tuple, Any] = {}
+        self._qps: dict[tuple[tuple[str, ...], int, int], Any] = {}
 
     @property
-    def kkt_tol(self) -> float:  # type: ignore[override]
+    def kkt_tol(self) -> float:
         """The fast path's KKT tolerance: ProxSuite's ``eps_abs``."""
         return self.eps_abs
 
     @property
-    def elastic_eps_abs(self) -> float:  # type: ignore[override]
+    def elastic_eps_abs(self) -> float:
         """The diagnosis's elastic QP uses this solver's ``eps_abs``."""
         return self.eps_abs
 
     @property
-    def elastic_max_iter(self) -> int:  # type: ignore[override]
+    def elastic_max_iter(self) -> int:
         """The diagnosis's elastic QP uses this solver's ``max_iter``."""
         return self.max_iter
 
@@ -110,7 +111,7 @@ class ProxQPSolver(QPTorqueSolver):
         """Drop the cached QP workspaces (next solves are cold)."""
         self._qps.clear()
 
-    def new_qp(self, n: int, n_eq: int, n_in: int, *, box: bool = True):
+    def new_qp(self, n: int, n_eq: int, n_in: int, *, box: bool = True) -> Any:
         """A ProxSuite dense QP of these sizes with this solver's settings.
 
         Args:
@@ -141,7 +142,7 @@ class ProxQPSolver(QPTorqueSolver):
         return _ProxWrenchQP(self, n, n_eq, n_in)
 
     @staticmethod
-    def _matrices(problem: TorqueProblem, *, orthonormal: bool = False):
+    def _matrices(problem: TorqueProblem, *, orthonormal: bool = False) -> tuple[FloatArray, ...]:
         form = problem.standard_form(orthonormal=orthonormal)
         l_in = np.full(form.G.shape[0], -1e20)
         return form.P, form.q, form.A, form.b, form.G, l_in, form.h, form.lb, form.ub
@@ -207,7 +208,16 @@ class _ProxWrenchQP(WrenchQP):
         self._sizes = (n, n_eq, n_in)
         self._qp: Any = None
 
-    def solve(self, H, g, A, b, C, l, u) -> QPResult:  # noqa: E741
+    def solve(
+        self,
+        H: FloatArray,
+        g: FloatArray,
+        A: FloatArray,
+        b: FloatArray,
+        C: FloatArray,
+        l: FloatArray,  # noqa: E741 - the usual name of the lower bound
+        u: FloatArray,
+    ) -> QPResult:
         """Solve one QP (see :meth:`WrenchQP.solve`)."""
         args = (H, g, A, b, C, l, u)
         if self._qp is None or not self._solver.warm_start:

@@ -24,13 +24,17 @@ wrench-space QPs that the batched active set does not settle are solved by the s
 from __future__ import annotations
 
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from quadruped_dyn.exceptions import InvalidInput, SolverError
 from quadruped_dyn.solvers.base import Capabilities, QPResult, TorqueProblem, WrenchQP
 from quadruped_dyn.solvers.diagnosis import QPTorqueSolver
+from quadruped_dyn.typing import FloatArray
+
+if TYPE_CHECKING:
+    import qpsolvers
 
 __all__ = ["DEFAULT_OPTIONS", "PREFIX", "QPSolversSolver", "installed_backends"]
 
@@ -70,7 +74,7 @@ def installed_backends() -> tuple[str, ...]:
     return tuple(sorted(qpsolvers.available_solvers))
 
 
-def _iterations(solution) -> int:
+def _iterations(solution: qpsolvers.Solution) -> int:
     """Iterations from a qpsolvers solution's extras (0 when the backend does not say)."""
     extras = solution.extras or {}
     it = getattr(extras.get("info"), "iter", None)
@@ -130,14 +134,14 @@ class QPSolversSolver(QPTorqueSolver):
 
     def solve_arrays(
         self,
-        P: np.ndarray,
-        q: np.ndarray,
-        G: np.ndarray,
-        h: np.ndarray,
-        A: np.ndarray,
-        b: np.ndarray,
-        lb: np.ndarray | None,
-        ub: np.ndarray | None,
+        P: FloatArray,
+        q: FloatArray,
+        G: FloatArray,
+        h: FloatArray,
+        A: FloatArray,
+        b: FloatArray,
+        lb: FloatArray | None,
+        ub: FloatArray | None,
     ) -> QPResult:
         """Solve ``min ½ xᵀPx + qᵀx  s.t.  G x ≤ h,  A x = b,  lb ≤ x ≤ ub`` by the backend.
 
@@ -166,7 +170,7 @@ class QPSolversSolver(QPTorqueSolver):
         ub_ = np.full(n, np.inf) if ub is None else ub
         fin_lb, fin_ub = np.isfinite(lb_), np.isfinite(ub_)
         if fin_lb.all() and fin_ub.all():
-            box: tuple[np.ndarray | None, np.ndarray | None] = (lb_, ub_)
+            box: tuple[FloatArray | None, FloatArray | None] = (lb_, ub_)
         else:  # only finite bounds, as rows of G (solvers differ in how they take infinities)
             eye = np.eye(n)
             G = np.vstack([G, eye[fin_ub], -eye[fin_lb]])
@@ -211,7 +215,16 @@ class _QPSolversWrenchQP(WrenchQP):
     def __init__(self, solver: QPSolversSolver):
         self._solver = solver
 
-    def solve(self, H, g, A, b, C, l, u) -> QPResult:  # noqa: E741
+    def solve(
+        self,
+        H: FloatArray,
+        g: FloatArray,
+        A: FloatArray,
+        b: FloatArray,
+        C: FloatArray,
+        l: FloatArray,  # noqa: E741 - the usual name of the lower bound
+        u: FloatArray,
+    ) -> QPResult:
         """Solve one QP (see :meth:`WrenchQP.solve`); ``±1e20`` bounds are dropped."""
         up = u < _INF
         lo = l > -_INF

@@ -46,16 +46,24 @@ class SolverEntry:
         declared: Capabilities, when the factory is not a class that declares them.
     """
 
-    factory: Callable[..., TorqueSolver]
+    factory: type[TorqueSolver] | Callable[..., TorqueSolver]
     summary: str
     declared: Capabilities | None = None
 
     @property
     def capabilities(self) -> Capabilities:
-        """The solver's capabilities (``declared``, else the factory class's own)."""
+        """The solver's capabilities (``declared``, else the factory class's own).
+
+        Raises:
+            InvalidInput: A factory that is not a solver class, without ``declared``.
+        """
         if self.declared is not None:
             return self.declared
-        return self.factory.capabilities  # type: ignore[attr-defined]
+        if isinstance(self.factory, type) and issubclass(self.factory, TorqueSolver):
+            return self.factory.capabilities
+        raise InvalidInput(
+            "declared", f"None for factory {self.factory!r}, which is not a TorqueSolver class"
+        )
 
 
 #: The default of ``solve_torques``, ``solve_sequence`` and the CLI.

@@ -37,6 +37,7 @@ the solver's ``solve``), which has the full diagnosis.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -44,6 +45,7 @@ from quadruped_dyn.contact import ContactSettings, Violation, contact_inequaliti
 from quadruped_dyn.dynamics import TrajectoryTerms, contact_rows, stance_groups
 from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot
 from quadruped_dyn.solvers.base import TorqueSolver
+from quadruped_dyn.typing import BoolArray, FloatArray, IntArray
 
 __all__ = ["ACTIVE_SET_ROUNDS", "CONSISTENCY_TOL", "WrenchBatchResult", "solve_wrench_batch"]
 
@@ -81,26 +83,26 @@ class WrenchBatchResult:
         stance: Per sample, the stance legs.
     """
 
-    u: np.ndarray
-    f: list
-    wrench: np.ndarray
-    eom_residual: np.ndarray
-    iterations: np.ndarray
-    violations: list
-    info: list
-    reroute: np.ndarray
-    stance: list
+    u: FloatArray
+    f: list[FloatArray | None]
+    wrench: FloatArray
+    eom_residual: FloatArray
+    iterations: IntArray
+    violations: list[tuple[Violation, ...]]
+    info: list[dict[str, Any]]
+    reroute: BoolArray
+    stance: list[tuple[str, ...]]
 
 
 def _violations(
     robot: Robot,
     legs_idx: tuple[int, ...],
-    wrench: np.ndarray,
-    u: np.ndarray,
+    wrench: FloatArray,
+    u: FloatArray,
     settings: ContactSettings,
     sole: tuple[float, float] | None,
     moments: bool,
-) -> tuple[list[tuple[Violation, ...]], np.ndarray]:
+) -> tuple[list[tuple[Violation, ...]], BoolArray]:
     """Contact and torque-limit violations of Ng samples of one stance set, batched.
 
     Same conditions, tolerances and order as ``contact_violations`` followed by the torque
@@ -146,17 +148,17 @@ def _violations(
 
 
 def _active_set_batch(
-    H: np.ndarray,
-    g: np.ndarray,
-    Aeq: np.ndarray,
-    beq: np.ndarray,
-    D: np.ndarray,
-    e: np.ndarray,
-    x0: np.ndarray,
+    H: FloatArray,
+    g: FloatArray,
+    Aeq: FloatArray,
+    beq: FloatArray,
+    D: FloatArray,
+    e: FloatArray,
+    x0: FloatArray,
     *,
     tol: float,
     max_rounds: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[FloatArray, BoolArray, IntArray]:
     r"""Batched primal active-set iterations with exact KKT verification.
 
     For each of B problems ``min ½ xᵀHx + gᵀx  s.t.  Aeq x = beq,  D x ≤ e`` (``e = +inf`` rows
@@ -249,10 +251,10 @@ def _active_set_batch(
 def solve_wrench_batch(
     robot: Robot,
     terms: TrajectoryTerms,
-    a: np.ndarray,
+    a: FloatArray,
     *,
     settings: ContactSettings,
-    weights: np.ndarray,
+    weights: FloatArray,
     solver: TorqueSolver,
     enforce: bool,
 ) -> WrenchBatchResult:
@@ -294,9 +296,9 @@ def solve_wrench_batch(
     wrench_all = np.full((N, L, 6), np.nan)
     eom = np.full(N, np.nan)
     iters = np.zeros(N, dtype=int)
-    f_list: list = [None] * N
-    viol_list: list = [()] * N
-    info_list: list = [{} for _ in range(N)]
+    f_list: list[FloatArray | None] = [None] * N
+    viol_list: list[tuple[Violation, ...]] = [()] * N
+    info_list: list[dict[str, Any]] = [{} for _ in range(N)]
     reroute = np.zeros(N, dtype=bool)
     groups, inverse = stance_groups(terms.contact)
     group_stance = [tuple(robot.legs[j] for j in grp) for grp in groups]
@@ -309,7 +311,6 @@ def solve_wrench_batch(
             continue
         stance = group_stance[gi]
         rows = contact_rows(stance, terms.contact_model)
-        Gf, cf, _ = contact_inequalities(rows, settings, sole) if enforce else (None, None, None)
         Ji = terms.J[idx][:, list(legs_idx)][:, :, list(comps)]  # (Ng, ls, nc, n)
         E = Ji.reshape(len(idx), m, n)
         Ea_dd = terms.acc[idx][:, list(legs_idx)][:, :, list(comps)].reshape(len(idx), m)
@@ -351,8 +352,9 @@ def solve_wrench_batch(
         f = np.where(ok[:, None], f, 0.0)
         u = tau_a - np.einsum("smk,sm->sk", Ea, f)
         n_it = np.zeros(len(idx), dtype=int)
-        infos: list[dict] = [{"path": "trajectory", "status": "closed_form"} for _ in idx]
+        infos: list[dict[str, Any]] = [{"path": "trajectory", "status": "closed_form"} for _ in idx]
         if enforce:
+            Gf, cf, _ = contact_inequalities(rows, settings, sole)
             C = np.concatenate(
                 [np.broadcast_to(Gf, (len(idx), *Gf.shape)), -Ea.transpose(0, 2, 1)], 1
             )
@@ -393,7 +395,7 @@ def solve_wrench_batch(
                 need = need[~done]
             if need.size:
                 workspace = solver.wrench_qp(m, nb, C.shape[1])
-            for s in need:
+            for s in need.tolist():
                 res = workspace.solve(H[s], g[s], EbT[s], tau_b[s], C[s], l_in[s], u_in[s])
                 if not res.solved:
                     ok[s] = False
