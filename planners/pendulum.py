@@ -179,7 +179,7 @@ def _leg_pair(support_legs: Sequence[str]) -> tuple[str, str]:
     legs = tuple(support_legs) if not isinstance(support_legs, str) else (support_legs,)
     if len(legs) != 2 or legs[0] == legs[1] or not all(isinstance(x, str) for x in legs):
         raise InvalidInput("support_legs", f"{support_legs!r}; expected two different leg names")
-    return legs  # type: ignore[return-value]
+    return legs
 
 
 def _gravity(model: pin.Model) -> float:

@@ -91,9 +91,9 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 import scipy.linalg
@@ -112,6 +112,12 @@ from quadruped_dyn.validation import real_number as _finite
 
 if TYPE_CHECKING:
     import pinocchio as pin
+
+#: A value and its first two time derivatives: scalars for a scalar time, else arrays (N,).
+_ValueAndRates = (
+    tuple[float, float, float]
+    | tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
+)
 
 __all__ = [
     "SupportLegModel",
@@ -851,9 +857,13 @@ class SupportMotion:
         r"""Coefficients :math:`b_i` of :math:`\sin\omega_i t`, shape (n,) [m]."""
         return self.coefficients[2 + N_BERNOULLI :: 2]
 
+    @overload
+    def evaluate(self, t: float) -> tuple[float, float, float]: ...
+    @overload
     def evaluate(
-        self, t: ArrayLike
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        self, t: NDArray[Any] | Sequence[float]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
+    def evaluate(self, t: ArrayLike) -> _ValueAndRates:
         """Hip height and its exact time derivatives.
 
         Args:
@@ -877,9 +887,13 @@ class SupportMotion:
             return float(h[0]), float(hd[0]), float(hdd[0])
         return h, hd, hdd
 
+    @overload
+    def hip_x(self, t: float) -> tuple[float, float, float]: ...
+    @overload
     def hip_x(
-        self, t: ArrayLike
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        self, t: NDArray[Any] | Sequence[float]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
+    def hip_x(self, t: ArrayLike) -> _ValueAndRates:
         """Prescribed hip horizontal motion relative to the pivot, ``x = -S/2 + V_G t``.
 
         Args:

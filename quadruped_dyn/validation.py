@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import SupportsFloat, SupportsIndex
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -13,15 +14,21 @@ __all__ = ["positive_array", "real_number"]
 
 
 def real_number(
-    name: str, value: object, *, minimum: float | None = None, strict: bool = False
+    name: str,
+    value: SupportsFloat | SupportsIndex | str,
+    *,
+    minimum: float | None = None,
+    strict: bool = False,
 ) -> float:
     """A finite real number, optionally ``>= minimum`` (``> minimum`` when ``strict``).
+
+    ``value`` is anything ``float()`` converts; anything else raises :class:`InvalidInput`.
 
     Raises:
         InvalidInput: Not a number, not finite, or below the bound (the message says which).
     """
     try:
-        x = float(value)  # type: ignore[arg-type]
+        x = float(value)
     except (TypeError, ValueError):
         raise InvalidInput(name, f"must be a real number, got {value!r}") from None
     if not math.isfinite(x):
