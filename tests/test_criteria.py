@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -90,6 +91,14 @@ def test_trot_calibrated_on_S0_and_predicting_other_strides(robot):
     assert trot_stability(robot, T_max_at_S0=0.7).T_max(0.06) < T6
     with pytest.raises(InvalidInput, match="T_max_at_S0"):
         trot_stability(robot, T_max_at_S0=0.0)
+
+
+def test_trot_stability_of_an_uncalibrated_pendulum_says_so(robot):
+    st = trot_stability(robot, T_max_at_S0=0.8)
+    raw = dataclasses.replace(st, pendulum=dataclasses.replace(st.pendulum, xi_limit=None))
+    for call in (lambda: raw.T_max(0.0), lambda: raw.max_stable_stride(0.5)):
+        with pytest.raises(InvalidInput, match="not calibrated"):
+            call()
 
 
 def test_gait_stability_limits(robot):

@@ -238,6 +238,8 @@ class TrotStability:
         """
         p = self.pendulum
         T = _positive("period", period)
+        if p.xi_limit is None:
+            raise InvalidInput("xi_limit", "not calibrated; call calibrate(T_max_at_S0) first")
         theta0 = p.xi_limit / math.cosh(math.sqrt(p.a) * T / 2.0)
         if T > self.T_max(0.0) * (1.0 + 1e-12):
             return -1.0
