@@ -378,7 +378,7 @@ class _LegIK:
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
-        self.rows = {leg: list(foot_task_rows(robot, leg)) for leg in robot.legs}
+        self.rows = {leg: np.array(foot_task_rows(robot, leg), dtype=np.intp) for leg in robot.legs}
         self.cols = {leg: robot.leg_v_indices(leg) for leg in robot.legs}
         self.qidx = {
             leg: np.array(
@@ -546,7 +546,8 @@ def pace_pendulum(robot: Robot, q: np.ndarray, support_legs: tuple[str, str]):
 
 
 def _pace_roll(robot: Robot, spec: WalkSpec, q_stand: np.ndarray):
-    right = tuple(robot.legs[:2])  # role order: fore-right, hind-right, fore-left, hind-left
+    # role order: fore-right, hind-right, fore-left, hind-left
+    right = (robot.legs[0], robot.legs[1])
     return pace_pendulum(robot, q_stand, right)
 
 
