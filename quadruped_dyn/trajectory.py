@@ -17,11 +17,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from quadruped_dyn.contact import Violation
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.robot import WRENCH_COMPONENTS
 from quadruped_dyn.trajectory_meta import REQUIRED_META_KEYS, TrajectoryMeta
+from quadruped_dyn.typing import BoolArray
 
 __all__ = ["META_KEYS", "TRAJECTORY_KEYS", "Trajectory", "TrajectoryMeta"]
 
@@ -76,9 +78,10 @@ class Trajectory:
         return int(self.t.shape[0])
 
     @property
-    def feasible(self) -> np.ndarray:
+    def feasible(self) -> BoolArray:
         """Per sample, whether the torques are valid (finite), shape (N,)."""
-        return np.all(np.isfinite(self.u), axis=1)
+        ok: BoolArray = np.all(np.isfinite(self.u), axis=1)
+        return ok
 
     @property
     def actuated_joints(self) -> tuple[str, ...]:
@@ -122,7 +125,7 @@ class Trajectory:
             f"worst violation: {worst_txt})"
         )
 
-    def with_torques(self, u) -> Trajectory:
+    def with_torques(self, u: ArrayLike) -> Trajectory:
         """The same trajectory driven by other torques (e.g. a solver's closest ones).
 
         Args:
