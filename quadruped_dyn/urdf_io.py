@@ -80,7 +80,9 @@ class UrdfDescription:
     motors: dict[str, MotorSpec] = field(default_factory=dict)
 
 
-def _float_attr(path: str, elem, attr: str, where: str, default: float | None = None) -> float:
+def _float_attr(
+    path: str, elem: Element, attr: str, where: str, default: float | None = None
+) -> float:
     raw = elem.get(attr)
     if raw is None:
         if default is None:
@@ -169,7 +171,7 @@ def read_urdf(path: str | Path) -> UrdfDescription:
     return UrdfDescription(path=p, xml=text, robot_name=root.get("name", p.stem), motors=motors)
 
 
-def _check_inertial(path: str, link) -> tuple[float, str]:
+def _check_inertial(path: str, link: Element) -> tuple[float, str]:
     """Check one link's inertial block; returns (mass, triangle-inequality problem or "")."""
     name = link.get("name", "?")
     inertial = link.find("inertial")
@@ -208,14 +210,14 @@ def _check_inertial(path: str, link) -> tuple[float, str]:
     return mass, ""
 
 
-def _read_motors(path: str, root) -> dict[str, MotorSpec]:
+def _read_motors(path: str, root: Element) -> dict[str, MotorSpec]:
     motors: dict[str, MotorSpec] = {}
     for tr in root.findall("transmission"):
         joint = tr.find("joint")
         actuator = tr.find("actuator")
-        if joint is None or actuator is None or joint.get("name") is None:
+        jname = None if joint is None else joint.get("name")
+        if jname is None or actuator is None:
             continue
-        jname = joint.get("name")
         where = f"transmission of joint {jname!r}"
         red = actuator.find("mechanicalReduction")
         if red is None:
