@@ -32,9 +32,11 @@ from collections.abc import Mapping, Sequence
 from dataclasses import FrozenInstanceError, dataclass
 from pathlib import Path
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from quadruped_dyn.data import (
     COLLIE2_KNEE_FORWARD,
@@ -51,6 +53,7 @@ from quadruped_dyn.exceptions import (
     UnknownJoint,
     UnknownLeg,
 )
+from quadruped_dyn.typing import FloatArray
 from quadruped_dyn.urdf_io import MotorSpec, check_mjcf, read_urdf
 
 __all__ = [
@@ -607,7 +610,7 @@ class Robot:
         )
 
     @classmethod
-    def from_robot_wrapper(cls, robot_wrapper: pin.RobotWrapper, **kwargs: object) -> Robot:
+    def from_robot_wrapper(cls, robot_wrapper: pin.RobotWrapper, **kwargs: Any) -> Robot:
         """Build a robot from a ``pin.RobotWrapper``: its model and its geometry models.
 
         Args:
@@ -631,7 +634,7 @@ class Robot:
                 "geometry_models", "taken from the RobotWrapper; use Robot.from_model to pass them"
             )
         geometry = (robot_wrapper.collision_model, robot_wrapper.visual_model)
-        return cls.from_model(robot_wrapper.model, geometry_models=geometry, **kwargs)  # type: ignore[arg-type]
+        return cls.from_model(robot_wrapper.model, geometry_models=geometry, **kwargs)
 
     @classmethod
     def from_mjcf(
@@ -823,12 +826,12 @@ class Robot:
     @property
     def nq(self) -> int:
         """Configuration size."""
-        return self.model.nq
+        return int(self.model.nq)
 
     @property
     def nv(self) -> int:
         """Velocity size n (the paper's n = 25 for Collie-2 with the paper base)."""
-        return self.model.nv
+        return int(self.model.nv)
 
     @property
     def k(self) -> int:
@@ -885,7 +888,7 @@ class Robot:
         """
         if not self.model.existJointName(name):
             raise UnknownJoint(name, list(self.model.names)[1:])
-        return self.model.getJointId(name)
+        return int(self.model.getJointId(name))
 
     def frame_id(self, name: str) -> int:
         """Pinocchio frame id of a frame name.
@@ -895,13 +898,16 @@ class Robot:
         """
         if not self.model.existFrame(name):
             raise UnknownFrame(name, [f.name for f in self.model.frames])
-        return self.model.getFrameId(name)
+        return int(self.model.getFrameId(name))
 
-    def neutral(self) -> np.ndarray:
+    def neutral(self) -> FloatArray:
         """Pinocchio's neutral configuration, shape (nq,)."""
-        return pin.neutral(self.model)
+        q: FloatArray = pin.neutral(self.model)
+        return q
 
-    def check_state(self, q, v=None, a=None) -> tuple[np.ndarray, ...]:
+    def check_state(
+        self, q: ArrayLike, v: ArrayLike | None = None, a: ArrayLike | None = None
+    ) -> tuple[FloatArray, ...]:
         """Validate state arrays: float, finite, shapes (nq,), (nv,), (nv,).
 
         Returns:
@@ -917,7 +923,7 @@ class Robot:
             out.append(_vector("a", a, self.nv))
         return tuple(out)
 
-    def foot_placements(self, q) -> list[pin.SE3]:
+    def foot_placements(self, q: ArrayLike) -> list[pin.SE3]:
         """World placements of the foot frames at ``q`` (leg order)."""
         (q,) = self.check_state(q)
         data = self.model.createData()
@@ -931,7 +937,7 @@ class Robot:
         )
 
 
-def _vector(name: str, x, n: int) -> np.ndarray:
+def _vector(name: str, x: ArrayLike, n: int) -> FloatArray:
     try:
         arr = np.asarray(x)
     except Exception as exc:  # noqa: BLE001 - anything numpy cannot read
