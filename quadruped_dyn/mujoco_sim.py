@@ -35,6 +35,8 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field, replace
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -43,6 +45,10 @@ from quadruped_dyn.replay import PlannedMotion, TrackingErrors, extend_trajector
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import MujocoSimulationMeta
+from quadruped_dyn.typing import FloatArray
+
+if TYPE_CHECKING:
+    import mujoco
 
 __all__ = [
     "MUJOCO_BASES",
@@ -78,7 +84,7 @@ class MujocoModel:
         mu: Sliding friction coefficient of the soles on the floor.
     """
 
-    model: object
+    model: mujoco.MjModel
     base: str
     joint_qpos: np.ndarray
     joint_dof: np.ndarray
@@ -88,14 +94,15 @@ class MujocoModel:
     mu: float
 
 
-def _import_mujoco():
+def _import_mujoco() -> ModuleType:
     try:
         import mujoco
     except ImportError:
         raise InvalidInput(
             "engine", "MuJoCo is not installed (pip install 'mujoco>=4.0,<5')"
         ) from None
-    return mujoco
+    module: ModuleType = mujoco  # MuJoCo ships no type information: the import is Any
+    return module
 
 
 def build_mujoco_model(
@@ -388,7 +395,9 @@ class _StateMap:
             qvel[3:6] = R.T @ w_world
         return qpos, qvel
 
-    def to_pinocchio(self, qpos: np.ndarray, qvel: np.ndarray):
+    def to_pinocchio(
+        self, qpos: np.ndarray, qvel: np.ndarray
+    ) -> tuple[FloatArray, FloatArray, float]:
         """(q, v, yaw) in the paper-base coordinates; yaw 0 unless the base is free."""
         r, mj = self.robot, self.mj
         q, v = np.zeros(r.nq), np.zeros(r.nv)
@@ -492,7 +501,7 @@ def simulate_mujoco(
     sq_pd = sq_ff = 0.0
     sat = 0
     joule = 0.0
-    anchor = [None] * L
+    anchor: list[FloatArray | None] = [None] * L
     slips: list[float] = []
     cur_slip = np.zeros(L)
     stance_steps = off_steps = 0
@@ -588,7 +597,7 @@ def simulate_mujoco(
     for j in range(L):
         if prev_flags[j]:
             slips.append(cur_slip[j])
-    steps_done = (int(round(t_fail / timestep)) if fell else n_steps) or 1
+    steps_done = (int(round(t_fail / timestep)) if t_fail is not None else n_steps) or 1
     walked_time = steps_done * timestep
     survived = int(np.floor(walked_time / T + 1e-9)) if fell else int(cycles)
     idx = np.array(rec_i, dtype=int)
