@@ -51,12 +51,14 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
-from quadruped_dyn.dynamics import compute_terms
+from quadruped_dyn.dynamics import DynamicsTerms, compute_terms
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import PinocchioReplayMeta
+from quadruped_dyn.typing import FloatArray
 
 __all__ = [
     "REPLAY_METHODS",
@@ -220,6 +222,7 @@ class PlannedMotion:
     end: float
     phases: tuple[ContactPhase, ...]
     u: np.ndarray = field(repr=False)
+    _starts: FloatArray = field(init=False, repr=False)  # phase start times, set when built
 
     @classmethod
     def from_trajectory(
@@ -275,7 +278,7 @@ class PlannedMotion:
     def phase_at(self, t: float) -> int:
         """Index of the phase that holds time ``t`` (a boundary belongs to the later phase)."""
         starts = self._starts
-        return int(max(np.searchsorted(starts, t + _SNAP * self.spacing, side="right") - 1, 0))
+        return max(int(np.searchsorted(starts, t + _SNAP * self.spacing, side="right")) - 1, 0)
 
     def torque(self, t: float, phase: int) -> np.ndarray:
         """Torque [N·m], shape (k,), at time ``t`` within contact phase ``phase``.
@@ -288,7 +291,8 @@ class PlannedMotion:
         x = (t - ts[0]) / self.spacing
         j = int(round(x))
         if abs(x - j) < _SNAP and p.first <= j <= p.last:
-            return self.u[j]
+            sample: FloatArray = self.u[j]
+            return sample
         n = p.last - p.first + 1
         width = min(4, n)
         lo = int(np.clip(int(np.floor(x)) - (width // 2 - 1), p.first, p.last - width + 1))
@@ -369,7 +373,7 @@ class TrackingErrors:
         return dict(vars(self))
 
 
-def _stats(x: np.ndarray) -> tuple[float, float]:
+def _stats(x: ArrayLike) -> tuple[float, float]:
     x = np.asarray(x, dtype=float)
     if x.size == 0:
         return 0.0, 0.0
@@ -505,13 +509,15 @@ class _Dynamics:
         self.contact_model = contact_model
         self.evaluations = 0
 
-    def constraint(self, q, v, stance):
+    def constraint(self, q: FloatArray, v: FloatArray, stance: tuple[str, ...]) -> DynamicsTerms:
         terms = compute_terms(
             self.robot, q, v, stance=stance, contact_model=self.contact_model, coriolis=True
         )
         return terms
 
-    def accel(self, q, v, u, stance) -> tuple[np.ndarray, np.ndarray, tuple]:
+    def accel(
+        self, q: FloatArray, v: FloatArray, u: FloatArray, stance: tuple[str, ...]
+    ) -> tuple[FloatArray, FloatArray, tuple[tuple[str, int], ...]]:
         self.evaluations += 1
         terms = self.constraint(q, v, stance)
         tau = self.robot.C @ u
@@ -521,7 +527,9 @@ class _Dynamics:
         a = pin.forwardDynamics(self.model, self.data, q, v, tau, terms.E, terms.h)
         return np.array(a), np.array(self.data.lambda_c), terms.rows
 
-    def impact(self, q, v, stance) -> tuple[np.ndarray, float]:
+    def impact(
+        self, q: FloatArray, v: FloatArray, stance: tuple[str, ...]
+    ) -> tuple[FloatArray, float]:
         if not stance:
             return v, 0.0
         terms = self.constraint(q, v, stance)
@@ -529,7 +537,7 @@ class _Dynamics:
         return np.array(v_after), float(np.max(np.abs(self.data.impulse_c)))
 
 
-def _wrench(robot: Robot, rows, f) -> np.ndarray:
+def _wrench(robot: Robot, rows: Sequence[tuple[str, int]], f: FloatArray) -> FloatArray:
     w = np.zeros((len(robot.legs), 6))
     for (leg, comp), val in zip(rows, f, strict=True):
         w[robot.leg_index(leg), comp] = val
@@ -598,7 +606,15 @@ def replay(
     held: tuple[str, ...] = ()
     impulse_max = 0.0
 
-    def record(t, q, v, a, u, w, flags):
+    def record(
+        t: float,
+        q: FloatArray,
+        v: FloatArray,
+        a: FloatArray,
+        u: FloatArray,
+        w: FloatArray,
+        flags: tuple[bool, ...],
+    ) -> None:
         T.append(t)
         Q.append(q.copy())
         V.append(v.copy())
