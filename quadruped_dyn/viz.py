@@ -44,6 +44,7 @@ import tempfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import SupportsFloat, SupportsIndex
 
 import meshcat
 import meshcat.animation as mc_anim
@@ -58,6 +59,7 @@ from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.registry import robot_for_trajectory
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
+from quadruped_dyn.typing import FloatArray
 
 __all__ = [
     "ALERT_COLOR",
@@ -149,9 +151,9 @@ def local_viewer() -> Iterator[meshcat.Visualizer]:
 
 def set_camera(
     viewer: meshcat.Visualizer,
-    target,
+    target: ArrayLike,
     *,
-    offset=(0.0, -1.2, 0.45),
+    offset: ArrayLike = (0.0, -1.2, 0.45),
 ) -> None:
     """Point meshcat's default camera at a target from an offset.
 
@@ -253,12 +255,14 @@ def _write_atomic(path: Path, text: str, name: str) -> None:
 
 
 # ---------------------------------------------------------------------------------------- robot
-class _PathMeshcatVisualizer(MeshcatVisualizer):
+class _PathMeshcatVisualizer(MeshcatVisualizer):  # type: ignore[misc]  # pinocchio: untyped
     """Pinocchio's meshcat visualizer, loading each geometry at a path that RobotVisual chooses."""
 
     node_paths: dict[str, str]
 
-    def getViewerNodeName(self, geometry_object, geometry_type):  # noqa: D102 - pinocchio's API
+    def getViewerNodeName(  # noqa: D102 - pinocchio's API
+        self, geometry_object: pin.GeometryObject, geometry_type: pin.GeometryType
+    ) -> str:
         return self.node_paths[geometry_object.name]
 
 
@@ -311,7 +315,7 @@ class RobotVisual:
         self.data = model.createData()
         self.display(robot.neutral())
 
-    def joint_placements(self, q) -> np.ndarray:
+    def joint_placements(self, q: ArrayLike) -> np.ndarray:
         """World placements of the geometry-carrying joints, shape (len(joint_ids), 4, 4).
 
         Args:
@@ -321,7 +325,7 @@ class RobotVisual:
         pin.forwardKinematics(self.robot.model, self.data, q)
         return np.array([self.data.oMi[j].homogeneous for j in self.joint_ids])
 
-    def display(self, q, *, alert: bool = False) -> None:
+    def display(self, q: ArrayLike, *, alert: bool = False) -> None:
         """Place the robot at a configuration (outside an animation).
 
         Args:
@@ -367,7 +371,7 @@ def friction_cone_half_angle(mu: float) -> float:
     return float(np.arctan(mu))
 
 
-def margin_level(wrench, mu: float) -> np.ndarray:
+def margin_level(wrench: ArrayLike, mu: float) -> np.ndarray:
     r"""Colour level of contact forces by their relative margin to the friction cone.
 
     The relative margin is ``(μ fz − sqrt(fx² + fy²)) / (μ fz)``: 1 for a vertical push, 0 on the
@@ -396,7 +400,7 @@ def margin_level(wrench, mu: float) -> np.ndarray:
     return np.where(finite, level, -1)
 
 
-def support_edges(points) -> tuple[tuple[int, int], ...]:
+def support_edges(points: ArrayLike) -> tuple[tuple[int, int], ...]:
     """Edges of the support polygon: the convex hull of the stance feet on the floor.
 
     Args:
@@ -424,10 +428,12 @@ def support_edges(points) -> tuple[tuple[int, int], ...]:
     order = sorted(range(n), key=lambda i: (p[i, 0], p[i, 1]))
     scale = max(float(np.ptp(p[:, 0])), float(np.ptp(p[:, 1])), 1e-300)
 
-    def cross(o, a, b):
-        return (p[a, 0] - p[o, 0]) * (p[b, 1] - p[o, 1]) - (p[a, 1] - p[o, 1]) * (p[b, 0] - p[o, 0])
+    def cross(o: int, a: int, b: int) -> float:
+        return float(
+            (p[a, 0] - p[o, 0]) * (p[b, 1] - p[o, 1]) - (p[a, 1] - p[o, 1]) * (p[b, 0] - p[o, 0])
+        )
 
-    def chain(idx):
+    def chain(idx: Sequence[int]) -> list[int]:
         out: list[int] = []
         for i in idx:
             while len(out) >= 2 and cross(out[-2], out[-1], i) <= 1e-12 * scale**2:
@@ -438,12 +444,13 @@ def support_edges(points) -> tuple[tuple[int, int], ...]:
     lower, upper = chain(order), chain(order[::-1])
     hull = lower[:-1] + upper[:-1]
     if len(hull) == 2:
-        return (tuple(sorted(hull)),)
-    edges = {tuple(sorted((hull[i], hull[(i + 1) % len(hull)]))) for i in range(len(hull))}
+        a, b = sorted(hull)
+        return ((a, b),)
+    edges = {(min(a, b), max(a, b)) for a, b in zip(hull, hull[1:] + hull[:1], strict=True)}
     return tuple(sorted(edges))
 
 
-def _positive(name: str, x) -> float:
+def _positive(name: str, x: SupportsFloat | SupportsIndex | str) -> float:
     try:
         x = float(x)
     except (TypeError, ValueError):
@@ -453,7 +460,7 @@ def _positive(name: str, x) -> float:
     return x
 
 
-def _finite_vector(name: str, x, n: int) -> np.ndarray:
+def _finite_vector(name: str, x: ArrayLike, n: int) -> FloatArray:
     arr = np.asarray(x, dtype=float)
     if arr.shape != (n,) or not np.all(np.isfinite(arr)):
         raise InvalidInput(name, f"{x!r}; need {n} finite numbers")
@@ -512,12 +519,14 @@ class _Recorder:
     played), in the live viewer and in the standalone page.
     """
 
-    def __init__(self, viewer: meshcat.Visualizer, animation: mc_anim.Animation, frames):
+    def __init__(
+        self, viewer: meshcat.Visualizer, animation: mc_anim.Animation, frames: FloatArray
+    ):
         self.viewer = viewer
         self.animation = animation
         self.frames = frames
 
-    def _frame(self, i: int, path: str):
+    def _frame(self, i: int, path: str) -> meshcat.Visualizer:
         return self.animation.at_frame(self.viewer, float(self.frames[i]))[path]
 
     def transform(self, i: int, path: str, T: np.ndarray) -> None:
@@ -525,13 +534,13 @@ class _Recorder:
         if i == 0:
             self.viewer[path].set_transform(T)
 
-    def prop(self, i: int, path: str, name: str, jstype: str, value) -> None:
+    def prop(self, i: int, path: str, name: str, jstype: str, value: object) -> None:
         self._frame(i, path).set_property(name, jstype, value)
         if i == 0:
             self.viewer[path].set_property(name, value)
 
 
-def _step_keys(values: Sequence) -> list[tuple[int, object]]:
+def _step_keys(values: Sequence[object]) -> list[tuple[int, object]]:
     """Keyframes of a piecewise-constant track: the first sample, every change and the last.
 
     The last key makes every clip as long as the walk: meshcat loops each clip over its own
@@ -554,7 +563,7 @@ def animate_trajectory(
     mu: float | None = None,
     force_scale: float = 0.004,
     cone_height: float = 0.06,
-    highlight=None,
+    highlight: ArrayLike | None = None,
     forces: bool = True,
     cones: bool = True,
     support: bool = True,
@@ -880,14 +889,14 @@ class CameraView:
             coordinates (−1 … 1 across the view), that the points fill.
     """
 
-    target: np.ndarray
-    offset: np.ndarray
+    target: FloatArray
+    offset: FloatArray
     fov: float
     aspect: float
     window: tuple[float, float, float, float]
 
     @property
-    def position(self) -> np.ndarray:
+    def position(self) -> FloatArray:
         """Camera position [m], shape (3,), world frame."""
         return self.target + self.offset
 
