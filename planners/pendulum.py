@@ -71,6 +71,7 @@ from typing import Literal
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
 from quadruped_dyn.exceptions import InvalidInput, UnknownFrame, UnknownLeg
@@ -119,7 +120,7 @@ def _finite(name: str, value: float) -> float:
     return x
 
 
-def _times(name: str, t) -> np.ndarray:
+def _times(name: str, t: ArrayLike) -> np.ndarray:
     arr = np.asarray(t, dtype=float)
     if arr.ndim > 1 or not np.all(np.isfinite(arr)):
         raise InvalidInput(name, f"must be a finite scalar or 1-D array, got shape {arr.shape}")
@@ -135,7 +136,7 @@ def _readonly(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
     return tuple(out)
 
 
-def _as_model(model) -> pin.Model:
+def _as_model(model: pin.Model | object) -> pin.Model:
     """A ``pin.Model``, or the ``.model`` of a robot object."""
     inner = model if isinstance(model, pin.Model) else getattr(model, "model", None)
     if not isinstance(inner, pin.Model):
@@ -145,7 +146,7 @@ def _as_model(model) -> pin.Model:
     return inner
 
 
-def _configuration(model: pin.Model, q) -> np.ndarray:
+def _configuration(model: pin.Model, q: ArrayLike | None) -> np.ndarray:
     if q is None:
         return pin.neutral(model)
     arr = np.asarray(q, dtype=float)
@@ -450,7 +451,9 @@ class PacePendulum:
             brentq(lambda T: self._xi1_max(T) - xi_limit, 0.0, upper, xtol=1e-15, rtol=1e-15)
         )
 
-    def trajectory(self, T: float, t=None, *, samples: int = 101) -> RollTrajectory:
+    def trajectory(
+        self, T: float, t: ArrayLike | None = None, *, samples: int = 101
+    ) -> RollTrajectory:
         r"""The steady support-leg motion over one support phase, :math:`0 \le t \le T_0`.
 
         :math:`\xi_1(t) = (b/a)(1 - \cosh\sqrt a(t - T_0/2)/\cosh(\sqrt a T_0/2))`, the exact
@@ -484,7 +487,7 @@ class PacePendulum:
         xi1_dot = -scale * w * np.sinh(w * s)
         return RollTrajectory(*_readonly(t, xi1, xi1_dot, self.a * xi1 - self.b))
 
-    def response(self, t, *, xi1_0: float, xi1_dot_0: float) -> RollTrajectory:
+    def response(self, t: ArrayLike, *, xi1_0: float, xi1_dot_0: float) -> RollTrajectory:
         r"""Exact solution of eq. (8) from any initial state.
 
         :math:`\xi_1(t) = b/a + (\xi_1(0) - b/a)\cosh\sqrt a t
@@ -556,7 +559,7 @@ class PacePendulum:
         return line_a, line_b
 
     @staticmethod
-    def xi2(t, *, T: float, xi2_max: float = 0.0) -> np.ndarray:
+    def xi2(t: ArrayLike, *, T: float, xi2_max: float = 0.0) -> np.ndarray:
         r"""Body angle of eq. (42): :math:`\xi_2 = \xi_{2max}\sin^2(\pi t/T_0) + 3\pi/2` [rad].
 
         The paper sets :math:`\xi_{2max} = 0` for eq. (44); eq. (43) bounds it by 0.1 rad.
@@ -577,14 +580,16 @@ class PacePendulum:
         return amp * np.sin(np.pi * t / T0) ** 2 + 1.5 * np.pi
 
 
-def _eq45(m1, p1, l1, J1, m2, p2, g) -> tuple[float, float, float]:
+def _eq45(
+    m1: float, p1: float, l1: float, J1: float, m2: float, p2: float, g: float
+) -> tuple[float, float, float]:
     J = J1 + m1 * p1**2 + m2 * l1**2
     return J, (m1 * p1 + m2 * l1) * g / J, m2 * p2 * g / J
 
 
 def pace_pendulum_parameters(
-    model,
-    q=None,
+    model: pin.Model | object,
+    q: ArrayLike | None = None,
     support_legs: Sequence[str] = ("FR", "HR"),
     *,
     data: pin.Data | None = None,
@@ -777,8 +782,8 @@ class TrotPendulum:
 
 
 def trot_pendulum_parameters(
-    model,
-    q=None,
+    model: pin.Model | object,
+    q: ArrayLike | None = None,
     support_legs: Sequence[str] = ("FR", "HL"),
     *,
     sole: tuple[float, float],
@@ -848,9 +853,9 @@ def trot_pendulum_parameters(
 
 
 def swing_leg_inertia(
-    model,
+    model: pin.Model | object,
     leg: str,
-    q=None,
+    q: ArrayLike | None = None,
     *,
     data: pin.Data | None = None,
     hip_pitch_joint: str = "{leg}_hip_pitch",

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from planners.pendulum import swing_leg_inertia
 from planners.swing import MaxSpeedAnalysis, max_speed_analysis
 from quadruped_dyn.exceptions import InvalidInput, QuadrupedDynError, UnknownLeg
+from quadruped_dyn.robot import Robot
 
 __all__ = [
     "MaxStrideResult",
@@ -50,7 +51,7 @@ __all__ = [
 ]
 
 
-def _leg(robot, leg: str | None) -> str:
+def _leg(robot: Robot, leg: str | None) -> str:
     if leg is None:
         return robot.legs[0]
     if leg not in robot.legs:
@@ -58,7 +59,7 @@ def _leg(robot, leg: str | None) -> str:
     return leg
 
 
-def hip_pitch_joint(robot, leg: str | None = None) -> str:
+def hip_pitch_joint(robot: Robot, leg: str | None = None) -> str:
     """Name of a leg's hip pitch joint: its second joint, ``robot.leg_joints[leg][1]``.
 
     Args:
@@ -79,7 +80,7 @@ def hip_pitch_joint(robot, leg: str | None = None) -> str:
     return name
 
 
-def leg_length(robot, leg: str | None = None) -> float:
+def leg_length(robot: Robot, leg: str | None = None) -> float:
     r"""Length :math:`l` of a leg: its maximal sagittal reach from the hip pitch axis [m].
 
     :func:`planners.wholebody.leg_length`: the leg stretched straight in the plane normal to the
@@ -102,7 +103,7 @@ def leg_length(robot, leg: str | None = None) -> float:
     return float(reach(robot, leg))
 
 
-def swing_torque_limit(robot, leg: str | None = None) -> float:
+def swing_torque_limit(robot: Robot, leg: str | None = None) -> float:
     """:math:`U_{limit}`: torque limit of the hip pitch joint that swings the leg [N·m].
 
     Args:
@@ -134,7 +135,7 @@ class RobotSpeedParameters:
     leg: str
 
 
-def robot_speed_parameters(robot, leg: str | None = None) -> RobotSpeedParameters:
+def robot_speed_parameters(robot: Robot, leg: str | None = None) -> RobotSpeedParameters:
     """J, l and U_limit of a robot's leg, from Pinocchio and the URDF limits.
 
     J at the neutral configuration (the paper's straight leg), about the hip pitch joint
@@ -157,7 +158,7 @@ def robot_speed_parameters(robot, leg: str | None = None) -> RobotSpeedParameter
     )
 
 
-def analytic_max_speed(robot, *, T_max: float, leg: str | None = None) -> MaxSpeedAnalysis:
+def analytic_max_speed(robot: Robot, *, T_max: float, leg: str | None = None) -> MaxSpeedAnalysis:
     r"""Sec. 5 for a robot: :math:`S_{max}`, :math:`V_{Gmax}`, type, eq. (18) period.
 
     Args:
