@@ -38,10 +38,13 @@ which condition on which leg fails by how much.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from planners.gaits import Gait, make_gait, walking_speed
 from planners.swing import SwingTrajectory
@@ -52,6 +55,9 @@ from quadruped_dyn.solvers import TorqueSolver
 from quadruped_dyn.torques import SequenceSolution, solve_sequence
 from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import SampleViolation, TrajectoryMeta
+
+if TYPE_CHECKING:
+    from planners.pendulum import PacePendulum
 
 __all__ = [
     "ROLL_MODES",
@@ -506,7 +512,7 @@ def standing_configuration(robot: Robot, *, height: float | None = None) -> np.n
 
 
 # ---------------------------------------------------------------------------------- planning
-def pace_pendulum(robot: Robot, q: np.ndarray, support_legs: tuple[str, str]):
+def pace_pendulum(robot: Robot, q: ArrayLike, support_legs: tuple[str, str]) -> PacePendulum:
     r"""The App. B pace roll pendulum of any robot (eq. 8, 44, 45).
 
     :func:`planners.pendulum.pace_pendulum_parameters` with each leg's first joint as its hip
@@ -760,7 +766,9 @@ def _sample_kinematics(robot, ik, p, pd, pdd, feet, feet_v, feet_a, t, guess):
     return qi, vi, ai
 
 
-def line_moment(robot: Robot, q, v, a, stance) -> float:
+def line_moment(
+    robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, stance: Sequence[str]
+) -> float:
     r"""Moment about the line through two point contacts that the motion demands [N·m].
 
     With two point feet the whole robot, joints locked, can still turn about the line through
