@@ -58,6 +58,7 @@ from planners.pendulum import (
     trot_pendulum_parameters,
 )
 from quadruped_dyn.exceptions import InvalidInput, UnknownGait
+from quadruped_dyn.robot import Robot
 
 __all__ = [
     "TROT_CAP_RULE_POINT_FEET",
@@ -154,11 +155,11 @@ class PaceStability:
 
 
 def pace_stability(
-    robot,
+    robot: Robot,
     *,
     xi_limit: float = PACE_XI1_LIMIT_PAPER,
     support_legs: tuple[str, str] | None = None,
-    q=None,
+    q: ArrayLike | None = None,
     beyond_saddle: str = "raise",
 ) -> PaceStability:
     r"""The maximum period of pace from the robot's roll pendulum (eq. 10 and exact).
@@ -248,7 +249,7 @@ class TrotStability:
 
 
 def trot_stability(
-    robot,
+    robot: Robot,
     *,
     T_max_at_S0: float = TROT_T_MAX_S0_PAPER,
     support_legs: tuple[str, str] | None = None,
@@ -359,7 +360,7 @@ class GaitStability:
 
 
 def gait_stability(
-    robot,
+    robot: Robot,
     *,
     xi_limit: float = PACE_XI1_LIMIT_PAPER,
     trot_T_max_at_S0: float = TROT_T_MAX_S0_PAPER,
