@@ -162,7 +162,7 @@ class UnreachableTarget(QuadrupedDynError):
         reason: Why the target is not reached.
     """
 
-    def __init__(self, leg: str, time: float, target, reason: str):
+    def __init__(self, leg: str, time: float, target: Iterable[float], reason: str):
         self.leg = leg
         self.time = float(time)
         self.target = tuple(float(x) for x in target)
@@ -211,7 +211,9 @@ class WriteFailed(QuadrupedDynError):
         reason: The operating system's reason.
     """
 
-    def __init__(self, path, reason: str, kept: str = "an existing file is unchanged"):
+    def __init__(
+        self, path: object, reason: str, kept: str = "an existing file is unchanged"
+    ) -> None:
         self.path = str(path)
         self.reason = reason
         super().__init__(f"cannot write {self.path}: {reason} ({kept})")

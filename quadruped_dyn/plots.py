@@ -74,6 +74,8 @@ __all__ = [
 
 #: Resolution of the saved PNGs [dots per inch].
 DPI = 100
+#: PNG metadata: none, so the same data give the same bytes.
+NO_METADATA: dict[str, str | None] = {"Software": None}
 _STANCE_COLOR = "0.88"
 _BOUND_COLOR = "tab:red"
 _INFEASIBLE_COLOR = "red"
@@ -198,7 +200,8 @@ def pyramid_tangential(wrench: ArrayLike, facets: int) -> NDArray[np.float64]:
         raise InvalidInput("wrench", f"shape {w.shape}; expected (..., 6)")
     ang = 2.0 * np.pi * np.arange(int(facets)) / int(facets)
     proj = w[..., 0, None] * np.cos(ang) + w[..., 1, None] * np.sin(ang)
-    return proj.max(axis=-1) / np.cos(np.pi / int(facets))
+    bound: NDArray[np.float64] = proj.max(axis=-1) / np.cos(np.pi / int(facets))
+    return bound
 
 
 def contact_series(trajectory: Trajectory) -> ContactSeries:
@@ -387,10 +390,11 @@ def _shade(ax: Axes, t: NDArray[np.float64], stance: NDArray[np.bool_]) -> None:
 
 def _legend(fig: Figure, curves: list[tuple[str, str, str]], infeasible: bool) -> None:
     """One legend below the panels: the curves' styles, stance shading and infeasible marks."""
+    from matplotlib.artist import Artist
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    handles: list = [Line2D([], [], ls=ls, color=c, label=text) for ls, c, text in curves]
+    handles: list[Artist] = [Line2D([], [], ls=ls, color=c, label=text) for ls, c, text in curves]
     handles.append(Patch(color=_STANCE_COLOR, label="stance"))
     if infeasible:
         handles.append(
@@ -584,8 +588,7 @@ def contact_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
 
 def _save(fig: Figure, path: Path) -> Path:
     """Write the figure as PNG atomically (a full disk leaves no half-written file)."""
-    png = {"format": "png", "dpi": DPI, "metadata": {"Software": None}}
-    atomic_write(path, lambda fh: fig.savefig(fh, **png))
+    atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=DPI, metadata=NO_METADATA))
     return path
 
 

@@ -91,12 +91,14 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from quadruped_dyn.dynamics import DynamicsTerms, compute_terms
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import PinocchioReplayMeta
+from quadruped_dyn.typing import FloatArray
 
 __all__ = [
     "DEFAULT_BOUND",
@@ -272,6 +274,7 @@ class PlannedMotion:
     end: float
     phases: tuple[ContactPhase, ...]
     u: np.ndarray = field(repr=False)
+    _starts: FloatArray = field(init=False, repr=False)  # phase start times, set when built
 
     @classmethod
     def from_trajectory(
@@ -327,7 +330,7 @@ class PlannedMotion:
     def phase_at(self, t: float) -> int:
         """Index of the phase that holds time ``t`` (a boundary belongs to the later phase)."""
         starts = self._starts
-        return int(max(np.searchsorted(starts, t + _SNAP * self.spacing, side="right") - 1, 0))
+        return max(int(np.searchsorted(starts, t + _SNAP * self.spacing, side="right")) - 1, 0)
 
     def torque(self, t: float, phase: int) -> np.ndarray:
         """Torque [N·m], shape (k,), at time ``t`` within contact phase ``phase``.
@@ -340,7 +343,8 @@ class PlannedMotion:
         x = (t - ts[0]) / self.spacing
         j = int(round(x))
         if abs(x - j) < _SNAP and p.first <= j <= p.last:
-            return self.u[j]
+            sample: FloatArray = self.u[j]
+            return sample
         n = p.last - p.first + 1
         width = min(4, n)
         lo = int(np.clip(int(np.floor(x)) - (width // 2 - 1), p.first, p.last - width + 1))
@@ -421,7 +425,7 @@ class TrackingErrors:
         return dict(vars(self))
 
 
-def _stats(x: np.ndarray) -> tuple[float, float]:
+def _stats(x: ArrayLike) -> tuple[float, float]:
     x = np.asarray(x, dtype=float)
     if x.size == 0:
         return 0.0, 0.0
@@ -719,7 +723,7 @@ class _Dynamics:
         self.contact_model = contact_model
         self.evaluations = 0
 
-    def constraint(self, q: np.ndarray, v: np.ndarray, stance: tuple[str, ...]) -> DynamicsTerms:
+    def constraint(self, q: FloatArray, v: FloatArray, stance: tuple[str, ...]) -> DynamicsTerms:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise _Stop("the state became non-finite")
         return compute_terms(
@@ -727,8 +731,8 @@ class _Dynamics:
         )
 
     def accel(
-        self, q: np.ndarray, v: np.ndarray, u: np.ndarray, stance: tuple[str, ...]
-    ) -> tuple[np.ndarray, np.ndarray, tuple]:
+        self, q: FloatArray, v: FloatArray, u: FloatArray, stance: tuple[str, ...]
+    ) -> tuple[FloatArray, FloatArray, tuple[tuple[str, int], ...]]:
         self.evaluations += 1
         terms = self.constraint(q, v, stance)
         tau = self.robot.C @ u
@@ -743,8 +747,8 @@ class _Dynamics:
         return a, f, terms.rows
 
     def impact(
-        self, q: np.ndarray, v: np.ndarray, stance: tuple[str, ...]
-    ) -> tuple[np.ndarray, float]:
+        self, q: FloatArray, v: FloatArray, stance: tuple[str, ...]
+    ) -> tuple[FloatArray, float]:
         if not stance:
             return v, 0.0
         terms = self.constraint(q, v, stance)
@@ -754,7 +758,7 @@ class _Dynamics:
         return v_after, float(np.max(np.abs(self.data.impulse_c)))
 
 
-def _wrench(robot: Robot, rows: tuple, f: np.ndarray) -> np.ndarray:
+def _wrench(robot: Robot, rows: Sequence[tuple[str, int]], f: FloatArray) -> FloatArray:
     w = np.zeros((len(robot.legs), 6))
     for (leg, comp), val in zip(rows, f, strict=True):
         w[robot.leg_index(leg), comp] = val
@@ -872,7 +876,7 @@ def _integrate(
         a: np.ndarray,
         u: np.ndarray,
         f: np.ndarray,
-        rows: tuple,
+        rows: tuple[tuple[str, int], ...],
         flags: tuple[bool, ...],
     ) -> bool:
         """Record a node; False when its error is beyond the bound."""

@@ -141,7 +141,9 @@ class UrdfDescription:
     motors: dict[str, MotorSpec] = field(default_factory=dict)
 
 
-def _float_attr(path: str, elem, attr: str, where: str, default: float | None = None) -> float:
+def _float_attr(
+    path: str, elem: ET.Element, attr: str, where: str, default: float | None = None
+) -> float:
     raw = elem.get(attr)
     if raw is None:
         if default is None:
@@ -279,7 +281,8 @@ def _parse_bounded(
         raise error(path, f"malformed XML: {exc}") from exc
     if root is None:
         raise error(path, "malformed XML: no element")
-    return root
+    parsed: ET.Element = root
+    return parsed
 
 
 def _check_tree(path: str, root: ET.Element, links: list[ET.Element]) -> None:
@@ -342,7 +345,7 @@ def _check_tree(path: str, root: ET.Element, links: list[ET.Element]) -> None:
             )  # fmt: skip
 
 
-def _check_inertial(path: str, link) -> tuple[float, str]:
+def _check_inertial(path: str, link: ET.Element) -> tuple[float, str]:
     """Check one link's inertial block; returns (mass, triangle-inequality problem or "")."""
     name = link.get("name", "?")
     inertial = link.find("inertial")
@@ -381,14 +384,14 @@ def _check_inertial(path: str, link) -> tuple[float, str]:
     return mass, ""
 
 
-def _read_motors(path: str, root) -> dict[str, MotorSpec]:
+def _read_motors(path: str, root: ET.Element) -> dict[str, MotorSpec]:
     motors: dict[str, MotorSpec] = {}
     for tr in root.findall("transmission"):
         joint = tr.find("joint")
         actuator = tr.find("actuator")
-        if joint is None or actuator is None or joint.get("name") is None:
+        jname = None if joint is None else joint.get("name")
+        if jname is None or actuator is None:
             continue
-        jname = joint.get("name")
         where = f"transmission of joint {jname!r}"
         red = actuator.find("mechanicalReduction")
         if red is None:
@@ -734,4 +737,5 @@ def resolved_geometry_xml(
             ),
             stacklevel=3,
         )
-    return root
+    result: ET.Element = root
+    return result

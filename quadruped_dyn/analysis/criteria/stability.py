@@ -185,11 +185,11 @@ class PaceStability:
 
 
 def pace_stability(
-    robot,
+    robot: Robot,
     *,
     xi_limit: float = PACE_XI1_LIMIT_PAPER,
     support_legs: tuple[str, str] | None = None,
-    q=None,
+    q: ArrayLike | None = None,
     beyond_saddle: str = "raise",
 ) -> PaceStability:
     r"""The maximum period of pace from the robot's roll pendulum (eq. 10 and exact).
@@ -269,6 +269,8 @@ class TrotStability:
         """
         p = self.pendulum
         T = _positive("period", period)
+        if p.xi_limit is None:
+            raise InvalidInput("xi_limit", "not calibrated; call calibrate(T_max_at_S0) first")
         theta0 = p.xi_limit / math.cosh(math.sqrt(p.a) * T / 2.0)
         if T > self.T_max(0.0) * (1.0 + 1e-12):
             return -1.0
@@ -277,7 +279,7 @@ class TrotStability:
 
 
 def trot_stability(
-    robot,
+    robot: Robot,
     *,
     T_max_at_S0: float = TROT_T_MAX_S0_PAPER,
     support_legs: tuple[str, str] | None = None,
@@ -849,7 +851,7 @@ class GaitStability:
 
 
 def gait_stability(
-    robot,
+    robot: Robot,
     *,
     xi_limit: float = PACE_XI1_LIMIT_PAPER,
     trot_T_max_at_S0: float = TROT_T_MAX_S0_PAPER,

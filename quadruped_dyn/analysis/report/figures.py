@@ -24,8 +24,9 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -123,8 +124,7 @@ def draw(
     for name, paint in painters.items():
         fig = paint()
         path = out / FIGURES[name]
-        png = {"format": "png", "dpi": 110, "metadata": {"Software": None}}
-        atomic_write(path, lambda fh, fig=fig, png=png: fig.savefig(fh, **png))
+        atomic_write(path, partial(_save_png, fig))
         files[name] = path.name
     plt.close("all")
     captions = {"energy_period": _energy_period(out, report)}
@@ -176,6 +176,11 @@ def _walk(out: Path, report: Report) -> dict[str, str]:
     torques = plot_torques(trajectory, robot, out / FIGURES["walk_torques"])
     contact = plot_contact(trajectory, robot, out / FIGURES["walk_contact"])
     return {"walk_torques": what + torques.caption, "walk_contact": what + contact.caption}
+
+
+def _save_png(fig: Any, fh: IO[bytes]) -> None:
+    """Write a figure as PNG without software metadata (the same results give the same bytes)."""
+    fig.savefig(fh, format="png", dpi=110, metadata={"Software": None})
 
 
 def _energy(plt: Any, report: Report) -> Any:
