@@ -29,9 +29,7 @@ def _core_modules() -> set[str]:
 
 def test_mypy_strict_section_names_every_engine_core_module():
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())
-    strict = next(
-        o for o in config["tool"]["mypy"]["overrides"] if o.get("disallow_untyped_defs")
-    )
+    strict = next(o for o in config["tool"]["mypy"]["overrides"] if o.get("disallow_untyped_defs"))
     listed = {m.removesuffix(".*") for m in strict["module"]}
     assert listed == _core_modules()
 
