@@ -51,7 +51,7 @@ from numpy.typing import ArrayLike
 
 from planners.gaits import Gait, GaitRecord, RollModel, gait_record, make_gait, walking_speed
 from planners.swing import SwingTrajectory
-from quadruped_dyn.contact import ContactSettings
+from quadruped_dyn.contact import ContactSettings, Violation
 from quadruped_dyn.exceptions import InvalidInput, UnreachableTarget
 from quadruped_dyn.robot import Robot, repository_root
 from quadruped_dyn.solvers import TorqueSolver
@@ -209,12 +209,19 @@ class WalkSummary:
             key = (f["condition"], f["leg"] + (f":{f['joint']}" if f["joint"] else ""))
             if key not in worst or f["value"] > worst[key]["value"]:
                 worst[key] = f
+        samples: dict[tuple[str, str], set[int]] = {}
+        for g in self.failures:
+            key = (g["condition"], g["leg"] + (f":{g['joint']}" if g["joint"] else ""))
+            samples.setdefault(key, set()).add(int(g["sample"]))
         for (cond, where), f in sorted(worst.items(), key=lambda kv: -kv[1]["value"])[:limit]:
-            n = sum(1 for g in self.failures if (g["condition"], g["leg"]) == (cond, f["leg"]))
+            n = len(samples[(cond, where)])
+            unit = Violation(cond, f["leg"], float(f["value"]), f["joint"]).unit
             lines.append(
-                f"  {cond} on {where or 'body'}: worst {f['value']:.4g} at t = {f['t']:.4f} s "
-                f"(sample {f['sample']}), {n} samples"
+                f"  {cond} on {where or 'body'}: worst {f['value']:.4g} {unit} at t = "
+                f"{f['t']:.4f} s (sample {f['sample']}), {n} of {self.n_samples} samples"
             )
+        if len(worst) > limit:
+            lines.append(f"  ... {len(worst) - limit} more conditions violated")
         return "\n".join(lines)
 
 

@@ -236,3 +236,22 @@ def test_report_takes_any_registered_gait():
         with pytest.raises(SystemExit) as info:
             parser().parse_args(["report", "--gaits", bad])
         assert info.value.code == 2
+
+
+def test_an_infeasible_stance_is_labelled_not_valid(capsys):
+    """One stance leg cannot hold Collie-2 (sec. 3.2): its torques are shown as the closest."""
+    assert main(["stance", "--stance", "FR"]) == 1
+    out = capsys.readouterr().out
+    assert "INFEASIBLE" in out and "NOT valid" in out
+    violated = [line for line in out.splitlines() if "violated:" in line]
+    assert violated and all(line.endswith(("N", "N·m")) for line in violated)
+
+
+def test_plan_summary_counts_samples_not_joints(capsys):
+    args = ["plan", "--gait", "pace", "--period", "0.8", "--stride", "0.1", "--roll", "none"]
+    assert main([*args, "--samples-per-cycle", "20", "--cycles", "1"]) == 1
+    lines = [line for line in capsys.readouterr().out.splitlines() if " of 20 samples" in line]
+    assert lines  # "N of 20 samples", each N <= 20, with the unit of the margin
+    for line in lines:
+        n = int(line.rsplit(", ", 1)[1].split(" of ")[0])
+        assert 1 <= n <= 20 and (" N " in line or " N·m " in line)

@@ -31,13 +31,18 @@ def _cmd_stance(args: argparse.Namespace) -> int:
         objective=args.objective,
     )
     print(f"{robot.name}: stance {','.join(sol.stance)}, solver {sol.solver}: {sol.status}")
+    if not sol.feasible:  # never presented as valid: what is printed is labelled the closest
+        print(
+            "  INFEASIBLE: no torques meet every condition. The closest torques the solver found "
+            "(NOT valid; they violate the conditions listed below):"
+        )
     for name, u in zip(robot.actuated_joints, sol.u, strict=True):
         print(f"  {name:<22s} {u:+9.4f} N·m")
     for leg, w in zip(robot.legs, sol.wrench, strict=True):
         if leg in sol.stance:
             print(f"  {leg} wrench [N, N·m]: " + " ".join(f"{x:+8.3f}" for x in w))
     for viol in sol.violations:
-        print(f"  violated: {viol}")
+        print(f"  violated: {viol} {viol.unit}")
     return 0 if sol.feasible else 1
 
 
