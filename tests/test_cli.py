@@ -255,3 +255,11 @@ def test_plan_summary_counts_samples_not_joints(capsys):
     for line in lines:
         n = int(line.rsplit(", ", 1)[1].split(" of ")[0])
         assert 1 <= n <= 20 and (" N " in line or " N·m " in line)
+
+
+def test_stepping_in_place_is_a_valid_walk(capsys):
+    """Stride 0 (V_G = 0): planned and solved; the energy per metre is said to be undefined."""
+    args = ["plan", "--gait", "trot", "--period", "0.8", "--stride", "0"]
+    assert main([*args, "--samples-per-cycle", "20", "--cycles", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "feasible: 20/20" in out and "P = E_e/(V_G T) (eq. 22): undefined" in out

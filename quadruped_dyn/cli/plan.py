@@ -49,10 +49,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         last = slice(len(ok) - spec.samples_per_cycle, len(ok))
         if ok[last].all():
             e_joule = float(np.sum(res.trajectory.u[last] ** 2 * w) * dt)
-            print(
-                f"Joule loss per cycle (eq. 21): {e_joule:.4f} J, "
-                f"P = E_e/(V_G T) (eq. 22): {e_joule / (s.speed * spec.period):.4f} J/m"
+            P = (
+                f"{e_joule / (s.speed * spec.period):.4f} J/m"
+                if s.speed > 0
+                else "undefined (V_G = 0: stepping in place covers no distance)"
             )
+            print(f"Joule loss per cycle (eq. 21): {e_joule:.4f} J, P = E_e/(V_G T) (eq. 22): {P}")
     if args.out:
         path = res.trajectory.save(args.out)
         print(f"wrote {path}")
