@@ -24,6 +24,36 @@ def _cell(x: float | str | None, digits: int = 4) -> str:
     return fmt(x, digits)
 
 
+#: Captions of the figures whose content is fixed by the recipe (units, what is drawn, the
+#: paper's values); the data-dependent ones are in ``report.figure_captions``.
+CAPTIONS = {
+    "pace_phase": "Phase plot of the pace roll pendulum, eq. (8) ξ1'' = a ξ1 − b: roll angle ξ1 "
+    "[deg] against its rate dξ1/dt [deg/s]. Line a: the steady walk at T_max of eq. (10); "
+    "line b: a start that falls; dotted: the saddle b/a; dashed: ξ1limit, the paper's "
+    "experimental input (10°; an assumption for robots other than Collie-2).",
+    "trot_T_max": "Trot maximum period T_max [s] against the stride S [cm] of the diagonal "
+    "pendulum (sec. 4.2), calibrated on the paper's T_max(S = 0) = 0.8 s (input, square) and "
+    "predicted elsewhere (circle at S = 6 cm); triangle: the paper's T_max(6 cm) = 0.6 s "
+    "(Collie-2 only; for point feet the cap of eq. 10 is drawn instead).",
+    "max_speed": "Maximum speed V_Gmax [m/s] against the period T [s] (sec. 5). Dashed: eq. (15), "
+    "U_limit l T/(24 J) of the swing leg alone; dotted: the stride limit S = 2l; dash-dotted: "
+    "the stability limits of sec. 4; markers: the full dynamics, the largest stride with every "
+    "QP sample within the torque limits, unilateral contact, friction and centre of pressure "
+    "(bisection), per gait.",
+    "energy": "Energy consumption P = E_e/(V_G T) [J/m] (eq. 22) of the Joule-optimal QP torques "
+    "against the speed V_G [m/s], one panel per gait and one curve per period T; open circle: "
+    "the period's maximum-speed walk (sec. 7).",
+    "gait_selection": "Gait selection (sec. 8.3.3): per speed V_G [m/s] the least P [J/m] of each "
+    "gait over its stable periods; star: the chosen gait; dotted: each gait's V_Gmax.",
+}
+
+
+def _figure(rep: Report, name: str, alt: str) -> list[str]:
+    """A figure of report.md with its caption (static, or computed with the figure)."""
+    caption = rep.figure_captions.get(name) or CAPTIONS.get(name, "")
+    return [f"![{alt}]({FIGURES[name]})\n", f"*{caption}*\n"]
+
+
 def markdown(report: Report) -> str:
     """The content of report.md.
 
@@ -135,10 +165,11 @@ def _stability(rep: Report) -> list[str]:
             f"Trot diagonal pendulum: T_max n/a — {t.reason}. Stability cap of trot used "
             f"below: {t.cap_rule}: T_max = {t.cap_T_max:.4f} s at every stride.\n"
         )
-    figures = (
-        f"![pace phase plot]({FIGURES['pace_phase']})\n![trot T_max]({FIGURES['trot_T_max']})\n"
-    )
-    return ["## Stability (sec. 4)\n", pace, trot, figures]
+    figures = [
+        *_figure(rep, "pace_phase", "pace phase plot"),
+        *_figure(rep, "trot_T_max", "trot T_max"),
+    ]
+    return ["## Stability (sec. 4)\n", pace, trot, *figures]
 
 
 def _max_speed(rep: Report) -> list[str]:
@@ -161,7 +192,7 @@ def _max_speed(rep: Report) -> list[str]:
                 f"| {g} | {T:g} | {_cell(d.stride[i])} | {_cell(d.speed[i])} | "
                 f"{_cell(d.eq15_speed[i])} | {d.limited_by[i]} | {d.failure[i] or ''} |"
             )
-    return [*out, "", f"![max speed]({FIGURES['max_speed']})\n"]
+    return [*out, "", *_figure(rep, "max_speed", "max speed")]
 
 
 def _energy(rep: Report) -> list[str]:
@@ -239,12 +270,9 @@ def _t_opt(rep: Report) -> list[str]:
             tag = "" if gr.interior else " (end)"
             shown = tag if math.isfinite(gr.T_opt) and gr.T_opt else ""
             out.append(f"| {g} | {speed_key(V)} | {_cell(x)} | {_cell(gr.T_opt)}{shown} |")
-    out += ["", f"![energy]({FIGURES['energy']})\n"]
+    out += ["", *_figure(rep, "energy", "energy")]
     if "energy_period" in rep.figures:
-        out += [
-            f"![energy against period]({FIGURES['energy_period']})\n",
-            f"*{rep.figure_captions.get('energy_period', '')}*\n",
-        ]
+        out += _figure(rep, "energy_period", "energy against period")
     return out
 
 
@@ -257,10 +285,8 @@ def _walk(rep: Report) -> list[str]:
         ]
     return [
         "## One walk in full\n",
-        f"![joint torques]({FIGURES['walk_torques']})\n",
-        f"*{rep.figure_captions.get('walk_torques', '')}*\n",
-        f"![contact forces]({FIGURES['walk_contact']})\n",
-        f"*{rep.figure_captions.get('walk_contact', '')}*\n",
+        *_figure(rep, "walk_torques", "joint torques"),
+        *_figure(rep, "walk_contact", "contact forces"),
     ]
 
 
@@ -277,7 +303,7 @@ def _gait_selection(rep: Report) -> list[str]:
             out.append(f"| {s.speed:g} | {s.gait} | {_cell(b.P)} | {_cell(b.T)} |")
         else:
             out.append(f"| {s.speed:g} | none | — | — |")
-    return [*out, f"\n![gait selection]({FIGURES['gait_selection']})\n"]
+    return [*out, "", *_figure(rep, "gait_selection", "gait selection")]
 
 
 def _paper(rep: Report) -> list[str]:
