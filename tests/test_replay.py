@@ -362,7 +362,8 @@ def test_cli_simulate_reports_divergence_and_limits(walks, tmp_path, capsys):
     for argv, match in (
         (["--dt", "1e-9"], "below the smallest step"),
         (["--dt", "1"], "above the largest step"),
-        (["--cycles", "100000000"], "above the limit of 100,000 steps"),
+        (["--cycles", "200", "--dt", str(DS / 8)], "above the limit of 100,000 steps"),
+        (["--cycles", "100000000"], "exceed the limit of 200000 simulated samples"),
         (["--engine", "mujoco", "--timestep", "1e-9"], "timestep.*above the limit"),
         (["--engine", "mujoco", "--timestep", "0.003"], "must divide the sample spacing"),
     ):
