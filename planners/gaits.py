@@ -45,7 +45,6 @@ distance between consecutive footprints of one foot in the world (which is
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
@@ -56,6 +55,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quadruped_dyn.exceptions import InvalidInput, UnknownGait, UnknownLeg
+from quadruped_dyn.validation import (
+    array_in_range,
+    finite_scalar_or_1d,
+    positive_real,
+    real_in_range,
+)
 from quadruped_dyn.validation import positive_array as _as_checked
 
 __all__ = [
@@ -107,31 +112,12 @@ class GaitPhase(NamedTuple):
 
 
 def _check_period(period: float) -> float:
-    try:
-        value = float(period)
-    except (TypeError, ValueError):
-        raise InvalidInput(
-            "period", f"must be a positive finite number [s], got {period!r}"
-        ) from None
-    if not math.isfinite(value) or value <= 0.0:
-        raise InvalidInput("period", f"must be a positive finite number [s], got {period!r}")
-    return value
+    return positive_real("period", period, unit="s")
 
 
 def _check_times(t: ArrayLike) -> tuple[NDArray[np.float64], bool]:
     """Return the times as a 1-D float array and whether the input was a scalar."""
-    try:
-        arr = np.asarray(t, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInput(
-            "t", f"must be a real number or 1-D array of times [s], got {t!r}"
-        ) from None
-    if arr.ndim > 1:
-        raise InvalidInput(
-            "t", f"must be a scalar or a 1-D array of times [s], got shape {arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)):
-        raise InvalidInput("t", "times must be finite (found NaN or inf)")
+    arr = finite_scalar_or_1d("t", t, unit="s")
     return np.atleast_1d(arr), arr.ndim == 0
 
 
@@ -161,14 +147,7 @@ class Gait:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise InvalidInput("name", f"must be a non-empty string, got {self.name!r}")
-        try:
-            alpha = float(self.duty_factor)
-        except (TypeError, ValueError):
-            raise InvalidInput(
-                "duty_factor", f"must be a number in (0, 1), got {self.duty_factor!r}"
-            ) from None
-        if not (0.0 < alpha < 1.0):
-            raise InvalidInput("duty_factor", f"must be in (0, 1), got {self.duty_factor!r}")
+        alpha = real_in_range("duty_factor", self.duty_factor, 0.0, 1.0, low_open=True)
         legs = tuple(self.legs)
         if not legs or not all(isinstance(leg, str) and leg for leg in legs):
             raise InvalidInput(
@@ -476,9 +455,11 @@ class GaitRecord:
         Raises:
             InvalidInput: If the duty factor is not in ``(0, 1)``.
         """
-        alpha = self.duty_factor if duty_factor is None else float(duty_factor)
-        if not 0.0 < alpha < 1.0:
-            raise InvalidInput("duty_factor", f"must be in (0, 1), got {duty_factor!r}")
+        alpha = (
+            self.duty_factor
+            if duty_factor is None
+            else real_in_range("duty_factor", duty_factor, 0.0, 1.0, low_open=True)
+        )
         edges = sorted({0.0, *self.phase_offsets, *((o + alpha) % 1.0 for o in self.phase_offsets)})
         out: list[tuple[float, frozenset]] = []
         for start, end in zip(edges, [*edges[1:], 1.0], strict=True):
@@ -670,10 +651,7 @@ def contact_schedule(gait: Gait, period: float, times: ArrayLike) -> NDArray[np.
 
 
 def _check_duty(duty_factor: ArrayLike) -> NDArray[np.float64]:
-    arr = _as_checked("duty_factor", duty_factor, allow_zero=False)
-    if np.any(arr >= 1.0):
-        raise InvalidInput("duty_factor", f"must be in (0, 1), got {duty_factor!r}")
-    return arr
+    return array_in_range("duty_factor", duty_factor, 0.0, 1.0, low_open=True)
 
 
 def _scalar_or_array(arr: NDArray[np.float64]) -> float | NDArray[np.float64]:

@@ -92,6 +92,9 @@ import pinocchio as pin
 from scipy.optimize import brentq
 
 from quadruped_dyn.exceptions import InvalidInput, UnknownFrame, UnknownLeg
+from quadruped_dyn.validation import finite_real as _finite
+from quadruped_dyn.validation import finite_scalar_or_1d
+from quadruped_dyn.validation import positive_real as _positive
 
 __all__ = [
     "PACE_XI1_LIMIT_PAPER",
@@ -117,32 +120,8 @@ _LEVEL_TOLERANCE = 1e-6  # [m] support soles (and hips) must be level to this
 # ---- small validation helpers -------------------------------------------------------------------
 
 
-def _positive(name: str, value: float, *, allow_zero: bool = False) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInput(name, f"{value!r} is not a number") from None
-    if not math.isfinite(x) or x < 0.0 or (x == 0.0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise InvalidInput(name, f"{value!r}; must be finite and {bound}")
-    return x
-
-
-def _finite(name: str, value: float) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInput(name, f"{value!r} is not a number") from None
-    if not math.isfinite(x):
-        raise InvalidInput(name, f"{value!r}; must be finite")
-    return x
-
-
 def _times(name: str, t) -> np.ndarray:
-    arr = np.asarray(t, dtype=float)
-    if arr.ndim > 1 or not np.all(np.isfinite(arr)):
-        raise InvalidInput(name, f"must be a finite scalar or 1-D array, got shape {arr.shape}")
-    return np.atleast_1d(arr)
+    return np.atleast_1d(finite_scalar_or_1d(name, t, unit="s"))
 
 
 def _readonly(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:

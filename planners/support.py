@@ -108,6 +108,7 @@ from quadruped_dyn.exceptions import (
     UnknownJoint,
     UnreachableTarget,
 )
+from quadruped_dyn.validation import finite_scalar_or_1d
 from quadruped_dyn.validation import real_number as _finite
 
 if TYPE_CHECKING:
@@ -142,27 +143,12 @@ def _com(name: str, value: object) -> tuple[float, float]:
 
 
 def _times(name: str, t: ArrayLike) -> tuple[NDArray[np.float64], bool]:
-    try:
-        arr = np.asarray(t, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInput(name, f"must be a real number or 1-D array [s], got {t!r}") from None
-    if arr.ndim > 1:
-        raise InvalidInput(name, f"must be a scalar or 1-D array [s], got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InvalidInput(name, "must be finite (found NaN or inf)")
+    arr = finite_scalar_or_1d(name, t, unit="s")
     return np.atleast_1d(arr), arr.ndim == 0
 
 
 def _finite_arrays(**arrays: ArrayLike) -> list[NDArray[np.float64]]:
-    out = []
-    for name, value in arrays.items():
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise InvalidInput(name, f"must be real numbers, got {value!r}") from None
-        if arr.ndim > 1 or not np.all(np.isfinite(arr)):
-            raise InvalidInput(name, "must be a finite scalar or 1-D array")
-        out.append(arr)
+    out = [finite_scalar_or_1d(name, value) for name, value in arrays.items()]
     try:
         return list(np.broadcast_arrays(*out))
     except ValueError:

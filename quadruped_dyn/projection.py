@@ -28,6 +28,7 @@ import scipy.linalg as sla
 
 from quadruped_dyn.dynamics import DynamicsTerms
 from quadruped_dyn.exceptions import InvalidInput, SingularConfiguration
+from quadruped_dyn.validation import finite_vector
 
 __all__ = ["DEFAULT_SINGULAR_TOL", "Projection", "compute_projection"]
 
@@ -70,7 +71,7 @@ class Projection:
         Args:
             u: Joint torques [N·m], shape (k,).
         """
-        u = _check_u(u, self.F.shape[1])
+        u = finite_vector("u", u, self.F.shape[1])
         return self.F @ u + self.f0
 
     def accelerations(self, u) -> np.ndarray:
@@ -80,7 +81,7 @@ class Projection:
             u: Joint torques [N·m], shape (k,).
         """
         t = self.terms
-        u = _check_u(u, t.C.shape[1])
+        u = finite_vector("u", u, t.C.shape[1])
         return self.P @ (t.C @ u + t.g) - self._AinvEt @ self._LamInv_h
 
     def rhs(self, a) -> np.ndarray:
@@ -97,15 +98,6 @@ class Projection:
     def solve_A(self, b: np.ndarray) -> np.ndarray:
         """``A⁻¹ b`` by the Cholesky factor of A."""
         return sla.cho_solve(self._chol_A, b)
-
-
-def _check_u(u, k: int) -> np.ndarray:
-    u = np.asarray(u, dtype=float)
-    if u.shape != (k,):
-        raise InvalidInput("u", f"shape {u.shape}, expected ({k},)")
-    if not np.all(np.isfinite(u)):
-        raise InvalidInput("u", "non-finite values")
-    return u
 
 
 def _diagnose_singular(terms: DynamicsTerms, s_rel: float, tol: float):

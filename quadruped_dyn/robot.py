@@ -59,6 +59,7 @@ from quadruped_dyn.urdf_io import (
     read_urdf,
     resolved_geometry_xml,
 )
+from quadruped_dyn.validation import finite_vector
 
 __all__ = [
     "BASES",
@@ -933,11 +934,11 @@ class Robot:
         Raises:
             InvalidInput: Wrong shape or dtype, NaN or infinite values.
         """
-        out = [_vector("q", q, self.nq)]
+        out = [finite_vector("q", q, self.nq)]
         if v is not None:
-            out.append(_vector("v", v, self.nv))
+            out.append(finite_vector("v", v, self.nv))
         if a is not None:
-            out.append(_vector("a", a, self.nv))
+            out.append(finite_vector("a", a, self.nv))
         return tuple(out)
 
     def foot_placements(self, q) -> list[pin.SE3]:
@@ -952,21 +953,3 @@ class Robot:
             f"Robot({self.name!r}, base={self.base!r}, nq={self.nq}, nv={self.nv}, k={self.k}, "
             f"legs={self.legs}, contact_model={self.contact_model!r})"
         )
-
-
-def _vector(name: str, x, n: int) -> np.ndarray:
-    try:
-        arr = np.asarray(x)
-    except Exception as exc:  # noqa: BLE001 - anything numpy cannot read
-        raise InvalidInput(name, f"not an array ({exc})") from exc
-    if arr.dtype == object or not (
-        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
-    ):
-        raise InvalidInput(name, f"dtype {arr.dtype} is not a real number type")
-    if arr.shape != (n,):
-        raise InvalidInput(name, f"shape {arr.shape}, expected ({n},)")
-    arr = np.ascontiguousarray(arr, dtype=float)
-    if not np.all(np.isfinite(arr)):
-        bad = np.flatnonzero(~np.isfinite(arr))
-        raise InvalidInput(name, f"non-finite values at indices {bad.tolist()}")
-    return arr

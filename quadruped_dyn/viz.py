@@ -63,6 +63,8 @@ from quadruped_dyn.fileio import atomic_write, make_parent
 from quadruped_dyn.registry import robot_for_trajectory
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
+from quadruped_dyn.validation import finite_vector as _finite_vector
+from quadruped_dyn.validation import positive_real as _positive
 
 __all__ = [
     "ALERT_COLOR",
@@ -434,23 +436,6 @@ def support_edges(points) -> tuple[tuple[int, int], ...]:
         return (tuple(sorted(hull)),)
     edges = {tuple(sorted((hull[i], hull[(i + 1) % len(hull)]))) for i in range(len(hull))}
     return tuple(sorted(edges))
-
-
-def _positive(name: str, x) -> float:
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        raise InvalidInput(name, f"{x!r} is not a number") from None
-    if not (np.isfinite(x) and x > 0.0):
-        raise InvalidInput(name, f"{x!r}; must be finite and > 0")
-    return x
-
-
-def _finite_vector(name: str, x, n: int) -> np.ndarray:
-    arr = np.asarray(x, dtype=float)
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise InvalidInput(name, f"{x!r}; need {n} finite numbers")
-    return arr
 
 
 def _quat_z_to(d: np.ndarray) -> list[float]:

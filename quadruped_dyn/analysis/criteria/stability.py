@@ -79,6 +79,7 @@ from planners.pendulum import (
 from planners.static_margin import StaticMargin, static_margin
 from quadruped_dyn.exceptions import InvalidInput, UnknownGait, UnreachableTarget
 from quadruped_dyn.robot import Robot
+from quadruped_dyn.validation import positive_real as _positive
 
 __all__ = [
     "TROT_CAP_RULE_POINT_FEET",
@@ -119,26 +120,6 @@ def _pair(robot, support_legs, roles: tuple[int, int]) -> tuple[str, str]:
     if len(legs) != 2:
         raise InvalidInput("support_legs", f"{support_legs!r}; expected two different legs")
     return tuple(support_legs)
-
-
-def _positive_or_zero(name: str, value: float) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInput(name, f"{value!r} is not a number") from None
-    if not math.isfinite(x) or x < 0.0:
-        raise InvalidInput(name, f"{value!r}; must be finite and >= 0")
-    return x
-
-
-def _positive(name: str, value: float) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInput(name, f"{value!r} is not a number") from None
-    if not math.isfinite(x) or x <= 0.0:
-        raise InvalidInput(name, f"{value!r}; must be finite and > 0")
-    return x
 
 
 @dataclass(frozen=True)
@@ -481,7 +462,7 @@ class LateralPendulumLimit(PeriodLimit):
 
     def T_max(self, stride: float) -> float:
         """Eq. (10) [s], at any stride >= 0 [m]."""
-        _positive_or_zero("stride", stride)
+        _positive("stride", stride, allow_zero=True)
         return self.pace.T_max
 
 
@@ -518,7 +499,7 @@ class DiagonalPendulumLimit(PeriodLimit):
     def T_max(self, stride: float) -> float:
         """The pendulum's :math:`T_{max}(S)` [s], or the cap, at a stride >= 0 [m]."""
         if self.trot is None:
-            _positive_or_zero("stride", stride)
+            _positive("stride", stride, allow_zero=True)
             return self.cap.T_max
         return self.trot.T_max(stride)
 
@@ -557,7 +538,7 @@ class PitchPendulumLimit(PeriodLimit):
 
     def T_max(self, stride: float) -> float:
         """Eq. (10) with the pitch ``b`` [s], at any stride >= 0 [m]."""
-        _positive_or_zero("stride", stride)
+        _positive("stride", stride, allow_zero=True)
         return self.bound.T_max
 
 
@@ -610,7 +591,7 @@ class StaticMarginLimit(PeriodLimit):
         Raises:
             UnreachableTarget: If the legs cannot make the stride.
         """
-        S = _positive_or_zero("stride", stride)
+        S = _positive("stride", stride, allow_zero=True)
         if S not in self._margins:
             self._margins[S] = static_margin(
                 self.robot, S, gait=self.gait, duty_factor=self.duty_factor
