@@ -28,6 +28,7 @@ from quadruped_dyn.exceptions import InvalidInput
 __all__ = [
     "ContactSettings",
     "Violation",
+    "contact_excess",
     "contact_inequalities",
     "contact_violations",
     "friction_margin",
@@ -189,24 +190,47 @@ def contact_violations(
         components: The components the contact model has (0..5).
 
     Returns:
-        The violations larger than ``settings.tol`` (friction against the exact Coulomb cone).
+        The violations larger than ``settings.tol`` (friction against the exact Coulomb cone),
+        per stance leg in the order of :func:`contact_excess`. This is :func:`contact_excess`, the
+        batched form the fast solver uses, applied to the stance legs of one sample.
     """
-    out: list[Violation] = []
-    tol = settings.tol
-    for leg in stance:
-        w = wrench[list(legs).index(leg)]
-        fz = w[2]
-        if settings.fz_min - fz > tol:
-            out.append(Violation("unilateral", leg, float(settings.fz_min - fz)))
-        slip = float(np.hypot(w[0], w[1]) - settings.mu * max(fz, 0.0))
-        if slip > tol:
-            out.append(Violation("friction", leg, slip))
-        if 3 in components and sole is not None:
-            hx, hy = sole
-            ey = float(abs(w[3]) - hy * max(fz, 0.0))
-            ex = float(abs(w[4]) - hx * max(fz, 0.0))
-            if ey > tol:
-                out.append(Violation("cop_y", leg, ey))
-            if ex > tol:
-                out.append(Violation("cop_x", leg, ex))
-    return out
+    rows = np.asarray(wrench, dtype=float)[[list(legs).index(leg) for leg in stance]]
+    checks = contact_excess(rows.reshape(-1, 6), settings, sole, 3 in components)
+    return [
+        Violation(name, leg, float(val[j]))
+        for j, leg in enumerate(stance)
+        for name, val in checks
+        if val[j] > settings.tol
+    ]
+
+
+def contact_excess(
+    wrench: np.ndarray,
+    settings: ContactSettings,
+    sole: tuple[float, float] | None,
+    moments: bool,
+) -> list[tuple[str, np.ndarray]]:
+    """By how much each contact condition is exceeded, for any batch of wrenches.
+
+    Args:
+        wrench: Wrenches [N, N·m], shape (..., 6), world-aligned axes at the sole centres.
+        settings: μ and fz_min.
+        sole: Sole half-lengths ``(hx, hy)`` [m], used when ``moments``.
+        moments: The contact model constrains moments (centre-of-pressure conditions apply).
+
+    Returns:
+        ``(condition, excess)`` pairs in the order ``unilateral``, ``friction`` (exact Coulomb
+        cone), then ``cop_y``, ``cop_x`` when moments are constrained and ``sole`` is given; each
+        excess [N or N·m] has shape (...,) and is violated where it is above the tolerance.
+    """
+    fz = wrench[..., 2]
+    fzp = np.maximum(fz, 0.0)
+    checks = [
+        ("unilateral", settings.fz_min - fz),
+        ("friction", np.hypot(wrench[..., 0], wrench[..., 1]) - settings.mu * fzp),
+    ]
+    if moments and sole is not None:
+        hx, hy = sole
+        checks.append(("cop_y", np.abs(wrench[..., 3]) - hy * fzp))
+        checks.append(("cop_x", np.abs(wrench[..., 4]) - hx * fzp))
+    return checks

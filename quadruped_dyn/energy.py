@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.validation import positive_array, positive_real
 
 if TYPE_CHECKING:
     from quadruped_dyn.robot import Robot
@@ -63,13 +64,7 @@ _UNIFORM_RTOL = 1e-9  # relative tolerance on the sample spacing T / n
 
 
 def _period(period: float) -> float:
-    try:
-        T = float(period)
-    except (TypeError, ValueError):
-        raise InvalidInput("period", f"{period!r} is not a number [s]") from None
-    if not math.isfinite(T) or T <= 0.0:
-        raise InvalidInput("period", f"{period!r}; must be finite and > 0 [s]")
-    return T
+    return positive_real("period", period, unit="s")
 
 
 def _samples_per_cycle(t: NDArray[np.float64], T: float) -> tuple[int, int]:
@@ -148,8 +143,7 @@ def joule_loss(t: ArrayLike, u: ArrayLike, weights: ArrayLike, *, period: float)
     w = np.asarray(weights, dtype=float)
     if u.ndim != 2 or w.shape != (u.shape[1],):
         raise InvalidInput("u, weights", f"shapes {u.shape}, {w.shape}; expected (N, k), (k,)")
-    if not np.all(np.isfinite(w)) or np.any(w < 0.0):
-        raise InvalidInput("weights", "must be finite and >= 0")
+    positive_array("weights", w, allow_zero=True)
     return cycle_integral(t, u**2 @ w, period=period)
 
 

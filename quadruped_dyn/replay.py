@@ -97,6 +97,7 @@ from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import PinocchioReplayMeta
+from quadruped_dyn.validation import positive_real
 
 __all__ = [
     "DEFAULT_BOUND",
@@ -571,8 +572,7 @@ def fit_growth_rate(
     e = np.asarray(error, dtype=float)
     if t.shape != e.shape or t.ndim != 1:
         raise InvalidInput("t, error", f"shapes {t.shape}, {e.shape}; expected equal (M,)")
-    if not (isinstance(decades, int | float) and np.isfinite(decades) and decades > 0):
-        raise InvalidInput("decades", f"{decades!r}; must be > 0")
+    decades = positive_real("decades", decades)
     if end is not None:
         keep = t <= float(end) + 1e-12 * max(1.0, abs(float(end)))
         t, e = t[keep], e[keep]
@@ -792,8 +792,7 @@ def check_replay_step(dt: float, ds: float, method: str, duration: float) -> Non
     """
     if method not in REPLAY_METHODS:
         raise InvalidInput("method", f"{method!r}; valid: {', '.join(REPLAY_METHODS)}")
-    if not (isinstance(dt, int | float) and np.isfinite(dt) and dt > 0):
-        raise InvalidInput("dt", f"{dt!r}; must be a finite step > 0 [s]")
+    dt = positive_real("dt", dt, unit="s")
     if dt < MIN_STEP_FRACTION * ds * (1 - 1e-9):
         raise InvalidInput(
             "dt",
@@ -993,8 +992,7 @@ def replay(
             the limits (before any work), bad threshold, bound or initial state.
     """
     _check_robot(robot, trajectory)
-    if not (isinstance(threshold, int | float) and np.isfinite(threshold) and threshold > 0):
-        raise InvalidInput("threshold", f"{threshold!r}; must be a finite angle > 0 [rad]")
+    threshold = positive_real("threshold", threshold, unit="rad")
     if not (isinstance(bound, int | float) and not np.isnan(bound) and bound > 0):
         raise InvalidInput("bound", f"{bound!r}; must be an angle > 0 [rad] (inf: no bound)")
     if bound < threshold:
@@ -1139,8 +1137,7 @@ def floquet_analysis(
         InvalidInput: As :func:`replay`; a perturbed replay that becomes non-finite.
     """
     _check_robot(robot, trajectory)
-    if not (np.isfinite(eps) and eps > 0):
-        raise InvalidInput("eps", f"{eps!r}; must be > 0")
+    eps = positive_real("eps", eps)
     ds = _uniform_spacing(trajectory.t)
     T = trajectory.meta.period
     check_replay_step(dt, ds, method, T)

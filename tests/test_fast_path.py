@@ -260,3 +260,50 @@ def test_labelled_views_of_a_sequence(collie2, plans):
     text = repr(seq)
     assert text.startswith(f"SequenceSolution(N={N} samples, {int(seq.feasible.sum())} feasible")
     assert f"worst violation: {worst} {worst.unit} at sample {sample})" in text
+
+
+def _reference_contact_violations(legs, wrench, stance, settings, sole, moments):
+    """The per-sample checks written out one leg at a time (the former ``contact_violations``)."""
+    out = []
+    for leg in stance:
+        w = wrench[list(legs).index(leg)]
+        fz = w[2]
+        if settings.fz_min - fz > settings.tol:
+            out.append(("unilateral", leg, float(settings.fz_min - fz)))
+        slip = float(np.hypot(w[0], w[1]) - settings.mu * max(fz, 0.0))
+        if slip > settings.tol:
+            out.append(("friction", leg, slip))
+        if moments and sole is not None:
+            ey = float(abs(w[3]) - sole[1] * max(fz, 0.0))
+            ex = float(abs(w[4]) - sole[0] * max(fz, 0.0))
+            if ey > settings.tol:
+                out.append(("cop_y", leg, ey))
+            if ex > settings.tol:
+                out.append(("cop_x", leg, ex))
+    return out
+
+
+@pytest.mark.parametrize("moments", [False, True])
+def test_contact_violations_per_sample_equal_batched(collie2, moments):
+    # contact_violations (one sample, reporting) and the fast solver's batched _violations share
+    # contact_excess; both must equal the one-leg-at-a-time reference exactly on random wrenches
+    from quadruped_dyn.contact import ContactSettings, contact_violations
+    from quadruped_dyn.solvers.wrench import _violations
+
+    rng = np.random.default_rng(20261215)
+    settings = ContactSettings(mu=0.6, fz_min=1.0, torque_limits=False)
+    sole = (0.02, 0.015)
+    components = (0, 1, 2, 3, 4) if moments else (0, 1, 2)
+    legs = collie2.legs
+    for _ in range(20):
+        stance_idx = tuple(sorted(rng.choice(len(legs), size=rng.integers(1, 5), replace=False)))
+        stance = tuple(legs[i] for i in stance_idx)
+        wrench = rng.normal(scale=[5.0, 5.0, 20.0, 0.5, 0.5, 0.5], size=(16, len(legs), 6))
+        u = np.zeros((16, len(collie2.torque_limits)))
+        batched, flagged = _violations(collie2, stance_idx, wrench, u, settings, sole, moments)
+        for s in range(16):
+            ref = _reference_contact_violations(legs, wrench[s], stance, settings, sole, moments)
+            one = contact_violations(legs, wrench[s], stance, settings, sole, components)
+            assert [(v.condition, v.leg, v.value) for v in one] == ref
+            assert [(v.condition, v.leg, v.value) for v in batched[s]] == ref
+            assert flagged[s] == bool(ref)

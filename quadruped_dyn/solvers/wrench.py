@@ -40,7 +40,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadruped_dyn.contact import ContactSettings, Violation, contact_inequalities
+from quadruped_dyn.contact import (
+    ContactSettings,
+    Violation,
+    contact_excess,
+    contact_inequalities,
+)
 from quadruped_dyn.dynamics import TrajectoryTerms, contact_rows, stance_groups
 from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot
 from quadruped_dyn.solvers.base import TorqueSolver
@@ -103,21 +108,12 @@ def _violations(
 ) -> tuple[list[tuple[Violation, ...]], np.ndarray]:
     """Contact and torque-limit violations of Ng samples of one stance set, batched.
 
-    Same conditions, tolerances and order as ``contact_violations`` followed by the torque
-    limits in ``finish_solution``. Returns the per-sample tuples and the flag array.
+    The contact conditions are ``contact_excess``, the same function ``contact_violations``
+    applies to one sample (same conditions, tolerances and order), followed by the torque limits
+    in ``finish_solution``. Returns the per-sample tuples and the flag array.
     """
     tol = settings.tol
-    w = wrench[:, list(legs_idx)]  # (Ng, ls, 6)
-    fz = w[..., 2]
-    fzp = np.maximum(fz, 0.0)
-    checks = [
-        ("unilateral", settings.fz_min - fz),
-        ("friction", np.hypot(w[..., 0], w[..., 1]) - settings.mu * fzp),
-    ]
-    if moments and sole is not None:
-        hx, hy = sole
-        checks.append(("cop_y", np.abs(w[..., 3]) - hy * fzp))
-        checks.append(("cop_x", np.abs(w[..., 4]) - hx * fzp))
+    checks = contact_excess(wrench[:, list(legs_idx)], settings, sole, moments)  # (Ng, ls) each
     viol = np.stack([val for _, val in checks], axis=-1) > tol  # (Ng, ls, nchecks)
     any_contact = np.any(viol, axis=(1, 2))
     if settings.torque_limits:

@@ -50,6 +50,7 @@ from scipy.optimize import nnls
 
 from quadruped_dyn.exceptions import InvalidInput, QuadrupedDynError
 from quadruped_dyn.robot import Robot
+from quadruped_dyn.validation import positive_real
 
 __all__ = ["FROUDE", "compare_robots", "format_table", "robot_criteria"]
 
@@ -122,8 +123,7 @@ def robot_criteria(
     from quadruped_dyn.energy import cycle_energy
     from quadruped_dyn.registry import ROBOTS
 
-    if not (isinstance(froude, int | float) and math.isfinite(froude) and froude > 0):
-        raise InvalidInput("froude", f"{froude!r}; must be finite and > 0")
+    froude = positive_real("froude", froude)
     check_walkable(robot)
     notes: list[str] = []
     g = -float(robot.model.gravity.linear[2])

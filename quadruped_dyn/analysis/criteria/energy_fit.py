@@ -41,6 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import nnls
 
 from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.validation import positive_real
 
 __all__ = [
     "COEFFICIENTS",
@@ -236,9 +237,7 @@ def t_opt_model(fit: EnergyFit, speed: float) -> float:
     Raises:
         InvalidInput: If speed is not positive.
     """
-    V = float(speed)
-    if not (math.isfinite(V) and V > 0):
-        raise InvalidInput("speed", f"{speed!r}; must be finite and > 0 [m/s]")
+    V = positive_real("speed", speed, unit="m/s")
     if fit.C_sp == 0.0:
         return math.inf
     roots = np.roots([fit.C_sp, 0.0, -fit.C_sw, -2.0 * fit.C_up / V**2])
