@@ -468,6 +468,178 @@ def check_simulation_steps(trajectory: Trajectory, *, cycles: int, timestep: flo
         )
 
 
+def _checked_inputs(
+    robot: Robot,
+    trajectory: Trajectory,
+    cycles: int,
+    gains: PDGains | None,
+    u: np.ndarray | None,
+    base: str,
+) -> tuple[Trajectory, np.ndarray, np.ndarray]:
+    """The checks of :func:`simulate_mujoco`: the walk with its torques and the PD gains."""
+    if robot.base != "paper":
+        raise InvalidInput("robot", f"base {robot.base!r}; the simulation maps the 'paper' base")
+    if base not in ("paper", "free"):
+        raise InvalidInput("base", f"{base!r}; valid: paper, free")
+    if int(cycles) != cycles or cycles < 1:
+        raise InvalidInput("cycles", f"{cycles!r}; integer >= 1")
+    gains = gains or PDGains.scaled(robot)
+    kp, kd = np.asarray(gains.kp, float), np.asarray(gains.kd, float)
+    if kp.shape != (robot.k,) or kd.shape != (robot.k,):
+        raise InvalidInput("gains", f"kp, kd shapes {kp.shape}, {kd.shape}; expected ({robot.k},)")
+    if u is not None:
+        trajectory = trajectory.with_torques(u)
+    if not np.all(np.isfinite(trajectory.u)):
+        bad = int(np.sum(~np.all(np.isfinite(trajectory.u), axis=1)))
+        raise InvalidInput(
+            "trajectory",
+            f"NaN torques on {bad} infeasible samples: pass u= (e.g. "
+            "quadruped_dyn.torques.closest_torques(robot, trajectory).u)",
+        )
+    return trajectory, kp, kd
+
+
+def _floor_contacts(
+    mujoco, mj: MujocoModel, d, sole_of: dict[int, int], wrenches: bool
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The feet touching the floor, their wrenches (when ``wrenches``) and whether a body does.
+
+    Returns:
+        ``(touching, wrench, body_hit)``: shape (L,) flags, shape (L, 6) world-aligned wrenches
+        on the feet about the foot bodies' origins [N, N·m] (zero unless ``wrenches``), and
+        whether a geometry other than a sole touches the floor.
+    """
+    L = len(sole_of)
+    touching = np.zeros(L, dtype=bool)
+    wrench = np.zeros((L, 6))
+    body_hit = False
+    floor = mj.floor_geom
+    for ic in range(d.ncon):
+        con = d.contact[ic]
+        g1, g2 = int(con.geom[0]), int(con.geom[1])
+        other = g2 if g1 == floor else g1 if g2 == floor else None
+        if other is None:
+            continue
+        if other in sole_of:
+            j = sole_of[other]
+            touching[j] = True
+            if wrenches:
+                f6 = np.zeros(6)
+                mujoco.mj_contactForce(mj.model, d, ic, f6)
+                frame = np.array(con.frame).reshape(3, 3)  # rows: normal, tangents
+                f_world = frame.T @ f6[:3]
+                if other == g1:  # force on geom1 from geom2 is minus the reported one
+                    f_world = -f_world
+                p_foot = d.xpos[mj.foot_bodies[j]]
+                r = np.array(con.pos) - p_foot
+                wrench[j, :3] += f_world
+                wrench[j, 3:] += np.cross(r, f_world)
+        else:
+            body_hit = True
+    return touching, wrench, body_hit
+
+
+def _fall_reason(
+    q_p: np.ndarray,
+    yaw: float,
+    q_plan: np.ndarray,
+    body_hit: bool,
+    criteria: FallCriteria,
+    t: float,
+) -> str:
+    """Why the robot counts as fallen at time ``t`` [s] (empty: it has not)."""
+    dz = abs(q_p[2] - q_plan[2])
+    tilt = max(abs(q_p[3]), abs(q_p[4]), abs(yaw))
+    if dz > criteria.height_error:
+        return f"base height off the plan by {dz:.3f} m at t = {t:.3f} s"
+    if tilt > criteria.tilt:
+        return f"base tilted {np.degrees(tilt):.1f} deg at t = {t:.3f} s"
+    if criteria.body_contact and body_hit:
+        return f"a body part touched the floor at t = {t:.3f} s"
+    return ""
+
+
+@dataclass
+class _TorqueTally:
+    """Running sums of the applied torques over the simulation steps."""
+
+    sum_pd: float = 0.0
+    sum_ff: float = 0.0
+    sq_pd: float = 0.0
+    sq_ff: float = 0.0
+    sat: int = 0
+    joule: float = 0.0
+
+    def add(
+        self,
+        u_ff: np.ndarray,
+        tau_pd: np.ndarray,
+        tau: np.ndarray,
+        w_joule: np.ndarray,
+        timestep: float,
+    ) -> None:
+        """Add one step: feed-forward, PD and applied (clipped) torques [N·m], shape (k,)."""
+        self.sum_pd += float(np.sum(np.abs(tau_pd)))
+        self.sum_ff += float(np.sum(np.abs(u_ff)))
+        self.sq_pd += float(np.sum(tau_pd**2))
+        self.sq_ff += float(np.sum(u_ff**2))
+        self.joule += float(np.sum(w_joule * tau**2)) * timestep
+
+
+class _SlipTracker:
+    """Slip of the feet in planned stance (distance from where each first touched) and lift-off."""
+
+    def __init__(self, n_legs: int):
+        self.anchor: list[np.ndarray | None] = [None] * n_legs
+        self.cur_slip = np.zeros(n_legs)
+        self.slips: list[float] = []
+        self.stance_steps = 0
+        self.off_steps = 0
+        self.prev_flags = np.zeros(n_legs, dtype=bool)
+
+    def step(self, flags: np.ndarray, touching: np.ndarray, feet_xy: list[np.ndarray]) -> None:
+        """One step: planned stance flags, feet touching the floor, feet ``(x, y)`` [m]."""
+        for j in range(len(flags)):
+            if flags[j] and not self.prev_flags[j]:
+                self.anchor[j] = None
+                self.cur_slip[j] = 0.0
+            if flags[j]:
+                self.stance_steps += 1
+                if touching[j]:
+                    p = feet_xy[j]
+                    if self.anchor[j] is None:
+                        self.anchor[j] = p
+                    self.cur_slip[j] = max(
+                        self.cur_slip[j], float(np.linalg.norm(p - self.anchor[j]))
+                    )
+                else:
+                    self.off_steps += 1
+            elif self.prev_flags[j]:
+                self.slips.append(self.cur_slip[j])
+        self.prev_flags = flags
+
+    def finish(self) -> None:
+        """Close the stance phases still open at the end."""
+        for j in range(len(self.prev_flags)):
+            if self.prev_flags[j]:
+                self.slips.append(self.cur_slip[j])
+
+
+def _planned_joule(trajectory: Trajectory, w_joule: np.ndarray, T: float, ds: float) -> float:
+    """Joule loss per cycle of the planned torques over the whole cycles of the input walk."""
+    from quadruped_dyn.energy import joule_loss
+
+    n_cyc = int(trajectory.n_samples // int(round(T / ds)))
+    return float(
+        joule_loss(
+            trajectory.t[: n_cyc * int(round(T / ds))],
+            trajectory.u[: n_cyc * int(round(T / ds))],
+            w_joule,
+            period=T,
+        )
+    )
+
+
 def simulate_mujoco(
     robot: Robot,
     trajectory: Trajectory,
@@ -507,27 +679,8 @@ def simulate_mujoco(
             than :data:`MAX_STEPS` steps, MuJoCo not installed.
     """
     mujoco = _import_mujoco()
-
-    if robot.base != "paper":
-        raise InvalidInput("robot", f"base {robot.base!r}; the simulation maps the 'paper' base")
-    if base not in ("paper", "free"):
-        raise InvalidInput("base", f"{base!r}; valid: paper, free")
-    if int(cycles) != cycles or cycles < 1:
-        raise InvalidInput("cycles", f"{cycles!r}; integer >= 1")
-    gains = gains or PDGains.scaled(robot)
-    kp, kd = np.asarray(gains.kp, float), np.asarray(gains.kd, float)
-    if kp.shape != (robot.k,) or kd.shape != (robot.k,):
-        raise InvalidInput("gains", f"kp, kd shapes {kp.shape}, {kd.shape}; expected ({robot.k},)")
+    trajectory, kp, kd = _checked_inputs(robot, trajectory, cycles, gains, u, base)
     criteria = criteria or FallCriteria()
-    if u is not None:
-        trajectory = trajectory.with_torques(u)
-    if not np.all(np.isfinite(trajectory.u)):
-        bad = int(np.sum(~np.all(np.isfinite(trajectory.u), axis=1)))
-        raise InvalidInput(
-            "trajectory",
-            f"NaN torques on {bad} infeasible samples: pass u= (e.g. "
-            "quadruped_dyn.torques.closest_torques(robot, trajectory).u)",
-        )
     check_simulation_steps(trajectory, cycles=int(cycles), timestep=timestep)
     plan = extend_trajectory(robot, trajectory, cycles=int(cycles))
     T = plan.meta.period
@@ -546,18 +699,10 @@ def simulate_mujoco(
     per_sample = int(round(ds / timestep))
     L = len(robot.legs)
     sole_of = {int(g): j for j, g in enumerate(mj.sole_geoms)}
-    floor = mj.floor_geom
     rec_q, rec_v, rec_u, rec_w, rec_i = [], [], [], [], []
-    sum_pd = sum_ff = 0.0
-    sq_pd = sq_ff = 0.0
-    sat = 0
-    joule = 0.0
-    anchor = [None] * L
-    slips: list[float] = []
-    cur_slip = np.zeros(L)
-    stance_steps = off_steps = 0
+    tally = _TorqueTally()
+    slip = _SlipTracker(L)
     fell, reason, t_fail = False, "", None
-    prev_flags = np.zeros(L, dtype=bool)
     x0 = float(d.qpos[0])
     iterator = range(n_steps)
     if progress:
@@ -573,81 +718,28 @@ def simulate_mujoco(
         th, dth = d.qpos[mj.joint_qpos], d.qvel[mj.joint_dof]
         tau_pd = kp * (th_ref - th) + kd * (dth_ref - dth)
         tau = np.clip(u_ff + tau_pd, -limits, limits)
-        sat += int(np.sum(np.abs(u_ff + tau_pd) >= limits))
+        tally.sat += int(np.sum(np.abs(u_ff + tau_pd) >= limits))
         d.ctrl[:] = tau
-        # contacts of the current state
-        touching = np.zeros(L, dtype=bool)
-        wrench = np.zeros((L, 6))
-        body_hit = False
-        for ic in range(d.ncon):
-            con = d.contact[ic]
-            g1, g2 = int(con.geom[0]), int(con.geom[1])
-            other = g2 if g1 == floor else g1 if g2 == floor else None
-            if other is None:
-                continue
-            if other in sole_of:
-                j = sole_of[other]
-                touching[j] = True
-                if step % per_sample == 0:
-                    f6 = np.zeros(6)
-                    mujoco.mj_contactForce(m, d, ic, f6)
-                    frame = np.array(con.frame).reshape(3, 3)  # rows: normal, tangents
-                    f_world = frame.T @ f6[:3]
-                    if other == g1:  # force on geom1 from geom2 is minus the reported one
-                        f_world = -f_world
-                    p_foot = d.xpos[mj.foot_bodies[j]]
-                    r = np.array(con.pos) - p_foot
-                    wrench[j, :3] += f_world
-                    wrench[j, 3:] += np.cross(r, f_world)
-            else:
-                body_hit = True
-        if step % per_sample == 0:
+        sampled = step % per_sample == 0
+        touching, wrench, body_hit = _floor_contacts(mujoco, mj, d, sole_of, sampled)
+        if sampled:
             q_p, v_p, yaw = smap.to_pinocchio(d.qpos, d.qvel)
-            rec_i.append(step // per_sample)
+            i = step // per_sample
+            rec_i.append(i)
             rec_q.append(q_p)
             rec_v.append(v_p)
             rec_u.append(tau.copy())
             rec_w.append(wrench)
-            i = step // per_sample
             if not fell:
-                dz = abs(q_p[2] - plan.q[i, 2])
-                tilt = max(abs(q_p[3]), abs(q_p[4]), abs(yaw))
-                if dz > criteria.height_error:
-                    fell, reason = True, f"base height off the plan by {dz:.3f} m at t = {t:.3f} s"
-                elif tilt > criteria.tilt:
-                    fell, reason = True, f"base tilted {np.degrees(tilt):.1f} deg at t = {t:.3f} s"
-                elif criteria.body_contact and body_hit:
-                    fell, reason = True, f"a body part touched the floor at t = {t:.3f} s"
-                if fell:
-                    t_fail = t
+                reason = _fall_reason(q_p, yaw, plan.q[i], body_hit, criteria, t)
+                if reason:
+                    fell, t_fail = True, t
                     break
-        # torque bookkeeping over the step
-        sum_pd += float(np.sum(np.abs(tau_pd)))
-        sum_ff += float(np.sum(np.abs(u_ff)))
-        sq_pd += float(np.sum(tau_pd**2))
-        sq_ff += float(np.sum(u_ff**2))
-        joule += float(np.sum(w_joule * tau**2)) * timestep
-        # slip: feet in planned stance that touch the floor
-        for j in range(L):
-            if flags[j] and not prev_flags[j]:
-                anchor[j] = None
-                cur_slip[j] = 0.0
-            if flags[j]:
-                stance_steps += 1
-                if touching[j]:
-                    p = np.array(d.xpos[mj.foot_bodies[j]][:2])
-                    if anchor[j] is None:
-                        anchor[j] = p
-                    cur_slip[j] = max(cur_slip[j], float(np.linalg.norm(p - anchor[j])))
-                else:
-                    off_steps += 1
-            elif prev_flags[j]:
-                slips.append(cur_slip[j])
-        prev_flags = flags
+        tally.add(u_ff, tau_pd, tau, w_joule, timestep)
+        feet_xy = [np.array(d.xpos[mj.foot_bodies[j]][:2]) for j in range(L)]
+        slip.step(flags, touching, feet_xy)
         mujoco.mj_step(m, d)
-    for j in range(L):
-        if prev_flags[j]:
-            slips.append(cur_slip[j])
+    slip.finish()
     steps_done = (int(round(t_fail / timestep)) if fell else n_steps) or 1
     walked_time = steps_done * timestep
     survived = int(np.floor(walked_time / T + 1e-9)) if fell else int(cycles)
@@ -657,17 +749,6 @@ def simulate_mujoco(
     q_last, _, yaw_last = smap.to_pinocchio(d.qpos, d.qvel)
     i_last = min(int(round(walked_time / ds)), plan.n_samples - 1)
     final = np.concatenate([q_last[:5] - plan.q[i_last, :5], [yaw_last] if base == "free" else []])
-    progress_m = float(q_last[0] - x0)
-    planned = float(plan.q[i_last, 0] - plan.q[0, 0])
-    from quadruped_dyn.energy import joule_loss
-
-    n_cyc = int(trajectory.n_samples // int(round(T / ds)))
-    joule_plan = joule_loss(
-        trajectory.t[: n_cyc * int(round(T / ds))],
-        trajectory.u[: n_cyc * int(round(T / ds))],
-        w_joule,
-        period=T,
-    )
     n_js = steps_done * robot.k
     acc = np.gradient(V, ds, axis=0) if len(V) > 1 else np.zeros_like(V)
     sim_traj = Trajectory(
@@ -677,24 +758,25 @@ def simulate_mujoco(
             mujoco_version=mujoco.__version__, base=base, timestep=timestep, mu=mu,
             kp=tuple(kp.tolist()), kd=tuple(kd.tolist()), fell=fell, fall_reason=reason)),
     )  # fmt: skip
+    sums = tally.sum_pd + tally.sum_ff
     return SimulationReport(
         cycles=int(cycles),
         period=T,
         survived_cycles=survived,
         fell=fell,
         fall_reason=reason,
-        progress=progress_m,
-        planned_progress=planned,
+        progress=float(q_last[0] - x0),
+        planned_progress=float(plan.q[i_last, 0] - plan.q[0, 0]),
         drift=drift,
         final_drift=final,
-        pd_share=sum_pd / (sum_pd + sum_ff) if sum_pd + sum_ff > 0 else 0.0,
-        pd_rms=float(np.sqrt(sq_pd / n_js)),
-        ff_rms=float(np.sqrt(sq_ff / n_js)),
-        saturation=sat / n_js,
-        slip_max=float(max(slips)) if slips else 0.0,
-        slip_mean=float(np.mean(slips)) if slips else 0.0,
-        liftoff=off_steps / stance_steps if stance_steps else 0.0,
-        joule_sim=joule / (walked_time / T),
-        joule_plan=float(joule_plan),
+        pd_share=tally.sum_pd / sums if sums > 0 else 0.0,
+        pd_rms=float(np.sqrt(tally.sq_pd / n_js)),
+        ff_rms=float(np.sqrt(tally.sq_ff / n_js)),
+        saturation=tally.sat / n_js,
+        slip_max=float(max(slip.slips)) if slip.slips else 0.0,
+        slip_mean=float(np.mean(slip.slips)) if slip.slips else 0.0,
+        liftoff=slip.off_steps / slip.stance_steps if slip.stance_steps else 0.0,
+        joule_sim=tally.joule / (walked_time / T),
+        joule_plan=_planned_joule(trajectory, w_joule, T, ds),
         trajectory=sim_traj,
     )
