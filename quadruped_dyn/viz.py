@@ -524,6 +524,185 @@ def _step_keys(values: Sequence) -> list[tuple[int, object]]:
     return keys
 
 
+def _highlight_mask(tr: Trajectory, highlight) -> np.ndarray:
+    """The samples to show red, shape (N,) bool: ``highlight`` checked, or the infeasible ones."""
+    N = tr.n_samples
+    if highlight is None:
+        mask = ~tr.feasible
+    else:
+        mask = np.asarray(highlight)
+        if mask.shape != (N,) or mask.dtype != bool:
+            raise InvalidInput("highlight", f"shape {mask.shape} {mask.dtype}, need ({N},) bool")
+    return mask
+
+
+def _sample_kinematics(
+    rob: Robot, visual: RobotVisual, tr: Trajectory
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per sample: the visual's joint placements (N, J, 4, 4), feet (N, L, 3), CoM (N, 3) [m]."""
+    N = tr.n_samples
+    model, data = rob.model, rob.model.createData()
+    L = len(rob.legs)
+    placements = np.empty((N, len(visual.joint_ids), 4, 4))
+    feet = np.empty((N, L, 3))
+    com_pos = np.empty((N, 3))
+    for i in range(N):
+        q = tr.q[i]
+        pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacements(model, data)
+        for k, j in enumerate(visual.joint_ids):
+            placements[i, k] = data.oMi[j].homogeneous
+        for k, fid in enumerate(rob.foot_frame_ids):
+            feet[i, k] = data.oMf[fid].translation
+        com_pos[i] = pin.centerOfMass(model, data, q, False)
+    return placements, feet, com_pos
+
+
+def _animate_robot(rec: _Recorder, visual: RobotVisual, placements: np.ndarray, mask) -> list[str]:
+    """Key the links' placements and their red (highlighted) or normal look; the paths keyed."""
+    paths: list[str] = []
+    N = len(placements)
+    alert = [bool(x) for x in mask]
+    for k, path in enumerate(visual.link_paths):
+        paths.append(path)
+        for i in range(N):
+            rec.transform(i, path, placements[i, k])
+        for i, on in _step_keys(alert):
+            rec.prop(i, f"{path}/ok", "visible", "boolean", not on)
+            rec.prop(i, f"{path}/alert", "visible", "boolean", on)
+    return paths
+
+
+def _animate_forces(
+    viewer: meshcat.Visualizer,
+    rec: _Recorder,
+    rob: Robot,
+    tr: Trajectory,
+    feet: np.ndarray,
+    mu: float,
+    force_scale: float,
+) -> list[str]:
+    """Key the stance feet's force arrows (length, direction, margin colour); the paths keyed."""
+    paths: list[str] = []
+    N = tr.n_samples
+    _draw_arrows(viewer, rob.legs)
+    level = margin_level(tr.wrench, mu)  # (N, L)
+    for k, leg in enumerate(rob.legs):
+        path = f"forces/{leg}"
+        paths.append(path)
+        f = tr.wrench[:, k, :3]
+        norm = np.linalg.norm(f, axis=1)
+        shown = [
+            bool(tr.contact[i, k] and np.isfinite(norm[i]) and norm[i] > 0.0) for i in range(N)
+        ]
+        for i in range(N):
+            length = force_scale * norm[i] if shown[i] else 1e-6
+            d = f[i] / norm[i] if shown[i] else _EZ
+            rec.prop(i, path, "position", "vector3", [float(c) for c in feet[i, k]])
+            rec.prop(i, path, "quaternion", "quaternion", _quat_z_to(d))
+            rec.prop(i, f"{path}/shaft", "scale", "vector3", [1.0, 1.0, float(length)])
+            rec.prop(i, f"{path}/head", "position", "vector3", [0.0, 0.0, float(length)])
+        for i, on in _step_keys(shown):
+            rec.prop(i, path, "visible", "boolean", on)
+        lv = [int(x) for x in level[:, k]]
+        for c in range(len(MARGIN_COLORS)):
+            for i, on in _step_keys([x == c for x in lv]):
+                for part in ("shaft", "head"):
+                    rec.prop(i, f"{path}/{part}/c{c}", "visible", "boolean", on)
+    return paths
+
+
+def _animate_cones(
+    viewer: meshcat.Visualizer,
+    rec: _Recorder,
+    rob: Robot,
+    tr: Trajectory,
+    feet: np.ndarray,
+    mu: float,
+    cone_height: float,
+) -> list[str]:
+    """Key the stance feet's friction cones; the paths keyed."""
+    paths: list[str] = []
+    N = tr.n_samples
+    half = friction_cone_half_angle(mu)
+    for k, leg in enumerate(rob.legs):
+        path = f"cones/{leg}"
+        paths.append(path)
+        viewer[path].delete()
+        shape = mg.Cylinder(cone_height, radiusTop=np.tan(half) * cone_height, radiusBottom=0.0)
+        viewer[f"{path}/shape"].set_object(
+            shape, mg.MeshLambertMaterial(color=CONE_COLOR, opacity=0.35)
+        )
+        viewer[f"{path}/shape"].set_transform(_along_z(cone_height / 2))
+        viewer[f"{path}/wire"].set_object(
+            shape, mg.MeshBasicMaterial(color=CONE_COLOR, wireframe=True, opacity=0.5)
+        )
+        viewer[f"{path}/wire"].set_transform(_along_z(cone_height / 2))
+        for i in range(N):
+            rec.prop(i, path, "position", "vector3", [float(c) for c in feet[i, k]])
+        for i, on in _step_keys([bool(x) for x in tr.contact[:, k]]):
+            rec.prop(i, path, "visible", "boolean", on)
+    return paths
+
+
+def _animate_support(
+    viewer: meshcat.Visualizer,
+    rec: _Recorder,
+    rob: Robot,
+    tr: Trajectory,
+    feet: np.ndarray,
+    floor: float,
+) -> list[str]:
+    """Key the support polygon's edges on the floor; the paths keyed."""
+    paths: list[str] = []
+    N = tr.n_samples
+    L = len(rob.legs)
+    pairs = [(a, b) for a in range(L) for b in range(a + 1, L)]
+    edge_on = np.zeros((N, len(pairs)), dtype=bool)
+    for i in range(N):
+        idx = np.flatnonzero(tr.contact[i])
+        for a, b in support_edges(feet[i, idx]):
+            edge_on[i, pairs.index((int(idx[a]), int(idx[b])))] = True
+    for e, (a, b) in enumerate(pairs):
+        path = f"support/{rob.legs[a]}-{rob.legs[b]}"
+        paths.append(path)
+        viewer[path].delete()
+        bar = mg.Cylinder(1.0, radius=0.003)
+        viewer[f"{path}/shape"].set_object(bar, mg.MeshLambertMaterial(color=SUPPORT_COLOR))
+        viewer[f"{path}/shape"].set_transform(_along_z(0.0))
+        for i in range(N):
+            pa = feet[i, a].copy()
+            pb = feet[i, b].copy()
+            pa[2] = pb[2] = floor + 0.002
+            seg = pb - pa
+            length = float(np.linalg.norm(seg))
+            d = seg / length if length > 0 else _EZ
+            rec.prop(i, path, "position", "vector3", [float(c) for c in 0.5 * (pa + pb)])
+            rec.prop(i, path, "quaternion", "quaternion", _quat_z_to(d))
+            rec.prop(i, path, "scale", "vector3", [1.0, 1.0, max(length, 1e-6)])
+        for i, on in _step_keys([bool(x) for x in edge_on[:, e]]):
+            rec.prop(i, path, "visible", "boolean", on)
+    return paths
+
+
+def _animate_com(
+    viewer: meshcat.Visualizer, rec: _Recorder, com_pos: np.ndarray, floor: float
+) -> list[str]:
+    """Key the centre of mass projected on the floor; the paths keyed."""
+    paths: list[str] = []
+    N = len(com_pos)
+    path = "com"
+    paths.append(path)
+    viewer[path].delete()
+    disc = mg.Cylinder(0.003, radius=0.012)
+    viewer[f"{path}/shape"].set_object(disc, mg.MeshLambertMaterial(color=COM_COLOR))
+    viewer[f"{path}/shape"].set_transform(_along_z(0.0))
+    for i in range(N):
+        p = [float(com_pos[i, 0]), float(com_pos[i, 1]), floor + 0.003]
+        rec.prop(i, path, "position", "vector3", p)
+    return paths
+
+
 def animate_trajectory(
     viewer: meshcat.Visualizer,
     robot: Robot | RobotVisual,
@@ -591,131 +770,26 @@ def animate_trajectory(
     cone_height = _positive("cone_height", cone_height)
     if not isinstance(repetitions, int | np.integer) or repetitions < 1:
         raise InvalidInput("repetitions", f"{repetitions!r}; need an integer >= 1")
-    if highlight is None:
-        mask = ~tr.feasible
-    else:
-        mask = np.asarray(highlight)
-        if mask.shape != (N,) or mask.dtype != bool:
-            raise InvalidInput("highlight", f"shape {mask.shape} {mask.dtype}, need ({N},) bool")
+    mask = _highlight_mask(tr, highlight)
     visual = robot if isinstance(robot, RobotVisual) else load_robot(viewer, rob, root=root)
     dt = float(np.median(np.diff(tr.t))) if N > 1 else 1.0
     fps = 1.0 / dt
     frames = (tr.t - tr.t[0]) * fps
 
-    # kinematics of every sample: joint placements, feet, CoM
-    model, data = rob.model, rob.model.createData()
-    L = len(rob.legs)
-    placements = np.empty((N, len(visual.joint_ids), 4, 4))
-    feet = np.empty((N, L, 3))
-    com_pos = np.empty((N, 3))
-    for i in range(N):
-        q = tr.q[i]
-        pin.forwardKinematics(model, data, q)
-        pin.updateFramePlacements(model, data)
-        for k, j in enumerate(visual.joint_ids):
-            placements[i, k] = data.oMi[j].homogeneous
-        for k, fid in enumerate(rob.foot_frame_ids):
-            feet[i, k] = data.oMf[fid].translation
-        com_pos[i] = pin.centerOfMass(model, data, q, False)
+    placements, feet, com_pos = _sample_kinematics(rob, visual, tr)
     stance_z = feet[..., 2][tr.contact]
     floor = float(np.median(stance_z)) if stance_z.size else 0.0
 
     rec = _Recorder(viewer, mc_anim.Animation(default_framerate=fps), frames)
-    paths: list[str] = []
-
-    # robot
-    alert = [bool(x) for x in mask]
-    for k, path in enumerate(visual.link_paths):
-        paths.append(path)
-        for i in range(N):
-            rec.transform(i, path, placements[i, k])
-        for i, on in _step_keys(alert):
-            rec.prop(i, f"{path}/ok", "visible", "boolean", not on)
-            rec.prop(i, f"{path}/alert", "visible", "boolean", on)
-
+    paths = _animate_robot(rec, visual, placements, mask)
     if forces:
-        _draw_arrows(viewer, rob.legs)
-        level = margin_level(tr.wrench, mu)  # (N, L)
-        for k, leg in enumerate(rob.legs):
-            path = f"forces/{leg}"
-            paths.append(path)
-            f = tr.wrench[:, k, :3]
-            norm = np.linalg.norm(f, axis=1)
-            shown = [
-                bool(tr.contact[i, k] and np.isfinite(norm[i]) and norm[i] > 0.0) for i in range(N)
-            ]
-            for i in range(N):
-                length = force_scale * norm[i] if shown[i] else 1e-6
-                d = f[i] / norm[i] if shown[i] else _EZ
-                rec.prop(i, path, "position", "vector3", [float(c) for c in feet[i, k]])
-                rec.prop(i, path, "quaternion", "quaternion", _quat_z_to(d))
-                rec.prop(i, f"{path}/shaft", "scale", "vector3", [1.0, 1.0, float(length)])
-                rec.prop(i, f"{path}/head", "position", "vector3", [0.0, 0.0, float(length)])
-            for i, on in _step_keys(shown):
-                rec.prop(i, path, "visible", "boolean", on)
-            lv = [int(x) for x in level[:, k]]
-            for c in range(len(MARGIN_COLORS)):
-                for i, on in _step_keys([x == c for x in lv]):
-                    for part in ("shaft", "head"):
-                        rec.prop(i, f"{path}/{part}/c{c}", "visible", "boolean", on)
-
+        paths += _animate_forces(viewer, rec, rob, tr, feet, mu, force_scale)
     if cones:
-        half = friction_cone_half_angle(mu)
-        for k, leg in enumerate(rob.legs):
-            path = f"cones/{leg}"
-            paths.append(path)
-            viewer[path].delete()
-            shape = mg.Cylinder(cone_height, radiusTop=np.tan(half) * cone_height, radiusBottom=0.0)
-            viewer[f"{path}/shape"].set_object(
-                shape, mg.MeshLambertMaterial(color=CONE_COLOR, opacity=0.35)
-            )
-            viewer[f"{path}/shape"].set_transform(_along_z(cone_height / 2))
-            viewer[f"{path}/wire"].set_object(
-                shape, mg.MeshBasicMaterial(color=CONE_COLOR, wireframe=True, opacity=0.5)
-            )
-            viewer[f"{path}/wire"].set_transform(_along_z(cone_height / 2))
-            for i in range(N):
-                rec.prop(i, path, "position", "vector3", [float(c) for c in feet[i, k]])
-            for i, on in _step_keys([bool(x) for x in tr.contact[:, k]]):
-                rec.prop(i, path, "visible", "boolean", on)
-
+        paths += _animate_cones(viewer, rec, rob, tr, feet, mu, cone_height)
     if support:
-        pairs = [(a, b) for a in range(L) for b in range(a + 1, L)]
-        edge_on = np.zeros((N, len(pairs)), dtype=bool)
-        for i in range(N):
-            idx = np.flatnonzero(tr.contact[i])
-            for a, b in support_edges(feet[i, idx]):
-                edge_on[i, pairs.index((int(idx[a]), int(idx[b])))] = True
-        for e, (a, b) in enumerate(pairs):
-            path = f"support/{rob.legs[a]}-{rob.legs[b]}"
-            paths.append(path)
-            viewer[path].delete()
-            bar = mg.Cylinder(1.0, radius=0.003)
-            viewer[f"{path}/shape"].set_object(bar, mg.MeshLambertMaterial(color=SUPPORT_COLOR))
-            viewer[f"{path}/shape"].set_transform(_along_z(0.0))
-            for i in range(N):
-                pa = feet[i, a].copy()
-                pb = feet[i, b].copy()
-                pa[2] = pb[2] = floor + 0.002
-                seg = pb - pa
-                length = float(np.linalg.norm(seg))
-                d = seg / length if length > 0 else _EZ
-                rec.prop(i, path, "position", "vector3", [float(c) for c in 0.5 * (pa + pb)])
-                rec.prop(i, path, "quaternion", "quaternion", _quat_z_to(d))
-                rec.prop(i, path, "scale", "vector3", [1.0, 1.0, max(length, 1e-6)])
-            for i, on in _step_keys([bool(x) for x in edge_on[:, e]]):
-                rec.prop(i, path, "visible", "boolean", on)
-
+        paths += _animate_support(viewer, rec, rob, tr, feet, floor)
     if com:
-        path = "com"
-        paths.append(path)
-        viewer[path].delete()
-        disc = mg.Cylinder(0.003, radius=0.012)
-        viewer[f"{path}/shape"].set_object(disc, mg.MeshLambertMaterial(color=COM_COLOR))
-        viewer[f"{path}/shape"].set_transform(_along_z(0.0))
-        for i in range(N):
-            p = [float(com_pos[i, 0]), float(com_pos[i, 1]), floor + 0.003]
-            rec.prop(i, path, "position", "vector3", p)
+        paths += _animate_com(viewer, rec, com_pos, floor)
 
     if camera:
         points = walk_points(
