@@ -96,6 +96,45 @@ class WrenchBatchResult:
     reroute: np.ndarray
     stance: list
 
+    @classmethod
+    def _empty(cls, N: int, L: int, k: int, stance: list) -> WrenchBatchResult:
+        """N unsolved samples (NaN torques and wrenches), to be filled group by group."""
+        return cls(
+            u=np.full((N, k), np.nan),
+            f=[None] * N,
+            wrench=np.full((N, L, 6), np.nan),
+            eom_residual=np.full(N, np.nan),
+            iterations=np.zeros(N, dtype=int),
+            violations=[()] * N,
+            info=[{} for _ in range(N)],
+            reroute=np.zeros(N, dtype=bool),
+            stance=stance,
+        )
+
+    def _store(
+        self,
+        p: _GroupProblem,
+        u: np.ndarray,
+        f: np.ndarray,
+        wr: np.ndarray,
+        eom_g: np.ndarray,
+        n_it: np.ndarray,
+        viols: list,
+        infos: list[dict],
+    ) -> None:
+        """Fill in the samples of one stance set solved here (``p.ok``); reroute the others."""
+        idx, ok = p.idx, p.ok
+        good = np.flatnonzero(ok)
+        self.u[idx[good]] = u[good]
+        self.wrench[idx[good]] = wr[good]
+        self.eom_residual[idx[good]] = eom_g[good]
+        self.iterations[idx[good]] = n_it[good]
+        for s, i in zip(good.tolist(), idx[good].tolist(), strict=True):
+            self.f[i] = f[s]
+            self.violations[i] = viols[s]
+            self.info[i] = infos[s]
+        self.reroute[idx[~ok]] = True
+
 
 def _violations(
     robot: Robot,
@@ -242,6 +281,169 @@ def _active_set_batch(
     return x, done & ~failed, rounds
 
 
+@dataclass(eq=False)
+class _GroupProblem:
+    """The wrench problem of the Ng samples of one stance set, with m constraint rows.
+
+    ``H f + g`` is the gradient of the objective in the constraint forces f (eq. 27 in wrench
+    coordinates); ``Ebᵀ f = τ_b`` are the base rows of the equations of motion; ``ok`` marks the
+    samples still handled here (False: left to the reference path).
+    """
+
+    idx: np.ndarray  # (Ng,) sample indices
+    m: int
+    tau: np.ndarray  # (Ng, n)
+    tau_a: np.ndarray  # (Ng, k)
+    tau_b: np.ndarray  # (Ng, nb)
+    Ea: np.ndarray  # (Ng, m, k)
+    Eb: np.ndarray  # (Ng, m, nb)
+    H: np.ndarray  # (Ng, m, m)
+    g: np.ndarray  # (Ng, m)
+    ok: np.ndarray  # (Ng,) bool
+
+
+def _group_problem(
+    terms: TrajectoryTerms,
+    idx: np.ndarray,
+    legs_idx: tuple[int, ...],
+    comps: tuple[int, ...],
+    act: np.ndarray,
+    base: np.ndarray,
+    weights: np.ndarray,
+) -> _GroupProblem:
+    """The blocks of one stance set's samples, screened for consistency and rank."""
+    m = len(comps) * len(legs_idx)
+    n = terms.J.shape[-1]
+    Ji = terms.J[idx][:, list(legs_idx)][:, :, list(comps)]  # (Ng, ls, nc, n)
+    E = Ji.reshape(len(idx), m, n)
+    Ea_dd = terms.acc[idx][:, list(legs_idx)][:, :, list(comps)].reshape(len(idx), m)
+    ok = np.max(np.abs(Ea_dd), axis=1) <= CONSISTENCY_TOL
+    # cheap rank screen: eigenvalues of E Eᵀ (m × m)
+    EEt = E @ E.transpose(0, 2, 1)
+    lam = np.linalg.eigvalsh(EEt)
+    s_rel = np.sqrt(np.maximum(lam[:, 0], 0.0) / np.maximum(lam[:, -1], 1e-300))
+    ok &= s_rel >= SINGULAR_SCREEN
+    tau = terms.tau[idx]
+    tau_a, tau_b = tau[:, act], tau[:, base]
+    Ea = E[:, :, act]  # (Ng, m, k)
+    Eb = E[:, :, base]  # (Ng, m, nb)
+    # The base rows Ebᵀ f = τ_b must have full rank nb, or the KKT matrix below is singular
+    # and its solve is not the optimum (two point feet: nothing acts about the line through
+    # them). Such samples go to the reference path, which handles the rank deficiency.
+    sb = np.linalg.svd(Eb, compute_uv=False)
+    ok &= sb[:, -1] >= SINGULAR_SCREEN * np.maximum(sb[:, 0], 1e-300)
+    EaW = Ea * weights
+    H = 2.0 * EaW @ Ea.transpose(0, 2, 1)  # (Ng, m, m)
+    g = -2.0 * np.einsum("smk,sk->sm", EaW, tau_a)
+    return _GroupProblem(idx, m, tau, tau_a, tau_b, Ea, Eb, H, g, ok)
+
+
+def _closed_form(p: _GroupProblem) -> np.ndarray:
+    """Eq. 27 without inequalities, ``[H Eb; Ebᵀ 0] [f; λ] = [−g; τ_b]``: f, shape (Ng, m).
+
+    Samples whose KKT matrix is singular or whose f is not finite get ``ok`` False and f = 0.
+    """
+    m, nb, ng = p.m, p.Eb.shape[2], len(p.idx)
+    K = np.zeros((ng, m + nb, m + nb))
+    K[:, :m, :m] = p.H
+    K[:, :m, m:] = p.Eb
+    K[:, m:, :m] = p.Eb.transpose(0, 2, 1)
+    rhs = np.concatenate([-p.g, p.tau_b], axis=1)
+    try:
+        sol = np.linalg.solve(K, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        sol = np.full_like(rhs, np.nan)
+        for s in range(ng):
+            try:
+                sol[s] = np.linalg.solve(K[s], rhs[s])
+            except np.linalg.LinAlgError:
+                p.ok[s] = False
+    f = sol[:, :m]
+    p.ok &= np.all(np.isfinite(f), axis=1)
+    return np.where(p.ok[:, None], f, 0.0)
+
+
+def _enforce_inequalities(
+    p: _GroupProblem,
+    f: np.ndarray,
+    Gf: np.ndarray,
+    cf: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    solver: TorqueSolver,
+    n_it: np.ndarray,
+    infos: list[dict],
+) -> None:
+    """Make f (Ng, m) satisfy the contact rows ``Gf f ≤ cf`` and the torque bounds, in place.
+
+    Samples whose closed form already does are kept; the others go to the batched active set,
+    then to the solver's QP one by one (``ok`` False where that fails). ``n_it`` and ``infos``
+    are updated for the samples solved here.
+    """
+    ng, tau_a = len(p.idx), p.tau_a
+    C = np.concatenate([np.broadcast_to(Gf, (ng, *Gf.shape)), -p.Ea.transpose(0, 2, 1)], 1)
+    finite = np.isfinite(lb)
+    l_in = np.concatenate(
+        [np.full((ng, Gf.shape[0]), -_INF), np.where(finite, lb - tau_a, -_INF)], 1
+    )
+    u_in = np.concatenate(
+        [np.broadcast_to(cf, (ng, cf.size)), np.where(finite, ub - tau_a, _INF)], 1
+    )
+    Cf = np.einsum("srm,sm->sr", C, f)
+    margin = 1e-12 * (1.0 + np.abs(u_in))
+    inside = np.all(Cf <= u_in + margin, axis=1) & np.all(
+        Cf >= l_in - 1e-12 * (1.0 + np.abs(l_in)), axis=1
+    )
+    need = np.flatnonzero(p.ok & ~inside)
+    EbT = p.Eb.transpose(0, 2, 1)
+    if need.size:
+        # one-sided rows D f ≤ e: upper bounds, then lower bounds (inf: never binds)
+        D = np.concatenate([C[need], -C[need]], axis=1)
+        e = np.concatenate([u_in[need], -l_in[need]], axis=1)
+        e = np.where(np.abs(e) >= _INF, np.inf, e)
+        x_as, done, rounds = _active_set_batch(
+            p.H[need],
+            p.g[need],
+            EbT[need],
+            p.tau_b[need],
+            D,
+            e,
+            f[need],
+            tol=solver.kkt_tol,
+            max_rounds=ACTIVE_SET_ROUNDS,
+        )
+        f[need[done]] = x_as[done]
+        n_it[need[done]] = rounds[done]
+        for s in need[done].tolist():
+            infos[s] = {"path": "trajectory", "status": "active_set"}
+        need = need[~done]
+    if need.size:
+        workspace = solver.wrench_qp(p.m, p.Eb.shape[2], C.shape[1])
+    for s in need:
+        res = workspace.solve(p.H[s], p.g[s], EbT[s], p.tau_b[s], C[s], l_in[s], u_in[s])
+        if not res.solved:
+            p.ok[s] = False
+            continue
+        f[s] = res.x
+        n_it[s] = res.iterations
+        infos[s] = {"path": "trajectory", **res.info}
+
+
+def _eom_residual(
+    p: _GroupProblem, f: np.ndarray, u: np.ndarray, dynamics_tol: float
+) -> np.ndarray:
+    """Largest residual of the equations of motion per sample, shape (Ng,); ``ok`` False above tol.
+
+    The base rows ``Ebᵀ f = τ_b`` and the actuated rows ``τ_a = u + Eaᵀ f``.
+    """
+    res_b = np.abs(np.einsum("smb,sm->sb", p.Eb, f) - p.tau_b)
+    res_a = np.abs(p.tau_a - u - np.einsum("smk,sm->sk", p.Ea, f))
+    eom_g = np.maximum(res_b.max(axis=1, initial=0.0), res_a.max(axis=1))
+    scale = np.maximum(1.0, np.max(np.abs(p.tau), axis=1))
+    p.ok &= eom_g <= dynamics_tol * scale
+    return eom_g
+
+
 def solve_wrench_batch(
     robot: Robot,
     terms: TrajectoryTerms,
@@ -286,150 +488,32 @@ def solve_wrench_batch(
         if settings.torque_limits
         else (np.full(k, -np.inf), np.full(k, np.inf))
     )
-    u_all = np.full((N, k), np.nan)
-    wrench_all = np.full((N, L, 6), np.nan)
-    eom = np.full(N, np.nan)
-    iters = np.zeros(N, dtype=int)
-    f_list: list = [None] * N
-    viol_list: list = [()] * N
-    info_list: list = [{} for _ in range(N)]
-    reroute = np.zeros(N, dtype=bool)
     groups, inverse = stance_groups(terms.contact)
     group_stance = [tuple(robot.legs[j] for j in grp) for grp in groups]
-    stance_list = [group_stance[j] for j in inverse.tolist()]
+    out = WrenchBatchResult._empty(N, L, k, [group_stance[j] for j in inverse.tolist()])
     for gi, legs_idx in enumerate(groups):
         idx = np.flatnonzero(inverse == gi)
         m = nc * len(legs_idx)
         if m == 0 or m < nb:
-            reroute[idx] = True
+            out.reroute[idx] = True
             continue
-        stance = group_stance[gi]
-        rows = contact_rows(stance, terms.contact_model)
-        Gf, cf, _ = contact_inequalities(rows, settings, sole) if enforce else (None, None, None)
-        Ji = terms.J[idx][:, list(legs_idx)][:, :, list(comps)]  # (Ng, ls, nc, n)
-        E = Ji.reshape(len(idx), m, n)
-        Ea_dd = terms.acc[idx][:, list(legs_idx)][:, :, list(comps)].reshape(len(idx), m)
-        ok = np.max(np.abs(Ea_dd), axis=1) <= CONSISTENCY_TOL
-        # cheap rank screen: eigenvalues of E Eᵀ (m × m)
-        EEt = E @ E.transpose(0, 2, 1)
-        lam = np.linalg.eigvalsh(EEt)
-        s_rel = np.sqrt(np.maximum(lam[:, 0], 0.0) / np.maximum(lam[:, -1], 1e-300))
-        ok &= s_rel >= SINGULAR_SCREEN
-        tau = terms.tau[idx]
-        tau_a, tau_b = tau[:, act], tau[:, base]
-        Ea = E[:, :, act]  # (Ng, m, k)
-        Eb = E[:, :, base]  # (Ng, m, nb)
-        # The base rows Ebᵀ f = τ_b must have full rank nb, or the KKT matrix below is singular
-        # and its solve is not the optimum (two point feet: nothing acts about the line through
-        # them). Such samples go to the reference path, which handles the rank deficiency.
-        sb = np.linalg.svd(Eb, compute_uv=False)
-        ok &= sb[:, -1] >= SINGULAR_SCREEN * np.maximum(sb[:, 0], 1e-300)
-        EaW = Ea * weights
-        H = 2.0 * EaW @ Ea.transpose(0, 2, 1)  # (Ng, m, m)
-        g = -2.0 * np.einsum("smk,sk->sm", EaW, tau_a)
-        # closed form: [H  Eb; Ebᵀ 0] [f; λ] = [−g; τ_b]
-        K = np.zeros((len(idx), m + nb, m + nb))
-        K[:, :m, :m] = H
-        K[:, :m, m:] = Eb
-        K[:, m:, :m] = Eb.transpose(0, 2, 1)
-        rhs = np.concatenate([-g, tau_b], axis=1)
-        try:
-            sol = np.linalg.solve(K, rhs[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            sol = np.full_like(rhs, np.nan)
-            for s in range(len(idx)):
-                try:
-                    sol[s] = np.linalg.solve(K[s], rhs[s])
-                except np.linalg.LinAlgError:
-                    ok[s] = False
-        f = sol[:, :m]
-        ok &= np.all(np.isfinite(f), axis=1)
-        f = np.where(ok[:, None], f, 0.0)
-        u = tau_a - np.einsum("smk,sm->sk", Ea, f)
+        p = _group_problem(terms, idx, legs_idx, comps, act, base, weights)
+        f = _closed_form(p)
         n_it = np.zeros(len(idx), dtype=int)
         infos: list[dict] = [{"path": "trajectory", "status": "closed_form"} for _ in idx]
         if enforce:
-            C = np.concatenate(
-                [np.broadcast_to(Gf, (len(idx), *Gf.shape)), -Ea.transpose(0, 2, 1)], 1
-            )
-            finite = np.isfinite(lb)
-            l_in = np.concatenate(
-                [np.full((len(idx), Gf.shape[0]), -_INF), np.where(finite, lb - tau_a, -_INF)], 1
-            )
-            u_in = np.concatenate(
-                [np.broadcast_to(cf, (len(idx), cf.size)), np.where(finite, ub - tau_a, _INF)], 1
-            )
-            Cf = np.einsum("srm,sm->sr", C, f)
-            margin = 1e-12 * (1.0 + np.abs(u_in))
-            inside = np.all(Cf <= u_in + margin, axis=1) & np.all(
-                Cf >= l_in - 1e-12 * (1.0 + np.abs(l_in)), axis=1
-            )
-            need = np.flatnonzero(ok & ~inside)
-            EbT = Eb.transpose(0, 2, 1)
-            if need.size:
-                # one-sided rows D f ≤ e: upper bounds, then lower bounds (inf: never binds)
-                D = np.concatenate([C[need], -C[need]], axis=1)
-                e = np.concatenate([u_in[need], -l_in[need]], axis=1)
-                e = np.where(np.abs(e) >= _INF, np.inf, e)
-                x_as, done, rounds = _active_set_batch(
-                    H[need],
-                    g[need],
-                    EbT[need],
-                    tau_b[need],
-                    D,
-                    e,
-                    f[need],
-                    tol=solver.kkt_tol,
-                    max_rounds=ACTIVE_SET_ROUNDS,
-                )
-                f[need[done]] = x_as[done]
-                n_it[need[done]] = rounds[done]
-                for s in need[done].tolist():
-                    infos[s] = {"path": "trajectory", "status": "active_set"}
-                need = need[~done]
-            if need.size:
-                workspace = solver.wrench_qp(m, nb, C.shape[1])
-            for s in need:
-                res = workspace.solve(H[s], g[s], EbT[s], tau_b[s], C[s], l_in[s], u_in[s])
-                if not res.solved:
-                    ok[s] = False
-                    continue
-                f[s] = res.x
-                n_it[s] = res.iterations
-                infos[s] = {"path": "trajectory", **res.info}
+            rows = contact_rows(group_stance[gi], terms.contact_model)
+            Gf, cf, _ = contact_inequalities(rows, settings, sole)
+            _enforce_inequalities(p, f, Gf, cf, lb, ub, solver, n_it, infos)
         else:
             for inf in infos:
                 inf["rank"] = n - m
-        u = tau_a - np.einsum("smk,sm->sk", Ea, f)
-        # equations of motion: base rows Eb^T f = τ_b (actuated rows hold by construction)
-        res_b = np.abs(np.einsum("smb,sm->sb", Eb, f) - tau_b)
-        res_a = np.abs(tau_a - u - np.einsum("smk,sm->sk", Ea, f))
-        eom_g = np.maximum(res_b.max(axis=1, initial=0.0), res_a.max(axis=1))
-        scale = np.maximum(1.0, np.max(np.abs(tau), axis=1))
-        ok &= eom_g <= solver.dynamics_tol * scale
+        u = p.tau_a - np.einsum("smk,sm->sk", p.Ea, f)
+        eom_g = _eom_residual(p, f, u, solver.dynamics_tol)
         wr = np.zeros((len(idx), L, 6))
         wr_stance = np.zeros((len(idx), len(legs_idx), 6))
         wr_stance[:, :, list(comps)] = f.reshape(len(idx), len(legs_idx), nc)
         wr[:, list(legs_idx)] = wr_stance
         viols, _ = _violations(robot, legs_idx, wr, u, settings, sole, moments)
-        good = np.flatnonzero(ok)
-        u_all[idx[good]] = u[good]
-        wrench_all[idx[good]] = wr[good]
-        eom[idx[good]] = eom_g[good]
-        iters[idx[good]] = n_it[good]
-        for s, i in zip(good.tolist(), idx[good].tolist(), strict=True):
-            f_list[i] = f[s]
-            viol_list[i] = viols[s]
-            info_list[i] = infos[s]
-        reroute[idx[~ok]] = True
-    return WrenchBatchResult(
-        u=u_all,
-        f=f_list,
-        wrench=wrench_all,
-        eom_residual=eom,
-        iterations=iters,
-        violations=viol_list,
-        info=info_list,
-        reroute=reroute,
-        stance=stance_list,
-    )
+        out._store(p, u, f, wr, eom_g, n_it, viols, infos)
+    return out
