@@ -524,6 +524,34 @@ def _step_keys(values: Sequence) -> list[tuple[int, object]]:
     return keys
 
 
+def _animation_inputs(
+    viewer: meshcat.Visualizer,
+    robot: Robot | RobotVisual,
+    trajectory: Trajectory,
+    mu: float | None,
+    highlight,
+    repetitions: int,
+) -> tuple[Robot, Trajectory, float, np.ndarray]:
+    """The checks of :func:`animate_trajectory`: the robot, the walk, μ and the highlight mask."""
+    if isinstance(robot, RobotVisual):
+        if robot.viewer is not viewer:
+            raise InvalidInput("robot", "the RobotVisual was loaded in another viewer")
+        rob = robot.robot
+    else:
+        rob = robot
+    tr = _check_walk(rob, trajectory)
+    mu = _positive("mu", _meta_mu(tr, mu))
+    if not isinstance(repetitions, int | np.integer) or repetitions < 1:
+        raise InvalidInput("repetitions", f"{repetitions!r}; need an integer >= 1")
+    return rob, tr, mu, _highlight_mask(tr, highlight)
+
+
+def _sample_recorder(viewer: meshcat.Visualizer, tr: Trajectory) -> tuple[_Recorder, float]:
+    """A recorder with one keyframe per sample at ``fps = 1 / Δt`` (Δt the median period); fps."""
+    fps = 1.0 / (float(np.median(np.diff(tr.t))) if tr.n_samples > 1 else 1.0)
+    return _Recorder(viewer, mc_anim.Animation(default_framerate=fps), (tr.t - tr.t[0]) * fps), fps
+
+
 def _highlight_mask(tr: Trajectory, highlight) -> np.ndarray:
     """The samples to show red, shape (N,) bool: ``highlight`` checked, or the infeasible ones."""
     N = tr.n_samples
@@ -538,8 +566,11 @@ def _highlight_mask(tr: Trajectory, highlight) -> np.ndarray:
 
 def _sample_kinematics(
     rob: Robot, visual: RobotVisual, tr: Trajectory
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per sample: the visual's joint placements (N, J, 4, 4), feet (N, L, 3), CoM (N, 3) [m]."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Per sample: the visual's joint placements (N, J, 4, 4), feet (N, L, 3), CoM (N, 3) [m].
+
+    Also the floor height [m]: the median height of the stance feet (0 without any).
+    """
     N = tr.n_samples
     model, data = rob.model, rob.model.createData()
     L = len(rob.legs)
@@ -555,7 +586,9 @@ def _sample_kinematics(
         for k, fid in enumerate(rob.foot_frame_ids):
             feet[i, k] = data.oMf[fid].translation
         com_pos[i] = pin.centerOfMass(model, data, q, False)
-    return placements, feet, com_pos
+    stance_z = feet[..., 2][tr.contact]
+    floor = float(np.median(stance_z)) if stance_z.size else 0.0
+    return placements, feet, com_pos, floor
 
 
 def _animate_robot(rec: _Recorder, visual: RobotVisual, placements: np.ndarray, mask) -> list[str]:
@@ -757,55 +790,23 @@ def animate_trajectory(
         InvalidInput: A trajectory that does not fit the robot (nq, legs), a bad μ or highlight
             mask, non-positive scales or repetitions.
     """
-    if isinstance(robot, RobotVisual):
-        if robot.viewer is not viewer:
-            raise InvalidInput("robot", "the RobotVisual was loaded in another viewer")
-        rob = robot.robot
-    else:
-        rob = robot
-    tr = _check_walk(rob, trajectory)
-    N = tr.n_samples
-    mu = _positive("mu", _meta_mu(tr, mu))
+    rob, tr, mu, mask = _animation_inputs(viewer, robot, trajectory, mu, highlight, repetitions)
     force_scale = _positive("force_scale", force_scale)
     cone_height = _positive("cone_height", cone_height)
-    if not isinstance(repetitions, int | np.integer) or repetitions < 1:
-        raise InvalidInput("repetitions", f"{repetitions!r}; need an integer >= 1")
-    mask = _highlight_mask(tr, highlight)
     visual = robot if isinstance(robot, RobotVisual) else load_robot(viewer, rob, root=root)
-    dt = float(np.median(np.diff(tr.t))) if N > 1 else 1.0
-    fps = 1.0 / dt
-    frames = (tr.t - tr.t[0]) * fps
-
-    placements, feet, com_pos = _sample_kinematics(rob, visual, tr)
-    stance_z = feet[..., 2][tr.contact]
-    floor = float(np.median(stance_z)) if stance_z.size else 0.0
-
-    rec = _Recorder(viewer, mc_anim.Animation(default_framerate=fps), frames)
+    placements, feet, com_pos, floor = _sample_kinematics(rob, visual, tr)
+    rec, fps = _sample_recorder(viewer, tr)
     paths = _animate_robot(rec, visual, placements, mask)
-    if forces:
-        paths += _animate_forces(viewer, rec, rob, tr, feet, mu, force_scale)
-    if cones:
-        paths += _animate_cones(viewer, rec, rob, tr, feet, mu, cone_height)
-    if support:
-        paths += _animate_support(viewer, rec, rob, tr, feet, floor)
-    if com:
-        paths += _animate_com(viewer, rec, com_pos, floor)
-
+    paths += _animate_forces(viewer, rec, rob, tr, feet, mu, force_scale) if forces else []
+    paths += _animate_cones(viewer, rec, rob, tr, feet, mu, cone_height) if cones else []
+    paths += _animate_support(viewer, rec, rob, tr, feet, floor) if support else []
+    paths += _animate_com(viewer, rec, com_pos, floor) if com else []
     if camera:
-        points = walk_points(
-            visual,
-            tr,
-            forces=forces,
-            force_scale=force_scale,
-            cones=cones,
-            cone_height=cone_height,
-            mu=mu,
-        )
-        frame_camera(viewer, points)
-
+        shown = {"forces": forces, "force_scale": force_scale, "cones": cones, "mu": mu}
+        frame_camera(viewer, walk_points(visual, tr, cone_height=cone_height, **shown))
     viewer.set_animation(rec.animation, play=play, repetitions=int(repetitions))
     return TrajectoryAnimation(
-        n_frames=N,
+        n_frames=tr.n_samples,
         fps=fps,
         duration=float(tr.t[-1] - tr.t[0]),
         mu=mu,
