@@ -115,6 +115,9 @@ def build_mujoco_model(
 ) -> MujocoModel:
     """Load the robot's URDF in MuJoCo and add floor, base joints, contacts and motors.
 
+    Kept in one piece: one edit of a single MjSpec (options, base joints, soles, actuators, floor)
+    in the order MuJoCo compiles it; the steps share the spec and the names found along the way.
+
     Args:
         robot: The robot (its URDF is read; the file is not modified).
         base: ``"paper"`` (5 base joints x, y, z, roll, pitch, as Pinocchio's ``"paper"``
@@ -640,6 +643,146 @@ def _planned_joule(trajectory: Trajectory, w_joule: np.ndarray, T: float, ds: fl
     )
 
 
+@dataclass(eq=False)
+class _Run:
+    """What one MuJoCo run recorded: per sample reached, the state, torques and floor wrenches."""
+
+    tally: _TorqueTally
+    slip: _SlipTracker
+    index: list[int] = field(default_factory=list)
+    q: list[np.ndarray] = field(default_factory=list)
+    v: list[np.ndarray] = field(default_factory=list)
+    u: list[np.ndarray] = field(default_factory=list)
+    wrench: list[np.ndarray] = field(default_factory=list)
+    fell: bool = False
+    reason: str = ""
+    t_fail: float | None = None
+
+
+def _run_steps(
+    mujoco,
+    mj: MujocoModel,
+    d,
+    smap: _StateMap,
+    robot: Robot,
+    plan: Trajectory,
+    motion: PlannedMotion,
+    kp: np.ndarray,
+    kd: np.ndarray,
+    *,
+    timestep: float,
+    criteria: FallCriteria,
+    progress: bool,
+) -> _Run:
+    """Step MuJoCo over the planned motion (feed-forward plus PD), until its end or a fall.
+
+    Kept in one piece: one loop over the simulation steps whose state (the MuJoCo data, the
+    running sums, the slip anchors, the fall flag) carries from one step to the next.
+    """
+    limits = robot.torque_limits
+    w_joule = robot.joule_weights
+    n_steps = int(round(motion.end / timestep))
+    per_sample = int(round(motion.spacing / timestep))
+    L = len(robot.legs)
+    sole_of = {int(g): j for j, g in enumerate(mj.sole_geoms)}
+    run = _Run(_TorqueTally(), _SlipTracker(L))
+    iterator = range(n_steps)
+    if progress:
+        from tqdm.auto import tqdm
+
+        iterator = tqdm(iterator, desc="mujoco", unit="step", leave=False)
+    for step in iterator:
+        t = step * timestep
+        ip = motion.phase_at(t)
+        flags = np.array(motion.phases[ip].flags)
+        u_ff = motion.torque(t, ip)
+        th_ref, dth_ref = motion.joint_state(t)
+        th, dth = d.qpos[mj.joint_qpos], d.qvel[mj.joint_dof]
+        tau_pd = kp * (th_ref - th) + kd * (dth_ref - dth)
+        tau = np.clip(u_ff + tau_pd, -limits, limits)
+        run.tally.sat += int(np.sum(np.abs(u_ff + tau_pd) >= limits))
+        d.ctrl[:] = tau
+        sampled = step % per_sample == 0
+        touching, wrench, body_hit = _floor_contacts(mujoco, mj, d, sole_of, sampled)
+        if sampled:
+            q_p, v_p, yaw = smap.to_pinocchio(d.qpos, d.qvel)
+            i = step // per_sample
+            run.index.append(i)
+            run.q.append(q_p)
+            run.v.append(v_p)
+            run.u.append(tau.copy())
+            run.wrench.append(wrench)
+            if not run.fell:
+                run.reason = _fall_reason(q_p, yaw, plan.q[i], body_hit, criteria, t)
+                if run.reason:
+                    run.fell, run.t_fail = True, t
+                    break
+        run.tally.add(u_ff, tau_pd, tau, w_joule, timestep)
+        feet_xy = [np.array(d.xpos[mj.foot_bodies[j]][:2]) for j in range(L)]
+        run.slip.step(flags, touching, feet_xy)
+        mujoco.mj_step(mj.model, d)
+    run.slip.finish()
+    return run
+
+
+def _simulation_report(
+    mujoco,
+    robot: Robot,
+    trajectory: Trajectory,
+    plan: Trajectory,
+    run: _Run,
+    end_state: tuple[np.ndarray, float],
+    x0: float,
+    *,
+    cycles: int,
+    n_steps: int,
+    ds: float,
+    sim_meta: dict,
+) -> SimulationReport:
+    """The figures of a run and the simulated trajectory (``end_state``: final q, yaw)."""
+    T, timestep, base = plan.meta.period, sim_meta["timestep"], sim_meta["base"]
+    tally, slip, fell = run.tally, run.slip, run.fell
+    steps_done = (int(round(run.t_fail / timestep)) if fell else n_steps) or 1
+    walked_time = steps_done * timestep
+    survived = int(np.floor(walked_time / T + 1e-9)) if fell else int(cycles)
+    idx = np.array(run.index, dtype=int)
+    Q, V = np.array(run.q), np.array(run.v)
+    drift = tracking_errors(robot, plan=plan, plan_index=idx, q=Q, v=V, wrench=None)
+    q_last, yaw_last = end_state
+    i_last = min(int(round(walked_time / ds)), plan.n_samples - 1)
+    final = np.concatenate([q_last[:5] - plan.q[i_last, :5], [yaw_last] if base == "free" else []])
+    n_js = steps_done * robot.k
+    acc = np.gradient(V, ds, axis=0) if len(V) > 1 else np.zeros_like(V)
+    sim_traj = Trajectory(
+        t=plan.t[idx], q=Q, v=V, a=acc, u=np.array(run.u), wrench=np.array(run.wrench),
+        contact=plan.contact[idx],
+        meta=replace(plan.meta, simulation=MujocoSimulationMeta(
+            mujoco_version=mujoco.__version__, fell=fell, fall_reason=run.reason, **sim_meta)),
+    )  # fmt: skip
+    sums = tally.sum_pd + tally.sum_ff
+    return SimulationReport(
+        cycles=int(cycles),
+        period=T,
+        survived_cycles=survived,
+        fell=fell,
+        fall_reason=run.reason,
+        progress=float(q_last[0] - x0),
+        planned_progress=float(plan.q[i_last, 0] - plan.q[0, 0]),
+        drift=drift,
+        final_drift=final,
+        pd_share=tally.sum_pd / sums if sums > 0 else 0.0,
+        pd_rms=float(np.sqrt(tally.sq_pd / n_js)),
+        ff_rms=float(np.sqrt(tally.sq_ff / n_js)),
+        saturation=tally.sat / n_js,
+        slip_max=float(max(slip.slips)) if slip.slips else 0.0,
+        slip_mean=float(np.mean(slip.slips)) if slip.slips else 0.0,
+        liftoff=slip.off_steps / slip.stance_steps if slip.stance_steps else 0.0,
+        joule_sim=tally.joule / (walked_time / T),
+        joule_plan=_planned_joule(trajectory, robot.joule_weights, T, ds),
+        trajectory=sim_traj,
+    )
+
+
 def simulate_mujoco(
     robot: Robot,
     trajectory: Trajectory,
@@ -683,100 +826,23 @@ def simulate_mujoco(
     criteria = criteria or FallCriteria()
     check_simulation_steps(trajectory, cycles=int(cycles), timestep=timestep)
     plan = extend_trajectory(robot, trajectory, cycles=int(cycles))
-    T = plan.meta.period
     motion = PlannedMotion.from_trajectory(robot, plan)
     mu = plan.meta.mu if mu is None else float(mu)
     mj = build_mujoco_model(robot, base=base, mu=mu, timestep=timestep)
-    m = mj.model
-    d = mujoco.MjData(m)
+    d = mujoco.MjData(mj.model)
     smap = _StateMap(robot, mj)
     d.qpos[:], d.qvel[:] = smap.to_mujoco(plan.q[0], plan.v[0])
-    mujoco.mj_forward(m, d)
-    limits = robot.torque_limits
-    w_joule = robot.joule_weights
-    ds = motion.spacing
-    n_steps = int(round(motion.end / timestep))
-    per_sample = int(round(ds / timestep))
-    L = len(robot.legs)
-    sole_of = {int(g): j for j, g in enumerate(mj.sole_geoms)}
-    rec_q, rec_v, rec_u, rec_w, rec_i = [], [], [], [], []
-    tally = _TorqueTally()
-    slip = _SlipTracker(L)
-    fell, reason, t_fail = False, "", None
+    mujoco.mj_forward(mj.model, d)
     x0 = float(d.qpos[0])
-    iterator = range(n_steps)
-    if progress:
-        from tqdm.auto import tqdm
-
-        iterator = tqdm(iterator, desc="mujoco", unit="step", leave=False)
-    for step in iterator:
-        t = step * timestep
-        ip = motion.phase_at(t)
-        flags = np.array(motion.phases[ip].flags)
-        u_ff = motion.torque(t, ip)
-        th_ref, dth_ref = motion.joint_state(t)
-        th, dth = d.qpos[mj.joint_qpos], d.qvel[mj.joint_dof]
-        tau_pd = kp * (th_ref - th) + kd * (dth_ref - dth)
-        tau = np.clip(u_ff + tau_pd, -limits, limits)
-        tally.sat += int(np.sum(np.abs(u_ff + tau_pd) >= limits))
-        d.ctrl[:] = tau
-        sampled = step % per_sample == 0
-        touching, wrench, body_hit = _floor_contacts(mujoco, mj, d, sole_of, sampled)
-        if sampled:
-            q_p, v_p, yaw = smap.to_pinocchio(d.qpos, d.qvel)
-            i = step // per_sample
-            rec_i.append(i)
-            rec_q.append(q_p)
-            rec_v.append(v_p)
-            rec_u.append(tau.copy())
-            rec_w.append(wrench)
-            if not fell:
-                reason = _fall_reason(q_p, yaw, plan.q[i], body_hit, criteria, t)
-                if reason:
-                    fell, t_fail = True, t
-                    break
-        tally.add(u_ff, tau_pd, tau, w_joule, timestep)
-        feet_xy = [np.array(d.xpos[mj.foot_bodies[j]][:2]) for j in range(L)]
-        slip.step(flags, touching, feet_xy)
-        mujoco.mj_step(m, d)
-    slip.finish()
-    steps_done = (int(round(t_fail / timestep)) if fell else n_steps) or 1
-    walked_time = steps_done * timestep
-    survived = int(np.floor(walked_time / T + 1e-9)) if fell else int(cycles)
-    idx = np.array(rec_i, dtype=int)
-    Q, V = np.array(rec_q), np.array(rec_v)
-    drift = tracking_errors(robot, plan=plan, plan_index=idx, q=Q, v=V, wrench=None)
-    q_last, _, yaw_last = smap.to_pinocchio(d.qpos, d.qvel)
-    i_last = min(int(round(walked_time / ds)), plan.n_samples - 1)
-    final = np.concatenate([q_last[:5] - plan.q[i_last, :5], [yaw_last] if base == "free" else []])
-    n_js = steps_done * robot.k
-    acc = np.gradient(V, ds, axis=0) if len(V) > 1 else np.zeros_like(V)
-    sim_traj = Trajectory(
-        t=plan.t[idx], q=Q, v=V, a=acc, u=np.array(rec_u), wrench=np.array(rec_w),
-        contact=plan.contact[idx],
-        meta=replace(plan.meta, simulation=MujocoSimulationMeta(
-            mujoco_version=mujoco.__version__, base=base, timestep=timestep, mu=mu,
-            kp=tuple(kp.tolist()), kd=tuple(kd.tolist()), fell=fell, fall_reason=reason)),
+    run = _run_steps(
+        mujoco, mj, d, smap, robot, plan, motion, kp, kd,
+        timestep=timestep, criteria=criteria, progress=progress,
     )  # fmt: skip
-    sums = tally.sum_pd + tally.sum_ff
-    return SimulationReport(
-        cycles=int(cycles),
-        period=T,
-        survived_cycles=survived,
-        fell=fell,
-        fall_reason=reason,
-        progress=float(q_last[0] - x0),
-        planned_progress=float(plan.q[i_last, 0] - plan.q[0, 0]),
-        drift=drift,
-        final_drift=final,
-        pd_share=tally.sum_pd / sums if sums > 0 else 0.0,
-        pd_rms=float(np.sqrt(tally.sq_pd / n_js)),
-        ff_rms=float(np.sqrt(tally.sq_ff / n_js)),
-        saturation=tally.sat / n_js,
-        slip_max=float(max(slip.slips)) if slip.slips else 0.0,
-        slip_mean=float(np.mean(slip.slips)) if slip.slips else 0.0,
-        liftoff=slip.off_steps / slip.stance_steps if slip.stance_steps else 0.0,
-        joule_sim=tally.joule / (walked_time / T),
-        joule_plan=_planned_joule(trajectory, w_joule, T, ds),
-        trajectory=sim_traj,
-    )
+    q_last, _, yaw_last = smap.to_pinocchio(d.qpos, d.qvel)
+    sim_meta = {"base": base, "timestep": timestep, "mu": mu}
+    sim_meta |= {"kp": tuple(kp.tolist()), "kd": tuple(kd.tolist())}
+    return _simulation_report(
+        mujoco, robot, trajectory, plan, run, (q_last, yaw_last), x0,
+        cycles=cycles, n_steps=int(round(motion.end / timestep)), ds=motion.spacing,
+        sim_meta=sim_meta,
+    )  # fmt: skip
