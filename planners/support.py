@@ -298,6 +298,10 @@ class SupportLegModel:
     ) -> SupportLegModel:
         r"""Read the leg's lengths, masses, CoMs and inertias from a Pinocchio model.
 
+        Kept in one piece: one reading of a leg off the model at the neutral pose (joint ids, axis
+        signs, lengths, lumped masses and inertias) whose local helpers share the model, its data
+        and the joint ids; split, every step would take all of them.
+
         The model must have the leg straight and vertical at :math:`q = 0` (``pin.neutral``), with
         the hip pitch and knee axes along world :math:`\pm y`. Geometry is read at that
         configuration: :math:`l_t` from the hip pitch to the knee joint origin, :math:`l_s` from the
@@ -966,6 +970,10 @@ def optimize_support_height(
     n_quad: int | None = None,
 ) -> SupportMotion:
     r"""Hip height minimizing eq. (25) under the linear model eq. (24), by Galerkin's method.
+
+    Kept in one piece: one Galerkin solve (checks, quadrature, tail basis, the system K y = -f, its
+    solution) whose arrays are all used again to evaluate the energies and the extrema; about half
+    of it is argument checks and the returned record.
 
     Solves the Galerkin equations of :math:`E(c)` in the periodic Fourier basis of the module
     docstring, for the hip moving at constant speed from :math:`-S/2` to :math:`S/2` over the

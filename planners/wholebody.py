@@ -658,6 +658,10 @@ def _galerkin_height(robot, gait, spec, q_stand, h_hip, t) -> np.ndarray:
 def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
     """Plan the whole-body motion of a steady walk.
 
+    Kept in one piece: the base and feet trajectories are built in place, each step (roll pendulum,
+    Galerkin height, feet, balance sway) adding to the same nine base and feet arrays; split, each
+    step would take and return them all.
+
     Args:
         robot: The robot (legs in the role order fore-right, hind-right, fore-left, hind-left).
         spec: The walk.
@@ -934,6 +938,9 @@ def plan_and_solve(
     progress: bool = False,
 ) -> WalkResult:
     """Plan a walk and compute the torques of every sample.
+
+    Kept in one piece: a plan, one solve and the records built from them; most of its length is the
+    trajectory meta data, one field per line.
 
     Args:
         robot: The robot.

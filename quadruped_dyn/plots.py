@@ -486,6 +486,9 @@ def torque_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
 def contact_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
     """The contact-wrench figure of a walk (module docstring) and its caption; not saved.
 
+    Kept in one piece: one figure whose grid of axes (one row per leg, one column per condition) is
+    filled in one pass; the lines per axis are the plot itself.
+
     Columns: normal force, friction, and for sole models the centre of pressure along x and y.
 
     Args:

@@ -854,6 +854,10 @@ def _integrate(
 ) -> _Run:
     """The integration loop of :func:`replay`.
 
+    Kept in one piece: one integration loop over the stance phases whose state (q, v, the run
+    record, the stop condition) carries from one step to the next; its record helper closes over
+    that state.
+
     Stops at the first non-finite value, or at an error beyond ``bound`` on a sample node (that
     node recorded).
     """

@@ -324,6 +324,10 @@ class Robot:
     ):
         """Assemble a robot from a built model (use the ``from_*`` class methods).
 
+        Kept in one piece: it sets the attributes in dependency order (legs, then leg chains, then
+        actuated joints, limits, motors, selection matrix), each check using the attributes set
+        before it; split, each step would read and write half of the object.
+
         Args:
             name: Robot name.
             base: ``"paper"``, ``"free_flyer"`` or ``"fixed"``, as the model's root joint.

@@ -239,6 +239,10 @@ def solve_sequence(
 ) -> SequenceSolution:
     """Torques for N samples, one solver re-used (warm-started) across them (trajectory mode).
 
+    Kept in one piece: the batched fast path and the per-sample reference path fill one list of
+    solutions (the reference path takes what the fast path rerouted), then one assembly; about a
+    third is argument checks.
+
     Args:
         robot: The robot.
         q: Configurations, shape (N, nq).

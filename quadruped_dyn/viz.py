@@ -957,6 +957,9 @@ def frame_camera(
 ) -> CameraView:
     r"""Aim meshcat's camera so that a set of points fills a window of the view, as close as can be.
 
+    Kept in one piece: one straight computation of a camera pose from the points (centre, distance,
+    up vector, clip planes); 32 of its lines are the documentation of the geometry.
+
     The camera looks along ``−direction`` with world z up, so its axes are fixed: right
     ``r = f × z / |f × z|``, up ``u = r × f``, forward ``f``. A point ``p`` is in the window when
     ``xl (p − P)·f ≤ (p − P)·r ≤ xh (p − P)·f`` (``xl, xh`` the window's left and right edges
@@ -1138,6 +1141,8 @@ def walk_legend_html(
 ) -> str:
     """The talk page's overlay: a title band at the top and a colour legend at the bottom.
 
+    Kept in one piece: one HTML fragment written top to bottom; the lines are the legend's entries.
+
     Absolutely positioned HTML (not 3-D objects), sized in ``vh`` so that it scales with the
     window and fits the bands :data:`TITLE_BAND` and :data:`LEGEND_BAND` that the camera leaves
     free. The legend gives the force arrows' colour scale (the relative friction margin
@@ -1256,6 +1261,9 @@ def export_walk_html(
     background: ArrayLike = PAGE_BACKGROUND,
 ) -> Path:
     """Write a talk-ready standalone HTML page of a walk (``quadruped-dyn viz TRAJ --out PAGE``).
+
+    Kept in one piece: one page written in order (scene, animation, legend, atomic write); 36 of its
+    lines are the documentation of the page.
 
     The page is :func:`animate_trajectory`'s scene (force arrows coloured by cone margin,
     friction cones, CoM, support polygon, infeasible samples red) with the camera framed on the

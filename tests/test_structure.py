@@ -51,7 +51,8 @@ def test_the_scan_sees_the_packages():
 
 
 def test_long_function_detection_counts_docstring_lines(tmp_path):
-    body = "\n".join(f"    x{i} = {i}" for i in range(MAX_LINES - 4))
+    body = "\n".join(f"    x{i} = {i}" for i in range(MAX_LINES - 5))
+    # 1 line of signature, 4 of docstring, MAX_LINES - 5 of body: exactly MAX_LINES
     src = f'def short():\n    """Doc.\n\n    More.\n    """\n{body}\n'
     (tmp_path / "m.py").write_text(src)
     assert long_functions(tmp_path / "m.py") == []
@@ -59,12 +60,23 @@ def test_long_function_detection_counts_docstring_lines(tmp_path):
     assert [(n, k) for n, k, _ in long_functions(tmp_path / "m.py")] == [("short", MAX_LINES + 1)]
 
 
+def justified(doc: str) -> bool:
+    """The docstring has the marker followed by a reason (a sentence of 20 characters or more)."""
+    text = " ".join(doc.split())
+    at = text.find(MARKER)
+    return at >= 0 and len(text[at + len(MARKER) :].split(". ")[0].strip()) >= 20
+
+
+def test_the_marker_needs_a_reason():
+    assert justified(f"Do it.\n\n{MARKER} one loop whose state carries from step to step.")
+    assert not justified(f"Do it. {MARKER} long.")
+    assert not justified("Do it in one piece.")
+
+
 @pytest.mark.parametrize("path", _modules(), ids=lambda p: str(p.relative_to(ROOT)))
 def test_long_functions_are_split_or_justified(path):
     bad = [
-        f"{name} ({lines} lines)"
-        for name, lines, doc in long_functions(path)
-        if MARKER not in " ".join(doc.split())
+        f"{name} ({lines} lines)" for name, lines, doc in long_functions(path) if not justified(doc)
     ]
     assert not bad, (
         f"{path.relative_to(ROOT)}: functions over {MAX_LINES} lines without '{MARKER} <reason>' "

@@ -143,6 +143,9 @@ def energy_period_figure(
 ) -> tuple[Figure, str]:
     """The figure of P against T per gait and speed (module docstring) and its caption; not saved.
 
+    Kept in one piece: one figure drawn panel by panel; the rest is the checks of the inputs and the
+    caption text, which say what the panels show.
+
     Args:
         grids: One grid per gait (a panel each, in this order).
         paper_T_opt: The paper's T_opt [s] by gait, drawn as a vertical line (e.g.

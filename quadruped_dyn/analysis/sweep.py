@@ -444,6 +444,10 @@ def run_sweep(
 ) -> SweepResult:
     """Compute the missing points of a sweep, storing each as it finishes (module docstring).
 
+    Kept in one piece: the journal, the progress bar and the result file are opened, used and closed
+    in one try/finally so an interrupted run keeps what it finished; the body is 54 lines, the rest
+    is its documentation.
+
     Args:
         func: Point function, params dict -> result dict (JSON values); top level and picklable.
             Deterministic: its result must depend on the parameters only.

@@ -194,6 +194,10 @@ def _active_set_batch(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r"""Batched primal active-set iterations with exact KKT verification.
 
+    Kept in one piece: one loop of active-set rounds over all problems at once whose state
+    (iterates, active sets, multipliers, done flags) carries from one round to the next; split, it
+    would pass six arrays between steps on the hot path.
+
     For each of B problems ``min ½ xᵀHx + gᵀx  s.t.  Aeq x = beq,  D x ≤ e`` (``e = +inf`` rows
     never bind), starting from the equality-constrained minimiser ``x0``: add the most violated
     row, or drop the active row of most negative multiplier, and re-solve the KKT system

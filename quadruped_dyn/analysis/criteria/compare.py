@@ -88,6 +88,10 @@ def robot_criteria(
 ) -> dict:
     r"""The three criteria of one robot (module docstring for the recipe).
 
+    Kept in one piece: one row of criteria filled section by section (stability, maximum speed,
+    energy), each section guarded so that a failing criterion leaves a note and the next sections
+    still use what the earlier ones found (T_max, the standing pose).
+
     Args:
         robot: A registered or user robot with 4 walkable legs
             (:func:`planners.wholebody.check_walkable`).
