@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.validation import positive_real
 
 __all__ = [
     "ContactSettings",
@@ -60,17 +61,14 @@ class ContactSettings:
     tol: float = 1e-6
 
     def __post_init__(self):
-        if not (np.isfinite(self.mu) and self.mu > 0):
-            raise InvalidInput("mu", f"{self.mu!r}; the friction coefficient must be > 0")
+        object.__setattr__(self, "mu", positive_real("mu", self.mu))
         if int(self.friction_facets) != self.friction_facets or self.friction_facets < 3:
             raise InvalidInput("friction_facets", f"{self.friction_facets!r}; need an integer >= 3")
-        if not (np.isfinite(self.fz_min) and self.fz_min >= 0):
-            raise InvalidInput("fz_min", f"{self.fz_min!r}; must be finite and >= 0")
+        object.__setattr__(self, "fz_min", positive_real("fz_min", self.fz_min, allow_zero=True))
         if self.sole is not None:
             if len(self.sole) != 2 or not all(np.isfinite(self.sole)) or min(self.sole) <= 0:
                 raise InvalidInput("sole", f"{self.sole!r}; need (hx, hy) with both > 0 [m]")
-        if not (np.isfinite(self.tol) and self.tol > 0):
-            raise InvalidInput("tol", f"{self.tol!r}; must be > 0")
+        object.__setattr__(self, "tol", positive_real("tol", self.tol))
 
 
 @dataclass(frozen=True)

@@ -48,6 +48,7 @@ from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import MujocoSimulationMeta
 from quadruped_dyn.urdf_io import read_urdf, resolved_geometry_xml
+from quadruped_dyn.validation import positive_real
 
 __all__ = [
     "MAX_STEPS",
@@ -141,9 +142,8 @@ def build_mujoco_model(
 
     if base not in MUJOCO_BASES:
         raise InvalidInput("base", f"{base!r}; valid: {', '.join(MUJOCO_BASES)}")
-    for name, val in (("mu", mu), ("timestep", timestep), ("contact_timeconst", contact_timeconst)):
-        if not (isinstance(val, int | float) and np.isfinite(val) and val > 0):
-            raise InvalidInput(name, f"{val!r}; must be finite and > 0")
+    mu, timestep = positive_real("mu", mu), positive_real("timestep", timestep, unit="s")
+    contact_timeconst = positive_real("contact_timeconst", contact_timeconst, unit="s")
     if contact_timeconst < 2 * timestep:
         raise InvalidInput("contact_timeconst", "must be at least two timesteps (MuJoCo's rule)")
     if robot.urdf_path is None:

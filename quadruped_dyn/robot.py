@@ -59,7 +59,7 @@ from quadruped_dyn.urdf_io import (
     read_urdf,
     resolved_geometry_xml,
 )
-from quadruped_dyn.validation import finite_vector
+from quadruped_dyn.validation import finite_vector, positive_real
 
 __all__ = [
     "BASES",
@@ -423,9 +423,7 @@ class Robot:
                     raise UnknownJoint(joint, self.actuated_joints)
         effort = np.array(model.effortLimit, dtype=float)
         for joint, value in (torque_limits or {}).items():
-            limit = float(value)
-            if not (np.isfinite(limit) and limit > 0.0):
-                raise InvalidInput("torque_limits", f"{joint}: {value!r} N·m; must be finite, > 0")
+            limit = positive_real(f"torque_limits[{joint!r}]", value, unit="N·m")
             effort[self.actuated_v_idx[self.actuated_joints.index(joint)]] = limit
         if torque_limits:
             model.effortLimit = effort

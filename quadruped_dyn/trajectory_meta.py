@@ -136,7 +136,11 @@ def _real(
     strict: bool = False,
     high: float = math.inf,
 ) -> float:
-    """A finite real in ``[low, high)`` (``(low, high)`` if strict), as a float."""
+    """A finite real in ``[low, high)`` (``(low, high)`` if strict), as a float.
+
+    Not :func:`quadruped_dyn.validation.real_in_range`: a meta value is a JSON value, so booleans
+    and numeric strings (which ``float()`` would take) are refused; the error names the meta key.
+    """
     span = "" if low is None else f" {'>' if strict else '>='} {low:g}"
     if high < math.inf:
         span += f" and < {high:g}"

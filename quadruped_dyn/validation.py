@@ -266,7 +266,8 @@ def finite_array(
         want = "(" + ", ".join("n" if s is None else str(s) for s in shape)
         want += ",)" if len(shape) == 1 else ")"
         raise _fail(name, f"shape {raw.shape}", f"shape {want}")
-    arr = np.ascontiguousarray(raw, dtype=float)
+    # (ascontiguousarray would make a 0-d array 1-d)
+    arr = np.ascontiguousarray(raw, dtype=float) if raw.ndim else np.asarray(raw, dtype=float)
     _finite_or_fail(name, arr)
     return arr
 

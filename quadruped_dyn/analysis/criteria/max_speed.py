@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from planners.pendulum import swing_leg_inertia
 from planners.swing import MaxSpeedAnalysis, max_speed_analysis
 from quadruped_dyn.exceptions import InvalidInput, QuadrupedDynError, UnknownLeg
+from quadruped_dyn.validation import positive_real
 
 __all__ = [
     "MaxStrideResult",
@@ -220,9 +221,7 @@ def max_feasible_stride(
     Raises:
         InvalidInput: If s_max or tol is not positive or s_stable is NaN.
     """
-    for name, val in (("s_max", s_max), ("tol", tol)):
-        if not (math.isfinite(val) and val > 0.0):
-            raise InvalidInput(name, f"{val!r}; must be finite and > 0 [m]")
+    s_max, tol = positive_real("s_max", s_max, unit="m"), positive_real("tol", tol, unit="m")
     if math.isnan(s_stable):
         raise InvalidInput(
             "s_stable", "is NaN; must be a stride [m], or negative if none is stable"
