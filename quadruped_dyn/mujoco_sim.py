@@ -39,6 +39,8 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, replace
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -503,7 +505,7 @@ def _checked_inputs(
 
 
 def _floor_contacts(
-    mujoco, mj: MujocoModel, d, sole_of: dict[int, int], wrenches: bool
+    mujoco: ModuleType, mj: MujocoModel, d: Any, sole_of: dict[int, int], wrenches: bool
 ) -> tuple[np.ndarray, np.ndarray, bool]:
     """The feet touching the floor, their wrenches (when ``wrenches``) and whether a body does.
 
@@ -592,7 +594,7 @@ class _TorqueTally:
 class _SlipTracker:
     """Slip of the feet in planned stance (distance from where each first touched) and lift-off."""
 
-    def __init__(self, n_legs: int):
+    def __init__(self, n_legs: int) -> None:
         self.anchor: list[np.ndarray | None] = [None] * n_legs
         self.cur_slip = np.zeros(n_legs)
         self.slips: list[float] = []
@@ -660,9 +662,9 @@ class _Run:
 
 
 def _run_steps(
-    mujoco,
+    mujoco: ModuleType,
     mj: MujocoModel,
-    d,
+    d: Any,
     smap: _StateMap,
     robot: Robot,
     plan: Trajectory,
@@ -726,7 +728,7 @@ def _run_steps(
 
 
 def _simulation_report(
-    mujoco,
+    mujoco: ModuleType,
     robot: Robot,
     trajectory: Trajectory,
     plan: Trajectory,
@@ -737,7 +739,7 @@ def _simulation_report(
     cycles: int,
     n_steps: int,
     ds: float,
-    sim_meta: dict,
+    sim_meta: dict[str, Any],
 ) -> SimulationReport:
     """The figures of a run and the simulated trajectory (``end_state``: final q, yaw)."""
     T, timestep, base = plan.meta.period, sim_meta["timestep"], sim_meta["base"]

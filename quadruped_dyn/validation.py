@@ -206,9 +206,8 @@ def _real_array(name: str, value: ArrayLike) -> NDArray[np.float64]:
 def _finite_or_fail(name: str, arr: NDArray[np.float64]) -> None:
     if not np.all(np.isfinite(arr)):
         bad_mask = ~np.isfinite(arr)
-        bad = np.flatnonzero(bad_mask) if arr.ndim <= 1 else np.argwhere(bad_mask)
-        bad = bad.tolist()
-        raise _fail(name, f"non-finite values at indices {_SHOW.repr(bad)}", "finite")
+        where = np.flatnonzero(bad_mask) if arr.ndim <= 1 else np.argwhere(bad_mask)
+        raise _fail(name, f"non-finite values at indices {_SHOW.repr(where.tolist())}", "finite")
 
 
 def positive_array(name: str, value: ArrayLike, *, allow_zero: bool = False) -> NDArray[np.float64]:

@@ -529,7 +529,7 @@ def _animation_inputs(
     robot: Robot | RobotVisual,
     trajectory: Trajectory,
     mu: float | None,
-    highlight,
+    highlight: ArrayLike | None,
     repetitions: int,
 ) -> tuple[Robot, Trajectory, float, np.ndarray]:
     """The checks of :func:`animate_trajectory`: the robot, the walk, μ and the highlight mask."""
@@ -552,7 +552,7 @@ def _sample_recorder(viewer: meshcat.Visualizer, tr: Trajectory) -> tuple[_Recor
     return _Recorder(viewer, mc_anim.Animation(default_framerate=fps), (tr.t - tr.t[0]) * fps), fps
 
 
-def _highlight_mask(tr: Trajectory, highlight) -> np.ndarray:
+def _highlight_mask(tr: Trajectory, highlight: ArrayLike | None) -> np.ndarray:
     """The samples to show red, shape (N,) bool: ``highlight`` checked, or the infeasible ones."""
     N = tr.n_samples
     if highlight is None:
