@@ -957,8 +957,9 @@ def frame_camera(
 ) -> CameraView:
     r"""Aim meshcat's camera so that a set of points fills a window of the view, as close as can be.
 
-    Kept in one piece: one straight computation of a camera pose from the points (centre, distance,
-    up vector, clip planes); 32 of its lines are the documentation of the geometry.
+    Kept in one piece: its checks (points, direction, field of view, window) and one closed-form
+    computation of the nearest camera position along the view axes that keeps every point inside the
+    window; 32 of its lines are the documentation of that geometry.
 
     The camera looks along ``−direction`` with world z up, so its axes are fixed: right
     ``r = f × z / |f × z|``, up ``u = r × f``, forward ``f``. A point ``p`` is in the window when
@@ -1141,7 +1142,8 @@ def walk_legend_html(
 ) -> str:
     """The talk page's overlay: a title band at the top and a colour legend at the bottom.
 
-    Kept in one piece: one HTML fragment written top to bottom; the lines are the legend's entries.
+    Kept in one piece: one HTML fragment written top to bottom; most of its lines are the CSS and
+    HTML template of the title and legend, which read best in one place.
 
     Absolutely positioned HTML (not 3-D objects), sized in ``vh`` so that it scales with the
     window and fits the bands :data:`TITLE_BAND` and :data:`LEGEND_BAND` that the camera leaves
@@ -1262,8 +1264,9 @@ def export_walk_html(
 ) -> Path:
     """Write a talk-ready standalone HTML page of a walk (``quadruped-dyn viz TRAJ --out PAGE``).
 
-    Kept in one piece: one page written in order (scene, animation, legend, atomic write); 36 of its
-    lines are the documentation of the page.
+    Kept in one piece: one page built in order (input and output checks, the scene recorded in a
+    local viewer, framing, legend overlay, atomic write), each step using the viewer or the page of
+    the one before; 36 of its lines are its documentation.
 
     The page is :func:`animate_trajectory`'s scene (force arrows coloured by cone margin,
     friction cones, CoM, support polygon, infeasible samples red) with the camera framed on the
