@@ -108,6 +108,7 @@ from quadruped_dyn.exceptions import (
     UnknownJoint,
     UnreachableTarget,
 )
+from quadruped_dyn.validation import finite_scalar_or_1d
 from quadruped_dyn.validation import real_number as _finite
 
 if TYPE_CHECKING:
@@ -148,27 +149,12 @@ def _com(name: str, value: object) -> tuple[float, float]:
 
 
 def _times(name: str, t: ArrayLike) -> tuple[NDArray[np.float64], bool]:
-    try:
-        arr = np.asarray(t, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInput(name, f"must be a real number or 1-D array [s], got {t!r}") from None
-    if arr.ndim > 1:
-        raise InvalidInput(name, f"must be a scalar or 1-D array [s], got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InvalidInput(name, "must be finite (found NaN or inf)")
+    arr = finite_scalar_or_1d(name, t, unit="s")
     return np.atleast_1d(arr), arr.ndim == 0
 
 
 def _finite_arrays(**arrays: ArrayLike) -> list[NDArray[np.float64]]:
-    out = []
-    for name, value in arrays.items():
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise InvalidInput(name, f"must be real numbers, got {value!r}") from None
-        if arr.ndim > 1 or not np.all(np.isfinite(arr)):
-            raise InvalidInput(name, "must be a finite scalar or 1-D array")
-        out.append(arr)
+    out = [finite_scalar_or_1d(name, value) for name, value in arrays.items()]
     try:
         return list(np.broadcast_arrays(*out))
     except ValueError:
@@ -317,6 +303,10 @@ class SupportLegModel:
         default_height_ratio: float = 0.85,
     ) -> SupportLegModel:
         r"""Read the leg's lengths, masses, CoMs and inertias from a Pinocchio model.
+
+        Kept in one piece: one reading of a leg off the model at the neutral pose (joint ids, axis
+        signs, lengths, lumped masses and inertias) whose local helpers share the model, its data
+        and the joint ids; split, every step would take all of them.
 
         The model must have the leg straight and vertical at :math:`q = 0` (``pin.neutral``), with
         the hip pitch and knee axes along world :math:`\pm y`. Geometry is read at that
@@ -994,6 +984,10 @@ def optimize_support_height(
     n_quad: int | None = None,
 ) -> SupportMotion:
     r"""Hip height minimizing eq. (25) under the linear model eq. (24), by Galerkin's method.
+
+    Kept in one piece: one Galerkin solve (checks, quadrature, tail basis, the system K y = -f, its
+    solution) whose arrays are all used again to evaluate the energies and the extrema; about half
+    of it is argument checks and the returned record.
 
     Solves the Galerkin equations of :math:`E(c)` in the periodic Fourier basis of the module
     docstring, for the hip moving at constant speed from :math:`-S/2` to :math:`S/2` over the

@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike
 from quadruped_dyn.dynamics import DynamicsTerms
 from quadruped_dyn.exceptions import InvalidInput, SingularConfiguration
 from quadruped_dyn.typing import FloatArray
+from quadruped_dyn.validation import finite_vector
 
 __all__ = ["DEFAULT_SINGULAR_TOL", "Projection", "compute_projection"]
 
@@ -73,7 +74,7 @@ class Projection:
         Args:
             u: Joint torques [N·m], shape (k,).
         """
-        u = _check_u(u, self.F.shape[1])
+        u = finite_vector("u", u, self.F.shape[1])
         return self.F @ u + self.f0
 
     def accelerations(self, u: ArrayLike) -> FloatArray:
@@ -83,7 +84,7 @@ class Projection:
             u: Joint torques [N·m], shape (k,).
         """
         t = self.terms
-        u = _check_u(u, t.C.shape[1])
+        u = finite_vector("u", u, t.C.shape[1])
         return self.P @ (t.C @ u + t.g) - self._AinvEt @ self._LamInv_h
 
     def rhs(self, a: ArrayLike) -> FloatArray:
@@ -101,15 +102,6 @@ class Projection:
         """``A⁻¹ b`` by the Cholesky factor of A."""
         x: FloatArray = sla.cho_solve(self._chol_A, b)
         return x
-
-
-def _check_u(u: ArrayLike, k: int) -> FloatArray:
-    u = np.asarray(u, dtype=float)
-    if u.shape != (k,):
-        raise InvalidInput("u", f"shape {u.shape}, expected ({k},)")
-    if not np.all(np.isfinite(u)):
-        raise InvalidInput("u", "non-finite values")
-    return u
 
 
 def _diagnose_singular(terms: DynamicsTerms, s_rel: float, tol: float) -> NoReturn:

@@ -62,6 +62,7 @@ from quadruped_dyn.urdf_io import (
     read_urdf,
     resolved_geometry_xml,
 )
+from quadruped_dyn.validation import finite_vector, positive_real
 
 __all__ = [
     "BASES",
@@ -326,6 +327,10 @@ class Robot:
     ):
         """Assemble a robot from a built model (use the ``from_*`` class methods).
 
+        Kept in one piece: it sets the attributes in dependency order (legs, then leg chains, then
+        actuated joints, limits, motors, selection matrix), each check using the attributes set
+        before it; split, each step would read and write half of the object.
+
         Args:
             name: Robot name.
             base: ``"paper"``, ``"free_flyer"`` or ``"fixed"``, as the model's root joint.
@@ -421,9 +426,7 @@ class Robot:
                     raise UnknownJoint(joint, self.actuated_joints)
         effort = np.array(model.effortLimit, dtype=float)
         for joint, value in (torque_limits or {}).items():
-            limit = float(value)
-            if not (np.isfinite(limit) and limit > 0.0):
-                raise InvalidInput("torque_limits", f"{joint}: {value!r} N·m; must be finite, > 0")
+            limit = positive_real(f"torque_limits[{joint!r}]", value, unit="N·m")
             effort[self.actuated_v_idx[self.actuated_joints.index(joint)]] = limit
         if torque_limits:
             model.effortLimit = effort
@@ -939,11 +942,11 @@ class Robot:
         Raises:
             InvalidInput: Wrong shape or dtype, NaN or infinite values.
         """
-        out = [_vector("q", q, self.nq)]
+        out = [finite_vector("q", q, self.nq)]
         if v is not None:
-            out.append(_vector("v", v, self.nv))
+            out.append(finite_vector("v", v, self.nv))
         if a is not None:
-            out.append(_vector("a", a, self.nv))
+            out.append(finite_vector("a", a, self.nv))
         return tuple(out)
 
     def foot_placements(self, q: ArrayLike) -> list[pin.SE3]:
@@ -958,21 +961,3 @@ class Robot:
             f"Robot({self.name!r}, base={self.base!r}, nq={self.nq}, nv={self.nv}, k={self.k}, "
             f"legs={self.legs}, contact_model={self.contact_model!r})"
         )
-
-
-def _vector(name: str, x: ArrayLike, n: int) -> FloatArray:
-    try:
-        arr = np.asarray(x)
-    except Exception as exc:  # noqa: BLE001 - anything numpy cannot read
-        raise InvalidInput(name, f"not an array ({exc})") from exc
-    if arr.dtype == object or not (
-        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
-    ):
-        raise InvalidInput(name, f"dtype {arr.dtype} is not a real number type")
-    if arr.shape != (n,):
-        raise InvalidInput(name, f"shape {arr.shape}, expected ({n},)")
-    arr = np.ascontiguousarray(arr, dtype=float)
-    if not np.all(np.isfinite(arr)):
-        bad = np.flatnonzero(~np.isfinite(arr))
-        raise InvalidInput(name, f"non-finite values at indices {bad.tolist()}")
-    return arr

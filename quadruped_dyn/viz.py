@@ -48,7 +48,6 @@ import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import SupportsFloat, SupportsIndex
 
 import meshcat
 import meshcat.animation as mc_anim
@@ -64,7 +63,9 @@ from quadruped_dyn.fileio import atomic_write, make_parent
 from quadruped_dyn.registry import robot_for_trajectory
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
-from quadruped_dyn.typing import FloatArray
+from quadruped_dyn.typing import BoolArray, FloatArray
+from quadruped_dyn.validation import finite_vector as _finite_vector
+from quadruped_dyn.validation import positive_real as _positive
 
 __all__ = [
     "ALERT_COLOR",
@@ -443,23 +444,6 @@ def support_edges(points: ArrayLike) -> tuple[tuple[int, int], ...]:
     return tuple(sorted(edges))
 
 
-def _positive(name: str, x: SupportsFloat | SupportsIndex | str) -> float:
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        raise InvalidInput(name, f"{x!r} is not a number") from None
-    if not (np.isfinite(x) and x > 0.0):
-        raise InvalidInput(name, f"{x!r}; must be finite and > 0")
-    return x
-
-
-def _finite_vector(name: str, x: ArrayLike, n: int) -> FloatArray:
-    arr = np.asarray(x, dtype=float)
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise InvalidInput(name, f"{x!r}; need {n} finite numbers")
-    return arr
-
-
 def _quat_z_to(d: np.ndarray) -> list[float]:
     """Three.js quaternion ``[x, y, z, w]`` of the rotation taking +z to the unit vector ``d``."""
     qt = pin.Quaternion.FromTwoVectors(_EZ, d)
@@ -548,6 +532,234 @@ def _step_keys(values: Sequence[object]) -> list[tuple[int, object]]:
     return keys
 
 
+def _animation_inputs(
+    viewer: meshcat.Visualizer,
+    robot: Robot | RobotVisual,
+    trajectory: Trajectory,
+    mu: float | None,
+    highlight: ArrayLike | None,
+    repetitions: int,
+) -> tuple[Robot, Trajectory, float, np.ndarray]:
+    """The checks of :func:`animate_trajectory`: the robot, the walk, μ and the highlight mask."""
+    if isinstance(robot, RobotVisual):
+        if robot.viewer is not viewer:
+            raise InvalidInput("robot", "the RobotVisual was loaded in another viewer")
+        rob = robot.robot
+    else:
+        rob = robot
+    tr = _check_walk(rob, trajectory)
+    mu = _positive("mu", _meta_mu(tr, mu))
+    if not isinstance(repetitions, int | np.integer) or repetitions < 1:
+        raise InvalidInput("repetitions", f"{repetitions!r}; need an integer >= 1")
+    return rob, tr, mu, _highlight_mask(tr, highlight)
+
+
+def _sample_recorder(viewer: meshcat.Visualizer, tr: Trajectory) -> tuple[_Recorder, float]:
+    """A recorder with one keyframe per sample at ``fps = 1 / Δt`` (Δt the median period); fps."""
+    fps = 1.0 / (float(np.median(np.diff(tr.t))) if tr.n_samples > 1 else 1.0)
+    return _Recorder(viewer, mc_anim.Animation(default_framerate=fps), (tr.t - tr.t[0]) * fps), fps
+
+
+def _highlight_mask(tr: Trajectory, highlight: ArrayLike | None) -> np.ndarray:
+    """The samples to show red, shape (N,) bool: ``highlight`` checked, or the infeasible ones."""
+    N = tr.n_samples
+    if highlight is None:
+        mask = ~tr.feasible
+    else:
+        mask = np.asarray(highlight)
+        if mask.shape != (N,) or mask.dtype != bool:
+            raise InvalidInput("highlight", f"shape {mask.shape} {mask.dtype}, need ({N},) bool")
+    return mask
+
+
+def _sample_kinematics(
+    rob: Robot, visual: RobotVisual, tr: Trajectory
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Per sample: the visual's joint placements (N, J, 4, 4), feet (N, L, 3), CoM (N, 3) [m].
+
+    Also the floor height [m]: the median height of the stance feet (0 without any).
+    """
+    N = tr.n_samples
+    model, data = rob.model, rob.model.createData()
+    L = len(rob.legs)
+    placements = np.empty((N, len(visual.joint_ids), 4, 4))
+    feet = np.empty((N, L, 3))
+    com_pos = np.empty((N, 3))
+    for i in range(N):
+        q = tr.q[i]
+        pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacements(model, data)
+        for k, j in enumerate(visual.joint_ids):
+            placements[i, k] = data.oMi[j].homogeneous
+        for k, fid in enumerate(rob.foot_frame_ids):
+            feet[i, k] = data.oMf[fid].translation
+        com_pos[i] = pin.centerOfMass(model, data, q, False)
+    stance_z = feet[..., 2][tr.contact]
+    floor = float(np.median(stance_z)) if stance_z.size else 0.0
+    return placements, feet, com_pos, floor
+
+
+def _drawn_points(
+    visual: RobotVisual,
+    tr: Trajectory,
+    mu: float,
+    force_scale: float | None,
+    cone_height: float | None,
+) -> FloatArray:
+    """Every point the animation draws (:func:`walk_points`); None: those arrows or cones off."""
+    return walk_points(
+        visual, tr, forces=force_scale is not None, force_scale=force_scale or 1.0,
+        cones=cone_height is not None, mu=mu, cone_height=cone_height or 1.0,
+    )  # fmt: skip
+
+
+def _animate_robot(
+    rec: _Recorder, visual: RobotVisual, placements: np.ndarray, mask: BoolArray
+) -> list[str]:
+    """Key the links' placements and their red (highlighted) or normal look; the paths keyed."""
+    paths: list[str] = []
+    N = len(placements)
+    alert = [bool(x) for x in mask]
+    for k, path in enumerate(visual.link_paths):
+        paths.append(path)
+        for i in range(N):
+            rec.transform(i, path, placements[i, k])
+        for i, on in _step_keys(alert):
+            rec.prop(i, f"{path}/ok", "visible", "boolean", not on)
+            rec.prop(i, f"{path}/alert", "visible", "boolean", on)
+    return paths
+
+
+def _animate_forces(
+    viewer: meshcat.Visualizer,
+    rec: _Recorder,
+    rob: Robot,
+    tr: Trajectory,
+    feet: np.ndarray,
+    mu: float,
+    force_scale: float,
+) -> list[str]:
+    """Key the stance feet's force arrows (length, direction, margin colour); the paths keyed."""
+    paths: list[str] = []
+    N = tr.n_samples
+    _draw_arrows(viewer, rob.legs)
+    level = margin_level(tr.wrench, mu)  # (N, L)
+    for k, leg in enumerate(rob.legs):
+        path = f"forces/{leg}"
+        paths.append(path)
+        f = tr.wrench[:, k, :3]
+        norm = np.linalg.norm(f, axis=1)
+        shown = [
+            bool(tr.contact[i, k] and np.isfinite(norm[i]) and norm[i] > 0.0) for i in range(N)
+        ]
+        for i in range(N):
+            length = force_scale * norm[i] if shown[i] else 1e-6
+            d = f[i] / norm[i] if shown[i] else _EZ
+            rec.prop(i, path, "position", "vector3", [float(c) for c in feet[i, k]])
+            rec.prop(i, path, "quaternion", "quaternion", _quat_z_to(d))
+            rec.prop(i, f"{path}/shaft", "scale", "vector3", [1.0, 1.0, float(length)])
+            rec.prop(i, f"{path}/head", "position", "vector3", [0.0, 0.0, float(length)])
+        for i, on in _step_keys(shown):
+            rec.prop(i, path, "visible", "boolean", on)
+        lv = [int(x) for x in level[:, k]]
+        for c in range(len(MARGIN_COLORS)):
+            for i, on in _step_keys([x == c for x in lv]):
+                for part in ("shaft", "head"):
+                    rec.prop(i, f"{path}/{part}/c{c}", "visible", "boolean", on)
+    return paths
+
+
+def _animate_cones(
+    viewer: meshcat.Visualizer,
+    rec: _Recorder,
+    rob: Robot,
+    tr: Trajectory,
+    feet: np.ndarray,
+    mu: float,
+    cone_height: float,
+) -> list[str]:
+    """Key the stance feet's friction cones; the paths keyed."""
+    paths: list[str] = []
+    N = tr.n_samples
+    half = friction_cone_half_angle(mu)
+    for k, leg in enumerate(rob.legs):
+        path = f"cones/{leg}"
+        paths.append(path)
+        viewer[path].delete()
+        shape = mg.Cylinder(cone_height, radiusTop=np.tan(half) * cone_height, radiusBottom=0.0)
+        viewer[f"{path}/shape"].set_object(
+            shape, mg.MeshLambertMaterial(color=CONE_COLOR, opacity=0.35)
+        )
+        viewer[f"{path}/shape"].set_transform(_along_z(cone_height / 2))
+        viewer[f"{path}/wire"].set_object(
+            shape, mg.MeshBasicMaterial(color=CONE_COLOR, wireframe=True, opacity=0.5)
+        )
+        viewer[f"{path}/wire"].set_transform(_along_z(cone_height / 2))
+        for i in range(N):
+            rec.prop(i, path, "position", "vector3", [float(c) for c in feet[i, k]])
+        for i, on in _step_keys([bool(x) for x in tr.contact[:, k]]):
+            rec.prop(i, path, "visible", "boolean", on)
+    return paths
+
+
+def _animate_support(
+    viewer: meshcat.Visualizer,
+    rec: _Recorder,
+    rob: Robot,
+    tr: Trajectory,
+    feet: np.ndarray,
+    floor: float,
+) -> list[str]:
+    """Key the support polygon's edges on the floor; the paths keyed."""
+    paths: list[str] = []
+    N = tr.n_samples
+    L = len(rob.legs)
+    pairs = [(a, b) for a in range(L) for b in range(a + 1, L)]
+    edge_on = np.zeros((N, len(pairs)), dtype=bool)
+    for i in range(N):
+        idx = np.flatnonzero(tr.contact[i])
+        for a, b in support_edges(feet[i, idx]):
+            edge_on[i, pairs.index((int(idx[a]), int(idx[b])))] = True
+    for e, (a, b) in enumerate(pairs):
+        path = f"support/{rob.legs[a]}-{rob.legs[b]}"
+        paths.append(path)
+        viewer[path].delete()
+        bar = mg.Cylinder(1.0, radius=0.003)
+        viewer[f"{path}/shape"].set_object(bar, mg.MeshLambertMaterial(color=SUPPORT_COLOR))
+        viewer[f"{path}/shape"].set_transform(_along_z(0.0))
+        for i in range(N):
+            pa = feet[i, a].copy()
+            pb = feet[i, b].copy()
+            pa[2] = pb[2] = floor + 0.002
+            seg = pb - pa
+            length = float(np.linalg.norm(seg))
+            d = seg / length if length > 0 else _EZ
+            rec.prop(i, path, "position", "vector3", [float(c) for c in 0.5 * (pa + pb)])
+            rec.prop(i, path, "quaternion", "quaternion", _quat_z_to(d))
+            rec.prop(i, path, "scale", "vector3", [1.0, 1.0, max(length, 1e-6)])
+        for i, on in _step_keys([bool(x) for x in edge_on[:, e]]):
+            rec.prop(i, path, "visible", "boolean", on)
+    return paths
+
+
+def _animate_com(
+    viewer: meshcat.Visualizer, rec: _Recorder, com_pos: np.ndarray, floor: float
+) -> list[str]:
+    """Key the centre of mass projected on the floor; the paths keyed."""
+    paths: list[str] = []
+    N = len(com_pos)
+    path = "com"
+    paths.append(path)
+    viewer[path].delete()
+    disc = mg.Cylinder(0.003, radius=0.012)
+    viewer[f"{path}/shape"].set_object(disc, mg.MeshLambertMaterial(color=COM_COLOR))
+    viewer[f"{path}/shape"].set_transform(_along_z(0.0))
+    for i in range(N):
+        p = [float(com_pos[i, 0]), float(com_pos[i, 1]), floor + 0.003]
+        rec.prop(i, path, "position", "vector3", p)
+    return paths
+
+
 def animate_trajectory(
     viewer: meshcat.Visualizer,
     robot: Robot | RobotVisual,
@@ -602,160 +814,23 @@ def animate_trajectory(
         InvalidInput: A trajectory that does not fit the robot (nq, legs), a bad μ or highlight
             mask, non-positive scales or repetitions.
     """
-    if isinstance(robot, RobotVisual):
-        if robot.viewer is not viewer:
-            raise InvalidInput("robot", "the RobotVisual was loaded in another viewer")
-        rob = robot.robot
-    else:
-        rob = robot
-    tr = _check_walk(rob, trajectory)
-    N = tr.n_samples
-    mu = _positive("mu", _meta_mu(tr, mu))
+    rob, tr, mu, mask = _animation_inputs(viewer, robot, trajectory, mu, highlight, repetitions)
     force_scale = _positive("force_scale", force_scale)
     cone_height = _positive("cone_height", cone_height)
-    if not isinstance(repetitions, int | np.integer) or repetitions < 1:
-        raise InvalidInput("repetitions", f"{repetitions!r}; need an integer >= 1")
-    if highlight is None:
-        mask = ~tr.feasible
-    else:
-        mask = np.asarray(highlight)
-        if mask.shape != (N,) or mask.dtype != bool:
-            raise InvalidInput("highlight", f"shape {mask.shape} {mask.dtype}, need ({N},) bool")
     visual = robot if isinstance(robot, RobotVisual) else load_robot(viewer, rob, root=root)
-    dt = float(np.median(np.diff(tr.t))) if N > 1 else 1.0
-    fps = 1.0 / dt
-    frames = (tr.t - tr.t[0]) * fps
-
-    # kinematics of every sample: joint placements, feet, CoM
-    model, data = rob.model, rob.model.createData()
-    L = len(rob.legs)
-    placements = np.empty((N, len(visual.joint_ids), 4, 4))
-    feet = np.empty((N, L, 3))
-    com_pos = np.empty((N, 3))
-    for i in range(N):
-        q = tr.q[i]
-        pin.forwardKinematics(model, data, q)
-        pin.updateFramePlacements(model, data)
-        for k, j in enumerate(visual.joint_ids):
-            placements[i, k] = data.oMi[j].homogeneous
-        for k, fid in enumerate(rob.foot_frame_ids):
-            feet[i, k] = data.oMf[fid].translation
-        com_pos[i] = pin.centerOfMass(model, data, q, False)
-    stance_z = feet[..., 2][tr.contact]
-    floor = float(np.median(stance_z)) if stance_z.size else 0.0
-
-    rec = _Recorder(viewer, mc_anim.Animation(default_framerate=fps), frames)
-    paths: list[str] = []
-
-    # robot
-    alert = [bool(x) for x in mask]
-    for k, path in enumerate(visual.link_paths):
-        paths.append(path)
-        for i in range(N):
-            rec.transform(i, path, placements[i, k])
-        for i, on in _step_keys(alert):
-            rec.prop(i, f"{path}/ok", "visible", "boolean", not on)
-            rec.prop(i, f"{path}/alert", "visible", "boolean", on)
-
-    if forces:
-        _draw_arrows(viewer, rob.legs)
-        level = margin_level(tr.wrench, mu)  # (N, L)
-        for k, leg in enumerate(rob.legs):
-            path = f"forces/{leg}"
-            paths.append(path)
-            f = tr.wrench[:, k, :3]
-            norm = np.linalg.norm(f, axis=1)
-            shown = [
-                bool(tr.contact[i, k] and np.isfinite(norm[i]) and norm[i] > 0.0) for i in range(N)
-            ]
-            for i in range(N):
-                length = force_scale * norm[i] if shown[i] else 1e-6
-                d = f[i] / norm[i] if shown[i] else _EZ
-                rec.prop(i, path, "position", "vector3", [float(c) for c in feet[i, k]])
-                rec.prop(i, path, "quaternion", "quaternion", _quat_z_to(d))
-                rec.prop(i, f"{path}/shaft", "scale", "vector3", [1.0, 1.0, float(length)])
-                rec.prop(i, f"{path}/head", "position", "vector3", [0.0, 0.0, float(length)])
-            for i, on in _step_keys(shown):
-                rec.prop(i, path, "visible", "boolean", on)
-            lv = [int(x) for x in level[:, k]]
-            for c in range(len(MARGIN_COLORS)):
-                for i, on in _step_keys([x == c for x in lv]):
-                    for part in ("shaft", "head"):
-                        rec.prop(i, f"{path}/{part}/c{c}", "visible", "boolean", on)
-
-    if cones:
-        half = friction_cone_half_angle(mu)
-        for k, leg in enumerate(rob.legs):
-            path = f"cones/{leg}"
-            paths.append(path)
-            viewer[path].delete()
-            shape = mg.Cylinder(cone_height, radiusTop=np.tan(half) * cone_height, radiusBottom=0.0)
-            viewer[f"{path}/shape"].set_object(
-                shape, mg.MeshLambertMaterial(color=CONE_COLOR, opacity=0.35)
-            )
-            viewer[f"{path}/shape"].set_transform(_along_z(cone_height / 2))
-            viewer[f"{path}/wire"].set_object(
-                shape, mg.MeshBasicMaterial(color=CONE_COLOR, wireframe=True, opacity=0.5)
-            )
-            viewer[f"{path}/wire"].set_transform(_along_z(cone_height / 2))
-            for i in range(N):
-                rec.prop(i, path, "position", "vector3", [float(c) for c in feet[i, k]])
-            for i, on in _step_keys([bool(x) for x in tr.contact[:, k]]):
-                rec.prop(i, path, "visible", "boolean", on)
-
-    if support:
-        pairs = [(a, b) for a in range(L) for b in range(a + 1, L)]
-        edge_on = np.zeros((N, len(pairs)), dtype=bool)
-        for i in range(N):
-            idx = np.flatnonzero(tr.contact[i])
-            for a, b in support_edges(feet[i, idx]):
-                edge_on[i, pairs.index((int(idx[a]), int(idx[b])))] = True
-        for e, (a, b) in enumerate(pairs):
-            path = f"support/{rob.legs[a]}-{rob.legs[b]}"
-            paths.append(path)
-            viewer[path].delete()
-            bar = mg.Cylinder(1.0, radius=0.003)
-            viewer[f"{path}/shape"].set_object(bar, mg.MeshLambertMaterial(color=SUPPORT_COLOR))
-            viewer[f"{path}/shape"].set_transform(_along_z(0.0))
-            for i in range(N):
-                pa = feet[i, a].copy()
-                pb = feet[i, b].copy()
-                pa[2] = pb[2] = floor + 0.002
-                seg = pb - pa
-                length = float(np.linalg.norm(seg))
-                d = seg / length if length > 0 else _EZ
-                rec.prop(i, path, "position", "vector3", [float(c) for c in 0.5 * (pa + pb)])
-                rec.prop(i, path, "quaternion", "quaternion", _quat_z_to(d))
-                rec.prop(i, path, "scale", "vector3", [1.0, 1.0, max(length, 1e-6)])
-            for i, on in _step_keys([bool(x) for x in edge_on[:, e]]):
-                rec.prop(i, path, "visible", "boolean", on)
-
-    if com:
-        path = "com"
-        paths.append(path)
-        viewer[path].delete()
-        disc = mg.Cylinder(0.003, radius=0.012)
-        viewer[f"{path}/shape"].set_object(disc, mg.MeshLambertMaterial(color=COM_COLOR))
-        viewer[f"{path}/shape"].set_transform(_along_z(0.0))
-        for i in range(N):
-            p = [float(com_pos[i, 0]), float(com_pos[i, 1]), floor + 0.003]
-            rec.prop(i, path, "position", "vector3", p)
-
+    placements, feet, com_pos, floor = _sample_kinematics(rob, visual, tr)
+    rec, fps = _sample_recorder(viewer, tr)
+    paths = _animate_robot(rec, visual, placements, mask)
+    paths += _animate_forces(viewer, rec, rob, tr, feet, mu, force_scale) if forces else []
+    paths += _animate_cones(viewer, rec, rob, tr, feet, mu, cone_height) if cones else []
+    paths += _animate_support(viewer, rec, rob, tr, feet, floor) if support else []
+    paths += _animate_com(viewer, rec, com_pos, floor) if com else []
     if camera:
-        points = walk_points(
-            visual,
-            tr,
-            forces=forces,
-            force_scale=force_scale,
-            cones=cones,
-            cone_height=cone_height,
-            mu=mu,
-        )
-        frame_camera(viewer, points)
-
+        sizes = (force_scale if forces else None, cone_height if cones else None)
+        frame_camera(viewer, _drawn_points(visual, tr, mu, *sizes))
     viewer.set_animation(rec.animation, play=play, repetitions=int(repetitions))
     return TrajectoryAnimation(
-        n_frames=N,
+        n_frames=tr.n_samples,
         fps=fps,
         duration=float(tr.t[-1] - tr.t[0]),
         mu=mu,
@@ -905,6 +980,10 @@ def frame_camera(
     near: float = 0.05,
 ) -> CameraView:
     r"""Aim meshcat's camera so that a set of points fills a window of the view, as close as can be.
+
+    Kept in one piece: its checks (points, direction, field of view, window) and one closed-form
+    computation of the nearest camera position along the view axes that keeps every point inside the
+    window; 32 of its lines are the documentation of that geometry.
 
     The camera looks along ``−direction`` with world z up, so its axes are fixed: right
     ``r = f × z / |f × z|``, up ``u = r × f``, forward ``f``. A point ``p`` is in the window when
@@ -1087,6 +1166,9 @@ def walk_legend_html(
 ) -> str:
     """The talk page's overlay: a title band at the top and a colour legend at the bottom.
 
+    Kept in one piece: one HTML fragment written top to bottom; most of its lines are the CSS and
+    HTML template of the title and legend, which read best in one place.
+
     Absolutely positioned HTML (not 3-D objects), sized in ``vh`` so that it scales with the
     window and fits the bands :data:`TITLE_BAND` and :data:`LEGEND_BAND` that the camera leaves
     free. The legend gives the force arrows' colour scale (the relative friction margin
@@ -1205,6 +1287,10 @@ def export_walk_html(
     background: ArrayLike = PAGE_BACKGROUND,
 ) -> Path:
     """Write a talk-ready standalone HTML page of a walk (``quadruped-dyn viz TRAJ --out PAGE``).
+
+    Kept in one piece: one page built in order (input and output checks, the scene recorded in a
+    local viewer, framing, legend overlay, atomic write), each step using the viewer or the page of
+    the one before; 36 of its lines are its documentation.
 
     The page is :func:`animate_trajectory`'s scene (force arrows coloured by cone margin,
     friction cones, CoM, support polygon, infeasible samples red) with the camera framed on the

@@ -50,6 +50,7 @@ from scipy.optimize import nnls
 
 from quadruped_dyn.exceptions import InvalidInput, QuadrupedDynError
 from quadruped_dyn.robot import Robot
+from quadruped_dyn.validation import positive_real
 
 __all__ = ["FROUDE", "compare_robots", "format_table", "robot_criteria"]
 
@@ -87,6 +88,10 @@ def robot_criteria(
 ) -> dict:
     r"""The three criteria of one robot (module docstring for the recipe).
 
+    Kept in one piece: one row of criteria filled section by section (stability, maximum speed,
+    energy), each section guarded so that a failing criterion leaves a note and the next sections
+    still use what the earlier ones found (T_max, the standing pose).
+
     Args:
         robot: A registered or user robot with 4 walkable legs
             (:func:`planners.wholebody.check_walkable`).
@@ -122,8 +127,7 @@ def robot_criteria(
     from quadruped_dyn.energy import cycle_energy
     from quadruped_dyn.registry import ROBOTS
 
-    if not (isinstance(froude, int | float) and math.isfinite(froude) and froude > 0):
-        raise InvalidInput("froude", f"{froude!r}; must be finite and > 0")
+    froude = positive_real("froude", froude)
     check_walkable(robot)
     notes: list[str] = []
     g = -float(robot.model.gravity.linear[2])
