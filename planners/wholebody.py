@@ -41,7 +41,7 @@ which condition on which leg fails by how much.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -64,6 +64,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ROLL_MODES",
+    "StabilityJudge",
+    "StabilityVerdict",
     "check_walkable",
     "WalkPlan",
     "WalkResult",
@@ -176,17 +178,51 @@ class WalkPlan:
 
 
 @dataclass(frozen=True)
-class WalkSummary:
-    """Whether a planned walk's torques exist within all conditions.
+class StabilityVerdict:
+    """A walk judged by its gait's stability criterion (sec. 4), beside its torque feasibility.
+
+    The planners only carry the verdict: the criteria (the pendulums of sec. 4 with their
+    calibrated inputs, the static margin) are evaluated by the analysis layer,
+    :func:`quadruped_dyn.analysis.criteria.stability.stability_judge`, the same code the report's
+    stability section uses.
 
     Attributes:
-        feasible: Every sample solved (contact conditions, torque limits, eq. 3).
+        stable: True when the period is within the criterion's limit at the walk's stride, False
+            when beyond it, None when the gait has no criterion (or it does not apply to the walk).
+        text: One line for people: ``"stable by the trot pendulum criterion (T = ... s <= T_max
+            = ... s at S = ... m)"``, ``"unstable by ... (T = ... s > T_max = ...)"`` or
+            ``"no criterion: <reason>"``.
+        T_max: The criterion's maximum stable period at the walk's stride [s] (``inf``: every
+            period, 0: none), None without a criterion.
+        rule: How the limit is obtained (the criterion's one-line rule), or the reason there is
+            none.
+    """
+
+    stable: bool | None
+    text: str
+    T_max: float | None = None
+    rule: str = ""
+
+
+StabilityJudge = Callable[["WalkPlan"], StabilityVerdict]
+"""A stability criterion given to :func:`plan_and_solve`: the planned walk -> its verdict."""
+
+
+@dataclass(frozen=True)
+class WalkSummary:
+    """Whether a planned walk's torques exist within all conditions, and whether it is stable.
+
+    Attributes:
+        feasible: Torque-feasible: every sample solved within the contact conditions and torque
+            limits (eq. 3). Says nothing about stability: see ``stability``.
         n_samples: Number of samples.
         n_infeasible: Number of infeasible samples.
         failures: One dict per violated condition of an infeasible sample: ``sample``, ``t`` [s],
             ``condition``, ``leg``, ``joint``, ``value`` [N or N·m].
         speed: V_G [m/s].
         max_torque_ratio: max |u_i| / limit_i over the feasible samples (0 if none).
+        stability: The verdict of the gait's stability criterion, or None when
+            :func:`plan_and_solve` was given no criterion (``stability=`` argument).
     """
 
     feasible: bool
@@ -195,13 +231,32 @@ class WalkSummary:
     failures: tuple[dict, ...]
     speed: float
     max_torque_ratio: float
+    stability: StabilityVerdict | None = None
+
+    @property
+    def stable(self) -> bool | None:
+        """The stability verdict (True, False, or None: no criterion or not judged)."""
+        return None if self.stability is None else self.stability.stable
+
+    @property
+    def valid(self) -> bool:
+        """Torque-feasible and stable by the gait's criterion (False when either is not known)."""
+        return self.feasible and self.stable is True
+
+    def stability_line(self) -> str:
+        """``"stable: yes|no|unknown, <verdict>"`` (``"stable: not judged ..."`` without one)."""
+        v = self.stability
+        if v is None:
+            return "stable: not judged (no stability criterion was given to plan_and_solve)"
+        word = {True: "yes", False: "no", None: "unknown"}[v.stable]
+        return f"stable: {word}, {v.text}"
 
     def describe(self, limit: int = 8) -> str:
-        """A few lines for people: feasible or not, and where and which condition fails."""
+        """A few lines for people: torque feasibility (which condition fails where), stability."""
         head = (
-            f"{'feasible' if self.feasible else 'INFEASIBLE'}: {self.n_samples - self.n_infeasible}"
-            f"/{self.n_samples} samples solved, V_G = {self.speed:.4f} m/s, max |u|/limit = "
-            f"{self.max_torque_ratio:.3f}"
+            f"torque-feasible: {'yes' if self.feasible else 'no'}, "
+            f"{self.n_samples - self.n_infeasible}/{self.n_samples} samples solved, "
+            f"V_G = {self.speed:.4f} m/s, max |u|/limit = {self.max_torque_ratio:.3f}"
         )
         lines = [head]
         worst: dict[tuple[str, str], dict] = {}
@@ -222,6 +277,7 @@ class WalkSummary:
             )
         if len(worst) > limit:
             lines.append(f"  ... {len(worst) - limit} more conditions violated")
+        lines.append(self.stability_line())
         return "\n".join(lines)
 
 
@@ -947,8 +1003,9 @@ def plan_and_solve(
     settings: ContactSettings | None = None,
     coriolis: bool = True,
     progress: bool = False,
+    stability: StabilityJudge | None = None,
 ) -> WalkResult:
-    """Plan a walk and compute the torques of every sample.
+    """Plan a walk, compute the torques of every sample, and judge its stability.
 
     Args:
         robot: The robot.
@@ -960,10 +1017,14 @@ def plan_and_solve(
         settings: Full contact settings.
         coriolis: Exact velocity terms (True) or the paper's assumption 4.
         progress: Show a progress bar.
+        stability: The gait's stability criterion, called with the plan; e.g.
+            ``quadruped_dyn.analysis.criteria.stability.stability_judge(robot)`` (the report's
+            criteria and inputs). None: the summary's ``stability`` is None (not judged); the
+            planners cannot evaluate the criteria themselves (they live in the analysis layer).
 
     Returns:
         The plan, the trajectory (NaN torques on infeasible samples), the per-sample solutions
-        and the summary.
+        and the summary (torque feasibility and the stability verdict).
     """
     settings = settings or ContactSettings(mu=mu)
     plan = plan_walk(robot, spec)
@@ -993,6 +1054,7 @@ def plan_and_solve(
         failures=tuple(failures),
         speed=plan.speed,
         max_torque_ratio=ratio,
+        stability=None if stability is None else stability(plan),
     )
     from quadruped_dyn.solvers import objective_weights
 

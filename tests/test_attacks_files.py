@@ -901,7 +901,8 @@ def planned(tmp_path_factory):
     """A short planned trot written by the CLI (the input of the simulate attacks)."""
     out = tmp_path_factory.mktemp("plan") / "trot.npz"
     argv = ["plan", "--gait", "trot", "--period", "0.8", "--stride", "0.1"]
-    assert main([*argv, "--samples-per-cycle", "20", "--cycles", "1", "--out", str(out)]) == 0
+    # exit 1: torque-feasible but beyond trot's T_max at this stride (the file is written)
+    assert main([*argv, "--samples-per-cycle", "20", "--cycles", "1", "--out", str(out)]) == 1
     return out
 
 

@@ -74,7 +74,8 @@ def test_plan_writes_trajectory(tmp_path):
         str(out),
     )
     assert res.returncode == 0, res.stderr
-    assert "feasible: 24/24 samples solved" in res.stdout
+    assert "torque-feasible: yes, 24/24 samples solved" in res.stdout
+    assert "stable: yes, stable by the pace pendulum criterion" in res.stdout
     traj = Trajectory.load(out)
     assert traj.meta.gait == "pace" and traj.n_samples == 24
     assert np.all(np.isfinite(traj.u))
@@ -97,7 +98,8 @@ def test_plan_infeasible_exit_code_and_diagnosis(tmp_path):
         "1",
     )
     assert res.returncode == 1
-    assert "INFEASIBLE" in res.stdout and "cop_y on" in res.stdout
+    assert "torque-feasible: no" in res.stdout and "cop_y on" in res.stdout
+    assert "not a valid walk: torque-infeasible (" in res.stdout
 
 
 def test_stance_prints_torques():
@@ -112,7 +114,7 @@ def test_plan_with_a_user_urdf_and_bad_files(tmp_path, capsys):
     go2 = example_robot_data_robot("go2_description", "urdf", "go2.urdf")
     args = ["--gait", "trot", "--period", "0.95", "--stride", "0.14", "--samples-per-cycle", "16"]
     assert main(["plan", "--robot", str(go2), *args, "--cycles", "1"]) == 0
-    assert "feasible: 16/16" in capsys.readouterr().out
+    assert "torque-feasible: yes, 16/16" in capsys.readouterr().out
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot")
     for path, pattern in ((bad, "malformed XML"), (tmp_path / "none.urdf", "no such file")):
@@ -177,7 +179,8 @@ def test_plan_plots_writes_the_walk_figures(tmp_path, capsys):
     out = tmp_path / "figs"
     args = ["plan", "--gait", "trot", "--period", "0.8", "--stride", "0.1"]
     small = ["--samples-per-cycle", "20", "--cycles", "1"]
-    assert main([*args, *small, "--plots", str(out)]) == 0
+    # torque-feasible, but beyond trot's T_max(S = 0.1 m) = 0.583 s: exit 1, figures written
+    assert main([*args, *small, "--plots", str(out)]) == 1
     printed = capsys.readouterr().out
     for name in ("torques.png", "contact.png"):
         path = out / name
@@ -223,7 +226,7 @@ def test_plan_and_sweep_accept_every_registered_gait(capsys):
     args = ["--period", "0.4", "--stride", "0.05", "--samples-per-cycle", "16", "--cycles", "1"]
     assert main(["plan", "--gait", "bound", *args]) == 1
     printed = capsys.readouterr().out
-    assert "collie2 bound" in printed and "INFEASIBLE" in printed and "cop_x" in printed
+    assert "collie2 bound" in printed and "torque-feasible: no" in printed and "cop_x" in printed
     assert ", ".join(GAITS) in " ".join(run("sweep", "--help").stdout.split())
 
 
@@ -262,4 +265,5 @@ def test_stepping_in_place_is_a_valid_walk(capsys):
     args = ["plan", "--gait", "trot", "--period", "0.8", "--stride", "0"]
     assert main([*args, "--samples-per-cycle", "20", "--cycles", "1"]) == 0
     out = capsys.readouterr().out
-    assert "feasible: 20/20" in out and "P = E_e/(V_G T) (eq. 22): undefined" in out
+    assert "torque-feasible: yes, 20/20" in out and "P = E_e/(V_G T) (eq. 22): undefined" in out
+    assert "stable: yes" in out  # T = T_max(S = 0) = 0.8 s, the calibration input

@@ -91,7 +91,9 @@ def test_report_quick_matches_the_golden_report(tmp_path):
 def test_plan_matches_the_golden_trajectory_file(tmp_path):
     out = tmp_path / "trot.npz"
     argv = ["plan", "--gait", "trot", "--period", "0.8", "--stride", "0.1"]
-    assert main([*argv, "--samples-per-cycle", "20", "--cycles", "1", "--out", str(out)]) == 0
+    # torque-feasible but unstable (T = 0.8 s > trot's T_max(S = 0.1 m) = 0.583 s): exit 1,
+    # the file is written all the same
+    assert main([*argv, "--samples-per-cycle", "20", "--cycles", "1", "--out", str(out)]) == 1
     if UPDATE:
         shutil.copy(out, GOLDEN / "plan_trot_collie2.npz")
     with (

@@ -11,11 +11,17 @@ import argparse
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from quadruped_dyn.robot import Robot
 
+if TYPE_CHECKING:
+    from planners.wholebody import StabilityJudge
+
 __all__ = [
     "add_solver_argument",
+    "add_stability_arguments",
+    "stability_judge",
     "count",
     "gait_list",
     "list_of",
@@ -162,4 +168,37 @@ def add_solver_argument(parser: argparse.ArgumentParser) -> None:
         metavar="NAME",
         help="torque solver: proxsuite (default, QP with the contact conditions), lagrange "
         "(eq. 27), or qpsolvers:NAME for an installed qpsolvers solver, e.g. qpsolvers:quadprog",
+    )
+
+
+def add_stability_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--xi-limit-deg`` and ``--trot-tmax-s0``: the stability inputs, as ``report`` has them.
+
+    The defaults are the report's (the paper's experimental 10° and 0.8 s), so that a walk's
+    stability verdict agrees with the report's stability section.
+    """
+    from planners.pendulum import PACE_XI1_LIMIT_PAPER, TROT_T_MAX_S0_PAPER
+
+    parser.add_argument(
+        "--xi-limit-deg",
+        type=positive(float),
+        default=math.degrees(PACE_XI1_LIMIT_PAPER),
+        help="stability INPUT: pace limit angle xi1limit [deg] (default the paper's 10, as the "
+        "report)",
+    )
+    parser.add_argument(
+        "--trot-tmax-s0",
+        type=positive(float),
+        default=TROT_T_MAX_S0_PAPER,
+        help="stability INPUT: trot maximum period at S = 0 [s] (default the paper's 0.8, as "
+        "the report)",
+    )
+
+
+def stability_judge(robot: Robot, args: argparse.Namespace) -> StabilityJudge:
+    """The stability criterion of a robot with the inputs of :func:`add_stability_arguments`."""
+    from quadruped_dyn.analysis.criteria.stability import stability_judge as judge
+
+    return judge(
+        robot, xi_limit=math.radians(args.xi_limit_deg), trot_T_max_at_S0=args.trot_tmax_s0
     )

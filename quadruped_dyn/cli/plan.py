@@ -7,13 +7,21 @@ import argparse
 import numpy as np
 
 from planners.gaits import GAITS
-from quadruped_dyn.cli.args import add_solver_argument, count, load_robot, output_file, positive
+from quadruped_dyn.cli.args import (
+    add_solver_argument,
+    add_stability_arguments,
+    count,
+    load_robot,
+    output_file,
+    positive,
+    stability_judge,
+)
 
 __all__ = ["register"]
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    """Plan, solve and summarise one walk; 0 when every sample is feasible, else 1."""
+    """Plan, solve and summarise one walk; 0 when torque-feasible and stable, else 1."""
     from planners.wholebody import WalkSpec, plan_and_solve
 
     robot = load_robot(args.robot)
@@ -31,8 +39,15 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         roll=args.roll,
         support=args.support,
     )
+    judge = stability_judge(robot, args)  # before the work: bad inputs fail at once
     res = plan_and_solve(
-        robot, spec, mu=args.mu, objective=args.objective, solver=args.solver, progress=True
+        robot,
+        spec,
+        mu=args.mu,
+        objective=args.objective,
+        solver=args.solver,
+        progress=True,
+        stability=judge,
     )
     s = res.summary
     print(
@@ -63,7 +78,17 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
         for fig in walk_figures(res.trajectory, robot, args.plots).values():
             print(f"wrote {fig.path}")
-    return 0 if s.feasible else 1
+    if s.valid:
+        return 0
+    why = []
+    if not s.feasible:
+        why.append(f"torque-infeasible ({s.n_infeasible}/{s.n_samples} samples)")
+    if s.stable is False:
+        why.append("unstable by the gait's stability criterion")
+    elif s.stable is None:
+        why.append("stability unknown (no criterion for this walk)")
+    print(f"not a valid walk: {'; '.join(why)}")
+    return 1
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -84,6 +109,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mu", type=positive(float), default=0.6, help="friction coefficient")
     p.add_argument("--objective", choices=["torque", "joule"], default="torque")
     add_solver_argument(p)
+    add_stability_arguments(p)
     p.add_argument("--roll", choices=["pendulum", "none"], default="pendulum")
     p.add_argument(
         "--support",

@@ -11,14 +11,23 @@ import argparse
 import math
 
 from planners.gaits import GAITS
-from quadruped_dyn.cli.args import add_solver_argument, count, list_of, output_dir, positive
+from quadruped_dyn.cli.args import (
+    add_solver_argument,
+    add_stability_arguments,
+    count,
+    list_of,
+    load_robot,
+    output_dir,
+    positive,
+)
 from quadruped_dyn.exceptions import InvalidInput
 
 __all__ = ["register"]
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    """Run the sweep and print one line per point."""
+    """Run the sweep and print one line per point (torque feasibility and stability)."""
+    from quadruped_dyn.analysis.criteria.stability import gait_stability, walk_verdict
     from quadruped_dyn.analysis.sweep import run_sweep, walk_grid, walk_point
     from quadruped_dyn.exceptions import UnknownGait
 
@@ -44,6 +53,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         max_iter=args.max_iter,
         solver=args.solver,
     )
+    stab = gait_stability(
+        load_robot(args.robot),
+        xi_limit=math.radians(args.xi_limit_deg),
+        trot_T_max_at_S0=args.trot_tmax_s0,
+    )
     res = run_sweep(
         walk_point,
         points,
@@ -53,16 +67,21 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
     )
     print(
-        f"{'gait':<6} {'T [s]':>6} {'S [m]':>7} {'V_G':>7} {'feasible':>8} {'P [J/m]':>10}  failure"
+        f"{'gait':<6} {'T [s]':>6} {'S [m]':>7} {'V_G':>7} {'feasible':>8} {'stable':>6} "
+        f"{'T_max [s]':>9} {'P [J/m]':>10}  failure"
     )
     for p, r in zip(res.points, res.results, strict=True):
         P = r["P"]
         P_txt = f"{P:10.4g}" if P is not None and math.isfinite(P) else f"{'-':>10}"
         V = r["speed"]
         V_txt = f"{V:7.4f}" if V is not None and math.isfinite(V) else f"{'-':>7}"
+        verdict = walk_verdict(stab, p["gait"], p["period"], p["stride"])
+        stable = {True: "yes", False: "no", None: "-"}[verdict.stable]
+        T_max = verdict.T_max
+        T_txt = f"{T_max:9.4f}" if T_max is not None else f"{'-':>9}"
         print(
             f"{p['gait']:<6} {p['period']:6.3f} {p['stride']:7.4f} {V_txt} "
-            f"{str(r['feasible']):>8} {P_txt}  {r['failure']}"
+            f"{str(r['feasible']):>8} {stable:>6} {T_txt} {P_txt}  {r['failure']}"
         )
     print(
         f"{len(res.points)} points ({res.n_computed} computed, {res.n_cached} cached); "
@@ -104,6 +123,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--objective", choices=["joule", "torque"], default="joule")
     s.add_argument("--swing-height", type=positive(float), default=0.03, help="foot lift [m]")
     add_solver_argument(s)
+    add_stability_arguments(s)
     s.add_argument(
         "--max-iter", type=count, default=1000, help="ProxSuite iteration cap per sample"
     )

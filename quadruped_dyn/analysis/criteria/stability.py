@@ -77,6 +77,7 @@ from planners.pendulum import (
     trot_pendulum_parameters,
 )
 from planners.static_margin import StaticMargin, static_margin
+from planners.wholebody import StabilityJudge, StabilityVerdict, WalkPlan
 from quadruped_dyn.exceptions import InvalidInput, UnknownGait, UnreachableTarget
 from quadruped_dyn.robot import Robot
 
@@ -95,7 +96,9 @@ __all__ = [
     "bound_stability",
     "gait_stability",
     "pace_stability",
+    "stability_judge",
     "trot_stability",
+    "walk_verdict",
 ]
 
 
@@ -894,3 +897,113 @@ def gait_stability(
         else:
             limits[record.name] = _CRITERIA[record.stability](record, inputs)
     return GaitStability(limits=MappingProxyType(limits))
+
+
+# ---- the verdict on one walk (plan, sweep, API: the summary of planners.wholebody) ---------------
+
+_CRITERION_WORDS = {
+    StabilityCriterion.LATERAL_PENDULUM: "pendulum",
+    StabilityCriterion.DIAGONAL_PENDULUM: "pendulum",
+    StabilityCriterion.PITCH_PENDULUM: "pitch-pendulum",
+    StabilityCriterion.STATIC_MARGIN: "static-margin",
+}
+
+
+def walk_verdict(
+    stability: GaitStability,
+    gait: str,
+    period: float,
+    stride: float,
+    duty_factor: float | None = None,
+) -> StabilityVerdict:
+    """The stability verdict on one walk by its gait's criterion.
+
+    The criteria are those of :func:`gait_stability` (the report's): a period is stable when
+    ``T <= T_max(S)`` (:meth:`PeriodLimit.is_stable`). A walk whose duty factor differs from the
+    gait record's gets no verdict (``stable`` None): the pendulum limits are derived for the
+    record's support phases (two legs down for half a period), the static margin for the record's
+    duty factor.
+
+    Args:
+        stability: The robot's limits, from :func:`gait_stability`.
+        gait: Gait name.
+        period: Period T [s], > 0.
+        stride: Stride S [m], >= 0.
+        duty_factor: The walk's duty factor; None: the record's.
+
+    Returns:
+        The verdict; ``stable`` None with the reason when the gait has no criterion.
+
+    Raises:
+        UnknownGait: If ``gait`` is not among the limits.
+        InvalidInput: If the period is not positive or the stride is negative.
+    """
+    lim = stability.limit(gait)
+    T, S = _positive("period", period), _positive_or_zero("stride", stride)
+    if isinstance(lim, NoCriterion):
+        return StabilityVerdict(stable=None, text=f"no criterion: {lim.reason}", rule=lim.rule)
+    record = GAITS.get(gait)
+    if (
+        duty_factor is not None
+        and record is not None
+        and abs(duty_factor - record.duty_factor) > 1e-12
+    ):
+        reason = (
+            f"the {gait} criterion holds at the gait's duty factor {record.duty_factor:g}; this "
+            f"walk has {duty_factor:g}"
+        )
+        return StabilityVerdict(stable=None, text=f"no criterion: {reason}", rule=reason)
+    assert lim.criterion is not None  # every limit but NoCriterion names its criterion
+    what = f"the {gait} {_CRITERION_WORDS[lim.criterion]} criterion"
+    if isinstance(lim, StaticMarginLimit):
+        try:
+            m = lim.margin(S)
+        except UnreachableTarget as exc:
+            reason = f"the static margin at S = {S:g} m cannot be computed: {exc}"
+            return StabilityVerdict(stable=None, text=f"no criterion: {reason}", rule=lim.rule)
+        ok = m.stable
+        sign = ">" if ok else "<="
+        detail = f"margin {m.margin:.4g} m {sign} 0 at S = {S:g} m, any period"
+    else:
+        ok = lim.is_stable(T, S)
+        T_max = lim.T_max(S)
+        detail = f"T = {T:g} s {'<=' if ok else '>'} T_max = {T_max:.4f} s at S = {S:g} m"
+        if isinstance(lim, DiagonalPendulumLimit) and lim.trot is None:
+            detail += "; point feet: the pace cap of eq. 10"
+    return StabilityVerdict(
+        stable=bool(ok),
+        text=f"{'stable' if ok else 'unstable'} by {what} ({detail})",
+        T_max=lim.T_max(S),
+        rule=lim.rule,
+    )
+
+
+def stability_judge(
+    robot: Robot,
+    *,
+    xi_limit: float = PACE_XI1_LIMIT_PAPER,
+    trot_T_max_at_S0: float = TROT_T_MAX_S0_PAPER,
+) -> StabilityJudge:
+    r"""The ``stability=`` argument of :func:`planners.wholebody.plan_and_solve` for a robot.
+
+    Evaluates :func:`gait_stability` once, with the report's inputs (defaults: the paper's
+    experimental :math:`\xi_{1limit} = 10°` and trot :math:`T_{max}(S = 0) = 0.8` s), so that
+    ``plan`` and the report's stability section agree; each call then judges one plan by
+    :func:`walk_verdict`.
+
+    Args:
+        robot: The robot the walks are planned for.
+        xi_limit: Pace limit angle [rad] (input; paper 10°).
+        trot_T_max_at_S0: Trot maximum period at S = 0 [s] (input; paper 0.8 s).
+
+    Raises:
+        InvalidInput: If xi_limit or trot_T_max_at_S0 is not positive.
+    """
+    stab = gait_stability(robot, xi_limit=xi_limit, trot_T_max_at_S0=trot_T_max_at_S0)
+
+    def judge(plan: WalkPlan) -> StabilityVerdict:
+        return walk_verdict(
+            stab, plan.gait.name, plan.spec.period, plan.spec.stride, plan.gait.duty_factor
+        )
+
+    return judge
