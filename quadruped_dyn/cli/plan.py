@@ -70,6 +70,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                 else "undefined (V_G = 0: stepping in place covers no distance)"
             )
             print(f"Joule loss per cycle (eq. 21): {e_joule:.4f} J, P = E_e/(V_G T) (eq. 22): {P}")
+    if args.sizing:
+        from quadruped_dyn.sizing import size_actuators
+
+        print(size_actuators(robot, res, progress=True).describe())
     if args.out:
         path = res.trajectory.save(args.out)
         print(f"wrote {path}")
@@ -116,6 +120,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=["constant", "galerkin"],
         default="constant",
         help="body height in support: constant, or the sec. 6.2.2 Galerkin motion",
+    )
+    p.add_argument(
+        "--sizing",
+        action="store_true",
+        help="also print the actuator sizing table: per joint group the smallest scale of its "
+        "torque limits that makes every sample feasible (docs/sizing.md)",
     )
     p.add_argument(
         "--out", type=output_file(".npz"), default=None, help="trajectory file to write (.npz)"

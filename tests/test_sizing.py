@@ -1,0 +1,203 @@
+"""Actuator sizing (quadruped_dyn.sizing), checked against an independent QP solver and the LP."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import qpsolvers
+from scipy.optimize import linprog
+
+from planners.wholebody import WalkSpec, plan_and_solve
+from quadruped_dyn.cli.main import main
+from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.registry import get_robot
+from quadruped_dyn.sizing import (
+    ALL_JOINTS,
+    HIP_PITCH_ALONE,
+    JointSet,
+    default_groups,
+    sample_scale,
+    size_actuators,
+    trajectory_problems,
+)
+
+UNLIMITED = 1e6  # [N·m] a box that never binds (quadprog takes finite bounds)
+
+
+@pytest.fixture(scope="module")
+def collie2():
+    return get_robot("collie2")
+
+
+def _walk(robot, period, stride=0.1, gait="trot"):
+    spec = WalkSpec(gait=gait, period=period, stride=stride, samples_per_cycle=20, cycles=1)
+    return plan_and_solve(robot, spec)
+
+
+@pytest.fixture(scope="module")
+def walks(collie2):
+    """A torque-feasible trot (T = 0.8 s) and one beyond the hip pitch limit (T = 0.5 s)."""
+    return {T: _walk(collie2, T) for T in (0.8, 0.5)}
+
+
+@pytest.fixture(scope="module")
+def sizings(collie2, walks):
+    return {T: size_actuators(collie2, w) for T, w in walks.items()}
+
+
+def _quadprog_feasible(problem, limits):
+    """Whether the torque QP has a solution within ``limits`` [N·m]: quadprog, exact active set."""
+    f = problem.standard_form(orthonormal=True)
+    x = qpsolvers.solve_qp(f.P, f.q, f.G, f.h, f.A, f.b, -limits, limits, solver="quadprog")
+    return x is not None
+
+
+@pytest.mark.parametrize("period", [0.8, 0.5])
+def test_binding_scale_is_the_feasibility_boundary(collie2, walks, sizings, period):
+    """At the binding sample the QP (quadprog, not the sizing LP) is feasible with the group's
+    limits scaled by s (1 + 1e-6) and infeasible at s (1 - 1e-6): the scale is exact to 1e-6."""
+    problems = trajectory_problems(collie2, walks[period].trajectory)
+    joints = list(collie2.actuated_joints)
+    checked = 0
+    for g in sizings[period].groups:
+        if not np.isfinite(g.scale):
+            continue
+        idx = [joints.index(j) for j in g.joints]
+        for factor, feasible in ((1 + 1e-6, True), (1 - 1e-6, False)):
+            limits = collie2.torque_limits.copy() if g.others_limited else np.full(20, UNLIMITED)
+            limits[idx] = collie2.torque_limits[idx] * g.scale * factor
+            assert _quadprog_feasible(problems[g.sample], limits) is feasible, (g.name, factor)
+        checked += 1
+    assert checked >= 3  # hip pitch, all joints, hip pitch alone at least
+
+
+def test_every_sample_is_feasible_at_the_walk_scale(collie2, walks, sizings):
+    """The walk's scale (the max over samples) makes every sample feasible (quadprog)."""
+    problems = trajectory_problems(collie2, walks[0.5].trajectory)
+    g = sizings[0.5].group("hip_pitch")
+    idx = [list(collie2.actuated_joints).index(j) for j in g.joints]
+    limits = collie2.torque_limits.copy()
+    limits[idx] *= g.scale * (1 + 1e-9)
+    assert all(_quadprog_feasible(p, limits) for p in problems)
+    # and each sample's own scale is its boundary: feasible at scales[i] (1 + 1e-6)
+    for i in (0, 5, 15):
+        own = collie2.torque_limits.copy()
+        own[idx] *= g.scales[i] * (1 + 1e-6)
+        assert _quadprog_feasible(problems[i], own)
+
+
+def test_the_lp_optimum_satisfies_every_condition(collie2, walks, sizings):
+    """The torques at the optimum meet eq. (3), the contact rows and |u_j| <= s limit_j."""
+    problems = trajectory_problems(collie2, walks[0.8].trajectory)
+    joints = list(collie2.actuated_joints)
+    lim = collie2.torque_limits
+    for g in sizings[0.8].groups:
+        idx = [joints.index(j) for j in g.joints]
+        s, u = sample_scale(problems[g.sample], idx, others_limited=g.others_limited)
+        assert s == g.scale and u is not None
+        p = problems[g.sample]
+        np.testing.assert_allclose(p.A_eq @ u, p.b_eq, rtol=0, atol=1e-8)
+        assert np.max(p.G @ u - p.c) <= 1e-8
+        assert np.all(np.abs(u[idx]) <= s * lim[idx] + 1e-9)
+        others = [j for j in range(len(joints)) if j not in idx]
+        if g.others_limited:
+            assert np.all(np.abs(u[others]) <= lim[others] + 1e-9)
+        ratio = np.abs(u[idx]) / lim[idx]
+        assert ratio.max() == pytest.approx(s, rel=1e-9)
+        assert g.needed == pytest.approx(g.scale * g.limit, rel=1e-15)
+
+
+def test_the_lp_agrees_with_an_interior_point_solve_of_eq3_as_built(collie2, walks, sizings):
+    """Another formulation (eq. 3 as unit-norm rows, not orthonormal; HiGHS interior point):
+    the same scale to 1e-7 (the interior-point method's tolerance)."""
+    problems = trajectory_problems(collie2, walks[0.8].trajectory)
+    joints = list(collie2.actuated_joints)
+    g = sizings[0.8].group(ALL_JOINTS)
+    p = problems[g.sample]
+    k, lim = collie2.k, collie2.torque_limits
+    A_ub = np.vstack(
+        [
+            np.hstack([p.G, np.zeros((p.G.shape[0], 1))]),
+            np.hstack([np.eye(k), -lim[:, None]]),
+            np.hstack([-np.eye(k), -lim[:, None]]),
+        ]
+    )
+    b_ub = np.concatenate([p.c, np.zeros(2 * k)])
+    res = linprog(
+        np.r_[np.zeros(k), 1.0],
+        A_ub=A_ub,
+        b_ub=b_ub,
+        A_eq=np.hstack([p.A_eq, np.zeros((p.A_eq.shape[0], 1))]),
+        b_eq=p.b_eq,
+        bounds=[(None, None)] * k + [(0, None)],
+        method="highs-ipm",
+    )
+    assert res.status == 0 and len(g.joints) == len(joints)
+    assert res.x[-1] == pytest.approx(g.scale, rel=1e-7)
+
+
+def test_sizing_matches_the_walk_verdicts(sizings, walks):
+    """Torque-feasible walk: every group fits (s <= 1) and the LP's min-max ratio is at most the
+    QP's max |u|/limit; the T = 0.5 s trot exceeds the hip pitch limit only (the diagnosis also
+    names the centres of pressure it would move), and scaling hip pitch alone makes it feasible."""
+    feasible = sizings[0.8]
+    assert walks[0.8].summary.feasible
+    for g in feasible.groups:
+        assert g.scale <= 1 + 1e-9, g.name
+    assert feasible.group(ALL_JOINTS).scale <= walks[0.8].summary.max_torque_ratio + 1e-9
+    fast = sizings[0.5]
+    failures = walks[0.5].summary.failures
+    joints = {f["joint"].split("_", 1)[1] for f in failures if f["condition"] == "torque_limit"}
+    assert not walks[0.5].summary.feasible and joints == {"hip_pitch"}
+    hp = fast.group("hip_pitch")
+    assert hp.scale > 1 and hp.joint.endswith("_hip_pitch") and hp.limit == 1.15
+    # with only the hip pitch limit scaled the others cannot help: the same as all joints ...
+    assert fast.group(ALL_JOINTS).scale == pytest.approx(hp.scale, rel=1e-9)
+    # ... and without the other limits at all, no more is needed
+    assert fast.group(HIP_PITCH_ALONE).scale <= hp.scale * (1 + 1e-9)
+    # scaling another group cannot make the hip pitch samples feasible
+    for name in ("hip_roll", "knee_pitch", "ankle_pitch", "ankle_roll"):
+        g = fast.group(name)
+        assert np.isinf(g.scale) and g.reason and np.isinf(g.scales[g.sample])
+    table = fast.describe()
+    assert "hip pitch alone" in table and "inf" in table
+
+
+def test_default_groups_follow_the_leg_chains(collie2):
+    groups = default_groups(collie2)
+    names = [g.name for g in groups]
+    assert names == [
+        "hip_roll",
+        "hip_pitch",
+        "knee_pitch",
+        "ankle_pitch",
+        "ankle_roll",
+        ALL_JOINTS,
+        HIP_PITCH_ALONE,
+    ]
+    assert all(len(g.joints) == 4 for g in groups if g.name != ALL_JOINTS)
+    alone = groups[-1]
+    assert not alone.others_limited and alone.joints == groups[1].joints
+    assert set(groups[-2].joints) == set(collie2.actuated_joints)
+
+
+def test_bad_groups_raise_the_project_error(collie2, walks):
+    for bad, pattern in (
+        ((JointSet("x", ("FR_nose",)),), "FR_nose"),
+        ((JointSet("x", ()),), "(none)"),
+    ):
+        with pytest.raises(InvalidInput, match=pattern):
+            size_actuators(collie2, walks[0.8], groups=bad)
+    res = size_actuators(collie2, walks[0.8], groups=(JointSet("hp", ("FR_hip_pitch",)),))
+    with pytest.raises(InvalidInput, match="valid: hp"):
+        res.group("knee")
+
+
+def test_plan_sizing_prints_the_table(capsys):
+    argv = ["plan", "--gait", "pace", "--period", "0.8", "--stride", "0.1", "--sizing"]
+    assert main([*argv, "--samples-per-cycle", "16", "--cycles", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "actuator sizing of collie2 over 16 samples:" in out
+    assert "limit [N·m]" in out and "needed [N·m]" in out
+    rows = [line for line in out.splitlines() if line.startswith(("hip_pitch ", "hip pitch alone"))]
+    assert len(rows) == 2 and all("_hip_pitch)" in r for r in rows)
