@@ -97,10 +97,13 @@ class GroupSizing:
             when ``scale`` is ``inf``).
         t: Its time [s].
         joint: The joint of the group with the largest ``|u_j| / ū_j`` at the binding sample's
-            optimum ("" when ``scale`` is ``inf``).
-        limit: That joint's current limit ``ū_j`` [N·m].
-        needed: The torque it needs, ``scale · ū_j`` [N·m].
+            optimum ("" when no sample has a finite scale).
+        limit: That joint's current limit ``ū_j`` [N·m] (NaN when no sample has a finite scale).
+        needed: The torque it needs, ``scale · ū_j`` [N·m] (``inf`` when ``scale`` is).
         scales: Per-sample scales, shape (N,) (``inf`` where infeasible at every scale).
+        finite_scale: The largest finite per-sample scale (``scale`` itself when finite; NaN if
+            no sample has one): what the other samples need when ``scale`` is ``inf``; ``joint``,
+            ``limit`` refer to its sample then.
         reason: Why ``scale`` is ``inf`` ("" otherwise).
     """
 
@@ -114,6 +117,7 @@ class GroupSizing:
     limit: float
     needed: float
     scales: FloatArray
+    finite_scale: float
     reason: str = ""
 
 
@@ -152,9 +156,16 @@ class SizingResult:
         lines = [f"actuator sizing of {self.robot} over {self.n_samples} samples:", head]
         for g in self.groups:
             if math.isinf(g.scale):
+                rest = (
+                    f"; the others need {g.finite_scale:.4f} ({g.finite_scale * g.limit:.4g} N·m, "
+                    f"{g.joint})"
+                    if math.isfinite(g.finite_scale)
+                    else ""
+                )
+                limit = f"{g.limit:12.4g}" if math.isfinite(g.limit) else f"{'-':>12}"
                 lines.append(
-                    f"{g.name:<16} {'-':>12} {'-':>13} {'inf':>8}  {g.sample} "
-                    f"(t = {g.t:.4f} s): {g.reason}"
+                    f"{g.name:<16} {limit} {'-':>13} {'inf':>8}  {g.sample} "
+                    f"(t = {g.t:.4f} s): {g.reason}{rest}"
                 )
                 continue
             lines.append(
@@ -366,51 +377,42 @@ def size_actuators(
     limits = robot.torque_limits
     for n, g in enumerate(sets):
         row = scales[n]
-        if np.any(np.isinf(row)):
-            i = int(np.flatnonzero(np.isinf(row))[0])
+        finite = np.flatnonzero(np.isfinite(row))
+        joint, limit, finite_scale = "", math.nan, math.nan
+        if finite.size:
+            i = int(finite[np.argmax(row[finite])])
+            u = optima[n][i]
+            assert u is not None  # a finite scale has its optimum
+            idx = np.asarray(index[n])
+            j = int(idx[np.argmax(np.abs(u[idx]) / limits[idx])])
+            joint, limit, finite_scale = joints[j], float(limits[j]), float(row[i])
+        reason = ""
+        if finite.size < N:
+            i = int(np.flatnonzero(~np.isfinite(row))[0])
             what = "the contact conditions" + (
                 " and the other joints' limits"
                 if g.others_limited and len(g.joints) < len(joints)
                 else ""
             )
             reason = (
-                f"{int(np.sum(np.isinf(row)))} of {N} samples have no torques within {what} "
-                "at any scale of this group"
+                f"{N - finite.size} of {N} samples have no torques within {what} at any scale "
+                "of this group"
             )
-            out.append(
-                GroupSizing(
-                    g.name,
-                    g.joints,
-                    g.others_limited,
-                    math.inf,
-                    i,
-                    float(traj.t[i]),
-                    "",
-                    math.nan,
-                    math.inf,
-                    row.copy(),
-                    reason,
-                )
-            )
-            continue
-        i = int(np.argmax(row))
-        u = optima[n][i]
-        assert u is not None  # a finite scale has its optimum
-        idx = np.asarray(index[n])
-        j = int(idx[np.argmax(np.abs(u[idx]) / limits[idx])])
-        s = float(row[i])
+        scale = finite_scale if finite.size == N else math.inf
         out.append(
             GroupSizing(
-                g.name,
-                g.joints,
-                g.others_limited,
-                s,
-                i,
-                float(traj.t[i]),
-                joints[j],
-                float(limits[j]),
-                s * float(limits[j]),
-                row.copy(),
+                name=g.name,
+                joints=g.joints,
+                others_limited=g.others_limited,
+                scale=scale,
+                sample=i,
+                t=float(traj.t[i]),
+                joint=joint,
+                limit=limit,
+                needed=math.inf if math.isinf(scale) else scale * limit,
+                scales=row.copy(),
+                finite_scale=finite_scale,
+                reason=reason,
             )
         )
     return SizingResult(robot=robot.name, groups=tuple(out), n_samples=N)

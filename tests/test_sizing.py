@@ -201,3 +201,27 @@ def test_plan_sizing_prints_the_table(capsys):
     assert "limit [N·m]" in out and "needed [N·m]" in out
     rows = [line for line in out.splitlines() if line.startswith(("hip_pitch ", "hip pitch alone"))]
     assert len(rows) == 2 and all("_hip_pitch)" in r for r in rows)
+
+
+def test_a_walk_no_actuator_can_make_is_infinite(collie2):
+    """Pace on the straight line (sec. 3.2, roll none): its centre of pressure leaves the soles
+    whatever the torques; every group's scale is inf, and quadprog, with no torque limits at all,
+    confirms that those samples (and only those) have no solution."""
+    spec = WalkSpec(
+        gait="pace", period=0.8, stride=0.1, samples_per_cycle=16, cycles=1, roll="none"
+    )
+    walk = plan_and_solve(collie2, spec)
+    res = size_actuators(collie2, walk)
+    g = res.group(ALL_JOINTS)
+    assert (
+        np.isinf(g.scale) and np.isinf(g.needed) and "contact conditions at any scale" in g.reason
+    )
+    problems = trajectory_problems(collie2, walk.trajectory)
+    unlimited = np.full(collie2.k, UNLIMITED)
+    for i, p in enumerate(problems):
+        assert _quadprog_feasible(p, unlimited) is bool(np.isfinite(g.scales[i])), i
+    finite = g.scales[np.isfinite(g.scales)]
+    if finite.size:
+        assert g.finite_scale == finite.max()
+    assert all(np.isinf(h.scale) for h in res.groups)
+    assert "inf" in res.describe()
