@@ -51,6 +51,7 @@ nav:
       - Visualisation: visualisation.md
       - Figures: figures.md
       - Sweeps: sweeps.md
+      - Actuator sizing: sizing.md
       - The trajectory file: trajectory-file.md
       - report.json: report-json.md
       - Limits of the inputs: limits.md
