@@ -225,3 +225,25 @@ def test_a_walk_no_actuator_can_make_is_infinite(collie2):
         assert g.finite_scale == finite.max()
     assert all(np.isinf(h.scale) for h in res.groups)
     assert "inf" in res.describe()
+
+
+def test_the_walk_is_feasible_with_the_sized_hip_pitch_and_not_below(collie2, sizings):
+    """End to end through the project's own pipeline: Collie-2 rebuilt with its hip pitch limits
+    at s (1 + 1e-6) x 1.15 N·m solves every sample of the T = 0.5 s trot (ProxSuite QP); at
+    s (1 - 1e-5) it does not (1e-5: above the QP's 1e-6 N·m reporting tolerance, 2e-5 N·m)."""
+    import dataclasses
+
+    from quadruped_dyn.registry import get_robot_spec
+
+    hp = sizings[0.5].group("hip_pitch")
+    spec = get_robot_spec("collie2")
+    results = {}
+    for factor in (1 + 1e-6, 1 - 1e-5):
+        limits = {**spec.torque_limits, **{j: 1.15 * hp.scale * factor for j in hp.joints}}
+        robot = dataclasses.replace(spec, torque_limits=limits).build(base="paper")
+        assert robot.torque_limits[robot.actuated_joints.index(hp.joint)] == limits[hp.joint]
+        results[factor] = _walk(robot, 0.5).summary
+    assert results[1 + 1e-6].feasible
+    weak = results[1 - 1e-5]
+    assert not weak.feasible
+    assert {f["joint"] for f in weak.failures if f["condition"] == "torque_limit"} <= set(hp.joints)
