@@ -1,4 +1,4 @@
-"""Command line: ``quadruped-dyn {stance,plan,simulate,viz,report,sweep} ...`` (docs/cli.md).
+"""Command line: ``quadruped-dyn {stance,plan,simulate,viz,report,sweep,size} ...`` (docs/cli.md).
 
 Every subcommand has ``--help``; long work shows a progress bar. Each subcommand is one module of
 this package with a ``register(subparsers)`` function; adding one is a module and one entry in
@@ -40,6 +40,7 @@ SUBCOMMANDS = (
     "quadruped_dyn.cli.viz",
     "quadruped_dyn.cli.report",
     "quadruped_dyn.cli.sweep",
+    "quadruped_dyn.cli.size",
 )
 
 
