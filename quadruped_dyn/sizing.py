@@ -373,46 +373,58 @@ def size_actuators(
             s, u = sample_scale(problems[i], index[n], others_limited=g.others_limited)
             scales[n, i] = s
             optima[n][i] = u
-    out = []
-    limits = robot.torque_limits
-    for n, g in enumerate(sets):
-        row = scales[n]
-        finite = np.flatnonzero(np.isfinite(row))
-        joint, limit, finite_scale = "", math.nan, math.nan
-        if finite.size:
-            i = int(finite[np.argmax(row[finite])])
-            u = optima[n][i]
-            assert u is not None  # a finite scale has its optimum
-            idx = np.asarray(index[n])
-            j = int(idx[np.argmax(np.abs(u[idx]) / limits[idx])])
-            joint, limit, finite_scale = joints[j], float(limits[j]), float(row[i])
-        reason = ""
-        if finite.size < N:
-            i = int(np.flatnonzero(~np.isfinite(row))[0])
-            what = "the contact conditions" + (
-                " and the other joints' limits"
-                if g.others_limited and len(g.joints) < len(joints)
-                else ""
-            )
-            reason = (
-                f"{N - finite.size} of {N} samples have no torques within {what} at any scale "
-                "of this group"
-            )
-        scale = finite_scale if finite.size == N else math.inf
-        out.append(
-            GroupSizing(
-                name=g.name,
-                joints=g.joints,
-                others_limited=g.others_limited,
-                scale=scale,
-                sample=i,
-                t=float(traj.t[i]),
-                joint=joint,
-                limit=limit,
-                needed=math.inf if math.isinf(scale) else scale * limit,
-                scales=row.copy(),
-                finite_scale=finite_scale,
-                reason=reason,
-            )
+    sized = tuple(
+        _group_sizing(g, scales[n], optima[n], index[n], joints, robot.torque_limits, traj.t)
+        for n, g in enumerate(sets)
+    )
+    return SizingResult(robot=robot.name, groups=sized, n_samples=N)
+
+
+def _group_sizing(
+    g: JointSet,
+    row: FloatArray,
+    optima: list[FloatArray | None],
+    index: list[int],
+    joints: Sequence[str],
+    limits: FloatArray,
+    t: FloatArray,
+) -> GroupSizing:
+    """One group's result from its per-sample scales ``row`` (N,) and optimal torques."""
+    N = row.size
+    finite = np.flatnonzero(np.isfinite(row))
+    joint, limit, finite_scale = "", math.nan, math.nan
+    i = 0
+    if finite.size:
+        i = int(finite[np.argmax(row[finite])])
+        u = optima[i]
+        assert u is not None  # a finite scale has its optimum
+        idx = np.asarray(index)
+        j = int(idx[np.argmax(np.abs(u[idx]) / limits[idx])])
+        joint, limit, finite_scale = joints[j], float(limits[j]), float(row[i])
+    reason = ""
+    if finite.size < N:
+        i = int(np.flatnonzero(~np.isfinite(row))[0])
+        what = "the contact conditions" + (
+            " and the other joints' limits"
+            if g.others_limited and len(g.joints) < len(joints)
+            else ""
         )
-    return SizingResult(robot=robot.name, groups=tuple(out), n_samples=N)
+        reason = (
+            f"{N - finite.size} of {N} samples have no torques within {what} at any scale "
+            "of this group"
+        )
+    scale = finite_scale if finite.size == N else math.inf
+    return GroupSizing(
+        name=g.name,
+        joints=g.joints,
+        others_limited=g.others_limited,
+        scale=scale,
+        sample=i,
+        t=float(t[i]),
+        joint=joint,
+        limit=limit,
+        needed=math.inf if math.isinf(scale) else scale * limit,
+        scales=row.copy(),
+        finite_scale=finite_scale,
+        reason=reason,
+    )

@@ -123,6 +123,9 @@ def torque_for_speed(
 ) -> SpeedSizing:
     """The actuators a robot needs to walk a gait at a target speed (module docstring).
 
+    Kept in one piece: one pass over the periods of the grid, each stable one planned, solved and
+    sized in turn; the steps share the robot, the judge and the running best.
+
     Args:
         robot: The robot.
         gait: A registered gait.

@@ -920,7 +920,7 @@ def walk_verdict(
         InvalidInput: If the period is not positive or the stride is negative.
     """
     lim = stability.limit(gait)
-    T, S = _positive("period", period), _positive_or_zero("stride", stride)
+    T, S = _positive("period", period), _positive("stride", stride, allow_zero=True)
     if isinstance(lim, NoCriterion):
         return StabilityVerdict(stable=None, text=f"no criterion: {lim.reason}", rule=lim.rule)
     record = GAITS.get(gait)
