@@ -29,6 +29,17 @@ which has exactly one positive root when :math:`C_{sp} > 0` and :math:`C_{sw}, C
 (Descartes' rule of signs), the minimum of P. From the grid directly, :math:`T_{opt}` is the grid
 period of least P at that speed, refined by the vertex of the parabola through it and its two
 neighbours (when it is interior).
+
+**What moves** :math:`T_{opt}`. :math:`dP/dT` is the sum of three terms, one per coefficient
+(:math:`C_{body}` does not enter it): :math:`-2C_{sw}V/T^3` and :math:`-4C_{up}/(VT^5)` (P falls
+with T: slower swings) and :math:`+2C_{sp}TV` (P rises with T: longer strides loaded on the
+support legs); :func:`dpdt_terms` gives them at any T. Each is linear in its coefficient, so the
+value of one coefficient that puts the root of :math:`dP/dT = 0` at a target period :math:`T^*`,
+the others held, is closed-form (:func:`coefficient_for_t_opt`):
+
+.. math:: C_{sw}^* = C_{sp}T^{*4} - 2C_{up}/(V^2T^{*2}), \quad
+          C_{up}^* = V^2(C_{sp}T^{*6} - C_{sw}T^{*2})/2, \quad
+          C_{sp}^* = C_{sw}/T^{*4} + 2C_{up}/(V^2T^{*6}).
 """
 
 from __future__ import annotations
@@ -46,7 +57,10 @@ from quadruped_dyn.typing import FloatArray
 __all__ = [
     "COEFFICIENTS",
     "EnergyFit",
+    "DPDT_TERMS",
+    "coefficient_for_t_opt",
     "constancy_check",
+    "dpdt_terms",
     "energy_model_features",
     "fit_energy_model",
     "t_opt_grid",
@@ -252,6 +266,70 @@ def t_opt_model(fit: EnergyFit, speed: float) -> float:
     roots = np.roots([fit.C_sp, 0.0, -fit.C_sw, -2.0 * fit.C_up / V**2])
     pos = [r.real for r in roots if abs(r.imag) <= 1e-9 * max(1.0, abs(r)) and r.real > 0]
     return math.sqrt(max(pos)) if pos else math.nan
+
+
+DPDT_TERMS = ("C_sw", "C_up", "C_sp")
+"""The coefficients whose terms make up :math:`dP/dT` (:math:`C_{body}/V` does not depend on T)."""
+
+
+def dpdt_terms(fit: EnergyFit, speed: float, period: float) -> dict[str, float]:
+    r"""The terms of :math:`dP/dT` of the fitted eq. (23) at one speed and period [J/(m s)].
+
+    ``{"C_sw": -2 C_sw V/T^3, "C_up": -4 C_up/(V T^5), "C_sp": 2 C_sp T V}`` (module docstring);
+    their sum is :math:`dP/dT`, zero at :math:`T_{opt}`.
+
+    Args:
+        fit: The fitted model.
+        speed: Speed :math:`V_G` [m/s], > 0.
+        period: Period T [s], > 0.
+
+    Raises:
+        InvalidInput: If speed or period is not finite and positive.
+    """
+    V, T = _positive("speed", speed, "m/s"), _positive("period", period, "s")
+    return {
+        "C_sw": -2.0 * fit.C_sw * V / T**3,
+        "C_up": -4.0 * fit.C_up / (V * T**5),
+        "C_sp": 2.0 * fit.C_sp * T * V,
+    }
+
+
+def coefficient_for_t_opt(fit: EnergyFit, name: str, speed: float, period: float) -> float:
+    r"""The value of one coefficient that makes ``period`` the root of :math:`dP/dT = 0`.
+
+    The other coefficients are held at the fit's; closed form of the module docstring. The value
+    can be negative (no non-negative value of that coefficient alone gives that optimum); with
+    :math:`C_{sp}^* > 0` and :math:`C_{sw}^*, C_{up}^* \ge 0` the root is the minimum of P.
+
+    Args:
+        fit: The fitted model.
+        name: ``"C_sw"``, ``"C_up"`` or ``"C_sp"`` (:data:`DPDT_TERMS`; :math:`C_{body}` does
+            not enter :math:`dP/dT`).
+        speed: Speed :math:`V_G` [m/s], > 0.
+        period: The target :math:`T_{opt}` [s], > 0.
+
+    Returns:
+        The coefficient, in its unit (:class:`EnergyFit`).
+
+    Raises:
+        InvalidInput: On another name, or a speed or period not finite and positive.
+    """
+    V, T = _positive("speed", speed, "m/s"), _positive("period", period, "s")
+    if name == "C_sw":
+        return fit.C_sp * T**4 - 2.0 * fit.C_up / (V**2 * T**2)
+    if name == "C_up":
+        return V**2 * (fit.C_sp * T**6 - fit.C_sw * T**2) / 2.0
+    if name == "C_sp":
+        return fit.C_sw / T**4 + 2.0 * fit.C_up / (V**2 * T**6)
+    raise InvalidInput("name", f"{name!r}; dP/dT depends on {', '.join(DPDT_TERMS)} only")
+
+
+def _positive(name: str, x: float, unit: str) -> float:
+    """``x`` as a float, checked finite and > 0."""
+    v = float(x)
+    if not (math.isfinite(v) and v > 0):
+        raise InvalidInput(name, f"{x!r}; must be finite and > 0 [{unit}]")
+    return v
 
 
 def t_opt_grid(T: ArrayLike, P: ArrayLike) -> tuple[float, bool]:

@@ -35,6 +35,7 @@ from quadruped_dyn.analysis.report.energy import (
     GaitEnergy,
     GridOptimum,
     RatioStats,
+    explain_t_opt,
 )
 from quadruped_dyn.analysis.report.max_speed import AnalyticMaxSpeed, MaxSpeed, NumericMaxSpeed
 from quadruped_dyn.analysis.report.model import (
@@ -163,6 +164,12 @@ def assemble(
         comparison: The comparison across robots.
     """
     from quadruped_dyn.analysis.criteria.max_speed import robot_speed_parameters
+    from quadruped_dyn.analysis.report.assumptions import (
+        INFLUENCE_NOTE,
+        assumptions,
+        influence_texts,
+    )
+    from quadruped_dyn.analysis.report.paper import PAPER_VALUES
 
     speed_par = robot_speed_parameters(robot)
     periods = tuple(sorted(float(T) for T in settings.periods))
@@ -181,6 +188,7 @@ def assemble(
     )
     max_speed = max_speed_result(robot, stab, speed_par, settings.gaits, periods, sweep)
     is_paper_robot = robot.name == COLLIE2
+    ledger = assumptions(robot, settings)
     return Report(
         robot=summary,
         inputs=inputs(stab, settings, is_paper_robot),
@@ -198,6 +206,16 @@ def assemble(
         grid_scaling=GridScaling(L_REF, speed_par.l, GRID_SCALING_RULE),
         comparison=comparison,
         sweep_points=sweep.points,
+        assumptions=ledger,
+        assumptions_note=INFLUENCE_NOTE,
+        assumptions_influence=influence_texts(ledger),
+        t_opt_explanation=explain_t_opt(
+            TROT,
+            energy.get(TROT),
+            PAPER_VALUES.T_opt_trot,
+            "paper sec. 8.2.3: trot's period of least P, Collie-2"
+            + ("" if is_paper_robot else f"'s, compared for {robot.name}"),
+        ),
     )
 
 

@@ -72,6 +72,7 @@ def markdown(report: Report) -> str:
         _paper,
         _comparison,
         _conclusions,
+        _assumptions,
     )
     return "\n".join(line for section in sections for line in section(report)) + "\n"
 
@@ -270,7 +271,7 @@ def _t_opt(rep: Report) -> list[str]:
             tag = "" if gr.interior else " (end)"
             shown = tag if math.isfinite(gr.T_opt) and gr.T_opt else ""
             out.append(f"| {g} | {speed_key(V)} | {_cell(x)} | {_cell(gr.T_opt)}{shown} |")
-    out += ["", *_figure(rep, "energy", "energy")]
+    out += ["", *_t_opt_explanation(rep), *_figure(rep, "energy", "energy")]
     if "energy_period" in rep.figures:
         out += _figure(rep, "energy_period", "energy against period")
     return out
@@ -344,3 +345,56 @@ def _conclusions(rep: Report) -> list[str]:
             for c in rep.conclusions
         ),
     ]
+
+
+def _t_opt_explanation(rep: Report) -> list[str]:
+    """Why trot's fitted T_opt is not the paper's: the terms of dP/dT, the coefficients needed."""
+    ex = rep.t_opt_explanation
+    if ex is None:
+        return []
+    head = f"**Why {ex.gait}'s T_opt is not the paper's {ex.target_T:g} s** ({ex.target_source}). "
+    if ex.reason is not None:
+        return [head + ex.reason + ".\n"]
+    out = [
+        head + ex.summary + "\n",
+        "| V_G [m/s] | T_opt [s] | dP/dT terms at T_opt: C_sw, C_up, C_sp [J/(m s)] | "
+        f"at {ex.target_T:g} s | {ex.target_T:g} s would need (factor, others held): "
+        "C_sw, C_up, C_sp |",
+        "|---|---|---|---|---|",
+    ]
+    for r in ex.by_speed:
+        terms = [
+            ", ".join(_cell(x, 3) for x in d.terms.values()) for d in (r.at_T_opt, r.at_target)
+        ]
+        need = ", ".join(
+            f"×{_cell(c.factor, 3)}" if c.attainable else f"{_cell(c.required, 3)} (< 0)"
+            for c in r.required.values()
+        )
+        out.append(
+            f"| {speed_key(r.speed)} | {_cell(r.T_opt)} | {terms[0]} | {terms[1]} | {need} |"
+        )
+    return [*out, ""]
+
+
+def _assumptions(rep: Report) -> list[str]:
+    """The assumptions ledger: every value not in the paper, its source and what it can move."""
+    if not rep.assumptions:
+        return []
+    out = [
+        "## Assumptions (values the report uses that are not in the paper)\n",
+        f"Conclusions column: {rep.assumptions_note or ''}.\n",
+        "| name | value | unit | kind | source | conclusions | how |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for a in rep.assumptions:
+        value = (
+            ", ".join(_cell(x) for x in a.value) if isinstance(a.value, tuple) else _cell(a.value)
+        )
+        which = ", ".join(f"({i})" for i in a.conclusions) or "none"
+        out.append(
+            f"| `{a.name}` | {value} | {a.unit} | {a.kind} | {a.source} | {which} | "
+            f"`{a.influence}` |"
+        )
+    out += ["", "How each group of the last column acts:\n"]
+    out += [f"- `{g}`: {how}" for g, how in rep.assumptions_influence.items()]
+    return [*out, ""]

@@ -26,13 +26,14 @@ from pathlib import Path
 from typing import Any
 
 from quadruped_dyn.analysis.report._format import json_safe, nan_if_null
-from quadruped_dyn.analysis.report.energy import GaitEnergy
+from quadruped_dyn.analysis.report.energy import GaitEnergy, TOptExplanation
 from quadruped_dyn.analysis.report.max_speed import MaxSpeed
 from quadruped_dyn.analysis.report.settings import COLLIE2, ReportSettings
 from quadruped_dyn.analysis.report.stability import PaceResult, Stability, TrotResult
 from quadruped_dyn.exceptions import InvalidInput
 
 __all__ = [
+    "Assumption",
     "BestPeriod",
     "Comparison",
     "Conclusion",
@@ -104,6 +105,64 @@ class Inputs:
         if self.trot_T_max_at_S0_reason is not None:
             out["trot_T_max_at_S0_reason"] = self.trot_T_max_at_S0_reason
         return json_safe(out)
+
+
+@dataclass(frozen=True)
+class Assumption:
+    """One value the report uses that is not in the paper (an item of ``"assumptions"``).
+
+    Built by :func:`quadruped_dyn.analysis.report.assumptions.assumptions`.
+
+    Attributes:
+        name: What it is: a dotted key of ``urdf/collie2_params.toml``
+            (``"joints.knee_pitch.effort"``), ``"robot.total_mass"``, ``"settings.<field>"``,
+            ``"posture.<field>"``, or the registry's ``"torque_limits.<joint>"``,
+            ``"motors.<joint>.<attr>"``, ``"feet"``.
+        value: Its value in ``unit``: a number, a tuple of numbers, or a word.
+        unit: Its unit (``"-"`` for none).
+        source: Where it comes from (``"assumed: <reason>"``, ``"calibrated: <target>"``).
+        kind: ``"assumed"``, ``"calibrated"``, ``"default"`` (a documented default),
+            ``"setting"`` (of the report) or ``"input"`` (the paper's Collie-2 value, assumed
+            for another robot).
+        conclusions: The conclusions (1-5) it can influence: a first qualitative mapping, not
+            the sensitivity analysis (not yet computed).
+        influence: Its influence group, a key of the report's ``assumptions_influence``
+            (how, in words; :data:`~.assumptions.INFLUENCES`).
+    """
+
+    name: str
+    value: float | tuple[float, ...] | str
+    unit: str
+    source: str
+    kind: str
+    conclusions: tuple[int, ...]
+    influence: str
+
+    def to_json(self) -> dict[str, Any]:
+        """An item of the ``assumptions`` list of report.json."""
+        return json_safe(
+            {
+                "name": self.name,
+                "value": list(self.value) if isinstance(self.value, tuple) else self.value,
+                "unit": self.unit,
+                "source": self.source,
+                "kind": self.kind,
+                "conclusions": list(self.conclusions),
+                "influence": self.influence,
+            }
+        )
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> Assumption:
+        """Inverse of :meth:`to_json`."""
+        value = d["value"]
+        return cls(
+            **{
+                **d,
+                "value": tuple(value) if isinstance(value, list) else value,
+                "conclusions": tuple(d["conclusions"]),
+            }
+        )
 
 
 @dataclass(frozen=True)
@@ -335,6 +394,12 @@ class Report:
         figure_captions: Figure name -> its caption in report.md, for the figures whose caption
             depends on what was drawn (the energy-period and walk figures).
         sweep_points: Number of points of the sweep.
+        assumptions: The assumptions ledger (empty in a file written before it existed).
+        assumptions_note: How to read its ``conclusions`` (qualitative mapping).
+        assumptions_influence: Influence group -> how it acts, in words (``"qualitative: ..."``
+            or ``"none: ..."``).
+        t_opt_explanation: Why trot's fitted T_opt is not the paper's 0.8 s (None in a file
+            written before it existed).
         run: Facts of the run that made it (None when read from a file).
     """
 
@@ -353,6 +418,10 @@ class Report:
     conclusions: tuple[Conclusion, ...] = ()
     figures: Mapping[str, str] = field(default_factory=dict)
     figure_captions: Mapping[str, str] = field(default_factory=dict)
+    assumptions: tuple[Assumption, ...] = ()
+    assumptions_note: str | None = None
+    assumptions_influence: Mapping[str, str] = field(default_factory=dict)
+    t_opt_explanation: TOptExplanation | None = None
     run: RunFacts | None = None
 
     @property
@@ -382,6 +451,14 @@ class Report:
             figure_captions=dict(self.figure_captions),
             sweep={"directory": "sweep", "points": self.sweep_points},
         )
+        if self.assumptions:
+            out["assumptions"] = [a.to_json() for a in self.assumptions]
+        if self.assumptions_note is not None:
+            out["assumptions_note"] = self.assumptions_note
+        if self.assumptions_influence:
+            out["assumptions_influence"] = dict(self.assumptions_influence)
+        if self.t_opt_explanation is not None:
+            out["t_opt_explanation"] = self.t_opt_explanation.to_json()
         return json_safe(out)
 
     @classmethod
@@ -416,6 +493,12 @@ class Report:
                 conclusions=tuple(Conclusion(**c) for c in d["conclusions"]),
                 figures=dict(d["figures"]),
                 figure_captions=dict(d.get("figure_captions", {})),
+                assumptions=tuple(Assumption.from_json(a) for a in d.get("assumptions", [])),
+                assumptions_note=d.get("assumptions_note"),
+                assumptions_influence=dict(d.get("assumptions_influence", {})),
+                t_opt_explanation=TOptExplanation.from_json(d["t_opt_explanation"])
+                if "t_opt_explanation" in d
+                else None,
             )
         except (KeyError, TypeError, AttributeError) as exc:
             raise InvalidInput(
