@@ -34,6 +34,7 @@ from quadruped_dyn.analysis.criteria.energy_fit import (
 from quadruped_dyn.analysis.report import Report, ReportSettings
 from quadruped_dyn.analysis.report.assumptions import (
     INFLUENCES,
+    TERM_GROUPS,
     TOTAL_MASS,
     assumptions,
     collie2_param_entries,
@@ -325,6 +326,9 @@ def test_the_files_explanation_is_recomputed_from_its_fit():
     text = markdown(rep)
     assert "## Assumptions" in text and "Why trot's T_opt" in text
     assert golden["assumptions_note"] in text
+    assert "The assumptions that enter C_sp" in text
+    for groups in TERM_GROUPS.values():
+        assert set(groups) <= set(INFLUENCES)
 
 
 def test_no_fit_gives_a_reason_not_numbers():

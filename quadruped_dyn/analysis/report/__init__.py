@@ -18,6 +18,10 @@ r"""The reproduction report: sec. 4-8 of the paper from the engine's own computa
      (:mod:`quadruped_dyn.analysis.criteria.energy_fit`);
    * the **gait selection** (sec. 8.3.3), the paper-versus-engine table (:mod:`.paper`) and the
      comparison across robots;
+   * the **assumptions ledger** (:mod:`.assumptions`): every value used that is not in the
+     paper, with its source and the conclusions it can influence (qualitatively), and why
+     trot's fitted :math:`T_{opt}` is not the paper's 0.8 s, from the terms of :math:`dP/dT`
+     (:func:`.energy.explain_t_opt`);
 
 2. **judge** (:mod:`.conclusions`): the five conclusions of the abstract, each with whether it
    holds for this model and the computed evidence;

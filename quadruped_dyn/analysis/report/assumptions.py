@@ -40,6 +40,7 @@ if TYPE_CHECKING:
 __all__ = [
     "INFLUENCES",
     "INFLUENCE_NOTE",
+    "TERM_GROUPS",
     "TOTAL_MASS",
     "assumptions",
     "collie2_param_entries",
@@ -177,6 +178,18 @@ INFLUENCES: dict[str, tuple[tuple[int, ...], str]] = {
 }
 """Influence group -> (the conclusions it can influence, how, in words): a first qualitative
 mapping (:data:`INFLUENCE_NOTE`). Every entry of the ledger names its group."""
+
+
+TERM_GROUPS: dict[str, tuple[str, ...]] = {
+    "C_sw": ("mass", "shape", "motor", "sampling"),
+    "C_up": ("swing_height", "mass", "shape", "motor", "sampling"),
+    "C_sp": ("mass", "geometry", "hip_height", "support_motion", "motor", "sampling"),
+}
+"""Term of dP/dT (eq. 23) -> the influence groups of the ledger that enter it: a qualitative
+mapping (the swing legs' inertia and the lift height for the swing terms; the weight, the stance
+legs' lever arms and the support motion for the support term; the motors' Joule weights and the
+sampling for all), used by report.md to name the assumptions behind the decisive term of
+``t_opt_explanation``."""
 
 
 def _entry(

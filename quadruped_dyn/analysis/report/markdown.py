@@ -355,8 +355,20 @@ def _t_opt_explanation(rep: Report) -> list[str]:
     head = f"**Why {ex.gait}'s T_opt is not the paper's {ex.target_T:g} s** ({ex.target_source}). "
     if ex.reason is not None:
         return [head + ex.reason + ".\n"]
+    behind = ""
+    if ex.decisive is not None and rep.assumptions:
+        from quadruped_dyn.analysis.report.assumptions import TERM_GROUPS
+
+        groups = TERM_GROUPS[ex.decisive]
+        n = {g: sum(a.influence == g for a in rep.assumptions) for g in groups}
+        behind = (
+            f" The assumptions that enter {ex.decisive} (a qualitative mapping; their "
+            "quantitative influence is the sensitivity analysis, not yet computed): the ledger's "
+            + ", ".join(f"`{g}` ({k})" for g, k in n.items() if k)
+            + " entries (section Assumptions)."
+        )
     out = [
-        head + ex.summary + "\n",
+        head + ex.summary + behind + "\n",
         "| V_G [m/s] | T_opt [s] | dP/dT terms at T_opt: C_sw, C_up, C_sp [J/(m s)] | "
         f"at {ex.target_T:g} s | {ex.target_T:g} s would need (factor, others held): "
         "C_sw, C_up, C_sp |",
