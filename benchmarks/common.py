@@ -249,3 +249,51 @@ def table(rows: list[dict], columns: list[tuple[str, str, str]]) -> str:
             cells.append("-" if val is None else (fmt.format(val) if fmt else str(val)))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _busy(n: int) -> float:
+    """Pure-Python busy loop of ``n`` additions; returns its CPU time [s]."""
+    t = time.process_time()
+    acc = 0
+    for i in range(n):
+        acc += i
+    return time.process_time() - t
+
+
+def _busy_wall(n: int) -> float:
+    t = time.perf_counter()
+    _busy(n)
+    return time.perf_counter() - t
+
+
+def calibrate_parallelism(seconds: float = 1.0, workers: int = 2) -> dict:
+    """Available parallelism now: ``workers`` busy loops of ≥ ``seconds`` in processes vs one.
+
+    The loop length is first sized to ``seconds`` of wall time in this process; then one loop
+    runs alone (serial) and ``workers`` copies run at once in fresh worker processes (pool
+    started and warmed before timing). ``available = workers × t_serial / t_parallel``: about
+    ``workers`` on an idle machine, about 1 when other load leaves one core. Short loops
+    (milliseconds) mostly measure scheduling luck, hence ≥ 1 s.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    n = 200_000
+    while _busy_wall(n) < 0.1:
+        n *= 2
+    n = int(n * seconds / max(_busy_wall(n), 1e-6))
+    with ProcessPoolExecutor(workers) as pool:
+        list(pool.map(_busy, [1000] * workers))  # start the workers
+        t_serial = _busy_wall(n)
+        t = time.perf_counter()
+        cpu = list(pool.map(_busy, [n] * workers))
+        t_par = time.perf_counter() - t
+    return {
+        "loop_seconds_target": seconds,
+        "loop_iterations": n,
+        "workers": workers,
+        "serial_s": t_serial,
+        "parallel_wall_s": t_par,
+        "parallel_worker_cpu_s": cpu,
+        "available_parallelism": workers * t_serial / t_par,
+        "load_average": os.getloadavg(),
+    }

@@ -266,7 +266,9 @@ def lean_solve(
     Args:
         robot: The robot (only its Pinocchio model is used, through ``lm``).
         lm: :func:`lean_model` of the robot.
-        q, v, a: Shapes (N, nq), (N, nv), (N, nv).
+        q: Configurations, shape (N, nq).
+        v: Velocities, shape (N, nv) [m/s, rad/s].
+        a: Accelerations, shape (N, nv) [m/s², rad/s²].
         contact: Stance flags, shape (N, L).
         library: ``"quadprog"``, ``"osqp"`` or ``"proxsuite"``.
 

@@ -1,405 +1,337 @@
-"""Solver speed on the same torque problems: eq. (27), ProxSuite variants, OSQP, quadprog.
+"""Engine torques against lean independent pipelines, per robot, gait and sampling.
 
-Run: ``python benchmarks/solver_speed.py [--samples-per-cycle 100] [--repeats 3] [--out FILE]``.
+Run: ``python benchmarks/solver_speed.py [--robots collie2 solo12 go2 anymal_b]
+[--gaits trot pace crawl] [--samples-per-cycle 100 400] [--repeats 3] [--out FILE]``.
 Writes JSON (default ``benchmarks/results/solver_speed.json``) and prints markdown tables.
 
-Two parts, on the same samples (Collie-2 trot, pace and crawl walks of plan_walk; Solo-12 random
-states when example-robot-data loads):
+Per robot, gait and samples per cycle (one cycle of :func:`planners.wholebody.plan_walk`):
 
-* **solver only**: each solver on the identical u-space QP of
-  :func:`quadruped_dyn.solvers.build_problem` (H = 2 diag(weights), A_eq, b_eq, G, c, lb, ub),
-  time per sample, iterations, max torque difference to the reference (ProxSuite dense, cold,
-  eps_abs = 1e-12). Pinocchio's ``contactInverseDynamics`` on the same states is timed too (it
-  solves a different problem, see ``PIN_CID_NOTE``).
-* **end to end** (terms + projection + QP): the engine's default path (``solve_sequence``,
-  trajectory mode), its per-sample reference path, and a straightforward per-sample pipeline with
-  qpsolvers + OSQP or quadprog. The ``ratio`` column of both parts is time / the default path's
-  end-to-end time per sample on the same problem set, in the same run.
+* **engine**: :func:`quadruped_dyn.solve_sequence` (the default path), µs per sample = run time
+  / N, median over ``--repeats`` runs after one warm-up run;
+* **lean**: :mod:`lean` (Pinocchio + numpy + one QP library, none of the engine's projection,
+  problem-building or solver code) with quadprog, OSQP and ProxSuite dense, one timed run each
+  after a warm-up on the first samples; ``engine / lean`` is the ratio of the two per-sample
+  times in the same run. The lean torques are checked against the engine's on the samples both
+  call feasible (``max |Δu|``), and the samples where they disagree on feasibility are counted;
+* **planning**: the plan_walk call that made the samples, per sample (timed once, not part of
+  the torque numbers);
+* **infeasible samples**: the engine re-timed on the feasible and on the infeasible samples
+  apart (one run each, warm), µs per sample of each.
+
+It ends with cProfile top entries of the engine on Collie-2 trot and on a point-foot trot, and a
+table of the speed targets (met or missed, with the measured numbers). The machine's available
+parallelism (≥ 1 s busy loops, serial vs 2 processes) and the load average are recorded.
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
-import time
-import warnings
-from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
+import os
 
-import numpy as np
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import cProfile  # noqa: E402
+import io  # noqa: E402
+import pstats  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import (  # noqa: E402
-    PIN_CID_NOTE,
     RESULTS_DIR,
+    calibrate_parallelism,
     machine_info,
-    per_call_times,
     repeat_times,
-    stats_us,
     table,
     walk_problem,
     write_json,
 )
+from lean import LIBRARIES, lean_model, lean_solve  # noqa: E402
 
-EPS = 1e-10  # the engine's default ProxSuite tolerance
-#: OSQP (ADMM) does not reach 1e-10 in reasonable time on these QPs (100k iterations and more):
-#: it is asked for 1e-8 with solution polishing, which makes a successful solve accurate.
-OSQP_OPTS = {"eps_abs": 1e-8, "eps_rel": 0.0, "polish": True, "max_iter": 10_000}
-
-
-def _short(exc: Exception) -> str:
-    lines = [ln for ln in str(exc).splitlines() if ln.strip()]
-    return f"{type(exc).__name__}: {lines[-1] if lines else ''}"[:200]
+ROBOTS = ("collie2", "solo12", "go2", "anymal_b")
+POINT_FOOT_ROBOTS = ("solo12", "go2", "anymal_b")
+GAITS = ("trot", "pace", "crawl")
 
 
-def _max_du(x, ref):
-    d = np.abs(np.asarray(x) - ref)
-    return float(np.nanmax(d)) if np.any(np.isfinite(d)) else None
+def _max_du(u, ref, mask) -> float | None:
+    return float(np.max(np.abs(u[mask] - ref[mask]))) if mask.any() else None
 
 
-def u_space_problems(ps, settings):
-    from quadruped_dyn import build_problem, compute_projection, compute_terms
+def _per_sample_us(fn, n: int, repeats: int, warmup: int = 1) -> float:
+    return float(np.median(repeat_times(fn, repeats=repeats, warmup=warmup)) / n * 1e6)
 
-    legs = np.array(ps.robot.legs)
+
+def bench_row(robot, gait: str, spc: int, *, mu: float, objective: str, repeats: int) -> dict:
+    """One row: engine, lean pipelines, planning and infeasible-sample costs."""
+    from quadruped_dyn import solve_sequence
+
+    t = time.perf_counter()
+    ps = walk_problem(robot, gait, samples_per_cycle=spc, cycles=1)
+    plan_us = (time.perf_counter() - t) / ps.n * 1e6
+    q, v, a, c = ps.q, ps.v, ps.a, ps.contact
+
+    def engine(idx=slice(None)):
+        return solve_sequence(robot, q[idx], v[idx], a[idx], c[idx], mu=mu, objective=objective)
+
+    sol = engine()
+    feas = np.asarray(sol.feasible)
+    engine_us = _per_sample_us(engine, ps.n, repeats)
+    row: dict = {
+        "robot": robot.name,
+        "gait": gait,
+        "samples_per_cycle": spc,
+        "samples": ps.n,
+        "stance_legs": sorted({int(x) for x in c.sum(1)}),
+        "engine_us": engine_us,
+        "planning_us": plan_us,
+        "engine_feasible": int(feas.sum()),
+        "engine_infeasible": int((~feas).sum()),
+    }
+    # engine on the feasible and the infeasible samples apart (warm: after the runs above)
+    for key, mask in (("feasible", feas), ("infeasible", ~feas)):
+        idx = np.flatnonzero(mask)
+        if idx.size:
+            row[f"engine_{key}_us"] = _per_sample_us(lambda idx=idx: engine(idx), idx.size, 1, 0)
+    if "engine_infeasible_us" in row and "engine_feasible_us" in row:
+        row["infeasible_cost_ratio"] = row["engine_infeasible_us"] / row["engine_feasible_us"]
+    lm = lean_model(robot, mu=mu, objective=objective)
+    w = min(ps.n, 10)
+    for lib in LIBRARIES:
+        lean_solve(robot, lm, q[:w], v[:w], a[:w], c[:w], lib)  # warm-up
+        t = time.perf_counter()
+        u, ok = lean_solve(robot, lm, q, v, a, c, lib)
+        row[f"{lib}_us"] = (time.perf_counter() - t) / ps.n * 1e6
+        row[f"ratio_{lib}"] = engine_us / row[f"{lib}_us"]
+        row[f"{lib}_feasible"] = int(ok.sum())
+        row[f"{lib}_feasibility_mismatch"] = int((ok != feas).sum())
+        row[f"{lib}_max_du"] = _max_du(u, np.asarray(sol.u), ok & feas)
+    fastest = min(LIBRARIES, key=lambda lib: row[f"{lib}_us"])
+    row["fastest_lean"] = fastest
+    row["ratio_fastest"] = engine_us / row[f"{fastest}_us"]
+    row["planning_ratio_fastest"] = plan_us / row[f"{fastest}_us"]
+    row["planning_ratio_engine"] = plan_us / engine_us
+    return row
+
+
+def profile_engine(robot, gait: str, spc: int, *, mu: float, top: int = 12) -> dict:
+    """Profile (cProfile) of solve_sequence on one planned cycle: top entries by internal time."""
+    from quadruped_dyn import solve_sequence
+
+    ps = walk_problem(robot, gait, samples_per_cycle=spc, cycles=1)
+    args = (robot, ps.q, ps.v, ps.a, ps.contact)
+    solve_sequence(*args, mu=mu)  # warm-up
+    prof = cProfile.Profile()
+    prof.enable()
+    solve_sequence(*args, mu=mu)
+    prof.disable()
+    st = pstats.Stats(prof, stream=io.StringIO())
+    total = st.total_tt
+    entries = []
+    for (file, line, func), (_cc, nc, tt, ct, _) in st.stats.items():
+        entries.append(
+            {
+                "function": f"{Path(file).name}:{line}({func})",
+                "calls": nc,
+                "tottime_us_per_sample": tt / ps.n * 1e6,
+                "cumtime_us_per_sample": ct / ps.n * 1e6,
+            }
+        )
+    entries.sort(key=lambda e: -e["tottime_us_per_sample"])
+    return {
+        "name": f"{robot.name}-{gait}",
+        "samples": ps.n,
+        "total_us_per_sample_profiled": total / ps.n * 1e6,
+        "top_by_tottime": entries[:top],
+    }
+
+
+def targets(rows: list[dict]) -> list[dict]:
+    """The speed issue's targets, each met or missed, with the measured numbers."""
     out = []
-    for i in range(ps.n):
-        terms = compute_terms(ps.robot, ps.q[i], ps.v[i], stance=tuple(legs[ps.contact[i]]))
-        out.append(build_problem(ps.robot, compute_projection(terms), ps.a[i], settings=settings))
+
+    def add(target: str, values: dict[str, float], ok: bool) -> None:
+        meas = ", ".join(f"{k} {v:.2f}" for k, v in values.items())
+        out.append({"target": target, "measured": meas, "status": "met" if ok else "missed"})
+
+    def worst(robots, key, gaits=GAITS):
+        vals = {
+            f"{r['robot']}-{r['gait']}-{r['samples_per_cycle']}": r[key]
+            for r in rows
+            if r["robot"] in robots and r["gait"] in gaits and r.get(key) is not None
+        }
+        return vals
+
+    for robots, label in ((("collie2",), "Collie-2"), (POINT_FOOT_ROBOTS, "point-foot robots")):
+        # engine / lean: ≤ 0.25 means the engine needs at most a quarter of the lean time
+        vals = worst(robots, "ratio_fastest")
+        if vals:
+            add(
+                f"torques ≤ 0.25x the fastest lean pipeline, {label} (engine/lean)",
+                vals,
+                max(vals.values()) <= 0.25,
+            )
+    plan = {
+        f"{r['robot']}-{r['gait']}-{r['samples_per_cycle']}": r["planning_ratio_fastest"]
+        for r in rows
+    }
+    add(
+        "planning ≤ 1x the fastest lean torque pipeline per sample (planning/lean)",
+        plan,
+        max(plan.values()) <= 1.0,
+    )
+    inf = worst(ROBOTS, "infeasible_cost_ratio")
+    if inf:
+        add("an infeasible sample ≤ 10x a feasible one", inf, max(inf.values()) <= 10.0)
+    crawl = {}
+    for r in rows:
+        if r["gait"] != "crawl":
+            continue
+        for t in rows:
+            if (t["robot"], t["gait"], t["samples_per_cycle"]) == (
+                r["robot"],
+                "trot",
+                r["samples_per_cycle"],
+            ):
+                crawl[f"{r['robot']}-{r['samples_per_cycle']}"] = r["engine_us"] / t["engine_us"]
+    if crawl:
+        add("crawl ≤ 1.5x trot per sample (engine)", crawl, max(crawl.values()) <= 1.5)
     return out
 
 
-def qp_arrays(p):
-    f = p.standard_form()  # the engine's own, as ProxQPSolver gets it
-    return f.P, f.q, f.A, f.b, f.G, f.h, f.lb, f.ub
-
-
-def proxsuite_rows(problems, u_ref):
-    import proxsuite
-
-    from quadruped_dyn import LagrangeSolver, ProxQPSolver
-
-    dense = proxsuite.proxqp.dense
-    rows = []
-
-    def engine_solver(label, solver, note=""):
-        its = []
-
-        def fn(p):
-            u, it, _ = solver._solve_u(p)
-            its.append((u, it))
-
-        solver.reset()
-        per = per_call_times(fn, problems, warmup=0)  # first pass: includes the cold start
-        solver.reset()
-        its.clear()
-        per = per_call_times(fn, problems, warmup=1)
-        us = np.array([u for u, _ in its[-len(problems) :]])
-        rows.append(
-            {
-                "solver": label,
-                **stats_us(per),
-                "iterations": float(np.mean([it for _, it in its[-len(problems) :]])),
-                "max_du": _max_du(us, u_ref),
-                "note": note,
-            }
-        )
-
-    engine_solver(
-        "eq. 27 closed form (LagrangeSolver)",
-        LagrangeSolver(),
-        "no inequalities: differs wherever a contact condition is active",
-    )
-    engine_solver("ProxSuite dense, cold", ProxQPSolver(warm_start=False))
-    engine_solver("ProxSuite dense, warm start", ProxQPSolver())
-    engine_solver(
-        "ProxSuite dense, warm, keep preconditioner", ProxQPSolver(update_preconditioner=False)
-    )
-
-    # batch solving: BatchQP + solve_in_parallel, and solve_no_gil in a thread pool
-    def batch(nthreads):
-        qps = dense.BatchQP()
-        for p in problems:
-            H, g, A, b, G, c, lb, ub = qp_arrays(p)
-            qp = qps.init_qp_in_place(p.robot.k, A.shape[0], G.shape[0] + p.robot.k)
-            qp.settings.eps_abs = EPS
-            qp.settings.eps_rel = 0.0
-            qp.settings.eps_primal_inf = 1e-9
-            qp.settings.verbose = False
-            C = np.vstack([G, np.eye(p.robot.k)])
-            l_in = np.concatenate([np.full(G.shape[0], -1e20), lb])
-            u_in = np.concatenate([c, ub])
-            qp.init(H, g, A, b, C, l_in, u_in)
-        dense.solve_in_parallel(qps, num_threads=nthreads)
-        return np.array([qps.get(i).results.x for i in range(qps.size())]), [
-            qps.get(i).results.info.iter for i in range(qps.size())
-        ]
-
-    def no_gil_args(p):
-        H, g, A, b, G, c, lb, ub = qp_arrays(p)
-        C = np.vstack([G, np.eye(p.robot.k)])
-        return (
-            H,
-            g,
-            A,
-            b,
-            C,
-            np.concatenate([np.full(G.shape[0], -1e20), lb]),
-            np.concatenate([c, ub]),
-        )
-
-    pre = [no_gil_args(p) for p in problems]
-
-    def no_gil_one(args):
-        r = dense.solve_no_gil(*args, eps_abs=EPS, eps_rel=0.0, verbose=False)
-        return np.array(r.x), r.info.iter
-
-    def pool(nthreads):
-        with ThreadPoolExecutor(nthreads) as ex:
-            res = list(ex.map(no_gil_one, pre))
-        return np.array([x for x, _ in res]), [it for _, it in res]
-
-    for label, fn in [
-        ("ProxSuite BatchQP solve_in_parallel, 1 thread (incl. init)", lambda: batch(1)),
-        ("ProxSuite BatchQP solve_in_parallel, 2 threads (incl. init)", lambda: batch(2)),
-        ("ProxSuite solve_no_gil, serial (default eps_primal_inf)", lambda: pool(1)),
-        ("ProxSuite solve_no_gil, thread pool of 2", lambda: pool(2)),
-    ]:
-        try:
-            out = {}
-
-            def run(out=out, fn=fn):
-                out["r"] = fn()
-
-            t = repeat_times(run, repeats=3) / len(problems)
-            x, its = out["r"]
-            rows.append(
-                {
-                    "solver": label,
-                    **stats_us(t),
-                    "iterations": float(np.mean(its)),
-                    "max_du": _max_du(x, u_ref),
-                    "note": "time per sample = batch time / N (median, p95 over 3 runs)",
-                }
-            )
-        except Exception as exc:  # noqa: BLE001 - report, do not hide
-            rows.append({"solver": label, "note": f"failed: {_short(exc)}"})
-    return rows
-
-
-def qpsolvers_rows(problems, u_ref):
-    import qpsolvers
-
-    rows = []
-    opts = {
-        "osqp": OSQP_OPTS,
-        "quadprog": {},
-    }
-    for name, kw in opts.items():
-        its = []
-
-        def fn(p, name=name, kw=kw, its=its):
-            H, g, A, b, G, c, lb, ub = qp_arrays(p)
-            prob = qpsolvers.Problem(H, g, G, c, A, b, lb, ub)
-            sol = qpsolvers.solve_problem(prob, solver=name, **kw)
-            info = sol.extras.get("info")
-            it = getattr(info, "iter", None) if info is not None else sol.extras.get("iterations")
-            if it is not None and np.ndim(it) > 0:
-                it = int(np.sum(it))
-            its.append((sol.x if sol.found else np.full(p.robot.k, np.nan), it))
-
-        per = per_call_times(fn, problems, warmup=1)
-        xs = np.array([x for x, _ in its[-len(problems) :]])
-        it_vals = [it for _, it in its[-len(problems) :] if it is not None]
-        rows.append(
-            {
-                "solver": f"{name} via qpsolvers",
-                **stats_us(per),
-                "iterations": float(np.mean(it_vals)) if it_vals else None,
-                "max_du": _max_du(xs, u_ref),
-                "note": f"{int(np.sum(np.isnan(xs[:, 0])))} not solved"
-                if np.isnan(xs).any()
-                else "",
-            }
-        )
-    return rows
-
-
-def pin_cid_row(ps):
-    import pinocchio as pin
-
-    robot = ps.robot
-    model = robot.model
-    data = model.createData()
-    items = []
-    for i in range(ps.n):
-        cms = pin.StdVec_PointContactConstraintModel()
-        for leg in np.array(robot.legs)[ps.contact[i]]:
-            fr = model.frames[robot.foot_frame_ids[robot.leg_index(leg)]]
-            cm = pin.PointContactConstraintModel(model, fr.parentJoint, fr.placement)
-            cms.append(cm)
-        cds = pin.StdVec_PointContactConstraintData()
-        for cm in cms:
-            cds.append(cm.createData())
-        items.append((ps.q[i], ps.v[i], ps.a[i], cms, cds, np.zeros(3 * len(cms))))
-    settings = pin.ProximalSettings(1e-10, 1e-10, 1e-6, 200)
-
-    def fn(it):
-        q, v, a, cms, cds, corr = it
-        return pin.contactInverseDynamics(model, data, q, v, a, 1e-3, cms, cds, corr, settings)
-
-    try:
-        per = per_call_times(fn, items, warmup=1)
-    except Exception as exc:  # noqa: BLE001 - report the API problem instead of hiding it
-        return {"solver": "pinocchio contactInverseDynamics", "note": f"failed: {_short(exc)}"}
-    return {
-        "solver": "pinocchio contactInverseDynamics",
-        **stats_us(per),
-        "iterations": None,
-        "max_du": None,
-        "note": "different problem (see note)",
-    }
-
-
-def end_to_end_rows(ps, settings, u_ref, repeats):
-    import qpsolvers
-
-    from quadruped_dyn import build_problem, compute_projection, compute_terms, solve_sequence
-
-    robot = ps.robot
-    legs = np.array(robot.legs)
-    args = (robot, ps.q, ps.v, ps.a, ps.contact)
-
-    def straightforward(name):
-        out = np.full((ps.n, robot.k), np.nan)
-        for i in range(ps.n):
-            terms = compute_terms(robot, ps.q[i], ps.v[i], stance=tuple(legs[ps.contact[i]]))
-            p = build_problem(robot, compute_projection(terms), ps.a[i], settings=settings)
-            H, g, A, b, G, c, lb, ub = qp_arrays(p)
-            kw = OSQP_OPTS if name == "osqp" else {}
-            x = qpsolvers.solve_qp(H, g, G, c, A, b, lb, ub, solver=name, **kw)
-            if x is not None:
-                out[i] = x
-        return out
-
-    cases = [
-        (
-            "engine default: solve_sequence (trajectory mode)",
-            lambda: solve_sequence(*args, settings=settings).u_closest,
-        ),
-        (
-            "engine trajectory mode, lagrange (eq. 27)",
-            lambda: solve_sequence(*args, settings=settings, solver="lagrange").u_closest,
-        ),
-        (
-            "engine per-sample reference path",
-            lambda: solve_sequence(*args, settings=settings, trajectory_mode=False).u_closest,
-        ),
-        ("per-sample pipeline + qpsolvers OSQP", lambda: straightforward("osqp")),
-        ("per-sample pipeline + qpsolvers quadprog", lambda: straightforward("quadprog")),
-    ]
-    rows = []
-    for label, fn in cases:
-        out = {}
-
-        def run(out=out, fn=fn):
-            out["u"] = fn()
-
-        slow = "OSQP" in label  # ~100x slower than the rest: one timed run keeps the budget
-        t = repeat_times(run, repeats=1 if slow else repeats, warmup=0 if slow else 1) / ps.n
-        rows.append(
-            {
-                "solver": label,
-                **stats_us(t),
-                "max_du": _max_du(out["u"], u_ref),
-                "note": "per sample = run time / N (median, p95 over runs)",
-            }
-        )
-    return rows
-
-
-def reference(problems):
-    from quadruped_dyn import ProxQPSolver
-
-    s = ProxQPSolver(eps_abs=1e-12, warm_start=False)
-    sols = [s.solve(p) for p in problems]
-    u = np.array([x.u for x in sols])
-    ok = np.array([x.feasible for x in sols])
-    u[~ok] = np.nan  # infeasible samples: no reference torques, left out of max |du|
-    return u, ok
-
-
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark; returns the exit status (0)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples-per-cycle", type=int, default=100)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--robots", nargs="+", default=list(ROBOTS))
+    ap.add_argument("--gaits", nargs="+", default=list(GAITS))
+    ap.add_argument("--samples-per-cycle", type=int, nargs="+", default=[100, 400])
+    ap.add_argument("--repeats", type=int, default=3, help="timed engine runs (median)")
     ap.add_argument("--mu", type=float, default=0.6)
+    ap.add_argument("--objective", default="torque", choices=("torque", "joule"))
+    ap.add_argument("--profile-samples", type=int, default=400)
     ap.add_argument("--out", type=Path, default=RESULTS_DIR / "solver_speed.json")
     args = ap.parse_args(argv)
-    # OSQP's "max iterations" / "infeasible" warnings: counted in the "not solved" note instead
-    warnings.filterwarnings("ignore", module="qpsolvers")
+    warnings.filterwarnings("ignore", module="osqp")
 
-    from quadruped_dyn import ContactSettings, get_robot
+    from quadruped_dyn import get_robot
 
     t_start = time.perf_counter()
     info = machine_info()
-    settings = ContactSettings(mu=args.mu)
-    collie = get_robot("collie2", base="paper")
-    sets = [
-        walk_problem(collie, gait, samples_per_cycle=args.samples_per_cycle)
-        for gait in ("trot", "pace", "crawl")
-    ]
-    for other in ("solo12", "go2"):
-        try:  # point-foot robots: their trot (with the planner's balancing sway), 2 stance legs
-            sets.append(
-                walk_problem(get_robot(other), "trot", samples_per_cycle=args.samples_per_cycle)
-            )
-        except Exception as exc:  # noqa: BLE001 - example-robot-data missing: say so
-            print(f"{other} not benchmarked: {_short(exc)}")
-    results = {"machine": info, "note": PIN_CID_NOTE, "problems": []}
-    for ps in sets:
-        problems = u_space_problems(ps, settings)
-        u_ref, ref_ok = reference(problems)
-        e2e = end_to_end_rows(ps, settings, u_ref, args.repeats)
-        default = e2e[0]["median_us"]
-        solver_rows = proxsuite_rows(problems, u_ref) + qpsolvers_rows(problems, u_ref)
-        solver_rows.append(pin_cid_row(ps))
-        for r in e2e + solver_rows:
-            if r.get("median_us") is not None:
-                r["ratio"] = r["median_us"] / default
-        entry = {
-            "name": ps.name,
-            "source": ps.source,
-            "samples": ps.n,
-            "stance_legs": sorted({int(x) for x in ps.contact.sum(1)}),
-            "reference_feasible": int(ref_ok.sum()),
-            "end_to_end": e2e,
-            "solver_only": solver_rows,
-        }
-        results["problems"].append(entry)
-        cols = [
-            ("solver", "solver", ""),
-            ("median_us", "median µs", "{:.1f}"),
-            ("p95_us", "p95 µs", "{:.1f}"),
-            ("iterations", "iter", "{:.1f}"),
-            ("max_du", "max |Δu| N·m", "{:.1e}"),
-            ("ratio", "× default", "{:.2f}"),
-            ("note", "note", ""),
-        ]
-        print(
-            f"\n### {ps.name} ({ps.source}, {ps.n} samples, {int(ref_ok.sum())} feasible, "
-            f"stance legs {entry['stance_legs']})"
-        )
-        print("\nEnd to end (terms + projection + QP), per sample:\n")
-        print(table(e2e, cols))
-        print("\nSolver only, same u-space QP, per sample:\n")
-        print(table(solver_rows, cols))
-    print(f"\nNote: {PIN_CID_NOTE}")
-    results["runtime_s"] = time.perf_counter() - t_start
+    calib = calibrate_parallelism()
+    rows, skipped = [], []
+    for name in args.robots:
+        robot = get_robot(name)
+        try:  # warm-up of the planner (imports, caches): not in the planning times
+            walk_problem(robot, "trot", samples_per_cycle=16)
+        except Exception:  # noqa: BLE001, S110 - the rows below report the failure
+            pass
+        for gait in args.gaits:
+            for spc in args.samples_per_cycle:
+                try:
+                    row = bench_row(
+                        robot, gait, spc, mu=args.mu, objective=args.objective, repeats=args.repeats
+                    )
+                except Exception as exc:  # noqa: BLE001 - a robot the planner cannot walk: say so
+                    skipped.append(f"{name}-{gait}-{spc}: {type(exc).__name__}: {exc}"[:200])
+                    continue
+                rows.append(row)
+                print(
+                    f"{name}-{gait}-{spc}: engine {row['engine_us']:.0f} µs, quadprog "
+                    f"{row['quadprog_us']:.0f} µs ({time.perf_counter() - t_start:.0f} s)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+    profiles = []
+    point = next((r for r in args.robots if r in POINT_FOOT_ROBOTS), None)
+    for name in [r for r in ("collie2",) if r in args.robots] + ([point] if point else []):
+        profiles.append(profile_engine(get_robot(name), "trot", args.profile_samples, mu=args.mu))
+    tg = targets(rows) if rows else []
+    results = {
+        "machine": info,
+        "calibration": calib,
+        "load_average_at_end": os.getloadavg(),
+        "settings": {
+            "mu": args.mu,
+            "objective": args.objective,
+            "repeats": args.repeats,
+            "lean_runs": 1,
+        },
+        "rows": rows,
+        "skipped": skipped,
+        "profiles": profiles,
+        "targets": tg,
+        "runtime_s": time.perf_counter() - t_start,
+    }
     path = write_json(args.out, results)
+
+    print("### Engine vs lean pipelines (µs per sample)\n")
+    cols = [
+        ("robot", "robot", ""),
+        ("gait", "gait", ""),
+        ("samples", "N", ""),
+        ("engine_us", "engine", "{:.0f}"),
+        ("quadprog_us", "lean quadprog", "{:.0f}"),
+        ("osqp_us", "lean OSQP", "{:.0f}"),
+        ("proxsuite_us", "lean ProxSuite", "{:.0f}"),
+        ("ratio_quadprog", "engine/quadprog", "{:.2f}"),
+        ("ratio_osqp", "engine/OSQP", "{:.2f}"),
+        ("ratio_proxsuite", "engine/ProxSuite", "{:.2f}"),
+        ("ratio_fastest", "engine/fastest lean", "{:.2f}"),
+        ("planning_us", "planning", "{:.0f}"),
+        ("planning_ratio_fastest", "planning/fastest lean", "{:.1f}"),
+    ]
+    print(table(rows, cols))
+    print("\n### Agreement with the engine and infeasible samples\n")
+    cols2 = [
+        ("robot", "robot", ""),
+        ("gait", "gait", ""),
+        ("samples", "N", ""),
+        ("engine_infeasible", "engine infeasible", ""),
+        ("quadprog_feasibility_mismatch", "feasibility differs (quadprog)", ""),
+        ("quadprog_max_du", "max |Δu| quadprog N·m", "{:.1e}"),
+        ("osqp_max_du", "max |Δu| OSQP N·m", "{:.1e}"),
+        ("proxsuite_max_du", "max |Δu| ProxSuite N·m", "{:.1e}"),
+        ("engine_feasible_us", "engine µs/feasible", "{:.0f}"),
+        ("engine_infeasible_us", "engine µs/infeasible", "{:.0f}"),
+        ("infeasible_cost_ratio", "infeasible/feasible", "{:.1f}"),
+    ]
+    print(table(rows, cols2))
+    for p in profiles:
+        print(
+            f"\n### cProfile, {p['name']}, {p['samples']} samples "
+            f"({p['total_us_per_sample_profiled']:.0f} µs/sample under the profiler)\n"
+        )
+        print(
+            table(
+                p["top_by_tottime"],
+                [
+                    ("function", "function", ""),
+                    ("calls", "calls", ""),
+                    ("tottime_us_per_sample", "own µs/sample", "{:.1f}"),
+                    ("cumtime_us_per_sample", "cum µs/sample", "{:.1f}"),
+                ],
+            )
+        )
+    if tg:
+        print("\n### Targets\n")
+        print(
+            table(
+                tg,
+                [("target", "target", ""), ("measured", "measured", ""), ("status", "status", "")],
+            )
+        )
+    for s in skipped:
+        print(f"\nskipped {s}")
     print(
-        f"\nmachine: {info['cpu_model']}, {info['usable_cores']} cores, "
-        f"load {info['load_average_at_start']}"
+        f"\nmachine: {info['cpu_model']}, {info['usable_cores']} cores SHARED with other jobs; "
+        f"load {info['load_average_at_start']} at start, {results['load_average_at_end']} at end; "
+        f"available parallelism (2 x 1 s busy loops) {calib['available_parallelism']:.2f}; "
+        f"engine median of {args.repeats} runs, lean 1 run each"
     )
     print(f"wrote {path} in {results['runtime_s']:.0f} s")
     return 0
