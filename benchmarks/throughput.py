@@ -1,6 +1,6 @@
 """End-to-end throughput of whole trajectories: serial and across worker processes.
 
-Run: ``python benchmarks/throughput.py [--samples-per-cycle 50 100 200] [--workers 1 2]
+Run: ``python benchmarks/throughput.py [--samples-per-cycle 50 100 200 400] [--workers 1 2]
 [--cycles 4] [--repeats 3] [--out FILE]``. Writes JSON (default
 ``benchmarks/results/throughput.json``) and prints a markdown table.
 
@@ -13,6 +13,11 @@ each worker solves its chunk with its own warm-started solver. BLAS threads are 
 processes do not fight over the cores. The table also gives the CPU time of the slowest worker:
 when it is well below the wall time, the workers waited for a core (other load on the machine)
 or for inter-process transfers rather than computed.
+
+The machine is calibrated before and after the measurements by
+:func:`common.calibrate_parallelism`: busy loops of ≥ 1 s, one alone and one per worker process
+at once; their speedup (about 2 on an idle 2-core machine, about 1 when other jobs take a core)
+is printed beside every multi-worker speedup, which cannot exceed it.
 """
 
 from __future__ import annotations
@@ -32,7 +37,14 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import RESULTS_DIR, machine_info, table, walk_problem, write_json  # noqa: E402
+from common import (  # noqa: E402
+    RESULTS_DIR,
+    calibrate_parallelism,
+    machine_info,
+    table,
+    walk_problem,
+    write_json,
+)
 
 _ROBOT = None
 
@@ -53,30 +65,6 @@ def _solve_chunk(chunk):
     return int(sol.feasible.sum()), time.process_time() - t
 
 
-def _spin(n: int) -> float:
-    """Pure-Python busy loop (no I/O, no shared state): calibrates the cores really available."""
-    t = time.process_time()
-    acc = 0
-    for i in range(n):
-        acc += i
-    return time.process_time() - t
-
-
-def calibrate(pool, workers: int, n: int = 300_000) -> dict:
-    """Speedup of ``workers`` copies of :func:`_spin` in the pool over one copy in this process.
-
-    About ``workers`` on an idle machine; about 1 when other load leaves one core free.
-    """
-    list(pool.map(_spin, [n] * workers))
-    t = time.perf_counter()
-    _spin(n)
-    one = time.perf_counter() - t
-    t = time.perf_counter()
-    list(pool.map(_spin, [n] * workers))
-    many = time.perf_counter() - t
-    return {"workers": workers, "ideal": workers, "achieved": workers * one / many}
-
-
 def _chunks(ps, n, mu):
     bounds = np.linspace(0, ps.n, n + 1).astype(int)
     return [
@@ -87,11 +75,12 @@ def _chunks(ps, n, mu):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples-per-cycle", type=int, nargs="+", default=[50, 100, 200])
+    ap.add_argument("--samples-per-cycle", type=int, nargs="+", default=[50, 100, 200, 400])
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--cycles", type=int, default=4)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--mu", type=float, default=0.6)
+    ap.add_argument("--calibration-seconds", type=float, default=1.0)
     ap.add_argument("--out", type=Path, default=RESULTS_DIR / "throughput.json")
     args = ap.parse_args(argv)
 
@@ -103,9 +92,11 @@ def main(argv=None) -> int:
     _init_worker()
     rows = []
     pools = {w: ProcessPoolExecutor(w, initializer=_init_worker) for w in args.workers if w > 1}
-    calib = []
+    calib: list[dict] = []
+    calib_after: list[dict] = []
     try:
-        calib = [calibrate(pool, w) for w, pool in pools.items()]
+        # ≥ 1 s busy loops, serial vs w processes, before and after the measurements
+        calib = [calibrate_parallelism(args.calibration_seconds, w) for w in pools]
         for spc in args.samples_per_cycle:
             ps = walk_problem(robot, "trot", samples_per_cycle=spc, cycles=args.cycles)
             serial = None
@@ -148,9 +139,20 @@ def main(argv=None) -> int:
                         "feasible": feas,
                     }
                 )
+        calib_after = [calibrate_parallelism(args.calibration_seconds, w) for w in pools]
     finally:
         for p in pools.values():
             p.shutdown()
+    avail = {
+        c["workers"]: (c["available_parallelism"], a["available_parallelism"])
+        for c, a in zip(calib, calib_after, strict=True)
+    }
+    for r in rows:
+        if r["workers"] > 1:
+            before, after = avail[r["workers"]]
+            r["available_parallelism"] = f"{before:.2f} / {after:.2f}"
+            r["available_parallelism_before"] = before
+            r["available_parallelism_after"] = after
     cols = [
         ("samples_per_cycle", "samples/cycle", ""),
         ("samples", "N", ""),
@@ -158,26 +160,31 @@ def main(argv=None) -> int:
         ("us_per_sample", "µs/sample", "{:.1f}"),
         ("samples_per_s", "samples/s", "{:.0f}"),
         ("speedup_vs_serial", "× serial", "{:.2f}"),
+        ("available_parallelism", "available parallelism before / after", ""),
         ("slowest_worker_cpu_s", "slowest worker CPU s", "{:.3f}"),
         ("median_s", "wall s", "{:.3f}"),
         ("feasible", "feasible", ""),
     ]
     print(table(rows, cols))
-    for c in calib:
+    for c, a in zip(calib, calib_after, strict=True):
         print(
-            f"\ncalibration: {c['workers']} busy-loop workers run {c['achieved']:.2f}x one "
-            f"(ideal {c['ideal']}): the parallel speedup this machine allows right now"
+            f"\ncalibration: {c['workers']} busy loops of {c['serial_s']:.1f} s in "
+            f"{c['workers']} processes ran {c['available_parallelism']:.2f}x one before the "
+            f"measurements, {a['available_parallelism']:.2f}x after (ideal {c['workers']}): "
+            "the parallel speedup this machine allowed; a '× serial' is judged against it"
         )
     out = {
         "machine": info,
-        "calibration": calib,
+        "calibration": {"before": calib, "after": calib_after},
+        "load_average_at_end": os.getloadavg(),
         "rows": rows,
         "runtime_s": time.perf_counter() - t0,
     }
     path = write_json(args.out, out)
     print(
-        f"\nmachine: {info['cpu_model']}, {info['usable_cores']} cores, "
-        f"load {info['load_average_at_start']}; wrote {path} in {out['runtime_s']:.0f} s"
+        f"\nmachine: {info['cpu_model']}, {info['usable_cores']} cores SHARED with other jobs, "
+        f"load {info['load_average_at_start']} at start, {out['load_average_at_end']} at end; "
+        f"wrote {path} in {out['runtime_s']:.0f} s"
     )
     return 0
 
