@@ -280,7 +280,7 @@ def calibrate_parallelism(seconds: float = 1.0, workers: int = 2) -> dict:
     n = 200_000
     while _busy_wall(n) < 0.1:
         n *= 2
-    n = int(n * seconds / max(_busy_wall(n), 1e-6))
+    n = int(n * 1.25 * seconds / max(_busy_wall(n), 1e-6))  # margin: stays ≥ seconds
     with ProcessPoolExecutor(workers) as pool:
         list(pool.map(_busy, [1000] * workers))  # start the workers
         t_serial = _busy_wall(n)

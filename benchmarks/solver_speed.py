@@ -52,7 +52,7 @@ from common import (  # noqa: E402
     walk_problem,
     write_json,
 )
-from lean import LIBRARIES, lean_model, lean_solve  # noqa: E402
+from lean import LIBRARIES, dense_qp, lean_model, lean_solve  # noqa: E402
 
 ROBOTS = ("collie2", "solo12", "go2", "anymal_b")
 POINT_FOOT_ROBOTS = ("solo12", "go2", "anymal_b")
@@ -101,6 +101,19 @@ def bench_row(robot, gait: str, spc: int, *, mu: float, objective: str, repeats:
     if "engine_infeasible_us" in row and "engine_feasible_us" in row:
         row["infeasible_cost_ratio"] = row["engine_infeasible_us"] / row["engine_feasible_us"]
     lm = lean_model(robot, mu=mu, objective=objective)
+    # the engine's (u, f) against the lean rows: how far its "feasible" answers are outside them
+    data = robot.model.createData()
+    viol_g, viol_eq = [], []
+    for i in np.flatnonzero(feas):
+        qp = dense_qp(lm, data, q[i], v[i], a[i], c[i])
+        f = np.asarray(sol.wrench[i])[c[i]][:, list(lm.comps)].ravel()
+        x = np.concatenate([np.asarray(sol.u[i]), f])
+        viol_g.append(float(np.max(qp[4] @ x - qp[5], initial=0.0)))
+        viol_eq.append(float(np.max(np.abs(qp[2][: len(lm.act)] @ x - qp[3][: len(lm.act)]))))
+    viol_g_arr = np.array(viol_g)
+    row["engine_max_row_violation"] = float(viol_g_arr.max(initial=0.0))
+    row["engine_samples_violating_rows"] = int(np.sum(viol_g_arr > 1e-6))
+    row["engine_max_eq2_residual"] = float(max(viol_eq, default=0.0))
     w = min(ps.n, 10)
     for lib in LIBRARIES:
         lean_solve(robot, lm, q[:w], v[:w], a[:w], c[:w], lib)  # warm-up
@@ -156,8 +169,19 @@ def targets(rows: list[dict]) -> list[dict]:
     out = []
 
     def add(target: str, values: dict[str, float], ok: bool) -> None:
-        meas = ", ".join(f"{k} {v:.2f}" for k, v in values.items())
-        out.append({"target": target, "measured": meas, "status": "met" if ok else "missed"})
+        hi = max(values, key=values.__getitem__)
+        lo = min(values, key=values.__getitem__)
+        meas = f"worst {values[hi]:.2f} ({hi}), best {values[lo]:.2f} ({lo}), {len(values)} rows"
+        if ok:
+            meas = f"all {len(values)} rows within; worst {values[hi]:.2f} ({hi})"
+        out.append(
+            {
+                "target": target,
+                "measured": meas,
+                "values": values,
+                "status": "met" if ok else "missed",
+            }
+        )
 
     def worst(robots, key, gaits=GAITS):
         vals = {
@@ -296,6 +320,8 @@ def main(argv: list[str] | None = None) -> int:
         ("quadprog_max_du", "max |Δu| quadprog N·m", "{:.1e}"),
         ("osqp_max_du", "max |Δu| OSQP N·m", "{:.1e}"),
         ("proxsuite_max_du", "max |Δu| ProxSuite N·m", "{:.1e}"),
+        ("engine_samples_violating_rows", "engine 'feasible' outside the rows", ""),
+        ("engine_max_row_violation", "by at most N or N·m", "{:.2g}"),
         ("engine_feasible_us", "engine µs/feasible", "{:.0f}"),
         ("engine_infeasible_us", "engine µs/infeasible", "{:.0f}"),
         ("infeasible_cost_ratio", "infeasible/feasible", "{:.1f}"),
