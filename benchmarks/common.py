@@ -1,10 +1,8 @@
 """Shared pieces of the benchmarks: problem generation, timing, machine info, tables.
 
-Problems are whole-body walks of :func:`planners.wholebody.plan_walk` (Collie-2 trot, pace and
-crawl: 2, 2 and 3 stance legs; the paper's gaits at duty factor 0.5 and 0.75), so every solver
-sees the same samples. When a planner cannot plan a robot (e.g. an example-robot-data quadruped),
-random bent-knee states with accelerations of eq. (38) for torques near the static ones are used
-instead (seeded), which are consistent with the constraints by construction.
+Problems are whole-body walks of :func:`planners.wholebody.plan_walk` (trot, pace and crawl: 2,
+2 and 3 stance legs; the paper's gaits at duty factor 0.5 and 0.75), so every solver sees the
+same samples; robots other than Collie-2 walk at the same Froude number.
 """
 
 from __future__ import annotations
@@ -13,21 +11,17 @@ import json
 import os
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
+from quadruped_dyn import Robot
 
-#: The contactInverseDynamics note printed with every table that has it.
-PIN_CID_NOTE = (
-    "pinocchio.contactInverseDynamics solves a different problem: tau for every DoF (the base "
-    "included, so no underactuation), point contacts with exact friction cones (a proximal "
-    "NCP/CCP solve), no torque limits or centre-of-pressure rows; its torques are not comparable "
-    "and only its time is."
-)
+RESULTS_DIR = Path(__file__).resolve().parent / "results"
 
 
 @dataclass(frozen=True)
@@ -41,11 +35,11 @@ class ProblemSet:
         v: Velocities, shape (N, nv).
         a: Accelerations, shape (N, nv).
         contact: Stance flags, shape (N, L) bool.
-        source: ``"plan_walk"`` or ``"random-eq38"``.
+        source: ``"plan_walk"``.
     """
 
     name: str
-    robot: object
+    robot: Robot
     q: np.ndarray
     v: np.ndarray
     a: np.ndarray
@@ -58,7 +52,9 @@ class ProblemSet:
         return int(self.q.shape[0])
 
 
-def walk_problem(robot, gait: str, *, samples_per_cycle: int, cycles: int = 1, name: str = ""):
+def walk_problem(
+    robot: Robot, gait: str, *, samples_per_cycle: int, cycles: int = 1, name: str = ""
+) -> ProblemSet:
     """A planned walk (plan_walk) as a problem set.
 
     Collie-2 walks at T = 0.8 s, S = 0.1 m; other robots at the same walk scaled with their leg
@@ -86,92 +82,7 @@ def walk_problem(robot, gait: str, *, samples_per_cycle: int, cycles: int = 1, n
     )
 
 
-def random_problem(
-    robot,
-    stances,
-    *,
-    n: int,
-    seed: int,
-    name: str,
-    q_center=None,
-    spread: float = 0.8,
-    torque_noise: float = 0.1,
-    velocity_scale: float = 0.2,
-):
-    """Seeded random states, accelerations of eq. (38) near the static torques.
-
-    Joint angles are uniform within ``spread`` [rad] of ``q_center`` (default: the neutral
-    configuration), clipped to the joint limits; torques are the static
-    minimum-norm ones plus seeded noise of scale ``torque_noise`` [N·m]; velocities are
-    normal with scale ``velocity_scale`` [m/s, rad/s].
-    """
-    import pinocchio as pin
-
-    from quadruped_dyn import LagrangeSolver, build_problem, compute_projection, compute_terms
-
-    rng = np.random.default_rng(seed)
-    qs, vs, accs, cs = [], [], [], []
-    model = robot.model
-    for i in range(n):
-        stance = stances[i % len(stances)]
-        q = robot.neutral() if q_center is None else np.array(q_center, dtype=float)
-        idx = robot.actuated_q_idx
-        lo = np.maximum(model.lowerPositionLimit[idx], q[idx] - spread)
-        hi = np.minimum(model.upperPositionLimit[idx], q[idx] + spread)
-        q[idx] = rng.uniform(lo, hi)
-        if robot.base == "free_flyer":
-            q[3:7] = pin.Quaternion(pin.exp3(rng.uniform(-0.1, 0.1, 3))).coeffs()
-        v = rng.normal(scale=velocity_scale, size=robot.nv)
-        proj = compute_projection(compute_terms(robot, q, v, stance=stance))
-        # eq. (27) torques for ẍ = 0 (least squares where v makes ẍ = 0 inconsistent)
-        u0 = LagrangeSolver().solve(build_problem(robot, proj, np.zeros(robot.nv)))
-        accs.append(proj.accelerations(u0.u + rng.normal(scale=torque_noise, size=robot.k)))
-        qs.append(q)
-        vs.append(v)
-        cs.append([leg in stance for leg in robot.legs])
-    return ProblemSet(
-        name, robot, np.array(qs), np.array(vs), np.array(accs), np.array(cs), "random-eq38"
-    )
-
-
-def solo12_standing(robot):
-    """Solo-12 standing on bent knees (hip flexion 0.8 rad, knee −1.6 rad on every leg)."""
-    q = robot.neutral()
-    for leg in robot.legs:
-        for name, val in zip(robot.leg_joints[leg][1:3], (0.8, -1.6), strict=True):
-            q[robot.model.joints[robot.joint_id(name)].idx_q] = val
-    return q
-
-
-def solo12():
-    """example-robot-data's Solo-12 (free flyer, point feet), as in tests/conftest.py."""
-    from quadruped_dyn import Robot
-    from quadruped_dyn.robots_erd import example_robot_data_dir
-
-    path = example_robot_data_dir() / "robots" / "solo_description" / "robots" / "solo12.urdf"
-    return Robot.from_urdf(
-        path,
-        legs={leg: f"{leg}_FOOT" for leg in ("FR", "HR", "FL", "HL")},
-        base="free_flyer",
-        contact_model="point",
-    )
-
-
-def per_call_times(fn, items, *, warmup: int = 1) -> np.ndarray:
-    """Wall time [s] of ``fn(item)`` for each item, after ``warmup`` untimed passes."""
-    for _ in range(warmup):
-        for it in items:
-            fn(it)
-    out = np.empty(len(items))
-    clock = time.perf_counter
-    for i, it in enumerate(items):
-        t0 = clock()
-        fn(it)
-        out[i] = clock() - t0
-    return out
-
-
-def repeat_times(fn, *, repeats: int, warmup: int = 1) -> np.ndarray:
+def repeat_times(fn: Callable[[], Any], *, repeats: int, warmup: int = 1) -> np.ndarray:
     """Wall time [s] of ``fn()`` over ``repeats`` runs after ``warmup`` runs."""
     for _ in range(warmup):
         fn()
@@ -193,9 +104,9 @@ def _cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def machine_info() -> dict:
+def machine_info() -> dict[str, Any]:
     """CPU, cores, load, Python and library versions, BLAS threads."""
-    versions = {}
+    versions: dict[str, str | None] = {}
     for dist in ("pin", "proxsuite", "numpy", "scipy", "qpsolvers", "osqp", "quadprog"):
         try:
             versions[dist] = metadata.version(dist)
@@ -222,13 +133,7 @@ def machine_info() -> dict:
     }
 
 
-def stats_us(per_sample_s: np.ndarray) -> dict:
-    """Median and p95 [µs] of per-sample times [s]."""
-    x = np.asarray(per_sample_s) * 1e6
-    return {"median_us": float(np.median(x)), "p95_us": float(np.percentile(x, 95))}
-
-
-def write_json(path: Path, data: dict) -> Path:
+def write_json(path: Path, data: dict[str, Any]) -> Path:
     """Write ``data`` as indented JSON, creating the folder (atomically: no torn file)."""
     from quadruped_dyn.fileio import atomic_write
 
@@ -237,7 +142,7 @@ def write_json(path: Path, data: dict) -> Path:
     return atomic_write(path, json.dumps(data, indent=2, default=float))
 
 
-def table(rows: list[dict], columns: list[tuple[str, str, str]]) -> str:
+def table(rows: list[dict[str, Any]], columns: list[tuple[str, str, str]]) -> str:
     """A markdown table: columns are ``(key, header, format)``; None prints as ``-``."""
     head = "| " + " | ".join(h for _, h, _ in columns) + " |"
     sep = "|" + "|".join("---" for _ in columns) + "|"
@@ -261,12 +166,13 @@ def _busy(n: int) -> float:
 
 
 def _busy_wall(n: int) -> float:
+    """Wall time [s] of :func:`_busy`."""
     t = time.perf_counter()
     _busy(n)
     return time.perf_counter() - t
 
 
-def calibrate_parallelism(seconds: float = 1.0, workers: int = 2) -> dict:
+def calibrate_parallelism(seconds: float = 1.0, workers: int = 2) -> dict[str, Any]:
     """Available parallelism now: ``workers`` busy loops of ≥ ``seconds`` in processes vs one.
 
     The loop length is first sized to ``seconds`` of wall time in this process; then one loop

@@ -30,10 +30,26 @@ the stance rows of J are independent, which the engine also requires).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+
+from quadruped_dyn import Robot
+
+#: One sample's QP: (H, g, A, b, G, c, lb, ub, ok); see :func:`dense_qp`.
+QP = tuple[
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    bool,
+]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _COMPONENTS = {"point": (0, 1, 2), "paper": (0, 1, 2, 3, 4), "flat": (0, 1, 2, 3, 4, 5)}
@@ -85,8 +101,20 @@ class LeanModel:
     sole: tuple[float, float] | None
 
 
-def lean_model(robot, *, mu: float = 0.6, objective: str = "torque", facets: int = 4):
-    """The lean pipeline's view of ``robot`` (robot's contact model, sole and torque limits)."""
+def lean_model(
+    robot: Robot, *, mu: float = 0.6, objective: str = "torque", facets: int = 4
+) -> LeanModel:
+    """The lean pipeline's view of ``robot`` (robot's contact model, sole and torque limits).
+
+    Args:
+        robot: The robot (its Pinocchio model and data fields only).
+        mu: Friction coefficient μ [-].
+        objective: ``"torque"`` (Σ u²) or ``"joule"`` (Σ R/(G K)² u²).
+        facets: Facets N of the friction pyramid.
+
+    Returns:
+        The plain arrays the pipeline uses.
+    """
     act = np.asarray(robot.actuated_v_idx, dtype=int)
     base = np.setdiff1d(np.arange(robot.model.nv), act)
     ang = 2.0 * np.pi * np.arange(facets) / facets
@@ -111,8 +139,27 @@ def lean_model(robot, *, mu: float = 0.6, objective: str = "torque", facets: int
     )
 
 
-def dense_qp(lm: LeanModel, data: pin.Data, q, v, a, stance: np.ndarray):
+def dense_qp(
+    lm: LeanModel,
+    data: pin.Data,
+    q: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    stance: np.ndarray,
+    drift: np.ndarray | None = None,
+) -> QP:
     """Pinocchio terms and the dense (u, f) QP of one sample.
+
+    Args:
+        lm: :func:`lean_model` of the robot.
+        data: Pinocchio data of ``lm.model`` (overwritten).
+        q: Configuration, shape (nq,).
+        v: Velocity, shape (nv,) [m/s, rad/s].
+        a: Acceleration, shape (nv,) [m/s², rad/s²].
+        stance: Stance flags per leg, shape (L,) bool.
+        drift: If given, shape (1,): receives ``max |J a + drift|`` over the stance rows
+            [m/s², rad/s²], the kinematic consistency of ``a`` (eq. 32; the engine reroutes a
+            sample above 1e-10).
 
     Returns:
         ``(H, g, A, b, G, c, lb, ub, ok)`` for ``min ½xᵀHx + gᵀx, A x = b, G x ≤ c,
@@ -129,6 +176,7 @@ def dense_qp(lm: LeanModel, data: pin.Data, q, v, a, stance: np.ndarray):
     m = nc * len(legs)
     k = len(lm.act)
     J = np.empty((m, model.nv))
+    h = np.empty(m)
     if m:
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
         pin.computeJointJacobians(model, data, q)
@@ -136,9 +184,12 @@ def dense_qp(lm: LeanModel, data: pin.Data, q, v, a, stance: np.ndarray):
         for i, leg in enumerate(legs):
             fid = int(lm.feet[leg])
             J[i * nc : (i + 1) * nc] = pin.getFrameJacobian(model, data, fid, _LWA)[comps]
-            # the drift (E a + h with a = 0) is part of the engine's consistency check; the
-            # QP does not use it, but it is computed as the engine computes it
-            pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
+            # the drift: the frame's classical acceleration at a = 0
+            h[i * nc : (i + 1) * nc] = pin.getFrameClassicalAcceleration(
+                model, data, fid, _LWA
+            ).vector[comps]
+    if drift is not None:
+        drift[0] = float(np.max(np.abs(J @ a + h), initial=0.0))
     n = k + m
     # equalities: u + J_aᵀ f = τ_a (k rows), J_bᵀ f = τ_b (reduced to its rank)
     Ja_t = J[:, lm.act].T
@@ -172,6 +223,8 @@ def dense_qp(lm: LeanModel, data: pin.Data, q, v, a, stance: np.ndarray):
         G[r0 + 1 : r0 + 1 + nf, o + 1] = lm.facets[:, 1]
         G[r0 + 1 : r0 + 1 + nf, o + 2] = -lm.mu_eff
         if nc >= 5:
+            if lm.sole is None:
+                raise ValueError("moment rows (paper/flat contact model) need the sole (hx, hy)")
             hx, hy = lm.sole
             j = r0 + 1 + nf
             G[j : j + 4, o + 2] = (-hy, -hy, -hx, -hx)
@@ -186,7 +239,18 @@ def dense_qp(lm: LeanModel, data: pin.Data, q, v, a, stance: np.ndarray):
     return H, np.zeros(n), A, b, G, c, lb, ub, ok
 
 
-def _solve_quadprog(H, g, A, b, G, c, lb, ub, k):
+def _solve_quadprog(
+    H: np.ndarray,
+    g: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    G: np.ndarray,
+    c: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    k: int,
+) -> np.ndarray | None:
+    """quadprog: x = (u, f) of the QP (``dense_qp``'s arrays), None if not solved."""
     import quadprog
 
     # ρ |A x − b|²: zero on the feasible set, makes H positive definite (module docstring)
@@ -205,7 +269,18 @@ def _solve_quadprog(H, g, A, b, G, c, lb, ub, k):
     return x
 
 
-def _solve_osqp(H, g, A, b, G, c, lb, ub, k):
+def _solve_osqp(
+    H: np.ndarray,
+    g: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    G: np.ndarray,
+    c: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    k: int,
+) -> np.ndarray | None:
+    """osqp: x = (u, f) of the QP (``dense_qp``'s arrays), None if not solved."""
     import osqp
     from scipy import sparse
 
@@ -229,7 +304,18 @@ def _solve_osqp(H, g, A, b, G, c, lb, ub, k):
     return np.asarray(res.x)
 
 
-def _solve_proxsuite(H, g, A, b, G, c, lb, ub, k):
+def _solve_proxsuite(
+    H: np.ndarray,
+    g: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    G: np.ndarray,
+    c: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    k: int,
+) -> np.ndarray | None:
+    """proxsuite: x = (u, f) of the QP (``dense_qp``'s arrays), None if not solved."""
     import proxsuite
 
     dense = proxsuite.proxqp.dense
@@ -244,10 +330,14 @@ def _solve_proxsuite(H, g, A, b, G, c, lb, ub, k):
     return np.asarray(res.x)
 
 
-_SOLVERS = {"quadprog": _solve_quadprog, "osqp": _solve_osqp, "proxsuite": _solve_proxsuite}
+_SOLVERS: dict[str, Callable[..., np.ndarray | None]] = {
+    "quadprog": _solve_quadprog,
+    "osqp": _solve_osqp,
+    "proxsuite": _solve_proxsuite,
+}
 
 
-def check_feasible(lm: LeanModel, x: np.ndarray, qp, tol: float = 1e-6) -> bool:
+def check_feasible(x: np.ndarray, qp: QP, tol: float = 1e-6) -> bool:
     """Whether ``x`` meets the QP's rows to ``tol`` [N, N·m] (an OSQP/ProxSuite answer)."""
     H, g, A, b, G, c, lb, ub, _ = qp
     return bool(
@@ -259,12 +349,16 @@ def check_feasible(lm: LeanModel, x: np.ndarray, qp, tol: float = 1e-6) -> bool:
 
 
 def lean_solve(
-    robot, lm: LeanModel, q, v, a, contact, library: str
-) -> tuple[np.ndarray, np.ndarray]:
+    lm: LeanModel,
+    q: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    contact: np.ndarray,
+    library: str,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Torques of N samples by the lean pipeline with one QP library.
 
     Args:
-        robot: The robot (only its Pinocchio model is used, through ``lm``).
         lm: :func:`lean_model` of the robot.
         q: Configurations, shape (N, nq).
         v: Velocities, shape (N, nv) [m/s, rad/s].
@@ -273,7 +367,8 @@ def lean_solve(
         library: ``"quadprog"``, ``"osqp"`` or ``"proxsuite"``.
 
     Returns:
-        ``(u, feasible)``: u shape (N, k) [N·m], NaN rows where not solved; feasible (N,) bool.
+        ``(u, feasible, consistency)``: u shape (N, k) [N·m], NaN rows where not solved;
+        feasible (N,) bool; consistency (N,) ``max |J a + drift|`` [m/s², rad/s²] per sample.
     """
     solve = _SOLVERS[library]
     data = lm.model.createData()
@@ -281,15 +376,16 @@ def lean_solve(
     n_samples = q.shape[0]
     u = np.full((n_samples, k), np.nan)
     feas = np.zeros(n_samples, dtype=bool)
+    consistency = np.zeros(n_samples)
     for i in range(n_samples):
-        qp = dense_qp(lm, data, q[i], v[i], a[i], contact[i])
+        qp = dense_qp(lm, data, q[i], v[i], a[i], contact[i], consistency[i : i + 1])
         if not qp[-1]:
             continue
         x = solve(*qp[:-1], k)
         if x is None:
             continue
-        if library != "quadprog" and not check_feasible(lm, x, qp):
+        if library != "quadprog" and not check_feasible(x, qp):
             continue  # an "inaccurate" answer outside the rows is not a solution
         u[i] = x[:k]
         feas[i] = True
-    return u, feas
+    return u, feas, consistency

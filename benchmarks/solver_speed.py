@@ -37,9 +37,13 @@ import pstats  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
+from collections.abc import Callable  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
+
+from quadruped_dyn import Robot  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -59,15 +63,19 @@ POINT_FOOT_ROBOTS = ("solo12", "go2", "anymal_b")
 GAITS = ("trot", "pace", "crawl")
 
 
-def _max_du(u, ref, mask) -> float | None:
+def _max_du(u: np.ndarray, ref: np.ndarray, mask: np.ndarray) -> float | None:
+    """Largest |u − ref| [N·m] over the masked samples, None when none."""
     return float(np.max(np.abs(u[mask] - ref[mask]))) if mask.any() else None
 
 
-def _per_sample_us(fn, n: int, repeats: int, warmup: int = 1) -> float:
+def _per_sample_us(fn: Callable[[], Any], n: int, repeats: int, warmup: int = 1) -> float:
+    """Median run time of ``fn`` over ``repeats`` runs / ``n`` [µs]."""
     return float(np.median(repeat_times(fn, repeats=repeats, warmup=warmup)) / n * 1e6)
 
 
-def bench_row(robot, gait: str, spc: int, *, mu: float, objective: str, repeats: int) -> dict:
+def bench_row(
+    robot: Robot, gait: str, spc: int, *, mu: float, objective: str, repeats: int
+) -> dict[str, Any]:
     """One row: engine, lean pipelines, planning and infeasible-sample costs."""
     from quadruped_dyn import solve_sequence
 
@@ -76,13 +84,13 @@ def bench_row(robot, gait: str, spc: int, *, mu: float, objective: str, repeats:
     plan_us = (time.perf_counter() - t) / ps.n * 1e6
     q, v, a, c = ps.q, ps.v, ps.a, ps.contact
 
-    def engine(idx=slice(None)):
+    def engine(idx: Any = slice(None)) -> Any:
         return solve_sequence(robot, q[idx], v[idx], a[idx], c[idx], mu=mu, objective=objective)
 
     sol = engine()
     feas = np.asarray(sol.feasible)
     engine_us = _per_sample_us(engine, ps.n, repeats)
-    row: dict = {
+    row: dict[str, Any] = {
         "robot": robot.name,
         "gait": gait,
         "samples_per_cycle": spc,
@@ -97,7 +105,11 @@ def bench_row(robot, gait: str, spc: int, *, mu: float, objective: str, repeats:
     for key, mask in (("feasible", feas), ("infeasible", ~feas)):
         idx = np.flatnonzero(mask)
         if idx.size:
-            row[f"engine_{key}_us"] = _per_sample_us(lambda idx=idx: engine(idx), idx.size, 1, 0)
+
+            def run_subset(idx: np.ndarray = idx) -> Any:
+                return engine(idx)
+
+            row[f"engine_{key}_us"] = _per_sample_us(run_subset, idx.size, 1, 0)
     if "engine_infeasible_us" in row and "engine_feasible_us" in row:
         row["infeasible_cost_ratio"] = row["engine_infeasible_us"] / row["engine_feasible_us"]
     lm = lean_model(robot, mu=mu, objective=objective)
@@ -116,14 +128,15 @@ def bench_row(robot, gait: str, spc: int, *, mu: float, objective: str, repeats:
     row["engine_max_eq2_residual"] = float(max(viol_eq, default=0.0))
     w = min(ps.n, 10)
     for lib in LIBRARIES:
-        lean_solve(robot, lm, q[:w], v[:w], a[:w], c[:w], lib)  # warm-up
+        lean_solve(lm, q[:w], v[:w], a[:w], c[:w], lib)  # warm-up
         t = time.perf_counter()
-        u, ok = lean_solve(robot, lm, q, v, a, c, lib)
+        u, ok, consistency = lean_solve(lm, q, v, a, c, lib)
         row[f"{lib}_us"] = (time.perf_counter() - t) / ps.n * 1e6
         row[f"ratio_{lib}"] = engine_us / row[f"{lib}_us"]
         row[f"{lib}_feasible"] = int(ok.sum())
         row[f"{lib}_feasibility_mismatch"] = int((ok != feas).sum())
         row[f"{lib}_max_du"] = _max_du(u, np.asarray(sol.u), ok & feas)
+    row["max_consistency_residual"] = float(consistency.max(initial=0.0))  # |J a + drift|
     fastest = min(LIBRARIES, key=lambda lib: row[f"{lib}_us"])
     row["fastest_lean"] = fastest
     row["ratio_fastest"] = engine_us / row[f"{fastest}_us"]
@@ -132,7 +145,9 @@ def bench_row(robot, gait: str, spc: int, *, mu: float, objective: str, repeats:
     return row
 
 
-def profile_engine(robot, gait: str, spc: int, *, mu: float, top: int = 12) -> dict:
+def profile_engine(
+    robot: Robot, gait: str, spc: int, *, mu: float, top: int = 12
+) -> dict[str, Any]:
     """Profile (cProfile) of solve_sequence on one planned cycle: top entries by internal time."""
     from quadruped_dyn import solve_sequence
 
@@ -144,9 +159,9 @@ def profile_engine(robot, gait: str, spc: int, *, mu: float, top: int = 12) -> d
     solve_sequence(*args, mu=mu)
     prof.disable()
     st = pstats.Stats(prof, stream=io.StringIO())
-    total = st.total_tt
+    total = st.total_tt  # type: ignore[attr-defined]  # pstats' documented-by-use fields
     entries = []
-    for (file, line, func), (_cc, nc, tt, ct, _) in st.stats.items():
+    for (file, line, func), (_cc, nc, tt, ct, _) in st.stats.items():  # type: ignore[attr-defined]
         entries.append(
             {
                 "function": f"{Path(file).name}:{line}({func})",
@@ -164,7 +179,7 @@ def profile_engine(robot, gait: str, spc: int, *, mu: float, top: int = 12) -> d
     }
 
 
-def targets(rows: list[dict]) -> list[dict]:
+def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The speed issue's targets, each met or missed, with the measured numbers."""
     out = []
 
@@ -183,7 +198,9 @@ def targets(rows: list[dict]) -> list[dict]:
             }
         )
 
-    def worst(robots, key, gaits=GAITS):
+    def worst(
+        robots: tuple[str, ...], key: str, gaits: tuple[str, ...] = GAITS
+    ) -> dict[str, float]:
         vals = {
             f"{r['robot']}-{r['gait']}-{r['samples_per_cycle']}": r[key]
             for r in rows
@@ -320,6 +337,7 @@ def main(argv: list[str] | None = None) -> int:
         ("quadprog_max_du", "max |Δu| quadprog N·m", "{:.1e}"),
         ("osqp_max_du", "max |Δu| OSQP N·m", "{:.1e}"),
         ("proxsuite_max_du", "max |Δu| ProxSuite N·m", "{:.1e}"),
+        ("max_consistency_residual", "max |J a + drift| m/s²", "{:.0e}"),
         ("engine_samples_violating_rows", "engine 'feasible' outside the rows", ""),
         ("engine_max_row_violation", "by at most N or N·m", "{:.2g}"),
         ("engine_feasible_us", "engine µs/feasible", "{:.0f}"),

@@ -32,6 +32,7 @@ import sys  # noqa: E402
 import time  # noqa: E402
 from concurrent.futures import ProcessPoolExecutor  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -39,6 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import (  # noqa: E402
     RESULTS_DIR,
+    ProblemSet,
     calibrate_parallelism,
     machine_info,
     table,
@@ -49,14 +51,16 @@ from common import (  # noqa: E402
 _ROBOT = None
 
 
-def _init_worker():
+def _init_worker() -> None:
+    """Build the robot once per worker process."""
     global _ROBOT
     from quadruped_dyn import get_robot
 
     _ROBOT = get_robot("collie2", base="paper")
 
 
-def _solve_chunk(chunk):
+def _solve_chunk(chunk: tuple[Any, ...]) -> tuple[int, float]:
+    """Solve one chunk: (feasible count, CPU time [s])."""
     from quadruped_dyn import solve_sequence
 
     q, v, a, contact, mu = chunk
@@ -65,7 +69,8 @@ def _solve_chunk(chunk):
     return int(sol.feasible.sum()), time.process_time() - t
 
 
-def _chunks(ps, n, mu):
+def _chunks(ps: ProblemSet, n: int, mu: float) -> list[tuple[Any, ...]]:
+    """``n`` contiguous chunks (q, v, a, contact, mu) of the problem set."""
     bounds = np.linspace(0, ps.n, n + 1).astype(int)
     return [
         (ps.q[b:e], ps.v[b:e], ps.a[b:e], ps.contact[b:e], mu)
@@ -73,7 +78,8 @@ def _chunks(ps, n, mu):
     ]
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark; returns the exit status (0)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples-per-cycle", type=int, nargs="+", default=[50, 100, 200, 400])
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
@@ -90,10 +96,10 @@ def main(argv=None) -> int:
     info = machine_info()
     robot = get_robot("collie2", base="paper")
     _init_worker()
-    rows = []
+    rows: list[dict[str, Any]] = []
     pools = {w: ProcessPoolExecutor(w, initializer=_init_worker) for w in args.workers if w > 1}
-    calib: list[dict] = []
-    calib_after: list[dict] = []
+    calib: list[dict[str, Any]] = []
+    calib_after: list[dict[str, Any]] = []
     try:
         # ≥ 1 s busy loops, serial vs w processes, before and after the measurements
         calib = [calibrate_parallelism(args.calibration_seconds, w) for w in pools]
@@ -102,16 +108,15 @@ def main(argv=None) -> int:
             serial = None
             for w in args.workers:
                 chunks = _chunks(ps, w, args.mu)
-                if w == 1:
+                pool_w = pools.get(w)
 
-                    def run(chunks=chunks):
+                def run(
+                    chunks: list[tuple[Any, ...]] = chunks,
+                    pool: ProcessPoolExecutor | None = pool_w,
+                ) -> list[tuple[int, float]]:
+                    if pool is None:  # serial: in this process
                         return [_solve_chunk(c) for c in chunks]
-
-                else:
-                    pool = pools[w]
-
-                    def run(chunks=chunks, pool=pool):
-                        return list(pool.map(_solve_chunk, chunks))
+                    return list(pool.map(_solve_chunk, chunks))
 
                 run()  # warm-up (imports, first workspaces)
                 times, cpu = [], []
