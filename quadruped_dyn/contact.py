@@ -12,8 +12,9 @@ foot frame origin (sole centre), world-aligned axes (docs/conventions.md). The c
 
 :func:`contact_inequalities` writes them as rows ``G w_rows ≤ c`` on the constraint components
 of E (in the order of ``DynamicsTerms.rows``), each row labelled with its condition and leg;
-:func:`contact_violations` measures how far a wrench is from satisfying them (exact cone for
-friction).
+:func:`contact_violations` measures how far a wrench is from satisfying them, friction on the same
+pyramid the torque QP enforces: a wrench reported within every condition satisfies the rows the
+solver was given (and so the exact cone), never the cone alone.
 """
 
 from __future__ import annotations
@@ -219,15 +220,20 @@ def contact_excess(
         moments: The contact model constrains moments (centre-of-pressure conditions apply).
 
     Returns:
-        ``(condition, excess)`` pairs in the order ``unilateral``, ``friction`` (exact Coulomb
-        cone), then ``cop_y``, ``cop_x`` when moments are constrained and ``sole`` is given; each
-        excess [N or N·m] has shape (...,) and is violated where it is above the tolerance.
+        ``(condition, excess)`` pairs in the order ``unilateral``, ``friction`` (the largest
+        excess over the facets of the inscribed pyramid, ``max_k(cos(2πk/N) fx + sin(2πk/N) fy)
+        − μ cos(π/N) fz``: the rows the QP enforces), then ``cop_y``, ``cop_x`` when moments are
+        constrained and ``sole`` is given; each excess [N or N·m] has shape (...,) and is violated
+        where it is above the tolerance.
     """
     fz = wrench[..., 2]
     fzp = np.maximum(fz, 0.0)
+    n = int(settings.friction_facets)
+    angles = 2.0 * np.pi * np.arange(n) / n
+    facets = wrench[..., 0, None] * np.cos(angles) + wrench[..., 1, None] * np.sin(angles)
     checks = [
         ("unilateral", settings.fz_min - fz),
-        ("friction", np.hypot(wrench[..., 0], wrench[..., 1]) - settings.mu * fzp),
+        ("friction", facets.max(axis=-1) - settings.mu * np.cos(np.pi / n) * fzp),
     ]
     if moments and sole is not None:
         hx, hy = sole

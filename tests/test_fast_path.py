@@ -270,7 +270,12 @@ def _reference_contact_violations(legs, wrench, stance, settings, sole, moments)
         fz = w[2]
         if settings.fz_min - fz > settings.tol:
             out.append(("unilateral", leg, float(settings.fz_min - fz)))
-        slip = float(np.hypot(w[0], w[1]) - settings.mu * max(fz, 0.0))
+        N = settings.friction_facets  # the pyramid the QP enforces, facet by facet
+        slip = max(
+            float(np.cos(2 * np.pi * k / N) * w[0] + np.sin(2 * np.pi * k / N) * w[1])
+            - settings.mu * np.cos(np.pi / N) * max(fz, 0.0)
+            for k in range(N)
+        )
         if slip > settings.tol:
             out.append(("friction", leg, slip))
         if moments and sole is not None:
@@ -307,3 +312,17 @@ def test_contact_violations_per_sample_equal_batched(collie2, moments):
             assert [(v.condition, v.leg, v.value) for v in one] == ref
             assert [(v.condition, v.leg, v.value) for v in batched[s]] == ref
             assert flagged[s] == bool(ref)
+
+
+def test_a_force_inside_the_cone_but_outside_the_pyramid_is_a_violation():
+    """The QP enforces the pyramid: a wrench is 'solved' only within those rows, not the cone."""
+    from quadruped_dyn.contact import ContactSettings, contact_violations
+
+    settings = ContactSettings(mu=0.6)
+    fz = 10.0
+    ft = 0.95 * settings.mu * fz  # inside the exact cone (|f_t| < mu fz) ...
+    w = np.array([[ft, 0.0, fz, 0.0, 0.0, 0.0]])  # ... along a pyramid corner direction (k = 0)
+    viol = contact_violations(("FR",), w, ("FR",), settings, None, (0, 1, 2))
+    bound = settings.mu * np.cos(np.pi / 4) * fz
+    assert [(v.condition, v.leg) for v in viol] == [("friction", "FR")]
+    assert viol[0].value == pytest.approx(ft - bound, rel=1e-12)
