@@ -39,9 +39,9 @@ from quadruped_dyn.analysis.report.assumptions import (
     assumptions,
     collie2_param_entries,
 )
-from quadruped_dyn.analysis.report.energy import explain_t_opt
 from quadruped_dyn.analysis.report.markdown import markdown
 from quadruped_dyn.analysis.report.model import Assumption
+from quadruped_dyn.analysis.report.t_opt import explain_t_opt
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.registry import get_robot
 

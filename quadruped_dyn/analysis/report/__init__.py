@@ -21,7 +21,7 @@ r"""The reproduction report: sec. 4-8 of the paper from the engine's own computa
    * the **assumptions ledger** (:mod:`.assumptions`): every value used that is not in the
      paper, with its source and the conclusions it can influence (qualitatively), and why
      trot's fitted :math:`T_{opt}` is not the paper's 0.8 s, from the terms of :math:`dP/dT`
-     (:func:`.energy.explain_t_opt`);
+     (:func:`.t_opt.explain_t_opt`);
 
 2. **judge** (:mod:`.conclusions`): the five conclusions of the abstract, each with whether it
    holds for this model and the computed evidence;

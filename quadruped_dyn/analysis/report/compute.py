@@ -35,7 +35,6 @@ from quadruped_dyn.analysis.report.energy import (
     GaitEnergy,
     GridOptimum,
     RatioStats,
-    explain_t_opt,
 )
 from quadruped_dyn.analysis.report.max_speed import AnalyticMaxSpeed, MaxSpeed, NumericMaxSpeed
 from quadruped_dyn.analysis.report.model import (
@@ -55,6 +54,7 @@ from quadruped_dyn.analysis.report.stability import (
     Stability,
     TrotResult,
 )
+from quadruped_dyn.analysis.report.t_opt import explain_t_opt
 from quadruped_dyn.robot import Robot
 
 __all__ = ["Computed", "assemble", "compute"]

@@ -26,10 +26,11 @@ from pathlib import Path
 from typing import Any
 
 from quadruped_dyn.analysis.report._format import json_safe, nan_if_null
-from quadruped_dyn.analysis.report.energy import GaitEnergy, TOptExplanation
+from quadruped_dyn.analysis.report.energy import GaitEnergy
 from quadruped_dyn.analysis.report.max_speed import MaxSpeed
 from quadruped_dyn.analysis.report.settings import COLLIE2, ReportSettings
 from quadruped_dyn.analysis.report.stability import PaceResult, Stability, TrotResult
+from quadruped_dyn.analysis.report.t_opt import TOptExplanation
 from quadruped_dyn.exceptions import InvalidInput
 
 __all__ = [
