@@ -49,6 +49,7 @@ nav:
       - Visualisation: visualisation.md
       - Figures: figures.md
       - Sweeps: sweeps.md
+      - Threads: threads.md
       - The trajectory file: trajectory-file.md
       - report.json: report-json.md
   - Developer guide:

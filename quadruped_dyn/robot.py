@@ -28,6 +28,7 @@ leg order (then any other moving joint), and fix the order of the torque vector 
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import FrozenInstanceError, dataclass
 from pathlib import Path
@@ -268,7 +269,8 @@ class Robot:
 
     Build it with :meth:`from_urdf`, :meth:`from_model`, :meth:`from_robot_wrapper`,
     :meth:`from_mjcf` or :meth:`collie2`; the constructor is not meant to be called directly. A
-    robot is immutable once built (assigning an attribute raises ``FrozenInstanceError``).
+    robot is immutable once built (assigning an attribute raises ``FrozenInstanceError``) and
+    safe to share between threads (docs/threads.md).
 
     Attributes:
         name: Robot name.
@@ -276,6 +278,8 @@ class Robot:
         mjcf_path: The MJCF file it was built from, or None.
         base: ``"paper"``, ``"free_flyer"`` or ``"fixed"``.
         model: The Pinocchio model (owned by the robot: do not modify).
+        data: The calling thread's Pinocchio data of ``model`` (scratch space of the engine,
+            one per thread: a robot may be used from several threads, docs/threads.md).
         legs: Leg names, in the order used for per-leg arrays (e.g. wrench, contact).
         foot_frames: Foot frame name per leg (same order as ``legs``).
         foot_frame_ids: Pinocchio frame ids of the feet, same order.
@@ -442,7 +446,7 @@ class Robot:
             pos += n
         self._collision_model = collision_model.clone() if collision_model is not None else None
         self._visual_model = visual_model.clone() if visual_model is not None else None
-        self.data = model.createData()
+        self._local = threading.local()  # per-thread pin.Data behind :attr:`data`
         self._check_mass_matrix()
         self._frozen = True
 
@@ -820,6 +824,24 @@ class Robot:
         )
 
     # ------------------------------------------------------------------ helpers
+    @property
+    def data(self) -> pin.Data:
+        """This thread's Pinocchio data for :attr:`model` (created on first use in a thread).
+
+        The engine's algorithms write into it (docs/threads.md): each thread gets its own, so
+        one robot can be used from several threads at once. Its contents are scratch space,
+        overwritten by the next engine call in the same thread.
+        """
+        try:
+            return self._local.data
+        except AttributeError:
+            data = self._local.data = self.model.createData()
+            return data
+
+    def new_data(self) -> pin.Data:
+        """A new Pinocchio data for :attr:`model`, the caller's own (the engine never uses it)."""
+        return self.model.createData()
+
     @property
     def nq(self) -> int:
         """Configuration size."""

@@ -10,9 +10,11 @@ where ``F u + f0`` is the floor's wrench of eq. (37) and ``G, c`` hold (b.1) uni
 (b.2) the inscribed friction pyramid and the centre-of-pressure limits. Torque limits are
 ProxSuite box constraints.
 
-Warm start: one ProxSuite ``QP`` object is kept per problem structure (stance set and sizes), so
-consecutive samples of a trajectory with the same stance re-use its workspace and start from the
-previous sample's primal and dual solution.
+Warm start: one ProxSuite ``QP`` object is kept per problem structure (stance set and sizes) and
+per thread, so consecutive samples of a trajectory with the same stance re-use its workspace and
+start from the previous sample's primal and dual solution. One solver may be shared by several
+threads (docs/threads.md): each thread warm starts from its own previous solves only, so a
+thread's results are those it would get from a solver of its own.
 
 The standard form (:meth:`~quadruped_dyn.solvers.base.TorqueProblem.standard_form`) is handed to
 ProxSuite as it is (inequality rows with lower bound ``-1e20``, torque limits as box constraints).
@@ -29,6 +31,7 @@ warm-started ProxSuite workspace per stance set.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import replace
 from typing import Any
 
@@ -89,7 +92,27 @@ class ProxQPSolver(QPTorqueSolver):
         self.update_preconditioner = update_preconditioner
         if not warm_start:
             self.capabilities = replace(self.capabilities, warm_start=False)
-        self._qps: dict[tuple, Any] = {}
+        self._local = threading.local()  # per thread: {problem key: ProxSuite QP}
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        del state["_local"]  # workspaces are per thread and per process: not pickled
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._local = threading.local()
+
+    @property
+    def _qps(self) -> dict[tuple, Any]:
+        """The calling thread's warm-start workspaces, by problem key."""
+        local = self._local
+        try:
+            return local.qps
+        except AttributeError:
+            qps: dict[tuple, Any] = {}
+            local.qps = qps
+            return qps
 
     @property
     def kkt_tol(self) -> float:  # type: ignore[override]
@@ -107,8 +130,8 @@ class ProxQPSolver(QPTorqueSolver):
         return self.max_iter
 
     def reset(self) -> None:
-        """Drop the cached QP workspaces (next solves are cold)."""
-        self._qps.clear()
+        """Drop the cached QP workspaces of every thread (next solves are cold)."""
+        self._local = threading.local()
 
     def new_qp(self, n: int, n_eq: int, n_in: int, *, box: bool = True):
         """A ProxSuite dense QP of these sizes with this solver's settings.
