@@ -81,3 +81,95 @@ def test_killed_sweep_loses_nothing_and_resumes_identically(tmp_path, sig, worke
     again = _start(script, killed, workers, 0.0)
     assert again.wait(timeout=120) == 0, again.stderr.read().decode()
     assert (killed / SORTED_FILE).read_bytes() == (reference / SORTED_FILE).read_bytes()
+
+
+def _alive(procs):
+    """The processes still running (a zombie waiting for its reaper has stopped)."""
+    import psutil
+
+    out = []
+    for p in procs:
+        try:
+            if p.status() != psutil.STATUS_ZOMBIE:
+                out.append(p.pid)
+        except psutil.NoSuchProcess:
+            pass
+    return out
+
+
+def _wait_dead(procs, seconds):
+    deadline = time.monotonic() + seconds
+    while _alive(procs) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return _alive(procs)
+
+
+def test_sigkill_of_a_cli_sweep_leaves_no_worker(tmp_path):
+    """``kill -9`` of ``quadruped-dyn sweep`` (local workers busy on walks): every child dies."""
+    import psutil
+
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "quadruped_dyn.cli", "sweep", "--periods", "0.6,0.7,0.8,0.9",
+           "--strides", "0.05,0.1", "--samples-per-cycle", "200", "--workers", "2",
+           "--out", str(out), "--no-progress"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    children = []
+    try:
+        parent = psutil.Process(proc.pid)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            children = parent.children(recursive=True)
+            if len(children) >= 2:
+                break
+            time.sleep(0.05)
+        assert len(children) >= 2, "the sweep started no workers"
+        time.sleep(1.0)  # the workers import and start planning
+        children = parent.children(recursive=True)  # workers and multiprocessing's helper
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+        survivors = _wait_dead(children, 5.0)
+        assert not survivors, f"worker processes {survivors} outlived the killed sweep"
+        assert not (out / SORTED_FILE).exists()
+    finally:  # never leave a process behind, even when the test fails
+        for p in children:
+            if _alive([p]):
+                p.kill()
+        proc.kill()
+
+
+def test_parent_watch_fallback_exits_an_orphan(tmp_path):
+    """Where the kernel does not kill workers with their parent, the polling thread does."""
+    import psutil
+
+    script = tmp_path / "middle.py"
+    script.write_text(
+        textwrap.dedent(
+            """
+            import subprocess, sys, time
+            code = ("import os; from quadruped_dyn.analysis.sweep import _watch_parent; "
+                    "_watch_parent(os.getppid())")
+            subprocess.Popen([sys.executable, "-c", code])
+            time.sleep(60)
+            """
+        )
+    )
+    middle = subprocess.Popen([sys.executable, str(script)])
+    kids = []
+    try:
+        deadline = time.monotonic() + 30
+        while not kids and time.monotonic() < deadline:
+            kids = psutil.Process(middle.pid).children()
+            time.sleep(0.05)
+        assert kids
+        time.sleep(1.0)  # the watcher imports the package and starts polling
+        assert _alive(kids) == [kids[0].pid]  # it lives while its parent does
+        middle.kill()
+        middle.wait(timeout=10)
+        from quadruped_dyn.analysis.sweep import PARENT_POLL_S
+
+        assert not _wait_dead(kids, PARENT_POLL_S + 3.0)
+    finally:
+        for p in kids:
+            if _alive([p]):
+                p.kill()
+        middle.kill()

@@ -16,7 +16,10 @@ function** ``func(params) -> dict`` (a picklable top-level function returning JS
   was interrupted and resumed.
 * **Execution.** ``workers=1``: in this process. Otherwise local worker processes
   (:class:`concurrent.futures.ProcessPoolExecutor`, ``spawn`` start method, so workers do not
-  inherit the parent's threads or Pinocchio state; default one per core). With ``scheduler`` the
+  inherit the parent's threads or Pinocchio state; default one per core). Workers die with the
+  sweep: on Linux the kernel kills them when their parent dies (``PR_SET_PDEATHSIG``), elsewhere
+  a thread in each worker polls the parent's pid every :data:`PARENT_POLL_S` seconds, so a
+  ``kill -9`` of the sweep leaves no worker behind. With ``scheduler`` the
   address of a Dask distributed scheduler (``tcp://host:8786``), the points run on that cluster
   (the workers need this package installed). A :mod:`tqdm` progress bar shows points done and the
   estimated time left.
@@ -29,11 +32,16 @@ row per point (docs/sweeps.md).
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import json
 import math
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -69,6 +77,12 @@ RESULTS_FILE = "results.jsonl"
 
 SORTED_FILE = "results.json"
 """All points of a completed sweep, sorted by key (bitwise reproducible)."""
+
+PARENT_POLL_S = 0.5
+"""Interval [s] at which a local worker checks that its parent lives, where the kernel cannot
+kill it with its parent (not Linux)."""
+
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
 def _canonical(obj) -> str:
@@ -359,9 +373,41 @@ def run_sweep(
     )
 
 
+def _die_with_parent_linux() -> bool:
+    """Ask the kernel to SIGKILL this process when its parent dies; False if not possible."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_parent(parent: int) -> None:
+    """Exit this process as soon as its parent is gone (the portable fallback)."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
+
+
+def _worker_init(parent: int) -> None:
+    """Initializer of a local worker: die with the sweep process ``parent`` (module docstring).
+
+    Args:
+        parent: The pid of the sweep process that started this worker.
+    """
+    if not _die_with_parent_linux():
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    if os.getppid() != parent:  # the parent died before the kernel was asked to watch it
+        os._exit(1)
+
+
 def _run_pool(func, missing, n_workers, journal, done, bar) -> None:
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx)
+    pool = ProcessPoolExecutor(
+        max_workers=n_workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
+    )
     try:
         pending = {pool.submit(func, params): (key, params) for key, params in missing}
         while pending:
