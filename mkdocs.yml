@@ -50,6 +50,7 @@ nav:
       - Figures: figures.md
       - Sweeps: sweeps.md
       - Threads: threads.md
+      - Limits: limits.md
       - The trajectory file: trajectory-file.md
       - report.json: report-json.md
   - Developer guide:

@@ -52,6 +52,7 @@ from quadruped_dyn.solvers import TorqueSolver
 from quadruped_dyn.torques import SequenceSolution, solve_sequence
 from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import SampleViolation, TrajectoryMeta
+from quadruped_dyn.validation import check_walk_size
 
 __all__ = [
     "ROLL_MODES",
@@ -87,8 +88,10 @@ class WalkSpec:
         period: Period T [s], > 0.
         stride: Stride S relative to the body [m], >= 0 (sec. 5).
         duty_factor: α; default the gait's (0.5, crawl 0.75).
-        samples_per_cycle: Samples per period, >= 8.
-        cycles: Number of steady cycles sampled, >= 1.
+        samples_per_cycle: Samples per period, in [8, 10 000]
+            (:data:`~quadruped_dyn.validation.MAX_SAMPLES_PER_CYCLE`).
+        cycles: Number of steady cycles sampled, in [1, 1 000]; at most 50 000 samples in all
+            (:data:`~quadruped_dyn.validation.MAX_CYCLES`, ``MAX_SAMPLES``, docs/limits.md).
         roll: ``"pendulum"`` (sec. 3.2, App. B) or ``"none"``.
         swing_height: Lift ΔH of a swinging foot [m], >= 0.
         hip_height: Height of the hip pitch axes above the floor [m]; default 0.85 × leg length.
@@ -120,10 +123,7 @@ class WalkSpec:
             raise InvalidInput("stride", f"{self.stride!r} m; valid range [0, 2] m")
         if self.swing_height < 0:
             raise InvalidInput("swing_height", f"{self.swing_height!r} m; must be >= 0")
-        if int(self.samples_per_cycle) != self.samples_per_cycle or self.samples_per_cycle < 8:
-            raise InvalidInput("samples_per_cycle", f"{self.samples_per_cycle!r}; integer >= 8")
-        if int(self.cycles) != self.cycles or self.cycles < 1:
-            raise InvalidInput("cycles", f"{self.cycles!r}; integer >= 1")
+        check_walk_size(self.samples_per_cycle, self.cycles)  # the work limits, docs/limits.md
         if self.support not in SUPPORT_MODES:
             raise InvalidInput("support", f"{self.support!r}; valid: {', '.join(SUPPORT_MODES)}")
         if self.roll not in ROLL_MODES:

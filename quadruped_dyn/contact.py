@@ -6,7 +6,10 @@ foot frame origin (sole centre), world-aligned axes (docs/conventions.md). The c
 * (b.1) unilateral contact: ``fz ≥ fz_min`` (default 0);
 * (b.2) friction: the inscribed pyramid of N facets,
   ``cos(2πk/N) fx + sin(2πk/N) fy ≤ μ cos(π/N) fz`` for k = 0..N−1, which implies the exact
-  Coulomb cone ``sqrt(fx² + fy²) ≤ μ fz``;
+  Coulomb cone ``sqrt(fx² + fy²) ≤ μ fz``. Any finite μ > 0 is valid: a facet row is divided by
+  ``max(1, μ cos(π/N))`` (the same inequality, with coefficients of magnitude <= 1), so that
+  ``μ cos(π/N) fz`` never overflows float64 nor ProxSuite's norms (μ = 1e308 once made every
+  walk infeasible); the measured margins ``μ fz − |f_t|`` are +inf where ``μ fz`` overflows;
 * centre of pressure inside the sole (``paper`` and ``flat`` models), sole half-lengths hx, hy
   along world x, y: ``|mx| ≤ hy fz`` and ``|my| ≤ hx fz``.
 
@@ -24,12 +27,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadruped_dyn.exceptions import InvalidInput
+from quadruped_dyn.validation import MAX_FRICTION_FACETS, bounded_int
 
 __all__ = [
     "ContactSettings",
     "Violation",
     "contact_inequalities",
     "contact_violations",
+    "friction_bound",
     "friction_margin",
 ]
 
@@ -42,8 +47,9 @@ class ContactSettings:
     """Contact and limit settings of a torque problem.
 
     Attributes:
-        mu: Friction coefficient μ [-], > 0.
-        friction_facets: Facets N of the inscribed friction pyramid, >= 3.
+        mu: Friction coefficient μ [-], finite and > 0 (no upper limit; see the module docstring).
+        friction_facets: Facets N of the inscribed friction pyramid, in [3, 64]
+            (:data:`~quadruped_dyn.validation.MAX_FRICTION_FACETS`).
         fz_min: Smallest allowed normal force [N] (0: plain unilateral contact).
         sole: Sole half-lengths ``(hx, hy)`` [m] for the centre-of-pressure limits; None uses the
             robot's.
@@ -60,9 +66,10 @@ class ContactSettings:
 
     def __post_init__(self):
         if not (np.isfinite(self.mu) and self.mu > 0):
-            raise InvalidInput("mu", f"{self.mu!r}; the friction coefficient must be > 0")
-        if int(self.friction_facets) != self.friction_facets or self.friction_facets < 3:
-            raise InvalidInput("friction_facets", f"{self.friction_facets!r}; need an integer >= 3")
+            raise InvalidInput(
+                "mu", f"{self.mu!r}; the friction coefficient must be finite and > 0"
+            )
+        bounded_int("friction_facets", self.friction_facets, minimum=3, maximum=MAX_FRICTION_FACETS)
         if not (np.isfinite(self.fz_min) and self.fz_min >= 0):
             raise InvalidInput("fz_min", f"{self.fz_min!r}; must be finite and >= 0")
         if self.sole is not None:
@@ -128,6 +135,7 @@ def contact_inequalities(
         index[(leg, comp)] = i
     N = int(settings.friction_facets)
     mu_eff = settings.mu * np.cos(np.pi / N)
+    facet_scale = max(1.0, mu_eff)  # rows of magnitude <= 1 for any finite μ (module docstring)
     G_rows: list[np.ndarray] = []
     c_rows: list[float] = []
     labels: list[tuple[str, str]] = []
@@ -145,7 +153,8 @@ def contact_inequalities(
         add({ifz: -1.0}, -settings.fz_min, ("unilateral", leg))
         for k in range(N):
             ang = 2.0 * np.pi * k / N
-            add({ifx: np.cos(ang), ify: np.sin(ang), ifz: -mu_eff}, 0.0, ("friction", leg))
+            row = {ifx: np.cos(ang), ify: np.sin(ang), ifz: -mu_eff}
+            add({j: val / facet_scale for j, val in row.items()}, 0.0, ("friction", leg))
         if (leg, 3) in index:
             if sole is None:
                 raise InvalidInput("sole", "moment rows need sole half-lengths (hx, hy)")
@@ -159,6 +168,17 @@ def contact_inequalities(
     return G, np.array(c_rows), tuple(labels)
 
 
+def friction_bound(mu: float, fz: np.ndarray | float) -> np.ndarray:
+    """The exact cone's bound ``μ fz`` [N] on ``|f_t|``, +inf (or −inf) where it overflows.
+
+    Args:
+        mu: Friction coefficient (any finite value > 0).
+        fz: Normal forces [N], any shape.
+    """
+    with np.errstate(over="ignore"):
+        return np.multiply(mu, fz)
+
+
 def friction_margin(wrench: np.ndarray, mu: float) -> np.ndarray:
     """Margin to the exact Coulomb cone ``μ fz − sqrt(fx² + fy²)`` [N], shape (...,).
 
@@ -167,7 +187,7 @@ def friction_margin(wrench: np.ndarray, mu: float) -> np.ndarray:
         mu: Friction coefficient.
     """
     w = np.asarray(wrench, dtype=float)
-    return mu * w[..., 2] - np.hypot(w[..., 0], w[..., 1])
+    return friction_bound(mu, w[..., 2]) - np.hypot(w[..., 0], w[..., 1])
 
 
 def contact_violations(
@@ -198,7 +218,7 @@ def contact_violations(
         fz = w[2]
         if settings.fz_min - fz > tol:
             out.append(Violation("unilateral", leg, float(settings.fz_min - fz)))
-        slip = float(np.hypot(w[0], w[1]) - settings.mu * max(fz, 0.0))
+        slip = float(np.hypot(w[0], w[1]) - friction_bound(settings.mu, max(fz, 0.0)))
         if slip > tol:
             out.append(Violation("friction", leg, slip))
         if 3 in components and sole is not None:

@@ -49,6 +49,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
+from quadruped_dyn.contact import friction_bound as cone_bound
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot
 from quadruped_dyn.trajectory import Trajectory
@@ -229,7 +230,7 @@ def contact_series(trajectory: Trajectory) -> ContactSeries:
         fz=w[..., 2].copy(),
         ft=np.hypot(w[..., 0], w[..., 1]),
         ft_pyramid=pyramid_tangential(w, facets),
-        friction_bound=mu * w[..., 2],
+        friction_bound=cone_bound(mu, w[..., 2]),
         cop=cop,
         feasible=trajectory.feasible,
         mu=mu,

@@ -53,6 +53,7 @@ from quadruped_dyn.exceptions import (
     UnknownLeg,
 )
 from quadruped_dyn.urdf_io import MotorSpec, check_mjcf, read_urdf
+from quadruped_dyn.validation import MAX_ACCELERATION, MAX_SPEED, check_motion
 
 __all__ = [
     "BASES",
@@ -924,19 +925,25 @@ class Robot:
         return pin.neutral(self.model)
 
     def check_state(self, q, v=None, a=None) -> tuple[np.ndarray, ...]:
-        """Validate state arrays: float, finite, shapes (nq,), (nv,), (nv,).
+        """Validate state arrays: float, finite, shapes (nq,), (nv,), (nv,), within the limits.
+
+        Velocities [m/s, rad/s] are limited to ``|v_i| <= 1e4`` and accelerations [m/s²,
+        rad/s²] to ``|a_i| <= 1e6`` (:data:`~quadruped_dyn.validation.MAX_SPEED`,
+        ``MAX_ACCELERATION``, docs/limits.md).
 
         Returns:
             The arrays as contiguous float64 copies (those given).
 
         Raises:
-            InvalidInput: Wrong shape or dtype, NaN or infinite values.
+            InvalidInput: Wrong shape or dtype, NaN or infinite values, a value over its limit.
         """
         out = [_vector("q", q, self.nq)]
         if v is not None:
             out.append(_vector("v", v, self.nv))
+            check_motion("v", out[-1], MAX_SPEED)
         if a is not None:
             out.append(_vector("a", a, self.nv))
+            check_motion("a", out[-1], MAX_ACCELERATION)
         return tuple(out)
 
     def foot_placements(self, q) -> list[pin.SE3]:

@@ -37,6 +37,12 @@ from quadruped_dyn.solvers import (
     objective_weights,
 )
 from quadruped_dyn.solvers.wrench import solve_wrench_batch
+from quadruped_dyn.validation import (
+    MAX_ACCELERATION,
+    MAX_SPEED,
+    check_motion,
+    check_sample_count,
+)
 
 __all__ = ["SequenceSolution", "solve_sequence", "solve_torques"]
 
@@ -95,7 +101,8 @@ def solve_torques(
         and violations.
 
     Raises:
-        InvalidInput: Bad shapes, NaN, unknown solver or objective.
+        InvalidInput: Bad shapes, NaN, ``|v| > 1e4`` or ``|a| > 1e6`` (docs/limits.md), unknown
+            solver or objective.
         UnknownLeg: A stance leg that does not exist.
         SingularConfiguration: The stance legs' constraint Jacobian is rank deficient.
     """
@@ -249,7 +256,8 @@ def solve_sequence(
         The torques, wrenches and per-sample solutions.
 
     Raises:
-        InvalidInput: Inconsistent shapes, NaN, unknown objective or solver.
+        InvalidInput: Inconsistent shapes, NaN, more than 50 000 samples, ``|v| > 1e4`` or
+            ``|a| > 1e6`` (docs/limits.md), unknown objective or solver.
         SingularConfiguration: A sample's stance Jacobian is rank deficient.
     """
     settings = _settings(settings, mu)
@@ -270,6 +278,9 @@ def solve_sequence(
     if not np.all(np.isfinite(q)) or not np.all(np.isfinite(v)) or not np.all(np.isfinite(a)):
         bad = np.flatnonzero(~np.all(np.isfinite(np.hstack([q, v, a])), axis=1))
         raise InvalidInput("q, v, a", f"non-finite values in samples {bad[:10].tolist()}")
+    check_sample_count(N)  # the work limits, docs/limits.md
+    check_motion("v", v, MAX_SPEED)
+    check_motion("a", a, MAX_ACCELERATION)
     solver_obj = make_solver(solver) if isinstance(solver, str) else solver
     weights = objective_weights(robot, objective)
     legs = np.array(robot.legs)

@@ -30,6 +30,12 @@ same way for every backend:
 
 The elastic QP is always solved by ProxSuite (a core dependency) with the same settings, so
 every backend reports exactly the same violations, amounts included, on an infeasible sample.
+
+Tolerances: ProxSuite's tolerance is absolute, and float64 cannot resolve an absolute 1e-10 on
+data of magnitude 1e6 or more (its spacing there is 1e-10): such a solve runs to its iteration
+cap, for minutes (118 s for one sample at ``|v| = 1e4`` rad/s). :func:`attainable_tolerance`
+raises the tolerance to ``100 ε`` times the problem's scale where that is larger, which leaves
+every problem of scale below 4.5e3 N (every walk of the registered robots) unchanged.
 """
 
 from __future__ import annotations
@@ -46,8 +52,10 @@ from quadruped_dyn.solvers.base import QPResult, TorqueProblem, TorqueSolver
 __all__ = [
     "ELASTIC_EPS_ABS",
     "ELASTIC_MAX_ITER",
+    "RESOLUTION_ULPS",
     "ElasticResult",
     "QPTorqueSolver",
+    "attainable_tolerance",
     "diagnose_unsolved",
     "dynamics_scale",
     "elastic_qp",
@@ -58,6 +66,10 @@ ELASTIC_EPS_ABS = 1e-10
 #: Iteration cap of the elastic QP (the default of ``ProxQPSolver.max_iter``).
 ELASTIC_MAX_ITER = 10_000
 
+#: Units of float64 round-off (``ε`` = 2.2e-16) times a problem's scale below which an absolute
+#: QP tolerance is not asked for (:func:`attainable_tolerance`).
+RESOLUTION_ULPS = 100.0
+
 _dense = proxsuite.proxqp.dense
 _INF = 1e20
 
@@ -66,6 +78,20 @@ def dynamics_scale(problem: TorqueProblem) -> float:
     """Scale of eq. (3)'s residual test: ``max(1, |A ẍ − g|_∞)`` [N, N·m]."""
     terms = problem.projection.terms
     return max(1.0, float(np.max(np.abs(terms.A @ problem.a - terms.g))))
+
+
+def attainable_tolerance(eps_abs: float, scale: float) -> float:
+    """An absolute tolerance that float64 can meet on data of magnitude ``scale``.
+
+    Args:
+        eps_abs: The tolerance asked for.
+        scale: The data's magnitude (:func:`dynamics_scale`) [N, N·m].
+
+    Returns:
+        ``max(eps_abs, RESOLUTION_ULPS · ε · scale)``: ``eps_abs`` itself for a scale up to
+        4.5e3 at the default 1e-10.
+    """
+    return max(eps_abs, RESOLUTION_ULPS * float(np.finfo(float).eps) * scale)
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,7 +121,8 @@ def elastic_qp(
 
     Args:
         problem: The torque problem (its standard form is used).
-        eps_abs: ProxSuite absolute tolerance.
+        eps_abs: ProxSuite absolute tolerance (raised by :func:`attainable_tolerance` on data of
+            large magnitude).
         max_iter: ProxSuite iteration cap.
 
     Returns:
@@ -119,7 +146,7 @@ def elastic_qp(
     l_box = np.concatenate([np.full(k, -_INF), np.zeros(r)])
     u_box = np.full(nx, _INF)
     qp = _dense.QP(nx, A.shape[0], r, True)
-    qp.settings.eps_abs = eps_abs
+    qp.settings.eps_abs = attainable_tolerance(eps_abs, dynamics_scale(problem))
     qp.settings.eps_rel = 0.0
     qp.settings.max_iter = max_iter
     qp.settings.verbose = False

@@ -39,7 +39,8 @@ import numpy as np
 import proxsuite
 
 from quadruped_dyn.solvers.base import Capabilities, QPResult, TorqueProblem, WrenchQP
-from quadruped_dyn.solvers.diagnosis import QPTorqueSolver
+from quadruped_dyn.solvers.diagnosis import QPTorqueSolver, attainable_tolerance, dynamics_scale
+from quadruped_dyn.validation import MAX_ITER, bounded_int, real_number
 
 __all__ = ["ProxQPSolver"]
 
@@ -62,13 +63,18 @@ class ProxQPSolver(QPTorqueSolver):
     """ProxSuite dense QP, warm-started across samples of the same stance structure.
 
     Args:
-        eps_abs: Absolute primal/dual tolerance of ProxSuite. 1e-10 keeps torques within ~1e-9
-            N·m of the exact optimum (the tests compare to 1e-8).
-        max_iter: Iteration cap.
+        eps_abs: Absolute primal/dual tolerance of ProxSuite, > 0. 1e-10 keeps torques within
+            ~1e-9 N·m of the exact optimum (the tests compare to 1e-8). On problems of scale
+            above 4.5e3 N it is raised to what float64 resolves there
+            (:func:`~quadruped_dyn.solvers.diagnosis.attainable_tolerance`).
+        max_iter: Iteration cap, in [1, 1 000 000] (:data:`~quadruped_dyn.validation.MAX_ITER`).
         warm_start: Start each solve from the previous solution of the same structure.
         update_preconditioner: Recompute ProxSuite's Ruiz preconditioner at every update.
         dynamics_tol: Relative residual of eq. (3) above which a solution is "infeasible".
-        eps_primal_inf: ProxSuite's primal infeasibility threshold.
+        eps_primal_inf: ProxSuite's primal infeasibility threshold, > 0.
+
+    Raises:
+        InvalidInput: A tolerance that is not finite and > 0, an iteration cap out of range.
     """
 
     name = "proxsuite"
@@ -85,9 +91,11 @@ class ProxQPSolver(QPTorqueSolver):
         eps_primal_inf: float = 1e-4,
     ):
         super().__init__(dynamics_tol=dynamics_tol)
-        self.eps_primal_inf = eps_primal_inf
-        self.eps_abs = eps_abs
-        self.max_iter = max_iter
+        self.eps_primal_inf = real_number(
+            "eps_primal_inf", eps_primal_inf, minimum=0.0, strict=True
+        )
+        self.eps_abs = real_number("eps_abs", eps_abs, minimum=0.0, strict=True)
+        self.max_iter = bounded_int("max_iter", max_iter, maximum=MAX_ITER)
         self.warm_start = warm_start
         self.update_preconditioner = update_preconditioner
         if not warm_start:
@@ -181,6 +189,7 @@ class ProxQPSolver(QPTorqueSolver):
                 self._qps[key] = qp
         else:
             qp.update(*args, update_preconditioner=self.update_preconditioner)
+        qp.settings.eps_abs = attainable_tolerance(self.eps_abs, dynamics_scale(problem))
         qp.solve()
         res = qp.results
         iterations = int(res.info.iter)
@@ -203,6 +212,7 @@ class ProxQPSolver(QPTorqueSolver):
             exact = self.new_qp(problem.robot.k, args[2].shape[0], problem.G.shape[0])
             exact.settings.initial_guess = _Guess.EQUALITY_CONSTRAINED_INITIAL_GUESS
             exact.settings.eps_primal_inf = 1e-14
+            exact.settings.eps_abs = attainable_tolerance(self.eps_abs, dynamics_scale(problem))
             exact.init(*args)
             exact.solve()
             res = exact.results

@@ -40,7 +40,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadruped_dyn.contact import ContactSettings, Violation, contact_inequalities
+from quadruped_dyn.contact import (
+    ContactSettings,
+    Violation,
+    contact_inequalities,
+    friction_bound,
+)
 from quadruped_dyn.dynamics import TrajectoryTerms, contact_rows, stance_groups
 from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot
 from quadruped_dyn.solvers.base import TorqueSolver
@@ -112,7 +117,7 @@ def _violations(
     fzp = np.maximum(fz, 0.0)
     checks = [
         ("unilateral", settings.fz_min - fz),
-        ("friction", np.hypot(w[..., 0], w[..., 1]) - settings.mu * fzp),
+        ("friction", np.hypot(w[..., 0], w[..., 1]) - friction_bound(settings.mu, fzp)),
     ]
     if moments and sole is not None:
         hx, hy = sole

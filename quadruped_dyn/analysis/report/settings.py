@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 from planners.pendulum import PACE_XI1_LIMIT_PAPER, TROT_T_MAX_S0_PAPER
 from quadruped_dyn.exceptions import InvalidInput, UnknownGait
+from quadruped_dyn.validation import check_walk_size
 
 if TYPE_CHECKING:
     from quadruped_dyn.robot import Robot
@@ -103,8 +104,7 @@ class ReportSettings:
             x = getattr(self, name)
             if not (math.isfinite(x) and x > 0):
                 raise InvalidInput(name, f"{x!r}; must be finite and > 0")
-        if self.samples_per_cycle < 8 or self.cycles < 1:
-            raise InvalidInput("samples_per_cycle, cycles", "need >= 8 samples and >= 1 cycle")
+        check_walk_size(self.samples_per_cycle, self.cycles)  # the work limits, docs/limits.md
 
     @classmethod
     def default(cls, **overrides: Any) -> ReportSettings:
