@@ -63,8 +63,10 @@ __all__ = [
     "PENDING",
     "ROBOTS",
     "RobotSpec",
+    "ROBOT_FILE_SUFFIXES",
     "get_robot",
     "get_robot_spec",
+    "robot_by_name_or_path",
     "robot_for_trajectory",
     "robot_names",
 ]
@@ -347,6 +349,37 @@ def robot_from_urdf_path(path: str | Path, *, base: str = "free_flyer") -> Robot
         InvalidInput: Not four legs, or two feet in the same quadrant.
     """
     return Robot.from_urdf(path, legs=None, base=base, contact_model="point")
+
+
+#: File suffixes that ``--robot PATH`` accepts: a URDF, or an MJCF (MuJoCo XML) file.
+ROBOT_FILE_SUFFIXES = (".urdf", ".xml")
+
+
+def robot_by_name_or_path(name: str, *, base: str | None = None) -> Robot:
+    """A registered robot by name, or a quadruped URDF or MJCF file with its legs found.
+
+    The rule of ``--robot`` on the command line (docs/cli.md): a registered name
+    (:func:`robot_names`), else a path ending in ``.urdf`` (:func:`robot_from_urdf_path`) or
+    ``.xml`` (:meth:`Robot.from_mjcf`, legs found the same way).
+
+    Args:
+        name: Registry name or file path.
+        base: ``"paper"``, ``"free_flyer"`` or ``"fixed"``; default the registry's for a
+            registered robot, ``"free_flyer"`` for a file.
+
+    Raises:
+        UnknownRobot: Neither a registered name nor a ``.urdf`` or ``.xml`` path.
+        InvalidURDF: The URDF cannot be read (InvalidMJCF for an MJCF).
+        InvalidInput: Not four legs, or two feet in the same quadrant.
+    """
+    if name in ROBOTS:
+        return get_robot(name, base=base)
+    suffix = Path(name).suffix
+    if suffix == ".urdf":
+        return robot_from_urdf_path(name, base=base or "free_flyer")
+    if suffix == ".xml":
+        return Robot.from_mjcf(name, base=base or "free_flyer")
+    raise UnknownRobot(name, [*robot_names(), "<path to a .urdf or MJCF .xml file>"])
 
 
 def robot_for_trajectory(trajectory: Trajectory) -> Robot:

@@ -13,6 +13,7 @@ import pytest
 from quadruped_dyn.analysis.sweep import (
     RESULTS_FILE,
     SORTED_FILE,
+    check_walk_params,
     load_results,
     load_sweep,
     point_key,
@@ -21,7 +22,7 @@ from quadruped_dyn.analysis.sweep import (
     walk_params,
     walk_point,
 )
-from quadruped_dyn.exceptions import InvalidInput, UnknownGait
+from quadruped_dyn.exceptions import InvalidInput, InvalidURDF, UnknownGait, UnknownRobot
 
 
 def cheap(params: dict) -> dict:
@@ -112,8 +113,13 @@ def test_subset_then_full_sweep_and_a_torn_journal_line(tmp_path):
 
 
 def test_bad_sweep_inputs(tmp_path):
+    import os
+
     with pytest.raises(InvalidInput, match="workers"):
         run_sweep(cheap, POINTS, directory=tmp_path, workers=0, progress=False)
+    too_many = 4 * (os.cpu_count() or 1) + 1
+    with pytest.raises(InvalidInput, match=f"workers: {too_many} exceeds the limit"):
+        run_sweep(cheap, POINTS, directory=tmp_path, workers=too_many, progress=False)
     with pytest.raises(InvalidInput, match="dict"):
         run_sweep(cheap, [1, 2], directory=tmp_path, workers=1, progress=False)
     with pytest.raises(UnknownGait, match="gallop"):
@@ -176,6 +182,91 @@ def test_walk_grid_and_walk_point(tmp_path):
     assert math.isnan(far["P"])
     # the point function is deterministic: recomputed, the stored result is bitwise the same
     assert json.dumps(walk_point(points[0]), sort_keys=True) == json.dumps(ok, sort_keys=True)
+
+
+def _walk(**kw) -> dict:
+    base = dict(robot="collie2", gait="trot", period=0.8, stride=0.06, samples_per_cycle=24,
+                cycles=1, mu=0.6, objective="joule", swing_height=0.03)  # fmt: skip
+    return walk_params(**{**base, **kw})
+
+
+def test_a_point_that_cannot_be_computed_fails_the_sweep_before_any_point(tmp_path):
+    from quadruped_dyn.cli import main
+
+    with pytest.raises(UnknownRobot, match="nosuch"):
+        walk_grid(["trot"], [0.8], [0.06], robot="nosuch")
+    bad_urdf = tmp_path / "broken.urdf"
+    bad_urdf.write_text("<robot name='x'><link name='a'>")
+    with pytest.raises(InvalidURDF):
+        walk_grid(["trot"], [0.8], [0.06], robot=str(bad_urdf))
+    with pytest.raises(InvalidInput, match="samples_per_cycle.*limit 10000"):
+        walk_grid(["trot"], [0.8], [0.06], samples_per_cycle=100_000)
+    # points made by hand, not by walk_params: run_sweep checks each before computing any
+    good = _walk()
+    hand_made = [
+        ({**good, "robot": "nosuch"}, UnknownRobot),
+        ({**good, "gait": "gallop"}, UnknownGait),
+        ({**good, "cycles": 10**6}, InvalidInput),
+        ({**good, "mu": float("inf")}, InvalidInput),
+        ({**good, "objective": "speed"}, InvalidInput),
+        ({**good, "max_iter": 10**12}, InvalidInput),
+        ({k: v for k, v in good.items() if k != "period"}, InvalidInput),
+    ]
+    for i, (params, error) in enumerate(hand_made):
+        directory = tmp_path / f"hand{i}"
+        with pytest.raises(error):
+            run_sweep(walk_point, [good, params], directory=directory, workers=2, progress=False)
+        assert not directory.exists()  # failed before the first point: nothing stored
+    # the command line: exit 2, one line, no sweep folder
+    out = tmp_path / "cli"
+    argv = ["sweep", "--periods", "0.8", "--strides", "0.06", "--out", str(out), "--no-progress"]
+    for extra in (["--robot", "nosuch"], ["--robot", str(tmp_path / "missing.urdf")]):
+        assert main([*argv, *extra]) == 2
+        assert not out.exists()
+
+
+def test_sweep_of_a_urdf_file_is_keyed_by_its_content(tmp_path, capsys):
+    from planners.wholebody import WalkSpec, plan_and_solve
+    from quadruped_dyn.data import collie2_urdf_path
+    from quadruped_dyn.registry import robot_by_name_or_path
+    from quadruped_dyn.solvers import make_solver
+
+    urdf = tmp_path / "mine.urdf"
+    text = collie2_urdf_path().read_text()
+    urdf.write_text(text)
+    (point,) = walk_grid(["trot"], [0.8], [0.06], robot=str(urdf), samples_per_cycle=24)
+    assert point["robot"] == str(urdf.resolve())
+    assert point["robot_sha256"] == hashlib.sha256(urdf.read_bytes()).hexdigest()
+    first = run_sweep(walk_point, [point], directory=tmp_path / "s", workers=1, progress=False)
+    # the same walk planned and solved directly on the robot that plan --robot PATH loads
+    direct = plan_and_solve(
+        robot_by_name_or_path(str(urdf)),
+        WalkSpec(gait="trot", period=0.8, stride=0.06, samples_per_cycle=24, cycles=1),
+        mu=0.6,
+        objective="joule",
+        solver=make_solver("proxsuite", max_iter=1000),
+    )
+    (res,) = first.results
+    assert res["feasible"] == direct.summary.feasible
+    assert res["n_infeasible"] == direct.summary.n_infeasible
+    assert res["max_torque_ratio"] == direct.summary.max_torque_ratio
+    # the file changes (a comment: same robot): new keys, so the point is computed again
+    urdf.write_text(text.replace("<robot", "<!-- edited -->\n<robot", 1))
+    with pytest.raises(InvalidInput, match="changed since the point was made"):
+        run_sweep(walk_point, [point], directory=tmp_path / "s", workers=1, progress=False)
+    (again,) = walk_grid(["trot"], [0.8], [0.06], robot=str(urdf), samples_per_cycle=24)
+    assert point_key(again) != point_key(point)
+    second = run_sweep(walk_point, [again], directory=tmp_path / "s", workers=1, progress=False)
+    assert (second.n_computed, second.n_cached) == (1, 0)
+    assert json.dumps(second.results) == json.dumps(first.results)  # same dynamics, bitwise
+
+
+def test_check_walk_params_accepts_max_stride_points():
+    from quadruped_dyn.analysis.criteria.max_speed import max_stride_params
+
+    check_walk_params(max_stride_params(_walk(), s_max=0.2, tol=0.01))
+    with pytest.raises(InvalidInput, match="dict"):
+        check_walk_params([1])
 
 
 # ---- the sweep as a DataFrame --------------------------------------------------------------------

@@ -24,10 +24,20 @@ function** ``func(params) -> dict`` (a picklable top-level function returning JS
   (the workers need this package installed). A :mod:`tqdm` progress bar shows points done and the
   estimated time left.
 
+* **Checks first.** Before the first point is computed, ``run_sweep`` checks every point with the
+  point function's ``check_params`` (or its ``check`` argument): a point that cannot be computed
+  (a robot that does not load, an unknown gait, a value out of range) fails the whole sweep at
+  once, instead of being computed, and cached, as an infeasible point in every worker.
+
 :func:`walk_point` is the point function of a walk: plan, QP torques (``planners.wholebody``),
 feasibility and the energies of eq. (20)-(22). :func:`walk_grid` builds the points of
-gaits × periods × strides. :func:`load_sweep` reads a sweep directory as a pandas DataFrame, one
-row per point (docs/sweeps.md).
+gaits × periods × strides, :func:`walk_params` one point (every parameter checked by
+:func:`check_walk_params`). The robot of a walk point is a registered name, or a URDF or MJCF
+file, as ``quadruped-dyn plan --robot`` accepts: the point then holds the file's absolute path
+and the SHA-256 of its content (``robot_sha256``), so a changed file has new keys and is
+recomputed, and a worker that finds the file changed refuses to compute the point.
+:func:`load_sweep` reads a sweep directory as a pandas DataFrame, one row per point
+(docs/sweeps.md).
 """
 
 from __future__ import annotations
@@ -50,6 +60,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from quadruped_dyn.exceptions import InvalidInput, QuadrupedDynError
+from quadruped_dyn.validation import MAX_ITER, bounded_int, check_workers
 
 if TYPE_CHECKING:
     import pandas
@@ -60,12 +71,15 @@ __all__ = [
     "SORTED_FILE",
     "SweepResult",
     "cached_robot",
+    "check_walk_params",
     "describe_failure",
     "engine_fingerprint",
     "evaluate_walk",
     "load_results",
     "load_sweep",
     "point_key",
+    "point_robot",
+    "robot_file_digest",
     "run_sweep",
     "walk_grid",
     "walk_params",
@@ -292,9 +306,7 @@ def _progress(total: int, initial: int, desc: str, enabled: bool):
 def _check_workers(workers: int | None) -> int:
     if workers is None:
         return os.cpu_count() or 1
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InvalidInput("workers", f"{workers!r}; must be an integer >= 1")
-    return workers
+    return check_workers(workers)
 
 
 def run_sweep(
@@ -306,36 +318,47 @@ def run_sweep(
     scheduler: str | None = None,
     progress: bool = True,
     desc: str = "sweep",
+    check: Callable[[dict], None] | None = None,
 ) -> SweepResult:
     """Compute the missing points of a sweep, storing each as it finishes (module docstring).
 
     Args:
         func: Point function, params dict -> result dict (JSON values); top level and picklable.
-            Deterministic: its result must depend on the parameters only.
+            Deterministic: its result must depend on the parameters only. It may carry a
+            ``check_params(params)`` attribute (as :func:`walk_point` does), the default of
+            ``check``.
         points: The points' parameters (JSON values); duplicates are computed once.
         directory: The sweep directory (created); holds ``results.jsonl`` and, on completion,
             ``results.json``.
-        workers: Local worker processes (default: one per core; 1 runs in this process).
-            Ignored with ``scheduler``.
+        workers: Local worker processes, at most 4 per core (default: one per core; 1 runs in
+            this process). Ignored with ``scheduler``.
         scheduler: Address of a Dask distributed scheduler, or None for local processes.
         progress: Show a progress bar.
         desc: Label of the progress bar.
+        check: Called on every point's parameters, in this process, before any point is
+            computed; raises on a point that cannot be computed. Default ``func.check_params``
+            when the point function has one, else none.
 
     Returns:
         Every point's result, in the order of ``points``.
 
     Raises:
         InvalidInput: On bad workers or non-JSON parameters or results.
+        QuadrupedDynError: Whatever ``check`` raises, before any point is computed.
         Exception: Whatever a point raises; the points finished before are kept.
         KeyboardInterrupt: On Ctrl-C; the points finished before are kept.
     """
     directory = Path(directory)
     n_workers = _check_workers(workers)
+    check = check if check is not None else getattr(func, "check_params", None)
     ordered: dict[str, dict] = {}
     for params in points:
         if not isinstance(params, dict):
             raise InvalidInput("points", f"each point must be a dict of parameters, got {params!r}")
         ordered.setdefault(point_key(params), params)
+    if check is not None:
+        for params in ordered.values():  # every point, cached ones too: all before any work
+            check(params)
     done = {k: v for k, v in load_results(directory).items() if k in ordered}
     missing = [(k, p) for k, p in ordered.items() if k not in done]
     journal = _Journal(directory)
@@ -444,19 +467,57 @@ def _run_dask(func, missing, scheduler, journal, done, bar) -> None:
 # ---- walks --------------------------------------------------------------------------------------
 
 
-@lru_cache(maxsize=4)
-def cached_robot(name: str):
-    """The registered robot of that name, built once per process.
-
-    Args:
-        name: Registry name (``quadruped_dyn.registry.robot_names``).
+def robot_file_digest(path: str | Path) -> str:
+    """SHA-256 (hex) of a robot file's content: part of the keys of points on that file.
 
     Raises:
-        UnknownRobot: Not a registered name.
+        InvalidInput: The file cannot be read.
     """
-    from quadruped_dyn.registry import get_robot
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as exc:
+        raise InvalidInput(
+            "robot", f"{path}: cannot read the robot file ({exc.strerror})"
+        ) from None
 
-    return get_robot(name)
+
+@lru_cache(maxsize=4)
+def cached_robot(name: str, digest: str | None = None):
+    """The robot of a point, built once per process (and per file content).
+
+    Args:
+        name: Registry name (``quadruped_dyn.registry.robot_names``), or the path of a URDF or
+            MJCF file (``quadruped_dyn.registry.robot_by_name_or_path``).
+        digest: For a file, the SHA-256 of its content (:func:`robot_file_digest`): a robot is
+            cached per content, and :func:`point_robot` checks that the file still has it.
+
+    Raises:
+        UnknownRobot: Neither a registered name nor a robot file.
+        InvalidURDF: The file cannot be read as a robot (InvalidMJCF for an MJCF).
+    """
+    from quadruped_dyn.registry import robot_by_name_or_path
+
+    return robot_by_name_or_path(name)
+
+
+def point_robot(params: dict):
+    """The robot of a walk point (:func:`walk_params`): its ``robot`` and ``robot_sha256``.
+
+    Raises:
+        InvalidInput: The robot file no longer has the point's ``robot_sha256`` (it changed
+            since the point was made), or cannot be read.
+        UnknownRobot, InvalidURDF, InvalidMJCF: The robot cannot be loaded.
+    """
+    name, digest = params["robot"], params.get("robot_sha256")
+    if digest is not None:
+        found = robot_file_digest(name)
+        if found != digest:
+            raise InvalidInput(
+                "robot",
+                f"{name} changed since the point was made (sha256 {found[:12]}..., the point's "
+                f"{digest[:12]}...); make the points again to compute the new file",
+            )
+    return cached_robot(name, digest)
 
 
 def walk_grid(
@@ -565,14 +626,25 @@ def walk_params(
     """The parameters of one walk point (see :func:`walk_grid` for the arguments).
 
     They include :func:`engine_fingerprint`, so that results cached by another version of the
-    engine or of the robot model are never reused: a rerun after a code change recomputes.
+    engine or of the robot model are never reused: a rerun after a code change recomputes. A
+    robot given as a URDF or MJCF file is recorded by absolute path with ``robot_sha256``, the
+    SHA-256 of its content (module docstring).
+
+    Raises:
+        UnknownRobot, InvalidURDF, InvalidMJCF, InvalidInput, UnknownGait: The point cannot be
+            computed (:func:`check_walk_params`).
     """
+    from quadruped_dyn.registry import ROBOTS
     from quadruped_dyn.solvers import check_solver_name
 
-    return {
+    robot_fields: dict[str, str] = {"robot": str(robot)}
+    if str(robot) not in ROBOTS and Path(str(robot)).suffix in _robot_file_suffixes():
+        path = Path(str(robot)).resolve()
+        robot_fields = {"robot": str(path), "robot_sha256": robot_file_digest(path)}
+    params = {
         "task": "walk",
         "engine": engine_fingerprint(),
-        "robot": str(robot),
+        **robot_fields,
         "gait": str(gait),
         "period": float(period),
         "stride": float(stride),
@@ -584,6 +656,74 @@ def walk_params(
         "max_iter": int(max_iter),
         **({} if solver == "proxsuite" else {"solver": check_solver_name(solver)}),
     }
+    check_walk_params(params)
+    return params
+
+
+def _robot_file_suffixes() -> tuple[str, ...]:
+    from quadruped_dyn.registry import ROBOT_FILE_SUFFIXES
+
+    return ROBOT_FILE_SUFFIXES
+
+
+_WALK_KEYS = (
+    "task",
+    "engine",
+    "robot",
+    "gait",
+    "period",
+    "stride",
+    "samples_per_cycle",
+    "cycles",
+    "mu",
+    "objective",
+    "swing_height",
+    "max_iter",
+)
+
+
+def check_walk_params(params: dict) -> None:
+    """Raise unless a walk point can be computed (``walk_point.check_params``, see run_sweep).
+
+    Checks, in this process and before any work: the keys, the robot (it loads, its file has
+    the point's ``robot_sha256``, the planners can walk it), the walk (gait, period, stride,
+    samples and cycles within the work limits, docs/limits.md), μ, the objective, the iteration
+    cap and the solver.
+
+    Args:
+        params: A point of :func:`walk_params` (or a :func:`~quadruped_dyn.analysis.criteria.
+            max_speed.max_stride_params` point, whose stride is the search's).
+
+    Raises:
+        InvalidInput: A missing key or a value out of range.
+        UnknownRobot, InvalidURDF, InvalidMJCF: The robot cannot be loaded.
+        UnknownGait: Not a gait.
+    """
+    from planners.wholebody import WalkSpec, check_walkable
+    from quadruped_dyn.contact import ContactSettings
+    from quadruped_dyn.solvers import OBJECTIVES, check_solver_name
+
+    if not isinstance(params, dict):
+        raise InvalidInput("params", f"a walk point is a dict, got {type(params).__name__}")
+    missing = [
+        k for k in _WALK_KEYS if k not in params and not (k == "stride" and "s_max" in params)
+    ]
+    if missing:
+        raise InvalidInput("params", f"walk point without {', '.join(missing)}")
+    check_walkable(point_robot(params))
+    WalkSpec(
+        gait=params["gait"],
+        period=params["period"],
+        stride=params.get("stride", 0.0),
+        samples_per_cycle=params["samples_per_cycle"],
+        cycles=params["cycles"],
+        swing_height=params["swing_height"],
+    )
+    ContactSettings(mu=params["mu"])
+    if params["objective"] not in OBJECTIVES:
+        raise InvalidInput("objective", f"{params['objective']!r}; valid: {', '.join(OBJECTIVES)}")
+    bounded_int("max_iter", params["max_iter"], maximum=MAX_ITER)
+    check_solver_name(params.get("solver", "proxsuite"))
 
 
 def evaluate_walk(params: dict):
@@ -613,7 +753,7 @@ def evaluate_walk(params: dict):
     name = params.get("solver", "proxsuite")
     options = {"max_iter": params["max_iter"]} if name == "proxsuite" else {}
     return plan_and_solve(
-        cached_robot(params["robot"]),
+        point_robot(params),
         spec,
         mu=params["mu"],
         objective=params["objective"],
@@ -634,8 +774,8 @@ def walk_point(params: dict) -> dict:
     """Point function of a walk: feasibility, speed, torque ratio and the energies of eq. 20-22.
 
     Errors of the project raised while planning (e.g. an unreachable foot target for a stride
-    the leg cannot make) make the point infeasible with the error as its reason; other errors
-    propagate.
+    the leg cannot make) make the point infeasible with the error as its reason; a robot that
+    cannot be loaded, and other errors, propagate (the point is not stored).
 
     Args:
         params: A point of :func:`walk_params`.
@@ -647,6 +787,7 @@ def walk_point(params: dict) -> dict:
     from quadruped_dyn.energy import cycle_energy
 
     nan = math.nan
+    robot = point_robot(params)  # not a property of the walk: its errors fail the sweep
     try:
         res = evaluate_walk(params)
     except QuadrupedDynError as exc:
@@ -661,7 +802,7 @@ def walk_point(params: dict) -> dict:
             "failure": f"{type(exc).__name__}: {str(exc).splitlines()[0]}",
         }
     s = res.summary
-    energy = cycle_energy(cached_robot(params["robot"]), res.trajectory) if s.feasible else None
+    energy = cycle_energy(robot, res.trajectory) if s.feasible else None
     return {
         "feasible": bool(s.feasible),
         "n_infeasible": int(s.n_infeasible),
@@ -672,3 +813,6 @@ def walk_point(params: dict) -> dict:
         "P": energy.P if energy else nan,
         "failure": describe_failure(s),
     }
+
+
+walk_point.check_params = check_walk_params  # type: ignore[attr-defined]  # run_sweep's check

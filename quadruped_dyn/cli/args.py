@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
-from pathlib import Path
 
 from quadruped_dyn.robot import Robot
 
@@ -72,19 +71,14 @@ def list_of(
 def load_robot(name: str, base: str | None = None) -> Robot:
     """A registered robot by name, or a quadruped URDF or MJCF file with its legs found.
 
+    (:func:`quadruped_dyn.registry.robot_by_name_or_path`.)
+
     Raises:
         UnknownRobot: ``name`` is neither a registered robot nor a ``.urdf`` or ``.xml`` path.
     """
-    from quadruped_dyn.exceptions import UnknownRobot
-    from quadruped_dyn.registry import ROBOTS, get_robot, robot_from_urdf_path
+    from quadruped_dyn.registry import robot_by_name_or_path
 
-    if name in ROBOTS:
-        return get_robot(name, base=base)
-    if Path(name).suffix == ".urdf":
-        return robot_from_urdf_path(name, base=base or "free_flyer")
-    if Path(name).suffix == ".xml":
-        return Robot.from_mjcf(name, base=base or "free_flyer")
-    raise UnknownRobot(name, [*sorted(ROBOTS), "<path to a .urdf or MJCF .xml file>"])
+    return robot_by_name_or_path(name, base=base)
 
 
 def add_solver_argument(parser: argparse.ArgumentParser) -> None:

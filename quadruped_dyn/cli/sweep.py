@@ -90,7 +90,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         required=True,
         help="comma-separated strides [m]",
     )
-    s.add_argument("--robot", default="collie2", help="registered robot name (default collie2)")
+    s.add_argument(
+        "--robot",
+        default="collie2",
+        help="registered robot name (default collie2), or a quadruped .urdf or MJCF .xml file "
+        "(points keyed by its content: a changed file is recomputed)",
+    )
     s.add_argument("--samples-per-cycle", type=count, default=100, help="samples per cycle")
     s.add_argument("--cycles", type=count, default=1, help="cycles per walk (default 1)")
     s.add_argument("--mu", type=positive(float), default=0.6, help="friction coefficient")

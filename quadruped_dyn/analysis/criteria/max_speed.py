@@ -287,7 +287,7 @@ def max_stride_point(params: dict) -> dict:
         [J/m], the energy consumption (eq. 22) of the walk at ``stride`` (NaN at stride 0).
     """
     from planners.gaits import make_gait, walking_speed
-    from quadruped_dyn.analysis.sweep import cached_robot, describe_failure, evaluate_walk
+    from quadruped_dyn.analysis.sweep import describe_failure, evaluate_walk, point_robot
     from quadruped_dyn.energy import cycle_energy
 
     energies: dict[float, float] = {}
@@ -295,7 +295,7 @@ def max_stride_point(params: dict) -> dict:
     def feasible(S: float) -> tuple[bool, str]:
         res = evaluate_walk({**params, "stride": float(S)})
         if res.summary.feasible and S > 0.0:
-            energies[S] = cycle_energy(cached_robot(params["robot"]), res.trajectory).P
+            energies[S] = cycle_energy(point_robot(params), res.trajectory).P
         return res.summary.feasible, describe_failure(res.summary)
 
     out = max_feasible_stride(
