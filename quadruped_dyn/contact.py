@@ -11,7 +11,8 @@ foot frame origin (sole centre), world-aligned axes (docs/conventions.md). The c
   ``μ cos(π/N) fz`` never overflows float64 nor ProxSuite's norms (μ = 1e308 once made every
   walk infeasible); the measured margins ``μ fz − |f_t|`` are +inf where ``μ fz`` overflows;
 * centre of pressure inside the sole (``paper`` and ``flat`` models), sole half-lengths hx, hy
-  along world x, y: ``|mx| ≤ hy fz`` and ``|my| ≤ hx fz``.
+  along world x, y: ``|mx| ≤ hy fz`` and ``|my| ≤ hx fz`` (rows divided by ``max(1, h)``, as
+  the friction rows, so that no finite half-length overflows).
 
 :func:`contact_inequalities` writes them as rows ``G w_rows ≤ c`` on the constraint components
 of E (in the order of ``DynamicsTerms.rows``), each row labelled with its condition and leg;
@@ -27,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadruped_dyn.exceptions import InvalidInput
-from quadruped_dyn.validation import MAX_FRICTION_FACETS, bounded_int
+from quadruped_dyn.validation import MAX_FORCE, MAX_FRICTION_FACETS, bounded_int
 
 __all__ = [
     "ContactSettings",
@@ -50,7 +51,8 @@ class ContactSettings:
         mu: Friction coefficient μ [-], finite and > 0 (no upper limit; see the module docstring).
         friction_facets: Facets N of the inscribed friction pyramid, in [3, 64]
             (:data:`~quadruped_dyn.validation.MAX_FRICTION_FACETS`).
-        fz_min: Smallest allowed normal force [N] (0: plain unilateral contact).
+        fz_min: Smallest allowed normal force [N] (0: plain unilateral contact), at most 1e6 N
+            (:data:`~quadruped_dyn.validation.MAX_FORCE`).
         sole: Sole half-lengths ``(hx, hy)`` [m] for the centre-of-pressure limits; None uses the
             robot's.
         torque_limits: Enforce the joints' torque limits (URDF ``effort``).
@@ -72,6 +74,10 @@ class ContactSettings:
         bounded_int("friction_facets", self.friction_facets, minimum=3, maximum=MAX_FRICTION_FACETS)
         if not (np.isfinite(self.fz_min) and self.fz_min >= 0):
             raise InvalidInput("fz_min", f"{self.fz_min!r}; must be finite and >= 0")
+        if self.fz_min > MAX_FORCE:
+            raise InvalidInput(
+                "fz_min", f"{self.fz_min!r} N exceeds the limit {MAX_FORCE:g} N (docs/limits.md)"
+            )
         if self.sole is not None:
             if len(self.sole) != 2 or not all(np.isfinite(self.sole)) or min(self.sole) <= 0:
                 raise InvalidInput("sole", f"{self.sole!r}; need (hx, hy) with both > 0 [m]")
@@ -160,10 +166,11 @@ def contact_inequalities(
                 raise InvalidInput("sole", "moment rows need sole half-lengths (hx, hy)")
             hx, hy = sole
             imx, imy = index[(leg, 3)], index[(leg, 4)]
-            add({imx: 1.0, ifz: -hy}, 0.0, ("cop_y", leg))
-            add({imx: -1.0, ifz: -hy}, 0.0, ("cop_y", leg))
-            add({imy: 1.0, ifz: -hx}, 0.0, ("cop_x", leg))
-            add({imy: -1.0, ifz: -hx}, 0.0, ("cop_x", leg))
+            sy, sx = max(1.0, hy), max(1.0, hx)  # rows of magnitude <= 1 for any finite sole
+            add({imx: 1.0 / sy, ifz: -hy / sy}, 0.0, ("cop_y", leg))
+            add({imx: -1.0 / sy, ifz: -hy / sy}, 0.0, ("cop_y", leg))
+            add({imy: 1.0 / sx, ifz: -hx / sx}, 0.0, ("cop_x", leg))
+            add({imy: -1.0 / sx, ifz: -hx / sx}, 0.0, ("cop_x", leg))
     G = np.array(G_rows) if G_rows else np.zeros((0, m))
     return G, np.array(c_rows), tuple(labels)
 
@@ -171,8 +178,11 @@ def contact_inequalities(
 def friction_bound(mu: float, fz: np.ndarray | float) -> np.ndarray:
     """The exact cone's bound ``μ fz`` [N] on ``|f_t|``, +inf (or −inf) where it overflows.
 
+    Also the centre-of-pressure bound ``h fz`` [N·m] on a moment, with a sole half-length h [m]
+    in place of μ.
+
     Args:
-        mu: Friction coefficient (any finite value > 0).
+        mu: Friction coefficient (any finite value > 0), or a sole half-length [m].
         fz: Normal forces [N], any shape.
     """
     with np.errstate(over="ignore"):
@@ -223,8 +233,8 @@ def contact_violations(
             out.append(Violation("friction", leg, slip))
         if 3 in components and sole is not None:
             hx, hy = sole
-            ey = float(abs(w[3]) - hy * max(fz, 0.0))
-            ex = float(abs(w[4]) - hx * max(fz, 0.0))
+            ey = float(abs(w[3]) - friction_bound(hy, max(fz, 0.0)))
+            ex = float(abs(w[4]) - friction_bound(hx, max(fz, 0.0)))
             if ey > tol:
                 out.append(Violation("cop_y", leg, ey))
             if ex > tol:

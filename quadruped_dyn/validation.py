@@ -11,10 +11,12 @@ and documented with its reason in docs/limits.md ("Work limits"):
   acceleration of a state (:func:`check_motion`);
 * :data:`MAX_ITER`: a QP solver's iteration cap (:func:`bounded_int`);
 * :data:`MAX_FRICTION_FACETS`: facets of the friction pyramid;
+* :data:`MAX_FORCE`: the smallest normal force asked of a stance foot (``fz_min``);
 * :data:`MAX_WORKERS_PER_CORE`: local worker processes of a sweep (:func:`check_workers`).
 
-The friction coefficient has no upper limit: any finite μ > 0 is valid, and the friction rows are
-scaled so that they cannot overflow (:func:`quadruped_dyn.contact.contact_inequalities`).
+The friction coefficient and the sole half-lengths have no upper limit: any finite μ > 0 and
+h > 0 are valid, and the contact rows are scaled so that they cannot overflow
+(:func:`quadruped_dyn.contact.contact_inequalities`).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from quadruped_dyn.exceptions import InvalidInput
 __all__ = [
     "MAX_ACCELERATION",
     "MAX_CYCLES",
+    "MAX_FORCE",
     "MAX_FRICTION_FACETS",
     "MAX_ITER",
     "MAX_SAMPLES",
@@ -59,6 +62,8 @@ MAX_ACCELERATION = 1e6
 MAX_ITER = 1_000_000
 #: Largest number of facets of the inscribed friction pyramid (0.12 % from the cone at 64).
 MAX_FRICTION_FACETS = 64
+#: Largest ``fz_min`` [N], the smallest normal force asked of a stance foot (100 tonnes-force).
+MAX_FORCE = 1e6
 #: Local sweep workers per core (CPU-bound points gain nothing beyond one per core).
 MAX_WORKERS_PER_CORE = 4
 

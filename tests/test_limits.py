@@ -116,6 +116,8 @@ def test_solver_and_contact_settings_limits():
     with pytest.raises(InvalidInput, match="mu"):
         ContactSettings(mu=float("inf"))
     ContactSettings(mu=1.7e308, friction_facets=64)  # any finite μ is valid
+    with pytest.raises(InvalidInput, match="fz_min: 2000000.0 N exceeds the limit 1e"):
+        ContactSettings(fz_min=2e6)  # at 1e308 a sample took 350 s and was reported solved
 
 
 def test_friction_rows_are_the_same_inequalities_and_never_overflow():
@@ -163,6 +165,23 @@ def test_huge_mu_gives_the_answer_of_mu_1e6(collie2, trot):
         assert rel_err(one[1].u, one[0].u) < 1e-8 and rel_err(one[2].u, one[0].u) < 1e-8
 
 
+def test_huge_sole_gives_the_answer_of_a_1_km_sole(collie2, trot):
+    """Centre-of-pressure rows are scaled as the friction rows (a 1e308 m sole took 295 s)."""
+    legs = np.array(collie2.legs)
+    for i in (3, 15):
+        st = tuple(legs[trot.contact[i]])
+        sols = [
+            solve_torques(collie2, trot.q[i], trot.v[i], trot.a[i], stance=st,
+                          settings=ContactSettings(sole=(h, h)))
+            for h in (1e3, 1e300, 1.7e308)
+        ]  # fmt: skip
+        assert all(s.feasible for s in sols)
+        assert rel_err(sols[1].u, sols[0].u) < 1e-8 and rel_err(sols[2].u, sols[0].u) < 1e-8
+    rows = [("FR", c) for c in range(5)]
+    G, _, _ = contact_inequalities(rows, ContactSettings(sole=(1.7e308, 2.0)), (1.7e308, 2.0))
+    assert np.all(np.isfinite(G)) and np.max(np.abs(G)) <= 1.0
+
+
 def test_qp_tolerance_is_one_float64_can_meet(collie2):
     """At the speed limit the QPs finish in a fraction of a second and keep eq. (3) exact."""
     assert attainable_tolerance(1e-10, 4.5e3) == 1e-10  # every real walk: unchanged
@@ -183,3 +202,15 @@ def test_qp_tolerance_is_one_float64_can_meet(collie2):
     assert np.max(np.abs(problem.A_eq @ sol.u - problem.b_eq)) < 1e-8 * scale
     # the diagnosis's elastic QP converges (it ran to its iteration cap before)
     assert elastic_qp(problem).status == "PROXQP_SOLVED"
+
+
+def test_nan_torques_from_a_backend_are_never_solved(collie2, trot):
+    """A backend's NaN passed every "value > tol" test (fz_min = 1e308 was reported solved)."""
+    from quadruped_dyn.solvers.base import finish_solution
+
+    st = tuple(np.array(collie2.legs)[trot.contact[3]])
+    terms = compute_terms(collie2, trot.q[3], trot.v[3], stance=st)
+    problem = build_problem(collie2, compute_projection(terms), trot.a[3])
+    sol = finish_solution(problem, np.full(collie2.k, np.nan), "test", 0, {}, 1e-6)
+    assert sol.status == "infeasible"
+    assert [(v.condition, v.value) for v in sol.violations][0] == ("dynamics", np.inf)

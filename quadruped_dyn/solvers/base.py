@@ -26,6 +26,7 @@ every QP backend): ``min ½ uᵀPu + qᵀu  s.t.  G u ≤ h,  A u = b,  lb ≤ u
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -490,7 +491,9 @@ def finish_solution(
     eq_resid = problem.A_eq @ u - problem.b_eq
     violations = []
     eq_norm = float(np.max(np.abs(eq_resid))) if eq_resid.size else 0.0
-    if eq_norm > dynamics_tol * scale:
+    if not np.all(np.isfinite(u)):  # a backend's NaN passes every ">" test: never "solved"
+        violations.append(Violation("dynamics", "", math.inf))
+    elif eq_norm > dynamics_tol * scale:
         violations.append(Violation("dynamics", "", eq_norm))
     violations += contact_violations(
         robot.legs,

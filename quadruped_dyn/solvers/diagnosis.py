@@ -34,8 +34,9 @@ every backend reports exactly the same violations, amounts included, on an infea
 Tolerances: ProxSuite's tolerance is absolute, and float64 cannot resolve an absolute 1e-10 on
 data of magnitude 1e6 or more (its spacing there is 1e-10): such a solve runs to its iteration
 cap, for minutes (118 s for one sample at ``|v| = 1e4`` rad/s). :func:`attainable_tolerance`
-raises the tolerance to ``100 ε`` times the problem's scale where that is larger, which leaves
-every problem of scale below 4.5e3 N (every walk of the registered robots) unchanged.
+raises the tolerance to ``100 ε`` times the problem's scale (:func:`qp_scale`) where that is
+larger, which leaves every problem of scale below 4.5e3 N (every walk of the registered robots)
+unchanged.
 """
 
 from __future__ import annotations
@@ -59,6 +60,7 @@ __all__ = [
     "diagnose_unsolved",
     "dynamics_scale",
     "elastic_qp",
+    "qp_scale",
 ]
 
 #: ProxSuite absolute tolerance of the elastic QP (the default of ``ProxQPSolver.eps_abs``).
@@ -80,12 +82,27 @@ def dynamics_scale(problem: TorqueProblem) -> float:
     return max(1.0, float(np.max(np.abs(terms.A @ problem.a - terms.g))))
 
 
+def qp_scale(problem: TorqueProblem) -> float:
+    """Magnitude of a problem's QP data [N, N·m]: :func:`dynamics_scale`, or larger bounds.
+
+    The largest of ``max(1, |A ẍ − g|_∞)``, the contact rows' right-hand sides (``fz_min``, the
+    wrench at zero torque) and eq. (3)'s, the numbers a QP solver's residuals are made of.
+    """
+    form = problem.standard_form()
+    parts = [dynamics_scale(problem)]
+    for arr in (form.h, form.b):
+        finite = arr[np.isfinite(arr)]
+        if finite.size:
+            parts.append(float(np.max(np.abs(finite))))
+    return max(parts)
+
+
 def attainable_tolerance(eps_abs: float, scale: float) -> float:
     """An absolute tolerance that float64 can meet on data of magnitude ``scale``.
 
     Args:
         eps_abs: The tolerance asked for.
-        scale: The data's magnitude (:func:`dynamics_scale`) [N, N·m].
+        scale: The data's magnitude (:func:`qp_scale`) [N, N·m].
 
     Returns:
         ``max(eps_abs, RESOLUTION_ULPS · ε · scale)``: ``eps_abs`` itself for a scale up to
@@ -146,7 +163,7 @@ def elastic_qp(
     l_box = np.concatenate([np.full(k, -_INF), np.zeros(r)])
     u_box = np.full(nx, _INF)
     qp = _dense.QP(nx, A.shape[0], r, True)
-    qp.settings.eps_abs = attainable_tolerance(eps_abs, dynamics_scale(problem))
+    qp.settings.eps_abs = attainable_tolerance(eps_abs, qp_scale(problem))
     qp.settings.eps_rel = 0.0
     qp.settings.max_iter = max_iter
     qp.settings.verbose = False

@@ -39,7 +39,7 @@ import numpy as np
 import proxsuite
 
 from quadruped_dyn.solvers.base import Capabilities, QPResult, TorqueProblem, WrenchQP
-from quadruped_dyn.solvers.diagnosis import QPTorqueSolver, attainable_tolerance, dynamics_scale
+from quadruped_dyn.solvers.diagnosis import QPTorqueSolver, attainable_tolerance, qp_scale
 from quadruped_dyn.validation import MAX_ITER, bounded_int, real_number
 
 __all__ = ["ProxQPSolver"]
@@ -189,7 +189,7 @@ class ProxQPSolver(QPTorqueSolver):
                 self._qps[key] = qp
         else:
             qp.update(*args, update_preconditioner=self.update_preconditioner)
-        qp.settings.eps_abs = attainable_tolerance(self.eps_abs, dynamics_scale(problem))
+        qp.settings.eps_abs = attainable_tolerance(self.eps_abs, qp_scale(problem))
         qp.solve()
         res = qp.results
         iterations = int(res.info.iter)
@@ -212,7 +212,7 @@ class ProxQPSolver(QPTorqueSolver):
             exact = self.new_qp(problem.robot.k, args[2].shape[0], problem.G.shape[0])
             exact.settings.initial_guess = _Guess.EQUALITY_CONSTRAINED_INITIAL_GUESS
             exact.settings.eps_primal_inf = 1e-14
-            exact.settings.eps_abs = attainable_tolerance(self.eps_abs, dynamics_scale(problem))
+            exact.settings.eps_abs = attainable_tolerance(self.eps_abs, qp_scale(problem))
             exact.init(*args)
             exact.solve()
             res = exact.results

@@ -121,8 +121,8 @@ def _violations(
     ]
     if moments and sole is not None:
         hx, hy = sole
-        checks.append(("cop_y", np.abs(w[..., 3]) - hy * fzp))
-        checks.append(("cop_x", np.abs(w[..., 4]) - hx * fzp))
+        checks.append(("cop_y", np.abs(w[..., 3]) - friction_bound(hy, fzp)))
+        checks.append(("cop_x", np.abs(w[..., 4]) - friction_bound(hx, fzp)))
     viol = np.stack([val for _, val in checks], axis=-1) > tol  # (Ng, ls, nchecks)
     any_contact = np.any(viol, axis=(1, 2))
     if settings.torque_limits:
