@@ -52,6 +52,7 @@ nav:
       - Figures: figures.md
       - Sweeps: sweeps.md
       - Actuator sizing: sizing.md
+      - Threads: threads.md
       - The trajectory file: trajectory-file.md
       - report.json: report-json.md
       - Limits of the inputs: limits.md

@@ -6,9 +6,13 @@ foot frame origin (sole centre), world-aligned axes (docs/conventions.md). The c
 * (b.1) unilateral contact: ``fz ≥ fz_min`` (default 0);
 * (b.2) friction: the inscribed pyramid of N facets,
   ``cos(2πk/N) fx + sin(2πk/N) fy ≤ μ cos(π/N) fz`` for k = 0..N−1, which implies the exact
-  Coulomb cone ``sqrt(fx² + fy²) ≤ μ fz``;
+  Coulomb cone ``sqrt(fx² + fy²) ≤ μ fz``. Any finite μ > 0 is valid: a facet row is divided by
+  ``max(1, μ cos(π/N))`` (the same inequality, with coefficients of magnitude <= 1), so that
+  ``μ cos(π/N) fz`` never overflows float64 nor ProxSuite's norms (μ = 1e308 once made every
+  walk infeasible); the measured margins ``μ fz − |f_t|`` are +inf where ``μ fz`` overflows;
 * centre of pressure inside the sole (``paper`` and ``flat`` models), sole half-lengths hx, hy
-  along world x, y: ``|mx| ≤ hy fz`` and ``|my| ≤ hx fz``.
+  along world x, y: ``|mx| ≤ hy fz`` and ``|my| ≤ hx fz`` (rows divided by ``max(1, h)``, as
+  the friction rows, so that no finite half-length overflows).
 
 :func:`contact_inequalities` writes them as rows ``G w_rows ≤ c`` on the constraint components
 of E (in the order of ``DynamicsTerms.rows``), each row labelled with its condition and leg;
@@ -26,7 +30,7 @@ import numpy as np
 
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.typing import FloatArray
-from quadruped_dyn.validation import positive_real
+from quadruped_dyn.validation import MAX_FORCE, MAX_FRICTION_FACETS, bounded_int, positive_real
 
 __all__ = [
     "ContactSettings",
@@ -34,6 +38,7 @@ __all__ = [
     "contact_excess",
     "contact_inequalities",
     "contact_violations",
+    "friction_bound",
     "friction_margin",
 ]
 
@@ -46,9 +51,11 @@ class ContactSettings:
     """Contact and limit settings of a torque problem.
 
     Attributes:
-        mu: Friction coefficient μ [-], > 0.
-        friction_facets: Facets N of the inscribed friction pyramid, >= 3.
-        fz_min: Smallest allowed normal force [N] (0: plain unilateral contact).
+        mu: Friction coefficient μ [-], finite and > 0 (no upper limit; see the module docstring).
+        friction_facets: Facets N of the inscribed friction pyramid, in [3, 64]
+            (:data:`~quadruped_dyn.validation.MAX_FRICTION_FACETS`).
+        fz_min: Smallest allowed normal force [N] (0: plain unilateral contact), at most 1e6 N
+            (:data:`~quadruped_dyn.validation.MAX_FORCE`).
         sole: Sole half-lengths ``(hx, hy)`` [m] for the centre-of-pressure limits; None uses the
             robot's.
         torque_limits: Enforce the joints' torque limits (URDF ``effort``).
@@ -64,9 +71,12 @@ class ContactSettings:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mu", positive_real("mu", self.mu))
-        if int(self.friction_facets) != self.friction_facets or self.friction_facets < 3:
-            raise InvalidInput("friction_facets", f"{self.friction_facets!r}; need an integer >= 3")
+        bounded_int("friction_facets", self.friction_facets, minimum=3, maximum=MAX_FRICTION_FACETS)
         object.__setattr__(self, "fz_min", positive_real("fz_min", self.fz_min, allow_zero=True))
+        if self.fz_min > MAX_FORCE:
+            raise InvalidInput(
+                "fz_min", f"{self.fz_min!r} N exceeds the limit {MAX_FORCE:g} N (docs/limits.md)"
+            )
         if self.sole is not None:
             if len(self.sole) != 2 or not all(np.isfinite(self.sole)) or min(self.sole) <= 0:
                 raise InvalidInput("sole", f"{self.sole!r}; need (hx, hy) with both > 0 [m]")
@@ -129,6 +139,7 @@ def contact_inequalities(
         index[(leg, comp)] = i
     N = int(settings.friction_facets)
     mu_eff = settings.mu * np.cos(np.pi / N)
+    facet_scale = max(1.0, mu_eff)  # rows of magnitude <= 1 for any finite μ (module docstring)
     G_rows: list[np.ndarray] = []
     c_rows: list[float] = []
     labels: list[tuple[str, str]] = []
@@ -146,18 +157,34 @@ def contact_inequalities(
         add({ifz: -1.0}, -settings.fz_min, ("unilateral", leg))
         for k in range(N):
             ang = 2.0 * np.pi * k / N
-            add({ifx: np.cos(ang), ify: np.sin(ang), ifz: -mu_eff}, 0.0, ("friction", leg))
+            row = {ifx: np.cos(ang), ify: np.sin(ang), ifz: -mu_eff}
+            add({j: val / facet_scale for j, val in row.items()}, 0.0, ("friction", leg))
         if (leg, 3) in index:
             if sole is None:
                 raise InvalidInput("sole", "moment rows need sole half-lengths (hx, hy)")
             hx, hy = sole
             imx, imy = index[(leg, 3)], index[(leg, 4)]
-            add({imx: 1.0, ifz: -hy}, 0.0, ("cop_y", leg))
-            add({imx: -1.0, ifz: -hy}, 0.0, ("cop_y", leg))
-            add({imy: 1.0, ifz: -hx}, 0.0, ("cop_x", leg))
-            add({imy: -1.0, ifz: -hx}, 0.0, ("cop_x", leg))
+            sy, sx = max(1.0, hy), max(1.0, hx)  # rows of magnitude <= 1 for any finite sole
+            add({imx: 1.0 / sy, ifz: -hy / sy}, 0.0, ("cop_y", leg))
+            add({imx: -1.0 / sy, ifz: -hy / sy}, 0.0, ("cop_y", leg))
+            add({imy: 1.0 / sx, ifz: -hx / sx}, 0.0, ("cop_x", leg))
+            add({imy: -1.0 / sx, ifz: -hx / sx}, 0.0, ("cop_x", leg))
     G = np.array(G_rows) if G_rows else np.zeros((0, m))
     return G, np.array(c_rows), tuple(labels)
+
+
+def friction_bound(mu: float, fz: np.ndarray | float) -> np.ndarray:
+    """The exact cone's bound ``μ fz`` [N] on ``|f_t|``, +inf (or −inf) where it overflows.
+
+    Also the centre-of-pressure bound ``h fz`` [N·m] on a moment, with a sole half-length h [m]
+    in place of μ.
+
+    Args:
+        mu: Friction coefficient (any finite value > 0), or a sole half-length [m].
+        fz: Normal forces [N], any shape.
+    """
+    with np.errstate(over="ignore"):
+        return np.multiply(mu, fz)
 
 
 def friction_margin(wrench: np.ndarray, mu: float) -> np.ndarray:
@@ -168,7 +195,7 @@ def friction_margin(wrench: np.ndarray, mu: float) -> np.ndarray:
         mu: Friction coefficient.
     """
     w = np.asarray(wrench, dtype=float)
-    margin: FloatArray = mu * w[..., 2] - np.hypot(w[..., 0], w[..., 1])
+    margin: FloatArray = friction_bound(mu, w[..., 2]) - np.hypot(w[..., 0], w[..., 1])
     return margin
 
 
@@ -233,10 +260,10 @@ def contact_excess(
     facets = wrench[..., 0, None] * np.cos(angles) + wrench[..., 1, None] * np.sin(angles)
     checks = [
         ("unilateral", settings.fz_min - fz),
-        ("friction", facets.max(axis=-1) - settings.mu * np.cos(np.pi / n) * fzp),
+        ("friction", facets.max(axis=-1) - friction_bound(settings.mu * np.cos(np.pi / n), fzp)),
     ]
     if moments and sole is not None:
         hx, hy = sole
-        checks.append(("cop_y", np.abs(wrench[..., 3]) - hy * fzp))
-        checks.append(("cop_x", np.abs(wrench[..., 4]) - hx * fzp))
+        checks.append(("cop_y", np.abs(wrench[..., 3]) - friction_bound(hy, fzp)))
+        checks.append(("cop_x", np.abs(wrench[..., 4]) - friction_bound(hx, fzp)))
     return checks

@@ -24,24 +24,42 @@ function** ``func(params) -> dict`` (a picklable top-level function returning JS
   identical whatever the worker count and whether the sweep was interrupted and resumed.
 * **Execution.** ``workers=1``: in this process. Otherwise local worker processes
   (:class:`concurrent.futures.ProcessPoolExecutor`, ``spawn`` start method, so workers do not
-  inherit the parent's threads or Pinocchio state; default one per core). With ``scheduler`` the
+  inherit the parent's threads or Pinocchio state; default one per core). Workers die with the
+  sweep: on Linux the kernel kills them when their parent dies (``PR_SET_PDEATHSIG``), elsewhere
+  a thread in each worker polls the parent's pid every :data:`PARENT_POLL_S` seconds, so a
+  ``kill -9`` of the sweep leaves no worker behind. With ``scheduler`` the
   address of a Dask distributed scheduler (``tcp://host:8786``), the points run on that cluster
   (the workers need this package installed). A :mod:`tqdm` progress bar shows points done and the
   estimated time left.
 
+* **Checks first.** Before the first point is computed, ``run_sweep`` checks every point with the
+  point function's ``check_params`` (or its ``check`` argument): a point that cannot be computed
+  (a robot that does not load, an unknown gait, a value out of range) fails the whole sweep at
+  once, instead of being computed, and cached, as an infeasible point in every worker.
+
 :func:`walk_point` is the point function of a walk: plan, QP torques (``planners.wholebody``),
 feasibility and the energies of eq. (20)-(22). :func:`walk_grid` builds the points of
-gaits × periods × strides. :func:`load_sweep` reads a sweep directory as a pandas DataFrame, one
-row per point (docs/sweeps.md).
+gaits × periods × strides, :func:`walk_params` one point (every parameter checked by
+:func:`check_walk_params`). The robot of a walk point is a registered name, or a URDF or MJCF
+file, as ``quadruped-dyn plan --robot`` accepts: the point then holds the file's absolute path
+and the SHA-256 of its content (``robot_sha256``), so a changed file has new keys and is
+recomputed, and a worker that finds the file changed refuses to compute the point.
+:func:`load_sweep` reads a sweep directory as a pandas DataFrame, one row per point
+(docs/sweeps.md).
 """
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import json
 import math
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
 import warnings
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -57,6 +75,7 @@ from quadruped_dyn.exceptions import (
     WriteFailed,
 )
 from quadruped_dyn.fileio import atomic_write, make_dir
+from quadruped_dyn.validation import MAX_ITER, bounded_int, check_workers
 
 if TYPE_CHECKING:
     import pandas
@@ -69,6 +88,7 @@ __all__ = [
     "JournalScan",
     "SweepResult",
     "cached_robot",
+    "check_walk_params",
     "describe_failure",
     "engine_fingerprint",
     "evaluate_walk",
@@ -76,6 +96,8 @@ __all__ = [
     "load_sweep",
     "point_key",
     "record_check",
+    "point_robot",
+    "robot_file_digest",
     "run_sweep",
     "scan_journal",
     "walk_grid",
@@ -92,6 +114,12 @@ SORTED_FILE = "results.json"
 MAX_RECORD_BYTES = 1024 * 1024
 """Longest journal line read [bytes]; a walk point's record is about 1 kB. Longer lines are
 dropped (and their points recomputed) without being held in memory."""
+
+PARENT_POLL_S = 0.5
+"""Interval [s] at which a local worker checks that its parent lives, where the kernel cannot
+kill it with its parent (not Linux)."""
+
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
 def _canonical(obj) -> str:
@@ -427,9 +455,7 @@ def _progress(total: int, initial: int, desc: str, enabled: bool):
 def _check_workers(workers: int | None) -> int:
     if workers is None:
         return os.cpu_count() or 1
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InvalidInput("workers", f"{workers!r}; must be an integer >= 1")
-    return workers
+    return check_workers(workers)
 
 
 def run_sweep(
@@ -441,6 +467,7 @@ def run_sweep(
     scheduler: str | None = None,
     progress: bool = True,
     desc: str = "sweep",
+    check: Callable[[dict], None] | None = None,
 ) -> SweepResult:
     """Compute the missing points of a sweep, storing each as it finishes (module docstring).
 
@@ -450,15 +477,20 @@ def run_sweep(
 
     Args:
         func: Point function, params dict -> result dict (JSON values); top level and picklable.
-            Deterministic: its result must depend on the parameters only.
+            Deterministic: its result must depend on the parameters only. It may carry a
+            ``check_params(params)`` attribute (as :func:`walk_point` does), the default of
+            ``check``.
         points: The points' parameters (JSON values); duplicates are computed once.
         directory: The sweep directory (created, with its parents); holds ``results.jsonl``
             and, on completion, ``results.json``.
-        workers: Local worker processes (default: one per core; 1 runs in this process).
-            Ignored with ``scheduler``.
+        workers: Local worker processes, at most 4 per core (default: one per core; 1 runs in
+            this process). Ignored with ``scheduler``.
         scheduler: Address of a Dask distributed scheduler, or None for local processes.
         progress: Show a progress bar.
         desc: Label of the progress bar.
+        check: Called on every point's parameters, in this process, before any point is
+            computed; raises on a point that cannot be computed. Default ``func.check_params``
+            when the point function has one, else none.
 
     Returns:
         Every point's result, in the order of ``points``.
@@ -471,16 +503,21 @@ def run_sweep(
         InvalidInput: On bad workers or non-JSON parameters or results, or a ``directory``
             that is a file.
         WriteFailed: The journal or ``results.json`` cannot be written (full disk, read-only).
+        QuadrupedDynError: Whatever ``check`` raises, before any point is computed.
         Exception: Whatever a point raises; the points finished before are kept.
         KeyboardInterrupt: On Ctrl-C; the points finished before are kept.
     """
     directory = Path(directory)
     n_workers = _check_workers(workers)
+    check = check if check is not None else getattr(func, "check_params", None)
     ordered: dict[str, dict] = {}
     for params in points:
         if not isinstance(params, dict):
             raise InvalidInput("points", f"each point must be a dict of parameters, got {params!r}")
         ordered.setdefault(point_key(params), params)
+    if check is not None:
+        for params in ordered.values():  # every point, cached ones too: all before any work
+            check(params)
     make_dir(directory, name="directory")
     scan = scan_journal(directory)
     if scan.n_dropped:
@@ -530,9 +567,41 @@ def run_sweep(
     )
 
 
+def _die_with_parent_linux() -> bool:
+    """Ask the kernel to SIGKILL this process when its parent dies; False if not possible."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_parent(parent: int) -> None:
+    """Exit this process as soon as its parent is gone (the portable fallback)."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
+
+
+def _worker_init(parent: int) -> None:
+    """Initializer of a local worker: die with the sweep process ``parent`` (module docstring).
+
+    Args:
+        parent: The pid of the sweep process that started this worker.
+    """
+    if not _die_with_parent_linux():
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    if os.getppid() != parent:  # the parent died before the kernel was asked to watch it
+        os._exit(1)
+
+
 def _run_pool(func, missing, n_workers, journal, done, bar) -> None:
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx)
+    pool = ProcessPoolExecutor(
+        max_workers=n_workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
+    )
     try:
         pending = {pool.submit(func, params): (key, params) for key, params in missing}
         while pending:
@@ -569,19 +638,57 @@ def _run_dask(func, missing, scheduler, journal, done, bar) -> None:
 # ---- walks --------------------------------------------------------------------------------------
 
 
-@lru_cache(maxsize=4)
-def cached_robot(name: str):
-    """The registered robot of that name, built once per process.
-
-    Args:
-        name: Registry name (``quadruped_dyn.registry.robot_names``).
+def robot_file_digest(path: str | Path) -> str:
+    """SHA-256 (hex) of a robot file's content: part of the keys of points on that file.
 
     Raises:
-        UnknownRobot: Not a registered name.
+        InvalidInput: The file cannot be read.
     """
-    from quadruped_dyn.registry import get_robot
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as exc:
+        raise InvalidInput(
+            "robot", f"{path}: cannot read the robot file ({exc.strerror})"
+        ) from None
 
-    return get_robot(name)
+
+@lru_cache(maxsize=4)
+def cached_robot(name: str, digest: str | None = None):
+    """The robot of a point, built once per process (and per file content).
+
+    Args:
+        name: Registry name (``quadruped_dyn.registry.robot_names``), or the path of a URDF or
+            MJCF file (``quadruped_dyn.registry.robot_by_name_or_path``).
+        digest: For a file, the SHA-256 of its content (:func:`robot_file_digest`): a robot is
+            cached per content, and :func:`point_robot` checks that the file still has it.
+
+    Raises:
+        UnknownRobot: Neither a registered name nor a robot file.
+        InvalidURDF: The file cannot be read as a robot (InvalidMJCF for an MJCF).
+    """
+    from quadruped_dyn.registry import robot_by_name_or_path
+
+    return robot_by_name_or_path(name)
+
+
+def point_robot(params: dict):
+    """The robot of a walk point (:func:`walk_params`): its ``robot`` and ``robot_sha256``.
+
+    Raises:
+        InvalidInput: The robot file no longer has the point's ``robot_sha256`` (it changed
+            since the point was made), or cannot be read.
+        UnknownRobot, InvalidURDF, InvalidMJCF: The robot cannot be loaded.
+    """
+    name, digest = params["robot"], params.get("robot_sha256")
+    if digest is not None:
+        found = robot_file_digest(name)
+        if found != digest:
+            raise InvalidInput(
+                "robot",
+                f"{name} changed since the point was made (sha256 {found[:12]}..., the point's "
+                f"{digest[:12]}...); make the points again to compute the new file",
+            )
+    return cached_robot(name, digest)
 
 
 def walk_grid(
@@ -690,14 +797,25 @@ def walk_params(
     """The parameters of one walk point (see :func:`walk_grid` for the arguments).
 
     They include :func:`engine_fingerprint`, so that results cached by another version of the
-    engine or of the robot model are never reused: a rerun after a code change recomputes.
+    engine or of the robot model are never reused: a rerun after a code change recomputes. A
+    robot given as a URDF or MJCF file is recorded by absolute path with ``robot_sha256``, the
+    SHA-256 of its content (module docstring).
+
+    Raises:
+        UnknownRobot, InvalidURDF, InvalidMJCF, InvalidInput, UnknownGait: The point cannot be
+            computed (:func:`check_walk_params`).
     """
+    from quadruped_dyn.registry import ROBOTS
     from quadruped_dyn.solvers import check_solver_name
 
-    return {
+    robot_fields: dict[str, str] = {"robot": str(robot)}
+    if str(robot) not in ROBOTS and Path(str(robot)).suffix in _robot_file_suffixes():
+        path = Path(str(robot)).resolve()
+        robot_fields = {"robot": str(path), "robot_sha256": robot_file_digest(path)}
+    params = {
         "task": "walk",
         "engine": engine_fingerprint(),
-        "robot": str(robot),
+        **robot_fields,
         "gait": str(gait),
         "period": float(period),
         "stride": float(stride),
@@ -709,6 +827,74 @@ def walk_params(
         "max_iter": int(max_iter),
         **({} if solver == "proxsuite" else {"solver": check_solver_name(solver)}),
     }
+    check_walk_params(params)
+    return params
+
+
+def _robot_file_suffixes() -> tuple[str, ...]:
+    from quadruped_dyn.registry import ROBOT_FILE_SUFFIXES
+
+    return ROBOT_FILE_SUFFIXES
+
+
+_WALK_KEYS = (
+    "task",
+    "engine",
+    "robot",
+    "gait",
+    "period",
+    "stride",
+    "samples_per_cycle",
+    "cycles",
+    "mu",
+    "objective",
+    "swing_height",
+    "max_iter",
+)
+
+
+def check_walk_params(params: dict) -> None:
+    """Raise unless a walk point can be computed (``walk_point.check_params``, see run_sweep).
+
+    Checks, in this process and before any work: the keys, the robot (it loads, its file has
+    the point's ``robot_sha256``, the planners can walk it), the walk (gait, period, stride,
+    samples and cycles within the work limits, docs/limits.md), μ, the objective, the iteration
+    cap and the solver.
+
+    Args:
+        params: A point of :func:`walk_params` (or a :func:`~quadruped_dyn.analysis.criteria.
+            max_speed.max_stride_params` point, whose stride is the search's).
+
+    Raises:
+        InvalidInput: A missing key or a value out of range.
+        UnknownRobot, InvalidURDF, InvalidMJCF: The robot cannot be loaded.
+        UnknownGait: Not a gait.
+    """
+    from planners.wholebody import WalkSpec, check_walkable
+    from quadruped_dyn.contact import ContactSettings
+    from quadruped_dyn.solvers import OBJECTIVES, check_solver_name
+
+    if not isinstance(params, dict):
+        raise InvalidInput("params", f"a walk point is a dict, got {type(params).__name__}")
+    missing = [
+        k for k in _WALK_KEYS if k not in params and not (k == "stride" and "s_max" in params)
+    ]
+    if missing:
+        raise InvalidInput("params", f"walk point without {', '.join(missing)}")
+    check_walkable(point_robot(params))
+    WalkSpec(
+        gait=params["gait"],
+        period=params["period"],
+        stride=params.get("stride", 0.0),
+        samples_per_cycle=params["samples_per_cycle"],
+        cycles=params["cycles"],
+        swing_height=params["swing_height"],
+    )
+    ContactSettings(mu=params["mu"])
+    if params["objective"] not in OBJECTIVES:
+        raise InvalidInput("objective", f"{params['objective']!r}; valid: {', '.join(OBJECTIVES)}")
+    bounded_int("max_iter", params["max_iter"], maximum=MAX_ITER)
+    check_solver_name(params.get("solver", "proxsuite"))
 
 
 def evaluate_walk(params: dict):
@@ -738,7 +924,7 @@ def evaluate_walk(params: dict):
     name = params.get("solver", "proxsuite")
     options = {"max_iter": params["max_iter"]} if name == "proxsuite" else {}
     return plan_and_solve(
-        cached_robot(params["robot"]),
+        point_robot(params),
         spec,
         mu=params["mu"],
         objective=params["objective"],
@@ -759,8 +945,8 @@ def walk_point(params: dict) -> dict:
     """Point function of a walk: feasibility, speed, torque ratio and the energies of eq. 20-22.
 
     Errors of the project raised while planning (e.g. an unreachable foot target for a stride
-    the leg cannot make) make the point infeasible with the error as its reason; other errors
-    propagate.
+    the leg cannot make) make the point infeasible with the error as its reason; a robot that
+    cannot be loaded, and other errors, propagate (the point is not stored).
 
     Args:
         params: A point of :func:`walk_params`.
@@ -772,6 +958,7 @@ def walk_point(params: dict) -> dict:
     from quadruped_dyn.energy import cycle_energy
 
     nan = math.nan
+    robot = point_robot(params)  # not a property of the walk: its errors fail the sweep
     try:
         res = evaluate_walk(params)
     except QuadrupedDynError as exc:
@@ -786,7 +973,7 @@ def walk_point(params: dict) -> dict:
             "failure": f"{type(exc).__name__}: {str(exc).splitlines()[0]}",
         }
     s = res.summary
-    energy = cycle_energy(cached_robot(params["robot"]), res.trajectory) if s.feasible else None
+    energy = cycle_energy(robot, res.trajectory) if s.feasible else None
     return {
         "feasible": bool(s.feasible),
         "n_infeasible": int(s.n_infeasible),
@@ -797,3 +984,6 @@ def walk_point(params: dict) -> dict:
         "P": energy.P if energy else nan,
         "failure": describe_failure(s),
     }
+
+
+walk_point.check_params = check_walk_params  # type: ignore[attr-defined]  # run_sweep's check

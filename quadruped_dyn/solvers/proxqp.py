@@ -10,9 +10,11 @@ where ``F u + f0`` is the floor's wrench of eq. (37) and ``G, c`` hold (b.1) uni
 (b.2) the inscribed friction pyramid and the centre-of-pressure limits. Torque limits are
 ProxSuite box constraints.
 
-Warm start: one ProxSuite ``QP`` object is kept per problem structure (stance set and sizes), so
-consecutive samples of a trajectory with the same stance re-use its workspace and start from the
-previous sample's primal and dual solution.
+Warm start: one ProxSuite ``QP`` object is kept per problem structure (stance set and sizes) and
+per thread, so consecutive samples of a trajectory with the same stance re-use its workspace and
+start from the previous sample's primal and dual solution. One solver may be shared by several
+threads (docs/threads.md): each thread warm starts from its own previous solves only, so a
+thread's results are those it would get from a solver of its own.
 
 The standard form (:meth:`~quadruped_dyn.solvers.base.TorqueProblem.standard_form`) is handed to
 ProxSuite as it is (inequality rows with lower bound ``-1e20``, torque limits as box constraints).
@@ -29,6 +31,7 @@ warm-started ProxSuite workspace per stance set.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import replace
 from typing import Any
 
@@ -36,8 +39,9 @@ import numpy as np
 import proxsuite
 
 from quadruped_dyn.solvers.base import Capabilities, QPResult, TorqueProblem, WrenchQP
-from quadruped_dyn.solvers.diagnosis import QPTorqueSolver
+from quadruped_dyn.solvers.diagnosis import QPTorqueSolver, attainable_tolerance, qp_scale
 from quadruped_dyn.typing import FloatArray
+from quadruped_dyn.validation import MAX_ITER, bounded_int, real_number
 
 __all__ = ["ProxQPSolver"]
 
@@ -60,13 +64,18 @@ class ProxQPSolver(QPTorqueSolver):
     """ProxSuite dense QP, warm-started across samples of the same stance structure.
 
     Args:
-        eps_abs: Absolute primal/dual tolerance of ProxSuite. 1e-10 keeps torques within ~1e-9
-            N·m of the exact optimum (the tests compare to 1e-8).
-        max_iter: Iteration cap.
+        eps_abs: Absolute primal/dual tolerance of ProxSuite, > 0. 1e-10 keeps torques within
+            ~1e-9 N·m of the exact optimum (the tests compare to 1e-8). On problems of scale
+            above 4.5e3 N it is raised to what float64 resolves there
+            (:func:`~quadruped_dyn.solvers.diagnosis.attainable_tolerance`).
+        max_iter: Iteration cap, in [1, 1 000 000] (:data:`~quadruped_dyn.validation.MAX_ITER`).
         warm_start: Start each solve from the previous solution of the same structure.
         update_preconditioner: Recompute ProxSuite's Ruiz preconditioner at every update.
         dynamics_tol: Relative residual of eq. (3) above which a solution is "infeasible".
-        eps_primal_inf: ProxSuite's primal infeasibility threshold.
+        eps_primal_inf: ProxSuite's primal infeasibility threshold, > 0.
+
+    Raises:
+        InvalidInput: A tolerance that is not finite and > 0, an iteration cap out of range.
     """
 
     name = "proxsuite"
@@ -83,14 +92,35 @@ class ProxQPSolver(QPTorqueSolver):
         eps_primal_inf: float = 1e-4,
     ):
         super().__init__(dynamics_tol=dynamics_tol)
-        self.eps_primal_inf = eps_primal_inf
-        self.eps_abs = eps_abs
-        self.max_iter = max_iter
+        self.eps_primal_inf = real_number(
+            "eps_primal_inf", eps_primal_inf, minimum=0.0, strict=True
+        )
+        self.eps_abs = real_number("eps_abs", eps_abs, minimum=0.0, strict=True)
+        self.max_iter = bounded_int("max_iter", max_iter, maximum=MAX_ITER)
         self.warm_start = warm_start
         self.update_preconditioner = update_preconditioner
         if not warm_start:
             self.capabilities = replace(self.capabilities, warm_start=False)
-        self._qps: dict[tuple[tuple[str, ...], int, int], Any] = {}
+        self._local = threading.local()  # per thread: {problem key: ProxSuite QP}
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        del state["_local"]  # workspaces are per thread and per process: not pickled
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._local = threading.local()
+
+    @property
+    def _qps(self) -> dict[tuple[tuple[str, ...], int, int], Any]:
+        """The calling thread's warm-start workspaces, by problem key."""
+        local = self._local
+        qps: dict[tuple[tuple[str, ...], int, int], Any] | None = getattr(local, "qps", None)
+        if qps is None:
+            qps = {}
+            local.qps = qps
+        return qps
 
     @property
     def kkt_tol(self) -> float:
@@ -108,8 +138,8 @@ class ProxQPSolver(QPTorqueSolver):
         return self.max_iter
 
     def reset(self) -> None:
-        """Drop the cached QP workspaces (next solves are cold)."""
-        self._qps.clear()
+        """Drop the cached QP workspaces of every thread (next solves are cold)."""
+        self._local = threading.local()
 
     def new_qp(self, n: int, n_eq: int, n_in: int, *, box: bool = True) -> Any:
         """A ProxSuite dense QP of these sizes with this solver's settings.
@@ -159,6 +189,7 @@ class ProxQPSolver(QPTorqueSolver):
                 self._qps[key] = qp
         else:
             qp.update(*args, update_preconditioner=self.update_preconditioner)
+        qp.settings.eps_abs = attainable_tolerance(self.eps_abs, qp_scale(problem))
         qp.solve()
         res = qp.results
         iterations = int(res.info.iter)
@@ -181,6 +212,7 @@ class ProxQPSolver(QPTorqueSolver):
             exact = self.new_qp(problem.robot.k, args[2].shape[0], problem.G.shape[0])
             exact.settings.initial_guess = _Guess.EQUALITY_CONSTRAINED_INITIAL_GUESS
             exact.settings.eps_primal_inf = 1e-14
+            exact.settings.eps_abs = attainable_tolerance(self.eps_abs, qp_scale(problem))
             exact.init(*args)
             exact.solve()
             res = exact.results
