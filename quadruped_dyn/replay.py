@@ -99,7 +99,7 @@ from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import PinocchioReplayMeta
 from quadruped_dyn.typing import FloatArray
-from quadruped_dyn.validation import positive_real
+from quadruped_dyn.validation import MAX_SPEED, positive_real
 
 __all__ = [
     "DEFAULT_BOUND",
@@ -726,6 +726,8 @@ class _Dynamics:
     def constraint(self, q: FloatArray, v: FloatArray, stance: tuple[str, ...]) -> DynamicsTerms:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise _Stop("the state became non-finite")
+        if np.max(np.abs(v), initial=0.0) > MAX_SPEED:  # the engine's limit on a state
+            raise _Stop(f"a velocity passed {MAX_SPEED:g} m/s or rad/s")
         return compute_terms(
             self.robot, q, v, stance=stance, contact_model=self.contact_model, coriolis=True
         )

@@ -121,10 +121,11 @@ def test_divergence_stops_cleanly_and_is_reported(robot, walks, tmp_path):
     assert res.growth.end == res.horizon and res.growth.growth == pytest.approx(100, rel=0.2)
     out = res.to_trajectory()  # the samples up to the stop
     assert out.t[-1] == pytest.approx(res.stop_time) and out.n_samples < 4 * SPC
-    # no bound: it goes on until the state or the dynamics are no longer finite, then stops
-    # cleanly (the pre-fix replay raised "invalid v: non-finite values" there)
+    # no bound: it goes on until a velocity passes the engine's state limit (|v| <= 1e4,
+    # docs/limits.md) or the state is no longer finite, then stops cleanly (the pre-fix replay
+    # raised "invalid v: non-finite values" there)
     wild = replay(robot, tr, dt=2 * DS, cycles=4, bound=math.inf)
-    assert wild.diverged and "non-finite" in wild.stop_reason
+    assert wild.diverged and re.search("non-finite|velocity passed 10000", wild.stop_reason)
     assert res.stop_time < wild.stop_time < 4 * PERIOD
     assert np.all(np.isfinite(wild.q)) and np.all(np.isfinite(wild.v))
     np.testing.assert_array_equal(wild.q[: len(res.t)], res.q)  # same motion up to the bound
