@@ -8,6 +8,8 @@ round-off in these well-conditioned systems is ~1e-12.
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -64,7 +66,8 @@ def test_projection_against_full_equations(case, stance):
         # nearly dependent (cond(E A⁻¹ Eᵀ) ~ 1e7), so the explicit-inverse reference itself is
         # only good to ~1e-6. Three flat feet and the other models cover the math.
         stance = stance[:3]
-    rng = np.random.default_rng(hash((robot.name, model, stance)) % 2**32)
+    # a seed fixed by the case (Python's hash() of strings changes per process: not reproducible)
+    rng = np.random.default_rng(zlib.crc32(repr((robot.name, model, stance)).encode()))
     for _ in range(3):
         q, v = random_state(robot, rng)
         terms = compute_terms(robot, q, v, stance=stance, contact_model=model)
