@@ -415,6 +415,4 @@ def robot_for_trajectory(trajectory: Trajectory) -> Robot:
             f"meta robot {name!r} is not registered and its urdf {urdf!r} is not a file; "
             "give the robot explicitly",
         )
-    if path.suffix == ".xml":
-        return Robot.from_mjcf(path, base=meta.base)
-    return robot_from_urdf_path(path, base=meta.base)
+    return robot_by_name_or_path(str(path), base=meta.base)  # the one rule of --robot

@@ -387,5 +387,5 @@ def test_a_robot_from_a_wrapper_walks_like_the_original(collie2):
     ours, theirs = plan_and_solve(back, spec), plan_and_solve(collie2, spec)
     assert ours.summary.feasible and theirs.summary.feasible
     np.testing.assert_array_equal(ours.trajectory.u, theirs.trajectory.u)
-    assert ours.trajectory.meta["urdf"] == "<pin.Model collie2_rw>"
-    assert theirs.trajectory.meta["urdf"] == "urdf/collie2.urdf"
+    assert ours.trajectory.meta.urdf == "<pin.Model collie2_rw>"
+    assert theirs.trajectory.meta.urdf == "urdf/collie2.urdf"
