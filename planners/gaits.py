@@ -284,17 +284,25 @@ class RollModel(StrEnum):
     * ``DIAGONAL_PENDULUM``: the inverted pendulum about the diagonal support line is kept upright
       (:math:`\theta = 0`): the symmetric body's centre of mass stays on that line at every stride,
       so no roll is planned and the pendulum sets only the stability limit (trot).
-    * ``NONE``: no roll or balance motion; the body moves level at constant speed (crawl: three
-      legs are always down; bound: its pitch pendulum is a stability model only).
+    * ``PITCH_PENDULUM``: the pendulum about the fore (hind) support line is kept upright (bound):
+      with point feet a fore-aft sway of the body cancels the moment about that line; with soles
+      nothing is planned (the body moves level; the pendulum sets only the stability limit).
+    * ``TRIANGLE_SWAY``: with point feet and ``roll="shift"``, the body shifts horizontally so that
+      the centre of pressure lies inside every support triangle (:mod:`planners.shift`); otherwise
+      level (crawl: three legs are always down).
+    * ``NONE``: no roll or balance motion; the body moves level at constant speed.
 
-    With point feet the planner also cancels the moment about every two-foot support line by a
-    lateral sway of the base (:func:`planners.wholebody.line_moment`) for the two pendulum models;
-    ``NONE`` plans no such sway (a lateral sway cannot act on bound's lateral support lines). The
-    two pendulum models need support pairs of their kind (lateral, diagonal).
+    With point feet the planner cancels the moment about every two-foot support line by a sway of
+    the base (:func:`planners.wholebody.line_moment`) for the three pendulum models: lateral (y)
+    for the diagonal and lateral lines, fore-aft (x) for bound's lateral lines. The pendulum models
+    need support pairs of their kind (lateral, diagonal, fore/hind); ``TRIANGLE_SWAY`` needs three
+    legs on the floor at every instant.
     """
 
     LATERAL_PENDULUM = "lateral_pendulum"
     DIAGONAL_PENDULUM = "diagonal_pendulum"
+    PITCH_PENDULUM = "pitch_pendulum"
+    TRIANGLE_SWAY = "triangle_sway"
     NONE = "none"
 
 
@@ -334,6 +342,7 @@ _PENDULUM_PAIRS: dict[StabilityCriterion, frozenset[tuple[int, int]]] = {
 _ROLL_PAIRS: dict[RollModel, frozenset[tuple[int, int]]] = {
     RollModel.LATERAL_PENDULUM: _PENDULUM_PAIRS[StabilityCriterion.LATERAL_PENDULUM],
     RollModel.DIAGONAL_PENDULUM: _PENDULUM_PAIRS[StabilityCriterion.DIAGONAL_PENDULUM],
+    RollModel.PITCH_PENDULUM: _PENDULUM_PAIRS[StabilityCriterion.PITCH_PENDULUM],
 }
 
 
@@ -405,6 +414,12 @@ class GaitRecord:
         if fewest == 0:
             raise InvalidInput(
                 "duty_factor_range", f"{self.name} has a flight phase at duty factor {lo}"
+            )
+        if self.roll_model is RollModel.TRIANGLE_SWAY and fewest < 3:
+            raise InvalidInput(
+                "roll_model",
+                f"{self.name}: {self.roll_model} needs three legs on the floor at every instant, "
+                f"the schedule has {fewest} at duty factor {lo}",
             )
         if self.stability is None:
             return
@@ -568,7 +583,7 @@ GAITS: Mapping[str, GaitRecord] = _registry(
         phase_offsets=(0.0, 0.5, 0.0, 0.5),
         duty_factor=0.5,
         duty_factor_range=(0.5, 1.0),
-        roll_model=RollModel.NONE,
+        roll_model=RollModel.PITCH_PENDULUM,
         stability=StabilityCriterion.PITCH_PENDULUM,
     ),
     GaitRecord(
@@ -578,7 +593,7 @@ GAITS: Mapping[str, GaitRecord] = _registry(
         phase_offsets=(0.75, 0.5, 0.25, 0.0),
         duty_factor=0.75,
         duty_factor_range=(0.75, 1.0),
-        roll_model=RollModel.NONE,
+        roll_model=RollModel.TRIANGLE_SWAY,
         stability=StabilityCriterion.STATIC_MARGIN,
     ),
 )

@@ -18,10 +18,12 @@ of the whole robot:
   **point feet** (no ankle moment at all) the pendulum condition is imposed exactly on the full
   dynamics: a lateral base sway, solved by Newton's method as a periodic spline, makes the moment
   about every two-foot support line vanish (:func:`line_moment`), which is the inverted pendulum of
-  sec. 3.2 with no ankle actuator, swing-leg reactions included. Gaits whose record has no roll
-  model (crawl: three legs always down; bound: a lateral sway cannot act on its lateral support
-  lines, and its pitch pendulum is not planned) move level at constant speed. ``roll="none"`` holds
-  the body on the straight line (the walk of sec. 3.2 that the paper shows unrealisable).
+  sec. 3.2 with no ankle actuator, swing-leg reactions included. Bound's lateral fore and hind
+  support lines get the same condition from a **fore-aft** sway (its pitch pendulum, kept upright
+  by moving the body over the support line; on soles it is not planned). The crawl moves level at
+  constant speed; with ``roll="shift"`` and point feet its body shifts into each support triangle
+  (:mod:`planners.shift`). ``roll="none"`` holds the body on the straight line (the walk of
+  sec. 3.2 that the paper shows unrealisable).
 * **Feet**: a stance foot stays where it touched down, ``S/2`` ahead of its hip; a swinging foot
   follows :class:`planners.swing.SwingTrajectory` (App. C's cubic, with a lift of height ΔH)
   from lift-off to the next touch-down. Feet are kept level (sole parallel to the floor).
@@ -83,12 +85,19 @@ __all__ = [
     "standing_configuration",
 ]
 
-ROLL_MODES = ("pendulum", "none")
+ROLL_MODES = ("pendulum", "none", "shift")
+_ROLLING = ("pendulum", "shift")  # the modes that plan the gait's roll or balance model
 SUPPORT_MODES = ("constant", "galerkin")
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _IK_TOL = 1e-12  # [m, rad] Newton stops below this task error
 _IK_MAX_ITER = 50
 _SINGULAR_TOL = 1e-4  # relative smallest singular value of a leg Jacobian called singular
+# point feet: the roll models balanced by a base sway about two-foot support lines -> sway axis
+_LINE_BALANCE_AXIS = {
+    RollModel.LATERAL_PENDULUM: 1,
+    RollModel.DIAGONAL_PENDULUM: 1,
+    RollModel.PITCH_PENDULUM: 0,
+}
 
 
 @dataclass(frozen=True)
@@ -105,7 +114,10 @@ class WalkSpec:
             (:data:`~quadruped_dyn.validation.MAX_SAMPLES_PER_CYCLE`).
         cycles: Number of steady cycles sampled, in [1, 1 000]; at most 50 000 samples in all
             (:data:`~quadruped_dyn.validation.MAX_CYCLES`, ``MAX_SAMPLES``, docs/limits.md).
-        roll: ``"pendulum"`` (sec. 3.2, App. B) or ``"none"``.
+        roll: ``"pendulum"`` (sec. 3.2, App. B), ``"none"``, or ``"shift"``: as ``"pendulum"``,
+            and a crawl on point feet (roll model ``TRIANGLE_SWAY``) also shifts the body into each
+            support triangle (:mod:`planners.shift`). Opt-in: the report and the static margin
+            keep the crawl's level walk of sec. 7.
         swing_height: Lift ΔH of a swinging foot [m], >= 0.
         hip_height: Height of the hip pitch axes above the floor [m]; default 0.85 × leg length.
         support: Body height during support: ``"constant"``, or ``"galerkin"``, the supporting
@@ -760,7 +772,7 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
     drop = np.zeros((N, 3))  # z offset and its derivatives
     xi = np.zeros(N)
     record = gait_record(gait.name)
-    if spec.roll == "pendulum" and record.roll_model is RollModel.LATERAL_PENDULUM:
+    if spec.roll in _ROLLING and record.roll_model is RollModel.LATERAL_PENDULUM:
         pend = _pace_roll(robot, record, q_stand)
         T0 = T / 2.0
         tau = np.mod(t, T)
@@ -809,13 +821,20 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
                 feet[i, j], feet_v[i, j], feet_a[i, j] = sw.evaluate(t[i])
     del t_stance
 
+    if (
+        spec.roll == "shift"
+        and robot.contact_model == "point"
+        and record.roll_model is RollModel.TRIANGLE_SWAY
+    ):
+        _com_shift(robot, q_stand, (base_p, base_v, base_a), feet, phase.stance, t, V, spec)
     ik = _LegIK(robot)
     balance = (
-        spec.roll == "pendulum"
+        spec.roll in _ROLLING
         and robot.contact_model == "point"
-        and record.roll_model is not RollModel.NONE
+        and record.roll_model in _LINE_BALANCE_AXIS
     )
     if balance:
+        axis = _LINE_BALANCE_AXIS[record.roll_model]
         n_c = spec.samples_per_cycle
         one = slice(0, n_c)
         y_bal = _balance_sway(
@@ -831,11 +850,12 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
             np.asarray(phase.stance[one], dtype=bool),
             q_stand,
             T,
+            axis,
         )
         reps = spec.cycles
-        base_p[:, 1] += np.tile(y_bal[0], reps)
-        base_v[:, 1] += np.tile(y_bal[1], reps)
-        base_a[:, 1] += np.tile(y_bal[2], reps)
+        base_p[:, axis] += np.tile(y_bal[0], reps)
+        base_v[:, axis] += np.tile(y_bal[1], reps)
+        base_a[:, axis] += np.tile(y_bal[2], reps)
     q, v, a = _whole_body(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, q_stand)
     return WalkPlan(
         spec=spec,
@@ -849,6 +869,31 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
         feet=feet,
         roll_angle=xi,
     )
+
+
+def _com_shift(robot, q_stand, base, feet, stance, t, V, spec) -> None:
+    """Add the crawl's centre-of-mass shift (:func:`planners.shift.triangle_shift`) to the base.
+
+    ``base`` is the (position, velocity, acceleration) arrays, shape (N, 3) each, changed in place.
+    """
+    from planners.shift import triangle_shift
+
+    data = robot.model.createData()
+    com = pin.centerOfMass(robot.model, data, q_stand)
+    n_c = spec.samples_per_cycle
+    one = slice(0, n_c)
+    offset = com[:2] - q_stand[:2]  # the base's x, y (paper and free-flyer bases)
+    shift = triangle_shift(
+        t[one],
+        np.asarray(stance[one], dtype=bool),
+        feet[one],
+        V,
+        offset,
+        float(com[2]),
+        spec.period,
+    )
+    for k in range(3):
+        base[k][:, :2] += np.tile(shift[k], (spec.cycles, 1))
 
 
 def _whole_body(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, q_guess):
@@ -910,9 +955,14 @@ def line_moment(
     return float(w @ (terms.A @ a - terms.g)[:nb])
 
 
-def _balance_sway(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, contact, q0, T):
-    r"""Lateral base sway that makes every two-point-foot support phase dynamically possible.
+def _balance_sway(
+    robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, contact, q0, T, axis=1
+):
+    r"""Base sway that makes every two-point-foot support phase dynamically possible.
 
+    The sway is along world ``axis``: 1 (lateral, y) for the diagonal and lateral support lines of
+    trot and pace, 0 (fore-aft, x) for bound's lateral fore and hind support lines, the one
+    direction in which a translation of the body moves its centre of mass across that line.
     Unknowns: the sway ``y`` at the samples of one cycle, a periodic cubic spline (so ``ẏ`` and
     ``ÿ`` are exact derivatives of one C² function). Conditions: :func:`line_moment` = 0 at each
     sample with exactly two stance feet. Newton's method; the Jacobian is local in time (the
@@ -937,9 +987,9 @@ def _balance_sway(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, co
 
     def residual(yv, q_guess):
         bp, bv, ba = base_p.copy(), base_v.copy(), base_a.copy()
-        bp[:, 1] += yv[0]
-        bv[:, 1] += yv[1]
-        ba[:, 1] += yv[2]
+        bp[:, axis] += yv[0]
+        bv[:, axis] += yv[1]
+        ba[:, axis] += yv[2]
         q, v, a = _whole_body(robot, ik, bp, bv, ba, feet, feet_v, feet_a, t, q_guess)
         r = np.array([line_moment(robot, q[i], v[i], a[i], tuple(legs[contact[i]])) for i in two])
         return r, (q, bp, bv, ba)
@@ -956,7 +1006,7 @@ def _balance_sway(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, co
                 vals = []
                 for sgn in (1.0, -1.0):
                     pp, vv, aa = bp[i].copy(), bv[i].copy(), ba[i].copy()
-                    (pp, vv, aa)[c][1] += sgn * h
+                    (pp, vv, aa)[c][axis] += sgn * h
                     qi, vi, ai = _sample_kinematics(
                         robot, ik, pp, vv, aa, feet[i], feet_v[i], feet_a[i], t[i], q[i]
                     )

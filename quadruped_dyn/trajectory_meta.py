@@ -403,7 +403,7 @@ class TrajectoryMeta:
         solver: Name of the torque solver (``"proxsuite"``, ``"lagrange"``, ...).
         robot: Optional. The robot's name (registry name for registered robots).
         speed: Optional. Walking speed V_G = S / (α T) [m/s], >= 0.
-        roll: Optional. Roll motion of the planner, ``"pendulum"`` or ``"none"``.
+        roll: Optional. Roll motion of the planner, ``"pendulum"``, ``"none"`` or ``"shift"``.
         support: Optional. Body height during support, ``"constant"`` or ``"galerkin"``.
         samples_per_cycle: Optional. Samples per period, integer >= 1.
         cycles: Optional. Number of periods the samples cover, integer >= 1.

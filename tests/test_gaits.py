@@ -256,8 +256,8 @@ def test_registry_holds_one_record_per_gait():
     assert {r.name: r.roll_model for r in GAITS.values()} == {
         "trot": RollModel.DIAGONAL_PENDULUM,
         "pace": RollModel.LATERAL_PENDULUM,
-        "bound": RollModel.NONE,
-        "crawl": RollModel.NONE,
+        "bound": RollModel.PITCH_PENDULUM,
+        "crawl": RollModel.TRIANGLE_SWAY,
     }
     with pytest.raises(UnknownGait, match="gallop.*valid: bound, crawl, pace, trot"):
         gait_record("gallop")

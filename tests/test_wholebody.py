@@ -207,24 +207,37 @@ def test_galerkin_support_height_saves_energy_in_trot(collie2):
 
 
 def test_record_fields_choose_the_roll_and_balance_motion(collie2, solo12):
-    """The planner reads the gait record: pace's lateral pendulum sways the body; bound and crawl
-    (no roll model) move level at constant speed, with point feet too (a lateral sway cannot act
-    on bound's lateral support lines: the moment about them stays for the QP to judge)."""
+    """The planner reads the gait record: pace's lateral pendulum sways the body; bound on soles
+    and the crawl (by default) move level at constant speed; bound on point feet sways fore-aft
+    until the moment about each support line vanishes; ``roll="shift"`` shifts a point-foot
+    crawl into its support triangles (and changes nothing on soles)."""
     from planners.wholebody import bound_pendulum, line_moment
 
     spec = {"period": 0.6, "stride": 0.05, "samples_per_cycle": 16, "cycles": 1}
     pace = plan_walk(collie2, WalkSpec(gait="pace", **spec))
     assert np.ptp(pace.q[:, 1]) > 0.01 and np.max(pace.roll_angle) > 0.02
-    for gait in ("bound", "crawl"):
-        for robot in (collie2, solo12):
-            plan = plan_walk(robot, WalkSpec(gait=gait, **spec))
-            np.testing.assert_array_equal(plan.roll_angle, 0.0)
-            assert np.ptp(plan.q[:, 1]) == 0.0  # no lateral sway
-    # bound on point feet: the moment about the fore support line is left unbalanced; at the
+    level = [(collie2, "bound", "pendulum"), (collie2, "crawl", "shift")]
+    level += [(robot, "crawl", "pendulum") for robot in (collie2, solo12)]
+    for robot, gait, roll in level:
+        plan = plan_walk(robot, WalkSpec(gait=gait, roll=roll, **spec))
+        np.testing.assert_array_equal(plan.roll_angle, 0.0)
+        assert np.ptp(plan.q[:, 1]) == 0.0  # no lateral sway
+        np.testing.assert_allclose(plan.q[:, 0], plan.speed * plan.t, rtol=0, atol=1e-15)
+    shifted = plan_walk(solo12, WalkSpec(gait="crawl", roll="shift", **spec))
+    assert np.ptp(shifted.q[:, 1]) > 0.005 and np.ptp(shifted.q[:, 0] - shifted.speed * shifted.t)
+    bound = plan_walk(solo12, WalkSpec(gait="bound", **spec))
+    assert np.ptp(bound.q[:, 1]) == 0.0 and np.ptp(bound.q[:, 0] - bound.speed * bound.t) > 0.05
+    scale = solo12.mass * 9.81 * 0.3
+    for i in range(len(bound.t)):
+        st = _stance(solo12, bound.contact[i])
+        assert abs(line_moment(solo12, bound.q[i], bound.v[i], bound.a[i], st)) < 1e-8 * scale
+    # without the sway (roll="none") the moment about the fore support line is unbalanced; at the
     # first sample (at rest: S = 0) it is the weight's moment m g d, d the CoM's distance from
     # the line, which the pitch pendulum's J b = m2 p2 g gives up to link 1's own lever m1 g d1
     # (App. B's legs are straight; the planner's knees are bent: 3 % here)
-    plan = plan_walk(solo12, WalkSpec(gait="bound", period=0.6, stride=0.0, samples_per_cycle=16))
+    plan = plan_walk(
+        solo12, WalkSpec(gait="bound", period=0.6, stride=0.0, samples_per_cycle=16, roll="none")
+    )
     stance = _stance(solo12, plan.contact[0])
     assert stance == ("FR", "FL")
     assert not plan.v[0].any() and not plan.a[0].any()

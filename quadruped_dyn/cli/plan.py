@@ -114,7 +114,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--objective", choices=["torque", "joule"], default="torque")
     add_solver_argument(p)
     add_stability_arguments(p)
-    p.add_argument("--roll", choices=["pendulum", "none"], default="pendulum")
+    p.add_argument("--roll", choices=["pendulum", "none", "shift"], default="pendulum")
     p.add_argument(
         "--support",
         choices=["constant", "galerkin"],
