@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -41,7 +42,17 @@ from numpy.typing import ArrayLike, NDArray
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.robot import Robot
 
-__all__ = ["StaticMargin", "polygon_margin", "static_margin", "support_points", "support_polygon"]
+if TYPE_CHECKING:
+    from planners.wholebody import WalkPlan
+
+__all__ = [
+    "StaticMargin",
+    "plan_margin",
+    "polygon_margin",
+    "static_margin",
+    "support_points",
+    "support_polygon",
+]
 
 _PERIOD = 1.0  # [s] the margin does not depend on it (module docstring)
 
@@ -222,12 +233,29 @@ def static_margin(
         swing_height=swing_height,
         hip_height=hip_height,
     )
-    plan = plan_walk(robot, spec)
+    return plan_margin(robot, plan_walk(robot, spec))
+
+
+def plan_margin(robot: Robot, plan: WalkPlan) -> StaticMargin:
+    r"""The static stability margin of a given planned walk over its first cycle.
+
+    As :func:`static_margin` (module docstring), on a plan already made: e.g. a crawl whose centre
+    of mass is shifted (``roll="shift"``, :mod:`planners.shift`), whose margin depends on the
+    period. The resolution is :math:`\max_k |\dot c_{xy}(t_k)|\,T/N` with the plan's period.
+
+    Args:
+        robot: The robot the plan is for.
+        plan: The planned walk (:func:`planners.wholebody.plan_walk`).
+
+    Returns:
+        The margin, its resolution and where the minimum is.
+    """
     model = robot.model
     data = model.createData()
     worst = (math.inf, 0, plan.contact[0])
+    period = float(plan.spec.period)
     speed = 0.0
-    N = len(plan.t)
+    N = plan.spec.samples_per_cycle
     for k in range(N):
         pin.centerOfMass(model, data, plan.q[k], plan.v[k])
         pin.updateFramePlacements(model, data)
@@ -243,11 +271,11 @@ def static_margin(
     m, k, stance = worst
     return StaticMargin(
         gait=plan.gait.name,
-        stride=float(spec.stride),
+        stride=float(plan.spec.stride),
         duty_factor=plan.gait.duty_factor,
         margin=float(m),
-        resolution=speed * _PERIOD / N,
-        phase=float(plan.t[k] / _PERIOD),
+        resolution=speed * period / N,
+        phase=float(plan.t[k] / period),
         support=tuple(leg for leg, down in zip(robot.legs, stance, strict=True) if down),
         samples=N,
     )

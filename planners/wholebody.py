@@ -965,10 +965,13 @@ def _balance_sway(
     direction in which a translation of the body moves its centre of mass across that line.
     Unknowns: the sway ``y`` at the samples of one cycle, a periodic cubic spline (so ``ẏ`` and
     ``ÿ`` are exact derivatives of one C² function). Conditions: :func:`line_moment` = 0 at each
-    sample with exactly two stance feet. Newton's method; the Jacobian is local in time (the
-    moment of sample i depends on ``y_i, ẏ_i, ÿ_i`` only), its three partials per sample by
-    central differences, chained with the spline's derivative matrices. On the samples the
-    balance then holds to round-off; the QP sees no ``dynamics`` violation.
+    sample with exactly two stance feet; where more feet are down (a duty factor above 0.5) the
+    sway is free, and each Newton step takes the smoothest one, least :math:`\sum \ddot y^2` over
+    the cycle's samples, among those meeting the linearised conditions (a minimum-norm step on
+    the free samples asks accelerations beyond any friction). Newton's method; the Jacobian is
+    local in time (the moment of sample i depends on ``y_i, ẏ_i, ÿ_i`` only), its three partials
+    per sample by central differences, chained with the spline's derivative matrices. On the
+    samples the balance then holds to round-off; the QP sees no ``dynamics`` violation.
     """
     from scipy.interpolate import CubicSpline
 
@@ -1015,8 +1018,11 @@ def _balance_sway(
         J = dr[0][:, None] * np.eye(N)[two] + dr[1][:, None] * D1[two] + dr[2][:, None] * D2[two]
         if two.size == N:
             dy = np.linalg.solve(J, -r)
-        else:
-            dy = np.linalg.lstsq(J, -r, rcond=None)[0]
+        else:  # four-foot samples are free: the smoothest sway, least ∫ ÿ² over the cycle
+            W = D2.T @ D2 + 1e-9 * np.trace(D2.T @ D2) / N * np.eye(N)
+            kkt = np.block([[W, J.T], [J, np.zeros((two.size, two.size))]])
+            rhs = np.concatenate([np.zeros(N), J @ y[0] - r])
+            dy = np.linalg.solve(kkt, rhs)[:N] - y[0]
         y = y + np.vstack([dy, D1 @ dy, D2 @ dy])
         r, state = residual(y, q0)
     if np.max(np.abs(r)) > 1e-8 * scale:

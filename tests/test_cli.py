@@ -230,6 +230,21 @@ def test_plan_and_sweep_accept_every_registered_gait(capsys):
     assert ", ".join(GAITS) in " ".join(run("sweep", "--help").stdout.split())
 
 
+def test_plan_crawl_with_the_centre_of_mass_shift_on_point_feet(capsys):
+    """``--roll shift``: Go2's crawl becomes torque-feasible (level it fails on unilateral
+    contact); its static margin stays <= 0 (at α = 0.75 the two triangles of a support change
+    share only the diagonal), so the verdict is unstable by that criterion: exit status 1."""
+    args = ["--robot", "go2", "--gait", "crawl", "--period", "0.72", "--stride", "0.077"]
+    args += ["--samples-per-cycle", "16", "--cycles", "1"]
+    assert main(["plan", *args]) == 1
+    level = capsys.readouterr().out
+    assert "torque-feasible: no" in level and "unilateral" in level
+    assert main(["plan", *args, "--roll", "shift"]) == 1
+    shifted = capsys.readouterr().out
+    assert "torque-feasible: yes, 16/16 samples solved" in shifted
+    assert "stable: no, unstable by the crawl static-margin criterion" in shifted
+
+
 def test_report_takes_any_registered_gait():
     from quadruped_dyn.cli.main import parser
 

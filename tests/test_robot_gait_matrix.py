@@ -24,6 +24,7 @@ import pinocchio as pin
 import pytest
 
 from planners.gaits import make_gait, stride_for_speed
+from planners.static_margin import plan_margin
 from planners.wholebody import WalkSpec, line_moment, plan_and_solve
 from quadruped_dyn.analysis.report.settings import ReportSettings, grid_scale, scaled_settings
 from quadruped_dyn.analysis.sweep import cached_robot
@@ -153,6 +154,13 @@ def test_every_sample_is_checked_or_diagnosed(name, gait):
     # ~1e-8 of the weight (tests/test_trajectory_meta.py measured 3e-8 on Collie-2)
     assert eom < 1e-7
     conditions = _check_infeasible_samples(res)
+    if gait == "crawl":
+        # at α = 0.75 a support change swaps two triangles that share only the diagonal, so on
+        # point feet no centre-of-mass path has a positive static margin (the shifted one
+        # neither): the shifted crawl is balanced dynamically, its zero-moment point inside every
+        # triangle; Collie-2's soles leave a margin of about 17 mm
+        margin = plan_margin(robot, res.plan).margin
+        assert margin <= 1e-12 if robot.sole is None else margin > 0.01
     expected = EXPECTED[(name, gait)]
     if expected is None:
         assert res.summary.feasible, res.summary.describe()
@@ -185,3 +193,26 @@ def test_bound_on_point_feet_is_feasible_where_friction_allows(name):
     # the sway is fore-aft: the base's lateral position stays on the line of the walk
     assert np.max(np.abs(plan.q[:, 1])) < 1e-12
     assert np.ptp(plan.q[:, 0] - plan.speed * plan.t) > 0.05
+
+
+def test_four_foot_phases_get_the_smoothest_balancing_sway():
+    """Go2's pace at α = 0.6 on point feet: the sway is free on the four-foot samples, and the
+    smoothest one (least Σ ÿ²) makes the walk feasible (a minimum-norm Newton step asked
+    1.6 kN of pull from the floor); every sample passes the independent check and the moment
+    about each two-foot support line vanishes."""
+    from dataclasses import replace
+
+    robot = cached_robot("go2")
+    spec = _spec("go2", "pace")
+    speed = spec.stride / (0.5 * spec.period)  # the matrix's V_G, at the duty factor 0.6
+    spec = replace(spec, duty_factor=0.6, stride=float(stride_for_speed(speed, spec.period, 0.6)))
+    res = plan_and_solve(robot, spec, mu=MU)
+    assert res.summary.feasible, res.summary.describe()
+    assert _check_feasible_samples(robot, res.plan, res.solution, MU) < 1e-7
+    plan, legs = res.plan, np.array(robot.legs)
+    scale = robot.mass * 9.81 * 0.3
+    two = [i for i in range(len(plan.t)) if plan.contact[i].sum() == 2]
+    assert 0 < len(two) < len(plan.t)
+    for i in two:
+        stance = tuple(legs[plan.contact[i]])
+        assert abs(line_moment(robot, plan.q[i], plan.v[i], plan.a[i], stance)) < 1e-8 * scale
