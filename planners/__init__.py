@@ -3,6 +3,7 @@
 Modules: :mod:`planners.gaits` (the gait records, schedules, eq. 11), :mod:`planners.pendulum`
 (App. B, sec. 4), :mod:`planners.static_margin` (the static walk's criterion, sec. 1),
 :mod:`planners.swing` (App. C, sec. 5), :mod:`planners.support` (sec. 6.2.2),
+:mod:`planners.shift` (a point-foot crawl's centre-of-mass shift into its support triangles),
 :mod:`planners.wholebody` (whole-body walks and their torques).
 """
 

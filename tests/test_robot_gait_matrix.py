@@ -19,6 +19,8 @@ The crawl is planned with ``roll="shift"`` (the centre-of-mass shift into each s
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -200,8 +202,6 @@ def test_four_foot_phases_get_the_smoothest_balancing_sway():
     smoothest one (least Σ ÿ²) makes the walk feasible (a minimum-norm Newton step asked
     1.6 kN of pull from the floor); every sample passes the independent check and the moment
     about each two-foot support line vanishes."""
-    from dataclasses import replace
-
     robot = cached_robot("go2")
     spec = _spec("go2", "pace")
     speed = spec.stride / (0.5 * spec.period)  # the matrix's V_G, at the duty factor 0.6
@@ -216,3 +216,36 @@ def test_four_foot_phases_get_the_smoothest_balancing_sway():
     for i in two:
         stance = tuple(legs[plan.contact[i]])
         assert abs(line_moment(robot, plan.q[i], plan.v[i], plan.a[i], stance)) < 1e-8 * scale
+
+
+def test_triangle_shift_puts_the_pendulum_zmp_inside_every_support():
+    """planners.shift on Go2's crawl: the collocation conditions hold to round-off, the shift is
+    periodic and C², and the linear pendulum's ZMP of every sample lies inside its support triangle
+    by at least SHIFT_FRACTION of the centroid's margin; fewer than three feet are refused."""
+    from scipy.interpolate import CubicSpline
+
+    from planners.shift import SHIFT_FRACTION, triangle_shift
+    from planners.static_margin import polygon_margin, support_polygon
+    from planners.wholebody import plan_walk
+    from quadruped_dyn.exceptions import InvalidInput
+
+    robot = cached_robot("go2")
+    spec = _spec("go2", "crawl")
+    level = plan_walk(robot, replace(spec, roll="pendulum"))
+    t, T, V = level.t, spec.period, level.speed
+    c0, zc = np.array([0.01, -0.004]), 0.3
+    s, sd, sdd = triangle_shift(t, level.contact, level.feet, V, c0, zc, T)
+    zmp = np.column_stack([V * t, np.zeros(len(t))]) + c0 + s - sdd * zc / 9.81
+    for i in range(len(t)):
+        poly = support_polygon(level.feet[i, level.contact[i], :2])
+        inner = polygon_margin(poly.mean(axis=0), poly)
+        assert polygon_margin(zmp[i], poly) >= SHIFT_FRACTION * inner - 1e-12
+    # the rates are those of the periodic spline through the shift values (an independent fit)
+    spl = CubicSpline(np.append(t, T), np.vstack([s, s[:1]]), bc_type="periodic")
+    np.testing.assert_allclose(spl(t, 1), sd, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(spl(t, 2), sdd, rtol=0, atol=1e-7)
+    assert 0.003 < np.max(np.abs(s)) < 0.05  # centimetres, not the body's size
+    two = level.contact.copy()
+    two[5] = (True, False, False, True)
+    with pytest.raises(InvalidInput, match="three feet down; sample 5"):
+        triangle_shift(t, two, level.feet, V, c0, zc, T)
