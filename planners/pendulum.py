@@ -670,8 +670,8 @@ def pace_pendulum_parameters(
 
 
 def bound_pendulum_parameters(
-    model,
-    q=None,
+    model: pin.Model | object,
+    q: ArrayLike | None = None,
     support_legs: Sequence[str] = ("FR", "FL"),
     *,
     data: pin.Data | None = None,

@@ -616,7 +616,7 @@ def pace_pendulum(robot: Robot, q: ArrayLike, support_legs: tuple[str, str]) -> 
     )
 
 
-def bound_pendulum(robot: Robot, q: np.ndarray, support_legs: tuple[str, str]):
+def bound_pendulum(robot: Robot, q: np.ndarray, support_legs: tuple[str, str]) -> PacePendulum:
     r"""Bound's pitch pendulum of any robot about a fore or hind support line.
 
     :func:`planners.pendulum.bound_pendulum_parameters` with each leg's second joint as its hip

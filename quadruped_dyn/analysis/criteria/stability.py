@@ -337,10 +337,10 @@ class BoundStability:
 
 
 def bound_stability(
-    robot,
+    robot: Robot,
     *,
     xi_limit: float = PACE_XI1_LIMIT_PAPER,
-    q=None,
+    q: NDArray[np.float64] | None = None,
     beyond_saddle: str = "raise",
 ) -> BoundStability:
     r"""The maximum period of bound from the robot's fore and hind pitch pendulums.
