@@ -8,9 +8,10 @@ motion that eq. (3) cannot realise.
 
 References and tolerances (relative to ``max(1, max |u|)``):
 
-* The default ``solve_sequence`` (trajectory mode): on Collie-2 its QP torques agree with
-  quadprog on the u-space problem to 1e-10 (tests/test_fast_path.py); Solo-12's two-foot
-  samples are outside the fast path's assumptions, so there it is the per-sample ProxSuite QP.
+* The default ``solve_sequence`` (trajectory mode): its QP torques agree with quadprog on the
+  u-space problem to 1e-10 on Collie-2 (tests/test_fast_path.py) and to 1e-9 on every robot of
+  the registry, Solo-12's two-point-foot samples (rank-deficient base rows) included
+  (tests/test_fast_path_robots.py).
 * quadprog (Goldfarb-Idnani) is an exact active-set method: 1e-9 (observed <= 5e-13 on
   Collie-2, <= 8e-11 on Solo-12).
 * OSQP is a first-order method (ADMM); at ``eps_abs = eps_rel = 1e-9`` with solution polishing

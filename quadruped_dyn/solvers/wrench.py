@@ -23,15 +23,30 @@ samples of a stance set at once; when it already satisfies every inequality it *
 optimum (a strictly convex QP whose unconstrained-by-inequalities minimiser is feasible), and the
 QP is skipped. The other samples go to a batched primal active-set iteration whose result is
 accepted only when the KKT conditions are verified (so it is the QP optimum, found by whatever
-path), and what it does not settle goes to the solver's QP workspace (:meth:`TorqueSolver.wrench_qp
+path).
+
+**Rank-deficient base rows** (two point feet: nothing acts about the line through them, so
+``E_b`` has rank nb − 1; one point foot: m = 3 < nb) stay on this path: the base rows are reduced
+to their rank in batch by the SVD ``E_b = U S Vᵀ`` of the (Ng, m, nb) stack, ``(E_b V)ᵀ f = Vᵀ
+τ_b`` without the components of zero singular value, which ``τ_b`` must not have (a motion no
+torque realises; checked, such samples go to the reference path's diagnosis).
+
+**Infeasible samples** are decided and diagnosed here too: what the active set does not settle
+goes to the diagnosis's elastic QP (:mod:`quadruped_dyn.solvers.diagnosis`) written in wrench
+coordinates, the same rows and objective as in u-space so the same minimiser, solved exactly by
+quadprog on a working set of rows. A total slack above the reporting tolerance makes the sample
+infeasible, its elastic torques the closest ones, and the batched checks name each violated
+condition, leg and amount as the reference path does. The rest (feasible) goes to the solver's
+QP workspace (:meth:`TorqueSolver.wrench_qp
 <quadruped_dyn.solvers.base.TorqueSolver.wrench_qp>`; ProxSuite warm-started, for the default
-solver), one per stance set.
+solver), one per stance set and rank.
 
 Samples outside the assumptions (ẍ inconsistent with the constraints beyond
-:data:`CONSISTENCY_TOL`, a nearly singular E, fewer constraint rows than base DoF, flight, an
-equation residual above the solver's tolerance, a QP the solver does not solve) are flagged
-``reroute``: the caller solves them by the reference per-sample path (projection of sec. 2.3 and
-the solver's ``solve``), which has the full diagnosis.
+:data:`CONSISTENCY_TOL`, a nearly singular E, flight, base rows with a singular value between
+:data:`RANK_CUT` and :data:`SINGULAR_SCREEN`, an equation residual above the solver's tolerance,
+a QP the solver does not solve) are flagged ``reroute``: the caller solves them by the reference
+per-sample path (projection of sec. 2.3 and the solver's ``solve``), which has the full
+diagnosis.
 """
 
 from __future__ import annotations
@@ -40,6 +55,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import quadprog
 
 from quadruped_dyn.contact import (
     ContactSettings,
@@ -49,10 +65,16 @@ from quadruped_dyn.contact import (
 )
 from quadruped_dyn.dynamics import TrajectoryTerms, contact_rows, stance_groups
 from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot
-from quadruped_dyn.solvers.base import TorqueSolver
+from quadruped_dyn.solvers.base import TorqueSolver, WrenchQP
 from quadruped_dyn.typing import BoolArray, FloatArray, IntArray
 
-__all__ = ["ACTIVE_SET_ROUNDS", "CONSISTENCY_TOL", "WrenchBatchResult", "solve_wrench_batch"]
+__all__ = [
+    "ACTIVE_SET_ROUNDS",
+    "CONSISTENCY_TOL",
+    "RANK_CUT",
+    "WrenchBatchResult",
+    "solve_wrench_batch",
+]
 
 #: Largest ``|E ẍ + h|`` [m/s², rad/s²] for which a sample is solved in wrench coordinates. The
 #: torques then differ from the projected problem's by at most ~``|E_a| |Λ⁻¹| · 1e-10`` ≈ 1e-9
@@ -64,10 +86,20 @@ CONSISTENCY_TOL = 1e-10
 #: ``E Eᵀ``, accurate to ~1e-8 in σ, so it keeps a factor 100 of margin.
 SINGULAR_SCREEN = 1e-6
 
+#: Relative singular value of the base rows ``E_b`` below which it counts as exactly zero: the
+#: base rows are then reduced to their rank (two point feet: nothing acts about the line through
+#: them, σ ≈ 1e-17 relative). Singular values between this and :data:`SINGULAR_SCREEN` are
+#: ambiguous and the sample is rerouted to the reference path.
+RANK_CUT = 1e-10
+
 #: Rounds of the batched active-set iterations before a sample is left to the solver's QP.
 ACTIVE_SET_ROUNDS = 12
 
 _INF = 1e20
+
+#: Largest relative residual of a KKT solve (:func:`_kkt_solve`) taken as exact; a nearly
+#: singular KKT matrix gives residuals of order 1 (seen: 0.6 N on a Go2 crawl sample).
+_KKT_RESIDUAL = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -182,6 +214,66 @@ def _violations(
     return out, flagged
 
 
+def _kkt_solve(
+    H: FloatArray,
+    g: FloatArray,
+    Aeq: FloatArray,
+    beq: FloatArray,
+    D: FloatArray,
+    e: FloatArray,
+    active: BoolArray,
+    eq_pad: BoolArray | None,
+) -> tuple[FloatArray, FloatArray, BoolArray]:
+    r"""The KKT systems of B equality-constrained QPs with active rows, solved together.
+
+    ``[H Aeqᵀ D_Sᵀ; Aeq 0 0; D_S 0 0] [x; λ; z_S] = [−g; beq; e_S]`` with S the rows of
+    ``active`` (B, R) (padded to the largest set, the padding pinned by a unit diagonal), and the
+    absent equality rows ``eq_pad`` (B, nb) likewise.
+
+    Returns:
+        ``(x, z, bad)``: shapes (B, m), (B, R) (the multipliers of the active rows, 0 elsewhere)
+        and (B,) bool (singular KKT matrix or a non-finite solution).
+    """
+    B, m = g.shape
+    nb = Aeq.shape[1]
+    smax = int(active.sum(axis=1).max(initial=0))
+    order = np.argsort(~active, axis=1, kind="stable")[:, :smax]
+    valid = np.take_along_axis(active, order, axis=1)
+    Ds = np.take_along_axis(D, order[..., None], axis=1) * valid[..., None]
+    es = np.where(valid, np.take_along_axis(e, order, axis=1), 0.0)
+    n_kkt = m + nb + smax
+    K = np.zeros((B, n_kkt, n_kkt))
+    K[:, :m, :m] = H
+    K[:, :m, m : m + nb] = Aeq.transpose(0, 2, 1)
+    K[:, m : m + nb, :m] = Aeq
+    K[:, :m, m + nb :] = Ds.transpose(0, 2, 1)
+    K[:, m + nb :, :m] = Ds
+    pad = np.flatnonzero(~valid.reshape(-1))
+    if pad.size:
+        bi, j = np.divmod(pad, smax)
+        K[bi, m + nb + j, m + nb + j] = 1.0
+    if eq_pad is not None:
+        _pad_equalities(K, eq_pad, m)
+    rhs = np.concatenate([-g, beq, es], axis=1)
+    try:
+        sol = np.linalg.solve(K, rhs[..., None])[..., 0]
+        bad = ~np.all(np.isfinite(sol), axis=1)
+    except np.linalg.LinAlgError:
+        sol = np.zeros_like(rhs)
+        bad = np.zeros(B, dtype=bool)
+        for s in range(B):
+            try:
+                sol[s] = np.linalg.solve(K[s], rhs[s])
+            except np.linalg.LinAlgError:
+                bad[s] = True
+    z = np.zeros(active.shape)
+    np.put_along_axis(z, order, np.where(valid, sol[:, m + nb :], 0.0), axis=1)
+    # a nearly singular K solves without error but not accurately: check the residual
+    res = np.einsum("bij,bj->bi", K, sol) - rhs
+    bad |= ~(np.max(np.abs(res), axis=1) <= _KKT_RESIDUAL * (1.0 + np.max(np.abs(rhs), axis=1)))
+    return sol[:, :m], z, bad
+
+
 def _active_set_batch(
     H: FloatArray,
     g: FloatArray,
@@ -193,6 +285,7 @@ def _active_set_batch(
     *,
     tol: float,
     max_rounds: int,
+    eq_pad: BoolArray | None = None,
 ) -> tuple[FloatArray, BoolArray, IntArray]:
     r"""Batched primal active-set iterations with exact KKT verification.
 
@@ -208,7 +301,9 @@ def _active_set_batch(
     stationarity and the equalities by construction, every row ``D x ≤ e + tol (1 + |e|)`` and every
     multiplier ``z ≥ −tol (1 + max |z|)``. For a strictly convex QP these conditions identify
     *the* optimum, however the active set was found; problems not done after ``max_rounds`` (or
-    with a singular KKT matrix) are left to the solver's QP.
+    with a singular KKT matrix) are left to the solver's QP. ``eq_pad`` (B, nb) marks equality
+    rows that are absent (zero rows of a base block reduced to its rank): their multiplier is
+    pinned to 0 by a unit diagonal in the KKT matrix.
 
     Returns:
         ``(x, done, rounds)``: shapes (B, m), (B,) bool, (B,) int.
@@ -247,44 +342,22 @@ def _active_set_batch(
         active[t[drop], worst_z[step][drop]] = False
         active[t[~drop], worst_v[step][~drop]] = True
         rounds[t] += 1
-        na = active[t].sum(axis=1)
-        smax = int(na.max(initial=0))
-        if smax > m - nb + 1 + m:  # more active rows than the KKT can hold: give up
-            failed[t] = True
+        if int(active[t].sum(axis=1).max(initial=0)) > m - nb + 1 + m:
+            failed[t] = True  # more active rows than the KKT can hold: give up
             continue
-        order = np.argsort(~active[t], axis=1, kind="stable")[:, :smax]
-        valid = np.take_along_axis(active[t], order, axis=1)
-        Ds = np.take_along_axis(D[t], order[..., None], axis=1) * valid[..., None]
-        es = np.where(valid, np.take_along_axis(e[t], order, axis=1), 0.0)
-        n_kkt = m + nb + smax
-        K = np.zeros((t.size, n_kkt, n_kkt))
-        K[:, :m, :m] = H[t]
-        K[:, :m, m : m + nb] = Aeq[t].transpose(0, 2, 1)
-        K[:, m : m + nb, :m] = Aeq[t]
-        K[:, :m, m + nb :] = Ds.transpose(0, 2, 1)
-        K[:, m + nb :, :m] = Ds
-        pad = np.flatnonzero(~valid.reshape(-1))
-        if pad.size:
-            bi, j = np.divmod(pad, smax)
-            K[bi, m + nb + j, m + nb + j] = 1.0
-        rhs = np.concatenate([-g[t], beq[t], es], axis=1)
-        try:
-            sol = np.linalg.solve(K, rhs[..., None])[..., 0]
-            bad = ~np.all(np.isfinite(sol), axis=1)
-        except np.linalg.LinAlgError:
-            sol = np.zeros_like(rhs)
-            bad = np.zeros(t.size, dtype=bool)
-            for s in range(t.size):
-                try:
-                    sol[s] = np.linalg.solve(K[s], rhs[s])
-                except np.linalg.LinAlgError:
-                    bad[s] = True
+        xt, z[t], bad = _kkt_solve(
+            H[t], g[t], Aeq[t], beq[t], D[t], e[t], active[t],
+            None if eq_pad is None else eq_pad[t],
+        )  # fmt: skip
         failed[t[bad]] = True
-        x[t] = sol[:, :m]
-        zt = np.zeros((t.size, R))
-        np.put_along_axis(zt, order, np.where(valid, sol[:, m + nb :], 0.0), axis=1)
-        z[t] = zt
+        x[t] = xt
     return x, done & ~failed, rounds
+
+
+def _pad_equalities(K: FloatArray, eq_pad: BoolArray, m: int) -> None:
+    """Unit diagonal on the absent equality rows ``eq_pad`` (B, nb) of KKT matrices K (B, ·, ·)."""
+    bi, j = np.nonzero(eq_pad)
+    K[bi, m + j, m + j] = 1.0
 
 
 @dataclass(eq=False)
@@ -292,8 +365,11 @@ class _GroupProblem:
     """The wrench problem of the Ng samples of one stance set, with m constraint rows.
 
     ``H f + g`` is the gradient of the objective in the constraint forces f (eq. 27 in wrench
-    coordinates); ``Ebᵀ f = τ_b`` are the base rows of the equations of motion; ``ok`` marks the
-    samples still handled here (False: left to the reference path).
+    coordinates); ``Ebᵀ f = τ_b`` are the base rows of the equations of motion, imposed as
+    ``Bᵀ f = β``: the same rows, or where they are rank deficient their reduction to their rank
+    (``B = E_b V``, ``β = Vᵀ τ_b`` with ``E_b = U S Vᵀ``; the columns of zero singular value are
+    absent, marked in ``eq_pad``); ``ok`` marks the samples still handled here (False: left to
+    the reference path).
     """
 
     idx: np.ndarray  # (Ng,) sample indices
@@ -306,6 +382,9 @@ class _GroupProblem:
     H: np.ndarray  # (Ng, m, m)
     g: np.ndarray  # (Ng, m)
     ok: np.ndarray  # (Ng,) bool
+    B: np.ndarray  # (Ng, m, nb): the base rows as imposed, Bᵀ f = β
+    beta: np.ndarray  # (Ng, nb)
+    eq_pad: np.ndarray  # (Ng, nb) bool: absent columns of B (zero singular values of E_b)
 
 
 def _group_problem(
@@ -333,28 +412,63 @@ def _group_problem(
     tau_a, tau_b = tau[:, act], tau[:, base]
     Ea = E[:, :, act]  # (Ng, m, k)
     Eb = E[:, :, base]  # (Ng, m, nb)
-    # The base rows Ebᵀ f = τ_b must have full rank nb, or the KKT matrix below is singular
-    # and its solve is not the optimum (two point feet: nothing acts about the line through
-    # them). Such samples go to the reference path, which handles the rank deficiency.
-    sb = np.linalg.svd(Eb, compute_uv=False)
-    ok &= sb[:, -1] >= SINGULAR_SCREEN * np.maximum(sb[:, 0], 1e-300)
+    B, beta, eq_pad = _base_rows(Eb, tau_b, ok)
     EaW = Ea * weights
     H = 2.0 * EaW @ Ea.transpose(0, 2, 1)  # (Ng, m, m)
     g = -2.0 * np.einsum("smk,sk->sm", EaW, tau_a)
-    return _GroupProblem(idx, m, tau, tau_a, tau_b, Ea, Eb, H, g, ok)
+    return _GroupProblem(idx, m, tau, tau_a, tau_b, Ea, Eb, H, g, ok, B, beta, eq_pad)
+
+
+def _base_rows(
+    Eb: np.ndarray, tau_b: np.ndarray, ok: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The base rows ``E_bᵀ f = τ_b`` reduced to their rank, in batch: ``(B, β, eq_pad)``.
+
+    Samples of full rank keep ``B = E_b``, ``β = τ_b``. Where singular values of ``E_b`` (Ng, m,
+    nb) are zero (below :data:`RANK_CUT` relative: two point feet), the rows are rotated by the
+    SVD ``E_b = U S Vᵀ`` to ``(E_b V)ᵀ f = Vᵀ τ_b`` and the components of zero singular value
+    dropped (``eq_pad``): the same solution set when ``τ_b`` has no component there, which the
+    residual test of eq. (2) (``_eom_residual``, on the unreduced rows) checks; a component
+    above :data:`CONSISTENCY_TOL`-like round-off (1e-9 of ``|τ_b|``) reroutes the sample to the
+    reference path's diagnosis (no torque realises the motion). Singular values between
+    :data:`RANK_CUT` and :data:`SINGULAR_SCREEN` reroute too (``ok`` False, in place).
+    """
+    nb = Eb.shape[2]
+    sb = np.linalg.svd(Eb, compute_uv=False)
+    if sb.shape[1] < nb:  # fewer rows than base DoF (one point foot): zeros for the rest
+        sb = np.concatenate([sb, np.zeros((len(sb), nb - sb.shape[1]))], axis=1)
+    rel = sb / np.maximum(sb[:, :1], 1e-300)
+    zero = rel < RANK_CUT
+    ok &= np.all((rel >= SINGULAR_SCREEN) | zero, axis=1)
+    eq_pad = np.zeros(tau_b.shape, dtype=bool)
+    deficient = np.flatnonzero(ok & zero.any(axis=1))
+    if deficient.size == 0:
+        return Eb, tau_b, eq_pad
+    B, beta = Eb.copy(), tau_b.copy()
+    _, s, Vt = np.linalg.svd(Eb[deficient], full_matrices=True)
+    V = Vt.transpose(0, 2, 1)  # (nd, nb, nb)
+    pad = sb[deficient] < RANK_CUT * np.maximum(sb[deficient, :1], 1e-300)
+    B[deficient] = (Eb[deficient] @ V) * ~pad[:, None, :]
+    rot = np.einsum("sbj,sb->sj", V, tau_b[deficient])
+    scale = np.maximum(1.0, np.max(np.abs(tau_b[deficient]), axis=1))
+    ok[deficient] &= np.max(np.where(pad, np.abs(rot), 0.0), axis=1) <= 1e-9 * scale
+    beta[deficient] = np.where(pad, 0.0, rot)
+    eq_pad[deficient] = pad
+    return B, beta, eq_pad
 
 
 def _closed_form(p: _GroupProblem) -> np.ndarray:
-    """Eq. 27 without inequalities, ``[H Eb; Ebᵀ 0] [f; λ] = [−g; τ_b]``: f, shape (Ng, m).
+    """Eq. 27 without inequalities, ``[H B; Bᵀ 0] [f; λ] = [−g; β]``: f, shape (Ng, m).
 
     Samples whose KKT matrix is singular or whose f is not finite get ``ok`` False and f = 0.
     """
-    m, nb, ng = p.m, p.Eb.shape[2], len(p.idx)
+    m, nb, ng = p.m, p.B.shape[2], len(p.idx)
     K = np.zeros((ng, m + nb, m + nb))
     K[:, :m, :m] = p.H
-    K[:, :m, m:] = p.Eb
-    K[:, m:, :m] = p.Eb.transpose(0, 2, 1)
-    rhs = np.concatenate([-p.g, p.tau_b], axis=1)
+    K[:, :m, m:] = p.B
+    K[:, m:, :m] = p.B.transpose(0, 2, 1)
+    _pad_equalities(K, p.eq_pad, m)
+    rhs = np.concatenate([-p.g, p.beta], axis=1)
     try:
         sol = np.linalg.solve(K, rhs[..., None])[..., 0]
     except np.linalg.LinAlgError:
@@ -374,19 +488,24 @@ def _enforce_inequalities(
     f: np.ndarray,
     Gf: np.ndarray,
     cf: np.ndarray,
-    lb: np.ndarray,
-    ub: np.ndarray,
+    bounds: tuple[np.ndarray, np.ndarray],
     solver: TorqueSolver,
+    slack_tol: float,
     n_it: np.ndarray,
     infos: list[dict[str, Any]],
 ) -> None:
     """Make f (Ng, m) satisfy the contact rows ``Gf f ≤ cf`` and the torque bounds, in place.
 
-    Samples whose closed form already does are kept; the others go to the batched active set,
-    then to the solver's QP one by one (``ok`` False where that fails). ``n_it`` and ``infos``
-    are updated for the samples solved here.
+    Samples whose closed form already does are kept; the others go to the batched active set.
+    What it does not settle goes to the elastic QP in wrench coordinates
+    (:func:`_diagnose_infeasible`), which decides as the reference diagnosis does: a total
+    slack above ``slack_tol`` makes the sample infeasible (its elastic f is kept, a diagnosis,
+    ``info["qp_infeasible"]``). The rest go to the solver's QP one by one; where that fails
+    ``ok`` is set False and the reference path decides. ``n_it`` and ``infos`` are updated for
+    the samples solved here.
     """
     ng, tau_a = len(p.idx), p.tau_a
+    lb, ub = bounds
     C = np.concatenate([np.broadcast_to(Gf, (ng, *Gf.shape)), -p.Ea.transpose(0, 2, 1)], 1)
     finite = np.isfinite(lb)
     l_in = np.concatenate(
@@ -401,38 +520,190 @@ def _enforce_inequalities(
         Cf >= l_in - 1e-12 * (1.0 + np.abs(l_in)), axis=1
     )
     need = np.flatnonzero(p.ok & ~inside)
-    EbT = p.Eb.transpose(0, 2, 1)
+    EbT = p.B.transpose(0, 2, 1)
     if need.size:
         # one-sided rows D f ≤ e: upper bounds, then lower bounds (inf: never binds)
         D = np.concatenate([C[need], -C[need]], axis=1)
         e = np.concatenate([u_in[need], -l_in[need]], axis=1)
         e = np.where(np.abs(e) >= _INF, np.inf, e)
+        qp = (p.H[need], p.g[need], EbT[need], p.beta[need], D, e, f[need])
         x_as, done, rounds = _active_set_batch(
-            p.H[need],
-            p.g[need],
-            EbT[need],
-            p.tau_b[need],
-            D,
-            e,
-            f[need],
-            tol=solver.kkt_tol,
-            max_rounds=ACTIVE_SET_ROUNDS,
+            *qp, tol=solver.kkt_tol, max_rounds=ACTIVE_SET_ROUNDS, eq_pad=p.eq_pad[need]
         )
         f[need[done]] = x_as[done]
         n_it[need[done]] = rounds[done]
         for s in need[done].tolist():
             infos[s] = {"path": "trajectory", "status": "active_set"}
         need = need[~done]
-    if need.size:
-        workspace = solver.wrench_qp(p.m, p.Eb.shape[2], C.shape[1])
-    for s in need:
-        res = workspace.solve(p.H[s], p.g[s], EbT[s], p.tau_b[s], C[s], l_in[s], u_in[s])
-        if not res.solved:
-            p.ok[s] = False
+        tols = (solver.kkt_tol, slack_tol)
+        need = _diagnose_infeasible(p, f, C, l_in, u_in, need, tols, n_it, infos)
+    failed = _solver_qps(p, f, C, l_in, u_in, need, solver, n_it, infos)
+    p.ok[failed] = False  # the reference path decides (its diagnosis retries a feasible QP)
+
+
+def _diagnose_infeasible(
+    p: _GroupProblem,
+    f: np.ndarray,
+    C: np.ndarray,
+    l_in: np.ndarray,
+    u_in: np.ndarray,
+    need: np.ndarray,
+    tols: tuple[float, float],
+    n_it: np.ndarray,
+    infos: list[dict[str, Any]],
+) -> np.ndarray:
+    """The elastic QP (:func:`_elastic_qp`) of the samples ``need``; returns those not infeasible.
+
+    ``tols``: the KKT tolerance of the working-set check and the reporting tolerance. A total
+    slack above the latter (the reference diagnosis's test) makes a sample infeasible: its
+    elastic f replaces ``f[s]`` (a diagnosis, ``info["qp_infeasible"]``; ``n_it[s]`` gains
+    quadprog's iterations). The others (feasible, or not decided here) are returned for the
+    solver's QP.
+    """
+    kkt_tol, slack_tol = tols
+    rest = []
+    for s in need.tolist():
+        el = _elastic_qp(p, s, C[s], l_in[s], u_in[s], f[s], kkt_tol)
+        if el is None or el[1] <= slack_tol:
+            rest.append(s)
             continue
-        f[s] = res.x
+        f[s] = el[0]
+        n_it[s] += el[2]
+        infos[s] = {
+            "path": "trajectory",
+            "status": "elastic",
+            "qp_infeasible": True,
+            "closest_status": "quadprog",
+            "slack": el[1],
+        }
+    return np.array(rest, dtype=int)
+
+
+def _solver_qps(
+    p: _GroupProblem,
+    f: np.ndarray,
+    C: np.ndarray,
+    l_in: np.ndarray,
+    u_in: np.ndarray,
+    need: np.ndarray,
+    solver: TorqueSolver,
+    n_it: np.ndarray,
+    infos: list[dict[str, Any]],
+) -> np.ndarray:
+    """The samples ``need`` by the solver's wrench-space QP, one by one; returns those it fails.
+
+    A failed sample's ``infos`` entry holds the solver's report (``path`` "trajectory").
+    """
+    EbT = p.B.transpose(0, 2, 1)
+    workspaces: dict[int, WrenchQP] = {}  # by the number of base rows imposed (the rank)
+    failed: list[int] = []
+    for s in need:
+        rows = ~p.eq_pad[s]
+        n_eq = int(rows.sum())
+        if n_eq not in workspaces:
+            workspaces[n_eq] = solver.wrench_qp(p.m, n_eq, C.shape[1])
+        res = workspaces[n_eq].solve(
+            p.H[s], p.g[s], EbT[s][rows], p.beta[s][rows], C[s], l_in[s], u_in[s]
+        )
         n_it[s] = res.iterations
         infos[s] = {"path": "trajectory", **res.info}
+        if not res.solved:
+            failed.append(s)
+            continue
+        f[s] = res.x
+    return np.array(failed, dtype=int)
+
+
+#: Rounds of the elastic QP's row selection (:func:`_elastic_qp`) before the reference path
+#: decides.
+ELASTIC_ROUNDS = 8
+
+
+def _elastic_qp(
+    p: _GroupProblem,
+    s: int,
+    C: np.ndarray,
+    l_in: np.ndarray,
+    u_in: np.ndarray,
+    f0: np.ndarray,
+    tol: float,
+) -> tuple[np.ndarray, float, int] | None:
+    r"""The diagnosis's elastic QP for sample ``s`` in wrench coordinates, solved by quadprog.
+
+    The elastic QP of :mod:`quadruped_dyn.solvers.diagnosis` (eq. 3 exact, every inequality
+    relaxed by a slack, ``min Σ s + 10⁻³ Σ s² + 10⁻⁶ uᵀWu``) with ``u = τ_a − E_aᵀ f``: the base
+    rows ``Bᵀ f = β`` exact, each row ``l ≤ C_i f ≤ u`` (C (R, m); ``±1e20``: no bound) relaxed
+    by one slack ``t_i ≥ 0``. One slack serves both sides of a two-sided row (a torque limit): at
+    most one side is violated, so the objective and the minimiser are those of the u-space QP,
+    whose rows are the same (the contact rows ``G_f f ≤ c_f`` and ``|u| ≤ u_limit``).
+
+    Only the rows of a working set S enter (first those ``f0`` violates): a row left out costs
+    nothing while it holds, so when every row outside S holds at the minimiser over S (within
+    ``tol (1 + |bound|)``), that minimiser satisfies the full problem's KKT conditions (slack
+    and multiplier 0 there) and *is* its minimiser; otherwise the violated rows join S and it
+    is solved again (at most :data:`ELASTIC_ROUNDS` times). quadprog (Goldfarb-Idnani) solves
+    each exactly: ~1e-12 N·m, where ProxSuite's u-space elastic solve is good to ~5e-5 N·m
+    (tests/test_qpsolvers_backend.py).
+
+    Returns:
+        ``(f, total slack [N, N·m], quadprog iterations)``, or None when not solved (quadprog
+        fails, e.g. on a singular cost when m > k; or the rounds run out): the reference path
+        decides.
+    """
+    hi, lo = u_in < _INF, l_in > -_INF
+    scale = 1.0 + np.where(hi, np.abs(u_in), 0.0) + np.where(lo, np.abs(l_in), 0.0)
+
+    def excess(f: np.ndarray) -> np.ndarray:
+        cf = C @ f
+        return np.maximum(np.where(hi, cf - u_in, -np.inf), np.where(lo, l_in - cf, -np.inf))
+
+    work = excess(f0) > 0.0
+    iterations = 0
+    for _ in range(ELASTIC_ROUNDS):
+        res = _elastic_subproblem(p, s, C, l_in, u_in, np.flatnonzero(work))
+        if res is None:
+            return None
+        f, slack, it = res
+        iterations += it
+        out = ~work & (excess(f) > tol * scale)
+        if not np.any(out):
+            return f, slack, iterations
+        work |= out
+    return None
+
+
+def _elastic_subproblem(
+    p: _GroupProblem,
+    s: int,
+    C: np.ndarray,
+    l_in: np.ndarray,
+    u_in: np.ndarray,
+    rows: np.ndarray,
+) -> tuple[np.ndarray, float, int] | None:
+    """The elastic QP of :func:`_elastic_qp` over the rows ``rows`` only, by quadprog.
+
+    Returns ``(f, total slack, quadprog iterations)`` or None.
+    """
+    m, nt = p.m, rows.size
+    hi, lo = u_in[rows] < _INF, l_in[rows] > -_INF
+    G = np.zeros((m + nt, m + nt))
+    G[:m, :m] = 0.5e-6 * (p.H[s] + p.H[s].T)
+    G[m:, m:] = 2e-3 * np.eye(nt)
+    a = -np.concatenate([1e-6 * p.g[s], np.ones(nt)])
+    keep = ~p.eq_pad[s]
+    eq = np.hstack([p.B[s].T[keep], np.zeros((int(keep.sum()), nt))])
+    eye = np.eye(nt)
+    Cr = C[rows]
+    A = np.vstack(
+        [eq, np.hstack([-Cr, eye])[hi], np.hstack([Cr, eye])[lo], np.hstack([0 * Cr, eye])]
+    )
+    b = np.concatenate([p.beta[s][keep], -u_in[rows][hi], l_in[rows][lo], np.zeros(nt)])
+    try:
+        res = quadprog.solve_qp(G, a, A.T, b, eq.shape[0])
+    except ValueError:
+        return None
+    x = res[0]
+    return x[:m], float(np.sum(np.maximum(x[m:], 0.0))), int(np.ravel(res[3])[0])
 
 
 def _eom_residual(
@@ -487,7 +758,6 @@ def solve_wrench_batch(
     nc = len(comps)
     act = robot.actuated_v_idx
     base = np.setdiff1d(np.arange(n), act)
-    nb = base.size
     sole = settings.sole if settings.sole is not None else robot.sole
     moments = 3 in comps
     lb, ub = (
@@ -501,7 +771,7 @@ def solve_wrench_batch(
     for gi, legs_idx in enumerate(groups):
         idx = np.flatnonzero(inverse == gi)
         m = nc * len(legs_idx)
-        if m == 0 or m < nb:
+        if m == 0:  # flight: the reference path (no contact rows at all)
             out.reroute[idx] = True
             continue
         p = _group_problem(terms, idx, legs_idx, comps, act, base, weights)
@@ -511,7 +781,7 @@ def solve_wrench_batch(
         if enforce:
             rows = contact_rows(group_stance[gi], terms.contact_model)
             Gf, cf, _ = contact_inequalities(rows, settings, sole)
-            _enforce_inequalities(p, f, Gf, cf, lb, ub, solver, n_it, infos)
+            _enforce_inequalities(p, f, Gf, cf, (lb, ub), solver, settings.tol, n_it, infos)
         else:
             for inf in infos:
                 inf["rank"] = n - m

@@ -1,0 +1,130 @@
+"""The fast path on every robot of the registry, every gait, both objectives.
+
+For each registered robot, one cycle of the planner's trot, pace and crawl (the robot's own
+contact model: point feet on every robot but Collie-2, whose two-point-foot stances have base
+rows of rank 5 < 6), solved by ``solve_sequence``'s fast path, must equal
+
+* the reference per-sample path (``trajectory_mode=False``): the same feasibility flags and the
+  same violated conditions, legs and joints, the amounts to the reference's elastic-QP accuracy
+  (tests/test_qpsolvers_backend.py: ~5e-5 N·m, compared to 1e-4 relative), the torques of
+  feasible samples to 1e-6 relative (the reference ProxSuite u-space QP at eps_abs 1e-10 is
+  good to ~1e-7 N·m on Collie-2's walks, tests/test_fast_path.py; the exact comparison is the
+  next one);
+* an independent QP on the reference's u-space problem solved by quadprog (Goldfarb-Idnani,
+  exact): the QP itself on feasible samples (1e-9 relative: both exact, the u-space rows are
+  ill-conditioned, σ_min ~3e-4), and on infeasible samples the elastic QP of the diagnosis
+  written out over (u, s) (1e-6 relative: its strong convexity is only ~2e-6, so round-off in
+  its data moves its minimiser by ~1e-7 N·m).
+
+Every sample must stay on the fast path (no sample rerouted to the reference path), point feet
+and infeasible samples included.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import quadprog
+from conftest import rel_err
+
+from quadruped_dyn import build_problem, compute_projection, compute_terms, solve_sequence
+from quadruped_dyn.contact import ContactSettings
+from quadruped_dyn.registry import get_robot, robot_names
+
+AMOUNT_REL = 1e-4
+_PLANS: dict = {}
+
+
+def _plan(name, gait):
+    from planners.wholebody import WalkSpec, leg_length, plan_walk
+
+    if (name, gait) not in _PLANS:
+        robot = get_robot(name)
+        sc = leg_length(robot) / 0.3  # Collie-2's walk at the same Froude number
+        spec = WalkSpec(
+            gait=gait,
+            period=0.8 * math.sqrt(sc),
+            stride=0.1 * sc,
+            swing_height=0.03 * sc,
+            samples_per_cycle=12,
+            cycles=1,
+        )
+        _PLANS[name, gait] = (robot, plan_walk(robot, spec))
+    return _PLANS[name, gait]
+
+
+def _quadprog_u(prob):
+    """The u-space QP (orthonormal eq. 3 rows) by quadprog, or None when it is infeasible."""
+    form = prob.standard_form(orthonormal=True)
+    k = form.P.shape[0]
+    lim = np.isfinite(form.ub)
+    C = np.vstack([form.A, -form.G, -np.eye(k)[lim], np.eye(k)[lim]])
+    b = np.concatenate([form.b, -form.h, -form.ub[lim], form.lb[lim]])
+    try:
+        return quadprog.solve_qp(form.P, -form.q, C.T, b, form.A.shape[0])[0]
+    except ValueError:
+        return None
+
+
+def _quadprog_elastic_u(prob):
+    """The diagnosis's elastic QP over (u, s), by quadprog: the closest torques."""
+    form = prob.standard_form(orthonormal=True)
+    k = form.P.shape[0]
+    lim = np.isfinite(form.ub)
+    Gi = np.vstack([form.G, np.eye(k)[lim], -np.eye(k)[lim]])
+    hi = np.concatenate([form.h, form.ub[lim], -form.lb[lim]])
+    r = Gi.shape[0]
+    P = np.zeros((k + r, k + r))
+    P[:k, :k] = np.diag(2e-6 * prob.weights)
+    P[k:, k:] = 2e-3 * np.eye(r)
+    a = -np.concatenate([np.zeros(k), np.ones(r)])
+    A = np.hstack([form.A, np.zeros((form.A.shape[0], r))])
+    C = np.vstack([A, np.hstack([-Gi, np.eye(r)]), np.hstack([np.zeros((r, k)), np.eye(r)])])
+    b = np.concatenate([form.b, -hi, np.zeros(r)])
+    return quadprog.solve_qp(P, a, C.T, b, A.shape[0])[0][:k]
+
+
+@pytest.mark.parametrize("mu", [0.6, 0.05])
+@pytest.mark.parametrize("objective", ["torque", "joule"])
+@pytest.mark.parametrize("gait", ["trot", "pace", "crawl"])
+@pytest.mark.parametrize("name", robot_names())
+def test_fast_path_every_robot(name, gait, objective, mu):
+    """μ = 0.6: mostly feasible samples (the crawls have infeasible ones at the ends of support
+    phases); μ = 0.05: infeasible samples in every trot and pace."""
+    robot, plan = _plan(name, gait)
+    args = (robot, plan.q, plan.v, plan.a, plan.contact)
+    fast = solve_sequence(*args, mu=mu, objective=objective)
+    ref = solve_sequence(*args, mu=mu, objective=objective, trajectory_mode=False)
+    assert all(s.info.get("path") == "trajectory" for s in fast.solutions), [
+        s.info for s in fast.solutions if s.info.get("path") != "trajectory"
+    ]
+    np.testing.assert_array_equal(fast.feasible, ref.feasible)
+    if mu > 0.5:
+        assert fast.feasible.any()
+    elif gait != "crawl":  # the slow crawl needs little friction: feasible at μ = 0.05 on Go1
+        assert not fast.feasible.all()
+    for a, b in zip(fast.solutions, ref.solutions, strict=True):
+        assert [(v.condition, v.leg, v.joint) for v in a.violations] == [
+            (v.condition, v.leg, v.joint) for v in b.violations
+        ]
+        for va, vb in zip(a.violations, b.violations, strict=True):
+            assert va.value == pytest.approx(vb.value, rel=AMOUNT_REL, abs=1e-5)
+    ok = fast.feasible
+    if ok.any():
+        assert rel_err(fast.u[ok], ref.u[ok]) < 1e-6
+    legs = np.array(robot.legs)
+    settings = ContactSettings(mu=mu)
+    for i in range(len(plan.t)):
+        terms = compute_terms(robot, plan.q[i], plan.v[i], stance=tuple(legs[plan.contact[i]]))
+        prob = build_problem(
+            robot, compute_projection(terms), plan.a[i], settings=settings, objective=objective
+        )
+        x = _quadprog_u(prob)
+        if fast.feasible[i]:
+            assert x is not None
+            assert rel_err(fast.u[i], x) < 1e-9
+        else:
+            assert fast.solutions[i].info.get("qp_infeasible")
+            assert rel_err(fast.u_closest[i], _quadprog_elastic_u(prob)) < 1e-6
