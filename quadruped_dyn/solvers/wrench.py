@@ -88,9 +88,11 @@ SINGULAR_SCREEN = 1e-6
 
 #: Relative singular value of the base rows ``E_b`` below which it counts as exactly zero: the
 #: base rows are then reduced to their rank (two point feet: nothing acts about the line through
-#: them, σ ≈ 1e-17 relative). Singular values between this and :data:`SINGULAR_SCREEN` are
-#: ambiguous and the sample is rerouted to the reference path.
-RANK_CUT = 1e-10
+#: them). The singular values come from the eigenvalues of ``E_bᵀ E_b``, which resolve σ only
+#: down to ~``sqrt(ε)`` ≈ 1.5e-8 relative, so a structural zero reads as ≤ ~1e-8 here.
+#: Singular values between this and :data:`SINGULAR_SCREEN` are ambiguous and the sample is
+#: rerouted to the reference path.
+RANK_CUT = 1e-7
 
 #: Rounds of the batched active-set iterations before a sample is left to the solver's QP.
 ACTIVE_SET_ROUNDS = 12
@@ -425,19 +427,21 @@ def _base_rows(
     """The base rows ``E_bᵀ f = τ_b`` reduced to their rank, in batch: ``(B, β, eq_pad)``.
 
     Samples of full rank keep ``B = E_b``, ``β = τ_b``. Where singular values of ``E_b`` (Ng, m,
-    nb) are zero (below :data:`RANK_CUT` relative: two point feet), the rows are rotated by the
-    SVD ``E_b = U S Vᵀ`` to ``(E_b V)ᵀ f = Vᵀ τ_b`` and the components of zero singular value
-    dropped (``eq_pad``): the same solution set when ``τ_b`` has no component there, which the
-    residual test of eq. (2) (``_eom_residual``, on the unreduced rows) checks; a component
-    above :data:`CONSISTENCY_TOL`-like round-off (1e-9 of ``|τ_b|``) reroutes the sample to the
-    reference path's diagnosis (no torque realises the motion). Singular values between
-    :data:`RANK_CUT` and :data:`SINGULAR_SCREEN` reroute too (``ok`` False, in place).
+    nb) are zero (below :data:`RANK_CUT` relative: two point feet, one foot), the rows are
+    rotated by the SVD ``E_b = U S Vᵀ`` (V from the eigenvectors of ``E_bᵀ E_b``) to
+    ``(E_b V)ᵀ f = Vᵀ τ_b`` and the components of zero singular value dropped (``eq_pad``): the
+    same solution set when ``τ_b`` has no component there, which the residual test of eq. (2)
+    (``_eom_residual``, on the unreduced rows) checks; a component above 1e-9 of ``|τ_b|``
+    reroutes the sample to the reference path's diagnosis (no torque realises the motion).
+    Singular values between :data:`RANK_CUT` and :data:`SINGULAR_SCREEN` reroute too (``ok``
+    False, in place).
     """
-    nb = Eb.shape[2]
-    sb = np.linalg.svd(Eb, compute_uv=False)
-    if sb.shape[1] < nb:  # fewer rows than base DoF (one point foot): zeros for the rest
-        sb = np.concatenate([sb, np.zeros((len(sb), nb - sb.shape[1]))], axis=1)
-    rel = sb / np.maximum(sb[:, :1], 1e-300)
+    # the SVD of E_b through the eigendecomposition of its Gram matrix E_bᵀ E_b = V S² Vᵀ:
+    # eigenvalues alone for the rank test of every sample, V for the deficient ones only
+    # (batched 6 x 6 stacks, µs per matrix here: eigvalsh 10, eigh 18, svd 12-18, svd+uv 27-32)
+    gram = Eb.transpose(0, 2, 1) @ Eb
+    lam = np.linalg.eigvalsh(gram)[:, ::-1]  # descending, as singular values
+    rel = np.sqrt(np.maximum(lam, 0.0) / np.maximum(lam[:, :1], 1e-300))
     zero = rel < RANK_CUT
     ok &= np.all((rel >= SINGULAR_SCREEN) | zero, axis=1)
     eq_pad = np.zeros(tau_b.shape, dtype=bool)
@@ -445,11 +449,11 @@ def _base_rows(
     if deficient.size == 0:
         return Eb, tau_b, eq_pad
     B, beta = Eb.copy(), tau_b.copy()
-    _, s, Vt = np.linalg.svd(Eb[deficient], full_matrices=True)
-    V = Vt.transpose(0, 2, 1)  # (nd, nb, nb)
-    pad = sb[deficient] < RANK_CUT * np.maximum(sb[deficient, :1], 1e-300)
-    B[deficient] = (Eb[deficient] @ V) * ~pad[:, None, :]
-    rot = np.einsum("sbj,sb->sj", V, tau_b[deficient])
+    lam_d, Vd = np.linalg.eigh(gram[deficient])
+    Vd = Vd[:, :, ::-1]
+    pad = np.sqrt(np.maximum(lam_d[:, ::-1], 0.0) / np.maximum(lam_d[:, -1:], 1e-300)) < RANK_CUT
+    B[deficient] = (Eb[deficient] @ Vd) * ~pad[:, None, :]
+    rot = np.einsum("sbj,sb->sj", Vd, tau_b[deficient])
     scale = np.maximum(1.0, np.max(np.abs(tau_b[deficient]), axis=1))
     ok[deficient] &= np.max(np.where(pad, np.abs(rot), 0.0), axis=1) <= 1e-9 * scale
     beta[deficient] = np.where(pad, 0.0, rot)
