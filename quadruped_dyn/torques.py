@@ -22,9 +22,10 @@ elastic QP's torques, the closest the engine can give, to drive a simulation any
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
-from typing import Any, cast
+from dataclasses import dataclass, field
+from typing import Any, cast, overload
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -42,9 +43,9 @@ from quadruped_dyn.solvers import (
     make_solver,
     objective_weights,
 )
-from quadruped_dyn.solvers.wrench import solve_wrench_batch
+from quadruped_dyn.solvers.wrench import WrenchBatchResult, solve_wrench_batch
 from quadruped_dyn.trajectory import Trajectory
-from quadruped_dyn.typing import BoolArray, FloatArray
+from quadruped_dyn.typing import BoolArray, FloatArray, IntArray
 from quadruped_dyn.validation import (
     MAX_ACCELERATION,
     MAX_SPEED,
@@ -56,6 +57,7 @@ __all__ = [
     "VIOLATION_UNITS",
     "ClosestTorques",
     "SequenceSolution",
+    "SolutionViews",
     "closest_torques",
     "solve_sequence",
     "solve_torques",
@@ -131,9 +133,62 @@ def solve_torques(
     return solver_obj.solve(problem)
 
 
+class SolutionViews(Sequence[TorqueSolution]):
+    """The per-sample :class:`TorqueSolution` views of a :class:`SequenceSolution`, on demand.
+
+    A sequence of N items; item i is built from the stacked arrays the first time it is asked
+    for (its ``u`` and ``wrench`` are rows of ``u_closest`` and ``wrench_closest``, not
+    copies) and then kept, so ``views[i] is views[i]``.
+    """
+
+    def __init__(self, seq: SequenceSolution):
+        self._seq = seq
+        self._items: list[TorqueSolution | None] = [None] * seq.n_samples
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def _item(self, i: int) -> TorqueSolution:
+        sol = self._items[i]
+        if sol is None:
+            seq = self._seq
+            sol = TorqueSolution(
+                u=seq.u_closest[i],
+                f=seq.f[i],
+                wrench=seq.wrench_closest[i],
+                status="solved" if seq.feasible[i] else "infeasible",
+                violations=seq.violations[i],
+                solver=seq.solver,
+                objective=float(seq.objective[i]),
+                eom_residual=float(seq.eom_residual[i]),
+                iterations=int(seq.iterations[i]),
+                stance=seq.stance[i],
+                actuated_joints=seq.actuated_joints,
+                legs=seq.legs,
+                info=seq.info[i],
+            )
+            self._items[i] = sol
+        return sol
+
+    @overload
+    def __getitem__(self, index: int) -> TorqueSolution: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> tuple[TorqueSolution, ...]: ...
+
+    def __getitem__(self, index: int | slice) -> TorqueSolution | tuple[TorqueSolution, ...]:
+        if isinstance(index, slice):
+            return tuple(self._item(i) for i in range(*index.indices(len(self))))
+        n = len(self)
+        i = operator.index(index)
+        if not -n <= i < n:
+            raise IndexError(f"sample {i} of {n}")
+        return self._item(i % n)
+
+
 @dataclass(frozen=True, eq=False)
 class SequenceSolution:
-    """Torques of a sequence of samples.
+    """Torques of a sequence of samples, as stacked arrays (per-sample views on demand).
 
     Attributes:
         u: Torques [N·m], shape (N, k); NaN rows for infeasible samples.
@@ -141,9 +196,16 @@ class SequenceSolution:
         u_closest: The solver's torques for every sample, infeasible ones included (diagnosis).
         wrench_closest: The wrenches of ``u_closest``, shape (N, L, 6).
         feasible: Per sample, whether the torques are valid, shape (N,).
-        solutions: The per-sample :class:`TorqueSolution` objects.
         actuated_joints: Joint names of the columns of ``u`` (the robot's tuple, not a copy).
         legs: Leg names of axis 1 of ``wrench`` (the robot's tuple).
+        violations: Per sample, the violated conditions (empty where feasible), length N.
+        objective: ``uᵀ W u`` of ``u_closest`` per sample [N²·m² or W], shape (N,).
+        eom_residual: Max abs residual of eq. (2) per sample [N, N·m], shape (N,).
+        iterations: Solver iterations per sample (0 for closed forms), shape (N,).
+        stance: Per sample, the stance legs, length N.
+        f: Per sample, the constraint wrench components of eq. (37), shape (m,) each.
+        info: Per sample, the solver's details (``"path"``: ``"trajectory"`` on the fast path).
+        solver: The solver's name.
     """
 
     u: FloatArray
@@ -151,9 +213,26 @@ class SequenceSolution:
     u_closest: FloatArray
     wrench_closest: FloatArray
     feasible: BoolArray
-    solutions: tuple[TorqueSolution, ...]
     actuated_joints: tuple[str, ...]
     legs: tuple[str, ...]
+    violations: tuple[tuple[Violation, ...], ...]
+    objective: FloatArray
+    eom_residual: FloatArray
+    iterations: IntArray
+    stance: tuple[tuple[str, ...], ...]
+    f: tuple[FloatArray, ...]
+    info: tuple[dict[str, Any], ...]
+    solver: str
+    _views: SolutionViews | None = field(default=None, init=False, repr=False)
+
+    @property
+    def solutions(self) -> SolutionViews:
+        """The per-sample :class:`TorqueSolution` objects (built on first access, then kept)."""
+        views = self._views
+        if views is None:
+            views = SolutionViews(self)
+            object.__setattr__(self, "_views", views)  # a cache of a frozen dataclass
+        return views
 
     @property
     def n_samples(self) -> int:
@@ -189,7 +268,7 @@ class SequenceSolution:
 
     def worst_violation(self) -> tuple[int, Violation] | None:
         """The largest violation over the samples, with its sample index, or None."""
-        found = [(i, v) for i, sol in enumerate(self.solutions) for v in sol.violations]
+        found = [(i, v) for i, vs in enumerate(self.violations) for v in vs]
         return max(found, key=lambda iv: iv[1].value) if found else None
 
     def __repr__(self) -> str:
@@ -212,22 +291,21 @@ class SequenceSolution:
     def failures(self) -> list[dict[str, Any]]:
         """Per infeasible sample: index, and each violated condition, leg and margin."""
         out: list[dict[str, Any]] = []
-        for i, sol in enumerate(self.solutions):
-            if not sol.feasible:
-                out.append(
-                    {
-                        "sample": i,
-                        "violations": [
-                            {
-                                "condition": v.condition,
-                                "leg": v.leg,
-                                "joint": v.joint,
-                                "value": v.value,
-                            }
-                            for v in sol.violations
-                        ],
-                    }
-                )
+        for i in np.flatnonzero(~self.feasible).tolist():
+            out.append(
+                {
+                    "sample": i,
+                    "violations": [
+                        {
+                            "condition": v.condition,
+                            "leg": v.leg,
+                            "joint": v.joint,
+                            "value": v.value,
+                        }
+                        for v in self.violations[i]
+                    ],
+                }
+            )
         return out
 
 
@@ -249,9 +327,9 @@ def solve_sequence(
 ) -> SequenceSolution:
     """Torques for N samples, one solver re-used (warm-started) across them (trajectory mode).
 
-    Kept in one piece: the batched fast path and the per-sample reference path fill one list of
-    solutions (the reference path takes what the fast path rerouted), then one assembly; about a
-    third is argument checks.
+    Kept in one piece: the batched fast path and the per-sample reference path fill one stack of
+    per-sample arrays (the reference path takes what the fast path rerouted); about half is
+    argument checks.
 
     Args:
         robot: The robot.
@@ -272,7 +350,8 @@ def solve_sequence(
             without ``batched_wrench`` always use the per-sample path.
 
     Returns:
-        The torques, wrenches and per-sample solutions.
+        The torques, wrenches, flags and diagnosis as stacked arrays; per-sample
+        :class:`TorqueSolution` views on demand (``.solutions``).
 
     Raises:
         InvalidInput: Inconsistent shapes, NaN, more than 50 000 samples, ``|v| > 1e4`` or
@@ -303,7 +382,7 @@ def solve_sequence(
     solver_obj = make_solver(solver) if isinstance(solver, str) else solver
     weights = objective_weights(robot, objective)
     legs = np.array(robot.legs)
-    sols: list[TorqueSolution | None] = [None] * N
+    acc = _Stack(robot, N, solver_obj.name)
     todo: Iterable[int] = range(N)
     caps = solver_obj.capabilities
     if trajectory_mode and caps.batched_wrench and N:
@@ -319,26 +398,7 @@ def solve_sequence(
             solver=solver_obj,
             enforce=caps.inequalities,
         )
-        name = solver_obj.name
-        joints, leg_names = robot.actuated_joints, robot.legs  # shared tuples, no copies
-        for i in np.flatnonzero(~batch.reroute).tolist():
-            u = batch.u[i]
-            viol = batch.violations[i]
-            sols[i] = TorqueSolution(
-                u=u,
-                f=cast(FloatArray, batch.f[i]),  # None only where reroute
-                wrench=batch.wrench[i],
-                status="infeasible" if viol else "solved",
-                violations=viol,
-                solver=name,
-                objective=float(u @ (weights * u)),
-                eom_residual=float(batch.eom_residual[i]),
-                iterations=int(batch.iterations[i]),
-                stance=batch.stance[i],
-                actuated_joints=joints,
-                legs=leg_names,
-                info=batch.info[i],
-            )
+        acc.take_batch(batch, weights)
         todo = np.flatnonzero(batch.reroute)
     iterator = todo
     if progress:
@@ -356,26 +416,82 @@ def solve_sequence(
         )
         proj = compute_projection(terms)
         problem = build_problem(robot, proj, a[i], settings=settings, objective=objective)
-        sols[i] = solver_obj.solve(problem)
+        acc.take(i, solver_obj.solve(problem))
     # every sample is solved by now: by the batch (~reroute) or by the loop above (todo)
-    solved = cast(list[TorqueSolution], sols)
-    u_all = np.array([s.u for s in solved]).reshape(N, robot.k)
-    w_all = np.array([s.wrench for s in solved]).reshape(N, len(robot.legs), 6)
-    feas = np.array([s.feasible for s in solved], dtype=np.bool_)
-    u_valid = u_all.copy()
-    w_valid = w_all.copy()
-    u_valid[~feas] = np.nan
-    w_valid[~feas] = np.nan
-    return SequenceSolution(
-        u=u_valid,
-        wrench=w_valid,
-        u_closest=u_all,
-        wrench_closest=w_all,
-        feasible=feas,
-        solutions=tuple(solved),
-        actuated_joints=robot.actuated_joints,
-        legs=robot.legs,
-    )
+    return acc.result()
+
+
+class _Stack:
+    """The stacked per-sample results of :func:`solve_sequence`, filled by either path."""
+
+    def __init__(self, robot: Robot, N: int, solver: str):
+        self.robot, self.solver = robot, solver
+        L = len(robot.legs)
+        self.u = np.full((N, robot.k), np.nan)
+        self.wrench = np.full((N, L, 6), np.nan)
+        self.feasible = np.zeros(N, dtype=bool)
+        self.objective = np.zeros(N)
+        self.eom = np.zeros(N)
+        self.iterations = np.zeros(N, dtype=int)
+        self.violations: list[tuple[Violation, ...]] = [()] * N
+        self.stance: list[tuple[str, ...]] = [()] * N
+        self.f: list[FloatArray] = [np.zeros(0)] * N
+        self.info: list[dict[str, Any]] = [{}] * N
+
+    def take_batch(self, batch: WrenchBatchResult, weights: FloatArray) -> None:
+        """The samples the fast path solved (``~batch.reroute``)."""
+        good = np.flatnonzero(~batch.reroute)
+        u = batch.u[good]
+        self.u[good] = u
+        self.wrench[good] = batch.wrench[good]
+        self.objective[good] = np.einsum("nk,k,nk->n", u, weights, u)
+        self.eom[good] = batch.eom_residual[good]
+        self.iterations[good] = batch.iterations[good]
+        for i in good.tolist():
+            viol = batch.violations[i]
+            self.feasible[i] = not viol
+            self.violations[i] = viol
+            self.stance[i] = batch.stance[i]
+            self.f[i] = cast(FloatArray, batch.f[i])  # None only where reroute
+            self.info[i] = batch.info[i]
+
+    def take(self, i: int, sol: TorqueSolution) -> None:
+        """Sample i, solved by the reference path."""
+        self.u[i], self.wrench[i], self.feasible[i] = sol.u, sol.wrench, sol.feasible
+        self.objective[i], self.eom[i], self.iterations[i] = (
+            sol.objective,
+            sol.eom_residual,
+            sol.iterations,
+        )
+        self.violations[i], self.stance[i], self.f[i], self.info[i] = (
+            sol.violations,
+            sol.stance,
+            sol.f,
+            sol.info,
+        )
+
+    def result(self) -> SequenceSolution:
+        """The :class:`SequenceSolution` (NaN in ``u``, ``wrench`` where infeasible)."""
+        u_valid, w_valid = self.u.copy(), self.wrench.copy()
+        u_valid[~self.feasible] = np.nan
+        w_valid[~self.feasible] = np.nan
+        return SequenceSolution(
+            u=u_valid,
+            wrench=w_valid,
+            u_closest=self.u,
+            wrench_closest=self.wrench,
+            feasible=self.feasible,
+            actuated_joints=self.robot.actuated_joints,
+            legs=self.robot.legs,
+            violations=tuple(self.violations),
+            objective=self.objective,
+            eom_residual=self.eom,
+            iterations=self.iterations,
+            stance=tuple(self.stance),
+            f=tuple(self.f),
+            info=tuple(self.info),
+            solver=self.solver,
+        )
 
 
 #: Unit of a violation's amount, by condition (:class:`~quadruped_dyn.contact.Violation`).

@@ -326,3 +326,35 @@ def test_a_force_inside_the_cone_but_outside_the_pyramid_is_a_violation():
     bound = settings.mu * np.cos(np.pi / 4) * fz
     assert [(v.condition, v.leg) for v in viol] == [("friction", "FR")]
     assert viol[0].value == pytest.approx(ft - bound, rel=1e-12)
+
+
+def test_sequence_arrays_and_per_sample_views(collie2, plans):
+    """The solution is stacked arrays; the per-sample TorqueSolution views are built from them
+    on demand, kept, and equal to the reference path's objects where both paths agree."""
+    plan = plans["crawl"]
+    seq = solve_sequence(*_args(collie2, plan), mu=0.15)  # feasible and infeasible samples
+    ref = solve_sequence(*_args(collie2, plan), mu=0.15, trajectory_mode=False)
+    N = len(plan.t)
+    assert 0 < seq.feasible.sum() < N
+    assert seq.objective.shape == seq.eom_residual.shape == seq.iterations.shape == (N,)
+    assert len(seq.violations) == len(seq.stance) == len(seq.f) == len(seq.info) == N
+    views = seq.solutions
+    assert len(views) == N and seq.solutions is views
+    assert views[3] is views[3] and views[-1] is views[N - 1]
+    assert [s.stance for s in views[2:5]] == list(seq.stance[2:5])
+    with pytest.raises(IndexError):
+        views[N]
+    weights = np.ones(collie2.k)
+    for i, (s, r) in enumerate(zip(views, ref.solutions, strict=True)):
+        assert np.shares_memory(s.u, seq.u_closest) and np.array_equal(s.u, seq.u_closest[i])
+        assert s.feasible == bool(seq.feasible[i]) == (not seq.violations[i])
+        assert s.violations is seq.violations[i] and s.solver == r.solver == "proxsuite"
+        assert s.objective == pytest.approx(float(s.u @ (weights * s.u)), rel=1e-12)
+        assert s.stance == r.stance and s.f.shape == r.f.shape
+        assert _same_violations(s, r)
+    # failures() and worst_violation() read the arrays: the same as from the views
+    assert [f["sample"] for f in seq.failures()] == np.flatnonzero(~seq.feasible).tolist()
+    worst = max(
+        ((i, v) for i, s in enumerate(views) for v in s.violations), key=lambda t: t[1].value
+    )
+    assert seq.worst_violation() == worst
