@@ -58,7 +58,14 @@ from quadruped_dyn.solvers import TorqueSolver
 from quadruped_dyn.torques import SequenceSolution, solve_sequence
 from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import SampleViolation, TrajectoryMeta
-from quadruped_dyn.validation import check_walk_size
+from quadruped_dyn.validation import (
+    MAX_PERIOD,
+    MAX_STRIDE,
+    MAX_SWING_HEIGHT,
+    MIN_PERIOD,
+    check_walk_size,
+    real_in_range,
+)
 
 if TYPE_CHECKING:
     from planners.pendulum import PacePendulum
@@ -98,15 +105,16 @@ class WalkSpec:
     Attributes:
         gait: A name of :data:`planners.gaits.GAITS` (``"trot"``, ``"pace"``, ``"bound"``,
             ``"crawl"``).
-        period: Period T [s], > 0.
-        stride: Stride S relative to the body [m], >= 0 (sec. 5).
+        period: Period T [s], in [0.05, 20] (:data:`~quadruped_dyn.validation.MAX_PERIOD`).
+        stride: Stride S relative to the body [m], in [0, 2] (sec. 5).
         duty_factor: α; default the gait record's (0.5, crawl 0.75).
         samples_per_cycle: Samples per period, in [8, 10 000]
             (:data:`~quadruped_dyn.validation.MAX_SAMPLES_PER_CYCLE`).
         cycles: Number of steady cycles sampled, in [1, 1 000]; at most 50 000 samples in all
             (:data:`~quadruped_dyn.validation.MAX_CYCLES`, ``MAX_SAMPLES``, docs/limits.md).
         roll: ``"pendulum"`` (sec. 3.2, App. B) or ``"none"``.
-        swing_height: Lift ΔH of a swinging foot [m], >= 0.
+        swing_height: Lift ΔH of a swinging foot [m], in [0, 2]
+            (:data:`~quadruped_dyn.validation.MAX_SWING_HEIGHT`).
         hip_height: Height of the hip pitch axes above the floor [m]; default 0.85 × leg length.
         support: Body height during support: ``"constant"``, or ``"galerkin"``, the supporting
             leg's pitch motion of sec. 6.2.2 (the height profile minimising eq. 25 under the linear
@@ -130,12 +138,16 @@ class WalkSpec:
             val = getattr(self, name)
             if not isinstance(val, int | float) or not math.isfinite(val):
                 raise InvalidInput(name, f"{val!r}; must be a finite number")
-        if not 0.05 <= self.period <= 20.0:
-            raise InvalidInput("period", f"{self.period!r} s; valid range [0.05, 20] s")
-        if not 0.0 <= self.stride <= 2.0:
-            raise InvalidInput("stride", f"{self.stride!r} m; valid range [0, 2] m")
-        if self.swing_height < 0:
-            raise InvalidInput("swing_height", f"{self.swing_height!r} m; must be >= 0")
+        if not MIN_PERIOD <= self.period <= MAX_PERIOD:
+            raise InvalidInput(
+                "period", f"{self.period!r} s; valid range [{MIN_PERIOD:g}, {MAX_PERIOD:g}] s"
+            )
+        if not 0.0 <= self.stride <= MAX_STRIDE:
+            raise InvalidInput("stride", f"{self.stride!r} m; valid range [0, {MAX_STRIDE:g}] m")
+        if not 0.0 <= self.swing_height <= MAX_SWING_HEIGHT:
+            raise InvalidInput(
+                "swing_height", f"{self.swing_height!r} m; valid range [0, {MAX_SWING_HEIGHT:g}] m"
+            )
         check_walk_size(self.samples_per_cycle, self.cycles)  # the work limits, docs/limits.md
         if self.support not in SUPPORT_MODES:
             raise InvalidInput("support", f"{self.support!r}; valid: {', '.join(SUPPORT_MODES)}")
@@ -559,19 +571,27 @@ def standing_configuration(robot: Robot, *, height: float | None = None) -> np.n
 
     Args:
         robot: The robot.
-        height: Hip height above the floor [m]; default 0.85 × :func:`leg_length` (the leg's
-            maximal reach, so the default is the same fraction of every robot's stretched leg).
+        height: Hip height above the floor [m], in (0, 10 × :func:`leg_length`] (above the
+            leg's reach the height is unreachable; beyond ten reaches it is a typo: 1e308 m made
+            the leg IK fail inside LAPACK); default 0.85 × :func:`leg_length` (the leg's maximal
+            reach, so the default is the same fraction of every robot's stretched leg).
 
     Returns:
         Configuration, shape (nq,).
 
     Raises:
-        InvalidInput: A robot the planners cannot walk (:func:`check_walkable`).
+        InvalidInput: A robot the planners cannot walk (:func:`check_walkable`), or a height
+            outside (0, 10 × leg length].
         UnreachableTarget: The height cannot be reached with level feet.
     """
     check_walkable(robot)
     hips, hip_z = _nominal_offsets(robot)
-    h = 0.85 * leg_length(robot) if height is None else float(height)
+    reach = leg_length(robot)
+    h = (
+        0.85 * reach
+        if height is None
+        else real_in_range("height", height, 0.0, 10 * reach, low_open=True, high_open=False)
+    )
     base_p = np.array([0.0, 0.0, h - hip_z])
     q = _knee_seed(robot, robot.neutral())
     _set_base(robot, q, base_p)

@@ -30,7 +30,16 @@ import numpy as np
 
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.typing import FloatArray
-from quadruped_dyn.validation import MAX_FORCE, MAX_FRICTION_FACETS, bounded_int, positive_real
+from quadruped_dyn.validation import (
+    MAX_CONTACT_TOL,
+    MAX_FORCE,
+    MAX_FRICTION_FACETS,
+    MIN_CONTACT_TOL,
+    MIN_FRICTION,
+    bounded_int,
+    positive_real,
+    real_in_range,
+)
 
 __all__ = [
     "ContactSettings",
@@ -51,7 +60,9 @@ class ContactSettings:
     """Contact and limit settings of a torque problem.
 
     Attributes:
-        mu: Friction coefficient μ [-], finite and > 0 (no upper limit; see the module docstring).
+        mu: Friction coefficient μ [-], finite and >= 0.01
+            (:data:`~quadruped_dyn.validation.MIN_FRICTION`; no upper limit: see the module
+            docstring).
         friction_facets: Facets N of the inscribed friction pyramid, in [3, 64]
             (:data:`~quadruped_dyn.validation.MAX_FRICTION_FACETS`).
         fz_min: Smallest allowed normal force [N] (0: plain unilateral contact), at most 1e6 N
@@ -59,7 +70,10 @@ class ContactSettings:
         sole: Sole half-lengths ``(hx, hy)`` [m] for the centre-of-pressure limits; None uses the
             robot's.
         torque_limits: Enforce the joints' torque limits (URDF ``effort``).
-        tol: Violation reported only above this [N or N·m] (solver tolerance).
+        tol: Violation reported only above this [N or N·m] (solver tolerance), in
+            [1e-9, 1e-3] (:data:`~quadruped_dyn.validation.MIN_CONTACT_TOL`, ``MAX_CONTACT_TOL``):
+            a sample the QP did not solve also counts as feasible if its least total violation
+            is at most ``tol``, so a large one would pass violated samples as valid.
     """
 
     mu: float = 0.6
@@ -70,7 +84,14 @@ class ContactSettings:
     tol: float = 1e-6
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "mu", positive_real("mu", self.mu))
+        mu = positive_real("mu", self.mu)
+        if mu < MIN_FRICTION:
+            raise InvalidInput(
+                "mu",
+                f"{mu!r}; must be >= {MIN_FRICTION:g} (no floor a walk can use is more slippery; "
+                "docs/limits.md)",
+            )
+        object.__setattr__(self, "mu", mu)
         bounded_int("friction_facets", self.friction_facets, minimum=3, maximum=MAX_FRICTION_FACETS)
         object.__setattr__(self, "fz_min", positive_real("fz_min", self.fz_min, allow_zero=True))
         if self.fz_min > MAX_FORCE:
@@ -80,7 +101,8 @@ class ContactSettings:
         if self.sole is not None:
             if len(self.sole) != 2 or not all(np.isfinite(self.sole)) or min(self.sole) <= 0:
                 raise InvalidInput("sole", f"{self.sole!r}; need (hx, hy) with both > 0 [m]")
-        object.__setattr__(self, "tol", positive_real("tol", self.tol))
+        tol = real_in_range("tol", self.tol, MIN_CONTACT_TOL, MAX_CONTACT_TOL, high_open=False)
+        object.__setattr__(self, "tol", tol)
 
 
 @dataclass(frozen=True)

@@ -51,7 +51,13 @@ from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import MujocoSimulationMeta
 from quadruped_dyn.typing import FloatArray
 from quadruped_dyn.urdf_io import read_urdf, resolved_geometry_xml
-from quadruped_dyn.validation import positive_real
+from quadruped_dyn.validation import (
+    MAX_MUJOCO_STEPS,
+    MAX_PD_STIFFNESS,
+    MAX_PD_TIME_CONSTANT,
+    positive_real,
+    real_in_range,
+)
 
 if TYPE_CHECKING:
     import mujoco
@@ -251,13 +257,15 @@ class PDGains:
 
         Args:
             robot: The robot.
-            stiffness: [1/rad], >= 0; default 3: 0.1 rad of error asks 30 % of the limit.
-            time_constant: kd / kp [s], >= 0.
+            stiffness: [1/rad], in [0, 1000] (:data:`~quadruped_dyn.validation.MAX_PD_STIFFNESS`);
+                default 3: 0.1 rad of error asks 30 % of the limit.
+            time_constant: kd / kp [s], in [0, 1]
+                (:data:`~quadruped_dyn.validation.MAX_PD_TIME_CONSTANT`).
         """
-        if not (np.isfinite(stiffness) and stiffness >= 0):
-            raise InvalidInput("stiffness", f"{stiffness!r}; must be >= 0")
-        if not (np.isfinite(time_constant) and time_constant >= 0):
-            raise InvalidInput("time_constant", f"{time_constant!r}; must be >= 0")
+        stiffness = real_in_range("stiffness", stiffness, 0.0, MAX_PD_STIFFNESS, high_open=False)
+        time_constant = real_in_range(
+            "time_constant", time_constant, 0.0, MAX_PD_TIME_CONSTANT, high_open=False
+        )
         kp = stiffness * robot.torque_limits
         return cls(kp=kp, kd=time_constant * kp)
 
@@ -445,8 +453,9 @@ class _StateMap:
 
 
 # -------------------------------------------------------------------------------- simulation
-#: Most MuJoCo steps a simulation may take (cycles · T / timestep), checked before it starts.
-MAX_STEPS = 1_000_000
+#: Most MuJoCo steps a simulation may take (cycles · T / timestep), checked before it starts: the
+#: work limit :data:`quadruped_dyn.validation.MAX_MUJOCO_STEPS` (docs/limits.md).
+MAX_STEPS = MAX_MUJOCO_STEPS
 
 
 def check_simulation_steps(trajectory: Trajectory, *, cycles: int, timestep: float) -> None:
@@ -465,18 +474,18 @@ def check_simulation_steps(trajectory: Trajectory, *, cycles: int, timestep: flo
         raise InvalidInput("timestep", f"{timestep!r}; must be a finite step > 0 [s]")
     t = trajectory.t
     ds = float(t[1] - t[0]) if t.shape[0] >= 2 else float(trajectory.meta.period)
-    per_sample = ds / timestep
-    if per_sample < 1 - 1e-9 or abs(per_sample - round(per_sample)) > 1e-6:
-        raise InvalidInput(
-            "timestep", f"{timestep!r} s must divide the sample spacing {ds!r} s (1/n of it)"
-        )
-    steps = cycles * trajectory.meta.period / timestep
+    steps = cycles * trajectory.meta.period / timestep  # first: inf for a subnormal step
     if steps > MAX_STEPS:
         raise InvalidInput(
             "timestep",
             f"{timestep!r} s over {cycles} cycles of {trajectory.meta.period:g} s is "
             f"{steps:.3g} steps, above the limit of {MAX_STEPS:,} steps; use a larger step or "
             "fewer cycles",
+        )
+    per_sample = ds / timestep
+    if per_sample < 1 - 1e-9 or abs(per_sample - round(per_sample)) > 1e-6:
+        raise InvalidInput(
+            "timestep", f"{timestep!r} s must divide the sample spacing {ds!r} s (1/n of it)"
         )
 
 

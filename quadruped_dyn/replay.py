@@ -99,7 +99,7 @@ from quadruped_dyn.robot import Robot
 from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import PinocchioReplayMeta
 from quadruped_dyn.typing import FloatArray
-from quadruped_dyn.validation import MAX_SPEED, positive_real
+from quadruped_dyn.validation import MAX_REPLAY_STEPS, MAX_SPEED, positive_real
 
 __all__ = [
     "DEFAULT_BOUND",
@@ -767,9 +767,9 @@ def _wrench(robot: Robot, rows: Sequence[tuple[str, int]], f: FloatArray) -> Flo
     return w
 
 
-#: Most integration steps a replay may take (duration / dt), checked before it starts: about
-#: 1 ms each for Collie-2 (RK4), and every step's node is kept (about 1 kB).
-MAX_STEPS = 100_000
+#: Most integration steps a replay may take (duration / dt), checked before it starts: the work
+#: limit :data:`quadruped_dyn.validation.MAX_REPLAY_STEPS` (docs/limits.md).
+MAX_STEPS = MAX_REPLAY_STEPS
 #: Smallest step, as a fraction of the sample spacing.
 MIN_STEP_FRACTION = 1e-3
 #: Largest step, in sample spacings.

@@ -12,9 +12,17 @@ and documented with its reason in docs/limits.md ("Work limits"):
 * :data:`MAX_ITER`: a QP solver's iteration cap (:func:`bounded_int`);
 * :data:`MAX_FRICTION_FACETS`: facets of the friction pyramid;
 * :data:`MAX_FORCE`: the smallest normal force asked of a stance foot (``fz_min``);
-* :data:`MAX_WORKERS_PER_CORE`: local worker processes of a sweep (:func:`check_workers`).
+* :data:`MAX_WORKERS_PER_CORE`: local worker processes of a sweep (:func:`check_workers`);
+* :data:`MAX_REPLAY_STEPS`, :data:`MAX_MUJOCO_STEPS`, :data:`MAX_SIMULATED_SAMPLES`: steps of an
+  exact replay or a MuJoCo simulation, and samples a simulation may extend a walk to;
+* :data:`MIN_FRICTION`: the smallest friction coefficient;
+* :data:`MIN_CONTACT_TOL`, :data:`MAX_CONTACT_TOL`: the range of the contact conditions'
+  reporting tolerance (``ContactSettings.tol``);
+* :data:`MIN_PERIOD`, :data:`MAX_PERIOD`, :data:`MAX_STRIDE`, :data:`MAX_SWING_HEIGHT`: the
+  periods and lengths of a walk (and of the stability criteria's inputs);
+* :data:`MAX_PD_STIFFNESS`, :data:`MAX_PD_TIME_CONSTANT`: the joint PD of a MuJoCo simulation.
 
-The friction coefficient and the sole half-lengths have no upper limit: any finite μ > 0 and
+The friction coefficient and the sole half-lengths have no upper limit: any finite μ >= 0.01 and
 h > 0 are valid, and the contact rows are scaled so that they cannot overflow
 (:func:`quadruped_dyn.contact.contact_inequalities`).
 
@@ -38,14 +46,26 @@ from quadruped_dyn.exceptions import InvalidInput
 
 __all__ = [
     "MAX_ACCELERATION",
+    "MAX_CONTACT_TOL",
     "MAX_CYCLES",
     "MAX_FORCE",
     "MAX_FRICTION_FACETS",
     "MAX_ITER",
+    "MAX_MUJOCO_STEPS",
+    "MAX_PD_STIFFNESS",
+    "MAX_PD_TIME_CONSTANT",
+    "MAX_PERIOD",
+    "MAX_REPLAY_STEPS",
     "MAX_SAMPLES",
     "MAX_SAMPLES_PER_CYCLE",
+    "MAX_SIMULATED_SAMPLES",
     "MAX_SPEED",
+    "MAX_STRIDE",
+    "MAX_SWING_HEIGHT",
     "MAX_WORKERS_PER_CORE",
+    "MIN_CONTACT_TOL",
+    "MIN_FRICTION",
+    "MIN_PERIOD",
     "array_in_range",
     "bounded_int",
     "check_motion",
@@ -80,6 +100,39 @@ MAX_FRICTION_FACETS = 64
 MAX_FORCE = 1e6
 #: Local sweep workers per core (CPU-bound points gain nothing beyond one per core).
 MAX_WORKERS_PER_CORE = 4
+#: Most integration steps of one exact replay (duration / dt), checked before it starts: about
+#: 1 ms each for Collie-2 (RK4), and every step's node is kept (about 1 kB).
+MAX_REPLAY_STEPS = 100_000
+#: Most MuJoCo steps of one simulation (cycles · T / timestep), checked before it starts: about
+#: 0.7 ms each for Collie-2 with the progress bar, so about 12 minutes at the limit.
+MAX_MUJOCO_STEPS = 1_000_000
+#: Most samples a simulation may extend a walk to (``simulate --cycles`` × samples per cycle);
+#: the extended walk and its replay hold a few kB per sample, so this bounds memory near 1 GB.
+MAX_SIMULATED_SAMPLES = 200_000
+#: Smallest friction coefficient μ: no floor a walk can use is more slippery (wet ice is about
+#: 0.02-0.05), and between 1e-6 and 1e-3 the nearly flat friction pyramid made ProxSuite's solves
+#: run 10-25 s per sample (μ = 1e-4: more than 200 s for 8 samples of a trot).
+MIN_FRICTION = 0.01
+#: Smallest reporting tolerance of the contact conditions [N or N·m]: ProxSuite solves to
+#: ``eps_abs = 1e-10`` (scaled with the problem), so below 1e-9 its round-off counts as violation.
+MIN_CONTACT_TOL = 1e-9
+#: Largest reporting tolerance [N or N·m]: violations below it are not reported, and a sample the
+#: QP did not solve counts as feasible if its least total violation is below it (1 mN).
+MAX_CONTACT_TOL = 1e-3
+#: Shortest period of a walk [s].
+MIN_PERIOD = 0.05
+#: Longest period of a walk [s] (also the largest ``T_max`` input of the trot criterion, whose
+#: calibration grows as cosh(√a T / 2) and overflowed from T ≈ 260 s).
+MAX_PERIOD = 20.0
+#: Longest stride of a walk [m].
+MAX_STRIDE = 2.0
+#: Highest foot lift of a swing [m] (1e308 m made the swing spline NaN inside the planner).
+MAX_SWING_HEIGHT = 2.0
+#: Largest joint PD stiffness of a MuJoCo simulation, as a fraction of each joint's torque limit
+#: per rad [1/rad]: at 1000 an error of 1 mrad asks the whole limit (a position servo).
+MAX_PD_STIFFNESS = 1e3
+#: Largest joint PD time constant kd / kp [s].
+MAX_PD_TIME_CONSTANT = 1.0
 
 _SHOW = reprlib.Repr()
 _SHOW.maxstring = 40

@@ -66,6 +66,7 @@ from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.typing import BoolArray, FloatArray
 from quadruped_dyn.validation import finite_vector as _finite_vector
 from quadruped_dyn.validation import positive_real as _positive
+from quadruped_dyn.validation import real_in_range
 
 __all__ = [
     "ALERT_COLOR",
@@ -73,6 +74,8 @@ __all__ = [
     "COM_COLOR",
     "LEGEND_BAND",
     "MARGIN_COLORS",
+    "MAX_ASPECT",
+    "MIN_ASPECT",
     "MARGIN_LEVELS",
     "PAGE_BACKGROUND",
     "SUPPORT_COLOR",
@@ -129,6 +132,17 @@ _Y_TO_Z = np.array(
 _EZ = np.array([0.0, 0.0, 1.0])
 #: Scene nodes that :func:`set_camera` translates to bring its target to the viewer's origin.
 _SHIFTED_NODES = ("/meshcat", "/Grid", "/Axes")
+
+#: Narrowest window the framing is for (width / height): a phone held upright is 0.45.
+MIN_ASPECT = 0.1
+#: Widest window (width / height): an ultra-wide screen is 3.6. Beyond, the framing's camera
+#: leaves any sensible distance (an aspect of 1e-320 made the camera's target NaN).
+MAX_ASPECT = 10.0
+
+
+def _aspect(aspect: float) -> float:
+    """The window's width / height, checked: in [:data:`MIN_ASPECT`, :data:`MAX_ASPECT`]."""
+    return real_in_range("aspect", aspect, MIN_ASPECT, MAX_ASPECT, high_open=False)
 
 
 # ---------------------------------------------------------------------------------------- viewer
@@ -1002,8 +1016,9 @@ def frame_camera(
         direction: From the points towards the camera, shape (3,), world axes (x forward, y
             left, z up); not vertical. The default looks from the front right, from above.
         fov: Vertical field of view [rad], in (0, π).
-        aspect: Width / height of the browser view the framing is for; a wider view shows
-            more on the sides, a narrower one cuts the points off.
+        aspect: Width / height of the browser view the framing is for, in [0.1, 10]
+            (:data:`MIN_ASPECT`, :data:`MAX_ASPECT`); a wider view shows more on the sides, a
+            narrower one cuts the points off.
         window: ``(left, right, bottom, top)`` in normalised device coordinates, each in
             [−1, 1], ``left < 0 < right`` and ``bottom < 0 < top``.
         near: Smallest distance [m] along the view from the camera to any point.
@@ -1024,7 +1039,7 @@ def frame_camera(
     fov = _positive("fov", fov)
     if fov >= np.pi:
         raise InvalidInput("fov", f"{fov!r} rad; need 0 < fov < π")
-    aspect = _positive("aspect", aspect)
+    aspect = _aspect(aspect)
     near = _positive("near", near)
     try:
         xl, xh, yl, yh = (float(w) for w in window)
@@ -1313,8 +1328,8 @@ def export_walk_html(
             view's height).
         direction: From the walk towards the camera, shape (3,), world axes; not vertical.
         fov: Vertical field of view [rad].
-        aspect: Width / height of the browser window the framing is for (4:3 by default; wider
-            windows show more on the sides).
+        aspect: Width / height of the browser window the framing is for, in [0.1, 10] (4:3 by
+            default; wider windows show more on the sides).
         background: Plain background colour, RGB in [0, 1].
 
     Returns:
@@ -1326,6 +1341,7 @@ def export_walk_html(
             fit the trajectory, bad scales or camera settings.
         InvalidURDF: The robot's URDF cannot be read.
     """
+    aspect = _aspect(aspect)  # before the work
     source: Path | None = None
     if isinstance(trajectory, Trajectory):
         tr = trajectory

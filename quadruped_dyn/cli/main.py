@@ -19,7 +19,7 @@ import sys
 import traceback
 import warnings
 from collections.abc import Sequence
-from typing import TextIO
+from typing import Any, TextIO
 
 from quadruped_dyn.exceptions import QuadrupedDynError, QuadrupedDynWarning
 
@@ -44,11 +44,25 @@ SUBCOMMANDS = (
 )
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, refusing ``--opt=--``.
+
+    argparse drops a ``--`` given as an option's value and stores an empty list, never calling
+    the option's type: ``plan --xi-limit-deg=--`` reached the work with ``[]`` and failed there
+    with TypeError. The subcommands' parsers are of this class too (``add_subparsers``).
+    """
+
+    def _get_values(self, action: argparse.Action, arg_strings: list[str]) -> Any:
+        if action.option_strings and action.nargs is None and arg_strings == ["--"]:
+            self.error(f"argument {'/'.join(action.option_strings)}: expected one value, got '--'")
+        return super()._get_values(action, arg_strings)
+
+
 def parser() -> argparse.ArgumentParser:
     """The ``quadruped-dyn`` argument parser with every subcommand registered."""
     from quadruped_dyn import __version__
 
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="quadruped-dyn",
         description="Dynamics of dynamic quadruped walking (Kimura, Shimoyama and Miura).",
     )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 import numpy as np
 
@@ -64,11 +65,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         last = slice(len(ok) - spec.samples_per_cycle, len(ok))
         if ok[last].all():
             e_joule = float(np.sum(res.trajectory.u[last] ** 2 * w) * dt)
-            P = (
-                f"{e_joule / (s.speed * spec.period):.4f} J/m"
-                if s.speed > 0
-                else "undefined (V_G = 0: stepping in place covers no distance)"
-            )
+            P_val = e_joule / (s.speed * spec.period) if s.speed > 0 else math.inf
+            if math.isfinite(P_val):
+                P = f"{P_val:.4f} J/m"
+            elif s.speed > 0:  # a stride of 1e-320 m: E_e / (V_G T) beyond float64
+                P = f"beyond float64 (V_G = {s.speed:.3g} m/s covers almost no distance)"
+            else:
+                P = "undefined (V_G = 0: stepping in place covers no distance)"
             print(f"Joule loss per cycle (eq. 21): {e_joule:.4f} J, P = E_e/(V_G T) (eq. 22): {P}")
     if args.sizing:
         from quadruped_dyn.sizing import size_actuators

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from quadruped_dyn.cli.args import count, output_file, positive
+from quadruped_dyn.validation import MAX_SIMULATED_SAMPLES  # the work limit, docs/limits.md
 
 if TYPE_CHECKING:
     from quadruped_dyn.replay import TrackingErrors
@@ -25,10 +26,6 @@ if TYPE_CHECKING:
     from quadruped_dyn.trajectory import Trajectory
 
 __all__ = ["MAX_SIMULATED_SAMPLES", "register"]
-
-#: Most samples a simulation may extend the walk to (``--cycles`` × samples per cycle); the
-#: extended walk and its replay hold a few kB per sample, so this bounds memory near 1 GB.
-MAX_SIMULATED_SAMPLES = 200_000
 
 
 def _torques(robot: Robot, traj: Trajectory, choice: str) -> np.ndarray | None:

@@ -28,6 +28,7 @@ from quadruped_dyn.analysis.criteria.max_speed import robot_speed_parameters
 from quadruped_dyn.analysis.criteria.stability import gait_stability, walk_verdict
 from quadruped_dyn.exceptions import InvalidInput, QuadrupedDynError
 from quadruped_dyn.robot import Robot
+from quadruped_dyn.validation import MAX_PERIOD, MAX_STRIDE, MIN_PERIOD
 
 __all__ = ["DEFAULT_PERIODS", "SpeedPoint", "SpeedSizing", "torque_for_speed"]
 
@@ -129,8 +130,10 @@ def torque_for_speed(
     Args:
         robot: The robot.
         gait: A registered gait.
-        speed: Target V_G [m/s], > 0.
-        periods: Periods to try [s], each > 0.
+        speed: Target V_G [m/s], in (0, 80]: 80 m/s is the fastest walk a
+            :class:`~planners.wholebody.WalkSpec` describes (2 m strides at α T = 0.025 s).
+        periods: Periods to try [s], each in [0.05, 20] (the periods of a walk,
+            :data:`~quadruped_dyn.validation.MAX_PERIOD`).
         samples_per_cycle: Samples per period of each planned walk (one cycle).
         mu: Friction coefficient.
         xi_limit: Pace limit angle [rad] (stability input; paper 10°).
@@ -141,17 +144,23 @@ def torque_for_speed(
         Per period the verdict and the needs, and the best stable period.
 
     Raises:
-        InvalidInput: A speed or period that is not a finite number > 0, no periods.
+        InvalidInput: A speed or period out of range, no periods.
         UnknownGait: An unknown gait.
     """
     from planners.wholebody import WalkSpec, plan_and_solve
     from quadruped_dyn.sizing import ALL_JOINTS, HIP_PITCH_ALONE, default_groups, size_actuators
 
-    if not (isinstance(speed, int | float) and math.isfinite(speed) and speed > 0):
-        raise InvalidInput("speed", f"{speed!r} m/s; must be a finite number > 0")
+    fastest = MAX_STRIDE / (0.5 * MIN_PERIOD)  # 2 m strides at α T = 0.025 s: 80 m/s
+    if not (isinstance(speed, int | float) and math.isfinite(speed) and 0 < speed <= fastest):
+        raise InvalidInput(
+            "speed", f"{speed!r} m/s; must be a finite number in (0, {fastest:g}] m/s"
+        )
     Ts = [float(T) for T in periods]
-    if not Ts or not all(math.isfinite(T) and T > 0 for T in Ts):
-        raise InvalidInput("periods", f"{list(periods)!r} s; need at least one, each > 0")
+    if not Ts or not all(math.isfinite(T) and MIN_PERIOD <= T <= MAX_PERIOD for T in Ts):
+        raise InvalidInput(
+            "periods",
+            f"{list(periods)!r} s; need at least one, each in [{MIN_PERIOD:g}, {MAX_PERIOD:g}] s",
+        )
     alpha = make_gait(gait).duty_factor
     stab = gait_stability(robot, xi_limit=xi_limit, trot_T_max_at_S0=trot_T_max_at_S0)
     params = robot_speed_parameters(robot)

@@ -80,6 +80,7 @@ from planners.static_margin import StaticMargin, static_margin
 from planners.wholebody import StabilityJudge, StabilityVerdict, WalkPlan
 from quadruped_dyn.exceptions import InvalidInput, UnknownGait, UnreachableTarget
 from quadruped_dyn.robot import Robot
+from quadruped_dyn.validation import MAX_PERIOD, real_in_range
 from quadruped_dyn.validation import positive_real as _positive
 
 __all__ = [
@@ -101,6 +102,14 @@ __all__ = [
     "trot_stability",
     "walk_verdict",
 ]
+
+
+def _limit_angle(xi_limit: float) -> float:
+    """A limit angle of the support legs [rad], checked: in (0, π/2].
+
+    A leg beyond horizontal is no support, and 1e308 rad made the pendulum's cosh overflow.
+    """
+    return real_in_range("xi_limit", xi_limit, 0.0, math.pi / 2, low_open=True, high_open=False)
 
 
 TROT_CAP_RULE_POINT_FEET = (
@@ -181,8 +190,8 @@ def pace_stability(
     Args:
         robot: A :class:`~quadruped_dyn.robot.Robot` with four legs whose first joints are the
             hip roll (abduction) joints (any naming: :func:`planners.wholebody.pace_pendulum`).
-        xi_limit: Limit angle :math:`\xi_{1limit}` [rad], > 0; default the paper's experimental
-            10° (an input, not a result; for robots other than Collie-2 an assumption).
+        xi_limit: Limit angle :math:`\xi_{1limit}` [rad], in (0, π/2]; default the paper's
+            experimental 10° (an input, not a result; for robots other than Collie-2 an assumption).
         support_legs: The lateral support pair; default the robot's fore-right and hind-right
             legs (``robot.legs[:2]``).
         q: Configuration, shape (nq,), with level soles and hips; default the neutral one (legs
@@ -191,13 +200,13 @@ def pace_stability(
             ``"raise"`` (InvalidInput) or ``"none"`` (``T_max_exact`` None, with the reason).
 
     Raises:
-        InvalidInput: If xi_limit is not positive, or with ``beyond_saddle="raise"`` not below
+        InvalidInput: If xi_limit is not in (0, π/2], or with ``beyond_saddle="raise"`` not below
             b/a.
         UnknownLeg: If a support leg is not one of the robot's legs.
     """
     from planners.wholebody import pace_pendulum
 
-    xi = _positive("xi_limit", xi_limit)
+    xi = _limit_angle(xi_limit)
     if beyond_saddle not in ("raise", "none"):
         raise InvalidInput("beyond_saddle", f"{beyond_saddle!r}; valid: 'raise', 'none'")
     legs = _pair(robot, support_legs, GAITS["pace"].pair(0))
@@ -274,16 +283,17 @@ def trot_stability(
 
     Args:
         robot: A :class:`~quadruped_dyn.robot.Robot` with soles (``robot.sole``).
-        T_max_at_S0: Maximum period at stride 0 [s], > 0; default the paper's experimental 0.8 s
-            (an input: the one tolerance of the model is calibrated on it).
+        T_max_at_S0: Maximum period at stride 0 [s], in (0, 20]; default the paper's
+            experimental 0.8 s (an input: the one tolerance of the model is calibrated on it).
         support_legs: The diagonal support pair; default the fore-right and hind-left legs
             (``robot.legs[0]``, ``robot.legs[3]``).
 
     Raises:
-        InvalidInput: If the robot has no soles or T_max_at_S0 is not positive.
+        InvalidInput: If the robot has no soles or T_max_at_S0 is not in (0, 20] s
+            (:data:`~quadruped_dyn.validation.MAX_PERIOD`).
         UnknownLeg: If a support leg is not one of the robot's legs.
     """
-    T0 = _positive("T_max_at_S0", T_max_at_S0)
+    T0 = real_in_range("T_max_at_S0", T_max_at_S0, 0.0, MAX_PERIOD, low_open=True, high_open=False)
     if robot.sole is None:
         raise InvalidInput("robot.sole", "the trot pendulum needs soles (hx, hy)")
     legs = _pair(robot, support_legs, GAITS["trot"].pair(0))
@@ -348,7 +358,7 @@ def bound_stability(
     Args:
         robot: A :class:`~quadruped_dyn.robot.Robot` with four legs whose second joints are the
             hip pitch joints (:func:`planners.wholebody.bound_pendulum`).
-        xi_limit: Limit angle of the support legs' pitch [rad], > 0; default the pace
+        xi_limit: Limit angle of the support legs' pitch [rad], in (0, π/2]; default the pace
             experiment's 10° (an assumption for bound: the paper reports no bound experiment).
         q: Configuration, shape (nq,), with level soles and hips; default the neutral one (legs
             straight and vertical, App. B's setting).
@@ -356,12 +366,12 @@ def bound_stability(
             ``"raise"`` (InvalidInput) or ``"none"`` (``T_max_exact`` None, with the reason).
 
     Raises:
-        InvalidInput: If xi_limit is not positive, a hip pitch axis is not parallel to its support
-            line, or with ``beyond_saddle="raise"`` the limit is not below a saddle.
+        InvalidInput: If xi_limit is not in (0, π/2], a hip pitch axis is not parallel to its
+            support line, or with ``beyond_saddle="raise"`` the limit is not below a saddle.
     """
     from planners.wholebody import bound_pendulum
 
-    xi = _positive("xi_limit", xi_limit)
+    xi = _limit_angle(xi_limit)
     if beyond_saddle not in ("raise", "none"):
         raise InvalidInput("beyond_saddle", f"{beyond_saddle!r}; valid: 'raise', 'none'")
     if len(robot.legs) != 4:
@@ -859,7 +869,7 @@ def gait_stability(
         records: The gaits to evaluate; default every record of :data:`planners.gaits.GAITS`.
 
     Raises:
-        InvalidInput: If xi_limit, bound_xi_limit or trot_T_max_at_S0 is not positive.
+        InvalidInput: If xi_limit, bound_xi_limit or trot_T_max_at_S0 is out of range.
     """
     pace = pace_stability(robot, xi_limit=xi_limit, beyond_saddle="none")
     inputs = _Inputs(
@@ -978,7 +988,7 @@ def stability_judge(
         trot_T_max_at_S0: Trot maximum period at S = 0 [s] (input; paper 0.8 s).
 
     Raises:
-        InvalidInput: If xi_limit or trot_T_max_at_S0 is not positive.
+        InvalidInput: If xi_limit or trot_T_max_at_S0 is out of range.
     """
     stab = gait_stability(robot, xi_limit=xi_limit, trot_T_max_at_S0=trot_T_max_at_S0)
 
