@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 __all__ = [
+    "ClusterFailed",
     "InfeasibleContact",
     "InvalidInput",
     "InvalidMJCF",
@@ -217,6 +218,22 @@ class WriteFailed(QuadrupedDynError):
         self.path = str(path)
         self.reason = reason
         super().__init__(f"cannot write {self.path}: {reason} ({kept})")
+
+
+class ClusterFailed(QuadrupedDynError):
+    """A Dask scheduler could not be reached, or was lost while a sweep ran.
+
+    The points finished before are kept in the sweep journal; a rerun computes the others.
+
+    Attributes:
+        address: The scheduler's address.
+        problem: What went wrong.
+    """
+
+    def __init__(self, address: str, problem: str) -> None:
+        self.address = str(address)
+        self.problem = problem
+        super().__init__(f"Dask scheduler {self.address}: {problem}")
 
 
 class QuadrupedDynWarning(UserWarning):

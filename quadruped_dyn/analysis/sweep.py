@@ -68,6 +68,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from quadruped_dyn.analysis.dask_cluster import check_scheduler_address, run_on_cluster
 from quadruped_dyn.exceptions import (
     InvalidInput,
     QuadrupedDynError,
@@ -485,7 +486,9 @@ def run_sweep(
             and, on completion, ``results.json``.
         workers: Local worker processes, at most 4 per core (default: one per core; 1 runs in
             this process). Ignored with ``scheduler``.
-        scheduler: Address of a Dask distributed scheduler, or None for local processes.
+        scheduler: Address of a Dask distributed scheduler (``tcp://host:8786``), or None for
+            local processes. Checked before any work; a scheduler that cannot be reached or is
+            lost ends the sweep with ClusterFailed (:mod:`quadruped_dyn.analysis.dask_cluster`).
         progress: Show a progress bar.
         desc: Label of the progress bar.
         check: Called on every point's parameters, in this process, before any point is
@@ -500,15 +503,19 @@ def run_sweep(
             format); their points are recomputed.
 
     Raises:
-        InvalidInput: On bad workers or non-JSON parameters or results, or a ``directory``
-            that is a file.
+        InvalidInput: On bad workers, a bad scheduler address, non-JSON parameters or results,
+            or a ``directory`` that is a file.
         WriteFailed: The journal or ``results.json`` cannot be written (full disk, read-only).
+        ClusterFailed: With ``scheduler``: it cannot be reached, or was lost; the points
+            finished before are kept.
         QuadrupedDynError: Whatever ``check`` raises, before any point is computed.
         Exception: Whatever a point raises; the points finished before are kept.
         KeyboardInterrupt: On Ctrl-C; the points finished before are kept.
     """
     directory = Path(directory)
     n_workers = _check_workers(workers)
+    if scheduler is not None:
+        scheduler = check_scheduler_address(scheduler)  # before any work
     check = check if check is not None else getattr(func, "check_params", None)
     ordered: dict[str, dict] = {}
     for params in points:
@@ -539,7 +546,7 @@ def run_sweep(
         if not missing:
             pass
         elif scheduler is not None:
-            _run_dask(func, missing, scheduler, journal, done, bar)
+            run_on_cluster(func, missing, scheduler, journal, done, bar)
         elif n_workers == 1 or len(missing) == 1:
             for key, params in missing:
                 result = func(params)
@@ -614,25 +621,6 @@ def _run_pool(func, missing, n_workers, journal, done, bar) -> None:
                 bar.update(1)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _run_dask(func, missing, scheduler, journal, done, bar) -> None:
-    from distributed import Client, as_completed
-
-    with Client(scheduler) as client:
-        futures = {
-            client.submit(func, params, key=f"quadruped-dyn-{key}", pure=False): (key, params)
-            for key, params in missing
-        }
-        try:
-            for fut in as_completed(list(futures)):
-                key, params = futures[fut]
-                result = fut.result()
-                journal.append(key, params, result)
-                done[key] = {"params": params, "result": result}
-                bar.update(1)
-        finally:
-            client.cancel(list(futures))
 
 
 # ---- walks --------------------------------------------------------------------------------------

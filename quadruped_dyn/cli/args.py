@@ -28,6 +28,7 @@ __all__ = [
     "output_dir",
     "output_file",
     "positive",
+    "scheduler_address",
 ]
 
 
@@ -117,6 +118,21 @@ def output_dir(text: str) -> str:
     except InvalidInput as exc:
         raise argparse.ArgumentTypeError(exc.problem) from None
     return text
+
+
+def scheduler_address(text: str) -> str:
+    """An argparse type for a Dask scheduler address, checked before any work (not connected).
+
+    (:func:`quadruped_dyn.analysis.dask_cluster.check_scheduler_address`: ``SCHEME://HOST:PORT``,
+    scheme tcp, tls, ws or wss, port 1-65535.)
+    """
+    from quadruped_dyn.analysis.dask_cluster import check_scheduler_address
+    from quadruped_dyn.exceptions import InvalidInput
+
+    try:
+        return check_scheduler_address(text)
+    except InvalidInput as exc:
+        raise argparse.ArgumentTypeError(exc.problem) from None
 
 
 def gait_list(text: str) -> tuple[str, ...]:

@@ -19,6 +19,7 @@ from quadruped_dyn.cli.args import (
     load_robot,
     output_dir,
     positive,
+    scheduler_address,
 )
 from quadruped_dyn.exceptions import InvalidInput
 
@@ -136,6 +137,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--out", type=output_dir, default="sweeps", help="sweep directory (default sweeps/)"
     )
     s.add_argument("--workers", type=count, default=None, help="local processes (default: cores)")
-    s.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
+    s.add_argument(
+        "--scheduler",
+        type=scheduler_address,
+        default=None,
+        help="Dask scheduler address (tcp://host:port); checked before any work, and a scheduler "
+        "that cannot be reached (10 s) or is lost ends the run with exit status 2, the points "
+        "finished kept",
+    )
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_sweep)
