@@ -65,6 +65,7 @@ from quadruped_dyn.urdf_io import (
 )
 from quadruped_dyn.validation import (
     MAX_ACCELERATION,
+    MAX_POSITION,
     MAX_SPEED,
     check_motion,
     finite_vector,
@@ -964,9 +965,10 @@ class Robot:
     ) -> tuple[FloatArray, ...]:
         """Validate state arrays: float, finite, shapes (nq,), (nv,), (nv,), within the limits.
 
-        Velocities [m/s, rad/s] are limited to ``|v_i| <= 1e4`` and accelerations [m/s²,
-        rad/s²] to ``|a_i| <= 1e6`` (:data:`~quadruped_dyn.validation.MAX_SPEED`,
-        ``MAX_ACCELERATION``, docs/limits.md).
+        Configurations [m, rad] are limited to ``|q_i| <= 1e5``, velocities [m/s, rad/s] to
+        ``|v_i| <= 1e4`` and accelerations [m/s², rad/s²] to ``|a_i| <= 1e6``
+        (:data:`~quadruped_dyn.validation.MAX_POSITION`, ``MAX_SPEED``, ``MAX_ACCELERATION``,
+        docs/limits.md).
 
         Returns:
             The arrays as contiguous float64 copies (those given).
@@ -975,6 +977,7 @@ class Robot:
             InvalidInput: Wrong shape or dtype, NaN or infinite values, a value over its limit.
         """
         out = [finite_vector("q", q, self.nq)]
+        check_motion("q", out[0], MAX_POSITION)
         if v is not None:
             out.append(finite_vector("v", v, self.nv))
             check_motion("v", out[-1], MAX_SPEED)

@@ -47,6 +47,7 @@ from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.typing import BoolArray, FloatArray
 from quadruped_dyn.validation import (
     MAX_ACCELERATION,
+    MAX_POSITION,
     MAX_SPEED,
     check_motion,
     check_sample_count,
@@ -298,6 +299,7 @@ def solve_sequence(
         bad = np.flatnonzero(~np.all(np.isfinite(np.hstack([q, v, a])), axis=1))
         raise InvalidInput("q, v, a", f"non-finite values in samples {bad[:10].tolist()}")
     check_sample_count(N)  # the work limits, docs/limits.md
+    check_motion("q", q, MAX_POSITION)
     check_motion("v", v, MAX_SPEED)
     check_motion("a", a, MAX_ACCELERATION)
     solver_obj = make_solver(solver) if isinstance(solver, str) else solver

@@ -7,8 +7,8 @@ and documented with its reason in docs/limits.md ("Work limits"):
 
 * :data:`MAX_SAMPLES_PER_CYCLE`, :data:`MAX_CYCLES`, :data:`MAX_SAMPLES`: samples of a walk
   (:func:`check_walk_size`) and of one torque sequence (:func:`check_sample_count`);
-* :data:`MAX_SPEED`, :data:`MAX_ACCELERATION`: magnitudes of the generalized velocity and
-  acceleration of a state (:func:`check_motion`);
+* :data:`MAX_POSITION`, :data:`MAX_SPEED`, :data:`MAX_ACCELERATION`: magnitudes of the
+  configuration, generalized velocity and acceleration of a state (:func:`check_motion`);
 * :data:`MAX_ITER`: a QP solver's iteration cap (:func:`bounded_int`);
 * :data:`MAX_FRICTION_FACETS`: facets of the friction pyramid;
 * :data:`MAX_FORCE`: the smallest normal force asked of a stance foot (``fz_min``);
@@ -53,8 +53,10 @@ __all__ = [
     "MAX_ITER",
     "MAX_MUJOCO_STEPS",
     "MAX_PD_STIFFNESS",
+    "MAX_QP_EPS_ABS",
     "MAX_PD_TIME_CONSTANT",
     "MAX_PERIOD",
+    "MAX_POSITION",
     "MAX_REPLAY_STEPS",
     "MAX_SAMPLES",
     "MAX_SAMPLES_PER_CYCLE",
@@ -88,12 +90,20 @@ MAX_SAMPLES_PER_CYCLE = 10_000
 MAX_CYCLES = 1_000
 #: Samples of one walk or one torque sequence (about a minute and 250 MB for Collie-2).
 MAX_SAMPLES = 50_000
+#: Largest ``|q_i|`` of a configuration [m or rad], per component: float64 still resolves 1e-11 m
+#: or rad there; at a base 1e20 m away the contact Jacobian lost its rank to round-off and a
+#: standing robot was called singular.
+MAX_POSITION = 1e5
 #: Largest ``|v_i|`` of a state [m/s or rad/s], per component.
 MAX_SPEED = 1e4
 #: Largest ``|a_i|`` of a state [m/s² or rad/s²], per component.
 MAX_ACCELERATION = 1e6
 #: Largest iteration cap of a QP solver (``max_iter``).
 MAX_ITER = 1_000_000
+#: Loosest tolerance of a QP solver (ProxSuite's ``eps_abs``) [N or N·m], a tenth of the default
+#: reporting tolerance (1e-6): a looser solve leaves violations above it, and at eps_abs = 1 a
+#: standing Collie-2 was reported infeasible.
+MAX_QP_EPS_ABS = 1e-7
 #: Largest number of facets of the inscribed friction pyramid (0.12 % from the cone at 64).
 MAX_FRICTION_FACETS = 64
 #: Largest ``fz_min`` [N], the smallest normal force asked of a stance foot (100 tonnes-force).
@@ -486,12 +496,12 @@ def check_walk_size(samples_per_cycle: object, cycles: object, *, minimum_sample
 
 
 def check_motion(name: str, x: NDArray[np.float64], limit: float) -> None:
-    """Components of a velocity or acceleration (finite, checked before) below ``limit``.
+    """Components of a configuration, velocity or acceleration (finite) below ``limit``.
 
     Args:
-        name: ``"v"`` or ``"a"`` (or the name of the arrays), for the message.
+        name: ``"q"``, ``"v"`` or ``"a"`` (or the name of the arrays), for the message.
         x: The values, any shape.
-        limit: :data:`MAX_SPEED` or :data:`MAX_ACCELERATION`.
+        limit: :data:`MAX_POSITION`, :data:`MAX_SPEED` or :data:`MAX_ACCELERATION`.
 
     Raises:
         InvalidInput: A component with ``|x| > limit``.
@@ -500,7 +510,8 @@ def check_motion(name: str, x: NDArray[np.float64], limit: float) -> None:
         return
     worst = float(np.max(np.abs(x)))
     if worst > limit:
-        unit = "m/s or rad/s" if limit == MAX_SPEED else "m/s² or rad/s²"
+        units = {MAX_POSITION: "m or rad", MAX_SPEED: "m/s or rad/s"}
+        unit = units.get(limit, "m/s² or rad/s²")
         raise InvalidInput(
             name, f"|{name}| = {worst:.3g} exceeds the limit {limit:g} {unit} (docs/limits.md)"
         )

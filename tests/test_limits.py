@@ -28,6 +28,7 @@ from quadruped_dyn.solvers.diagnosis import attainable_tolerance, dynamics_scale
 from quadruped_dyn.validation import (
     MAX_ACCELERATION,
     MAX_CYCLES,
+    MAX_POSITION,
     MAX_SAMPLES,
     MAX_SAMPLES_PER_CYCLE,
     MAX_SPEED,
@@ -118,6 +119,60 @@ def test_solver_and_contact_settings_limits():
     ContactSettings(mu=1.7e308, friction_facets=64)  # any finite μ is valid
     with pytest.raises(InvalidInput, match="fz_min: 2000000.0 N exceeds the limit 1e"):
         ContactSettings(fz_min=2e6)  # at 1e308 a sample took 350 s and was reported solved
+    for eps in (1.0, 1e308):  # eps_abs = 1 made a standing robot "infeasible"
+        with pytest.raises(InvalidInput, match="eps_abs: .*; must be <= 1e-07"):
+            ProxQPSolver(eps_abs=eps)
+    for tol in (0.0, 1e-10, 2e-3, 1e308, float("nan")):  # a huge tol passed violated samples
+        with pytest.raises(
+            InvalidInput, match=r"tol: .*; must be a finite number in \[1e-09, 0.001\]"
+        ):
+            ContactSettings(tol=tol)
+    assert ContactSettings(tol=1e-3).tol == 1e-3 and ContactSettings(tol=1e-9).tol == 1e-9
+    for mu in (1e-5, 1e-4, 0.0099):  # 145 s (mu = 1e-5) for 8 samples of a trot
+        with pytest.raises(InvalidInput, match="mu: .*; must be >= 0.01"):
+            ContactSettings(mu=mu)
+    assert ContactSettings(mu=0.01).mu == 0.01
+
+
+def test_pd_gains_and_mujoco_steps_are_bounded(collie2):
+    from quadruped_dyn import replay
+    from quadruped_dyn.mujoco_sim import MAX_STEPS, PDGains
+    from quadruped_dyn.validation import MAX_MUJOCO_STEPS, MAX_REPLAY_STEPS
+
+    assert MAX_STEPS == MAX_MUJOCO_STEPS and replay.MAX_STEPS == MAX_REPLAY_STEPS
+    for kw, message in [
+        ({"stiffness": 1e308}, r"stiffness: 1e\+308; must be a finite number in \[0, 1000\]"),
+        ({"stiffness": -1.0}, "stiffness"),
+        ({"time_constant": 2.0}, r"time_constant: 2.0; must be a finite number in \[0, 1\]"),
+    ]:  # stiffness 1e308 made infinite gains and a MuJoCo warning, then a meta error
+        with pytest.raises(InvalidInput, match=message):
+            PDGains.scaled(collie2, **kw)
+    gains = PDGains.scaled(collie2, stiffness=1e3, time_constant=1.0)
+    np.testing.assert_array_equal(gains.kp, 1e3 * collie2.torque_limits)
+    np.testing.assert_array_equal(gains.kd, gains.kp)
+
+
+def test_configurations_far_out_are_refused_and_those_inside_are_exact(collie2):
+    """On a flat floor the torques do not depend on where the robot stands: at the limit, 1e5 m
+    away, they agree with those at the origin to 1e-10 N·m (5e-11 measured); at 1e20 m the
+    contact Jacobian lost its rank to round-off and the stance was called singular."""
+    from planners.wholebody import standing_configuration
+
+    q0 = standing_configuration(collie2)
+    zero = np.zeros(collie2.nv)
+    ref = solve_torques(collie2, q0, zero, zero, stance=collie2.legs)
+    q = q0.copy()
+    q[0], q[1] = MAX_POSITION, -MAX_POSITION
+    far = solve_torques(collie2, q, zero, zero, stance=collie2.legs)
+    assert far.feasible and np.max(np.abs(far.u - ref.u)) < 1e-10
+    assert np.max(np.abs(far.wrench - ref.wrench)) < 1e-10
+    for i, value in ((0, 1e20), (6, -1e308)):
+        q = q0.copy()
+        q[i] = value
+        with pytest.raises(
+            InvalidInput, match=r"invalid q: \|q\| = .* exceeds the limit 100000 m or rad"
+        ):
+            solve_torques(collie2, q, zero, zero, stance=collie2.legs)
 
 
 def test_friction_rows_are_the_same_inequalities_and_never_overflow():

@@ -38,10 +38,11 @@ from typing import Any
 import numpy as np
 import proxsuite
 
+from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.solvers.base import Capabilities, QPResult, TorqueProblem, WrenchQP
 from quadruped_dyn.solvers.diagnosis import QPTorqueSolver, attainable_tolerance, qp_scale
 from quadruped_dyn.typing import FloatArray
-from quadruped_dyn.validation import MAX_ITER, bounded_int, real_number
+from quadruped_dyn.validation import MAX_ITER, MAX_QP_EPS_ABS, bounded_int, real_number
 
 __all__ = ["ProxQPSolver"]
 
@@ -64,7 +65,8 @@ class ProxQPSolver(QPTorqueSolver):
     """ProxSuite dense QP, warm-started across samples of the same stance structure.
 
     Args:
-        eps_abs: Absolute primal/dual tolerance of ProxSuite, > 0. 1e-10 keeps torques within
+        eps_abs: Absolute primal/dual tolerance of ProxSuite, in (0, 1e-7]
+            (:data:`~quadruped_dyn.validation.MAX_QP_EPS_ABS`). 1e-10 keeps torques within
             ~1e-9 N·m of the exact optimum (the tests compare to 1e-8). On problems of scale
             above 4.5e3 N it is raised to what float64 resolves there
             (:func:`~quadruped_dyn.solvers.diagnosis.attainable_tolerance`).
@@ -75,7 +77,8 @@ class ProxQPSolver(QPTorqueSolver):
         eps_primal_inf: ProxSuite's primal infeasibility threshold, > 0.
 
     Raises:
-        InvalidInput: A tolerance that is not finite and > 0, an iteration cap out of range.
+        InvalidInput: A tolerance that is not finite and > 0 (or eps_abs above 1e-7), an
+            iteration cap out of range.
     """
 
     name = "proxsuite"
@@ -96,6 +99,12 @@ class ProxQPSolver(QPTorqueSolver):
             "eps_primal_inf", eps_primal_inf, minimum=0.0, strict=True
         )
         self.eps_abs = real_number("eps_abs", eps_abs, minimum=0.0, strict=True)
+        if self.eps_abs > MAX_QP_EPS_ABS:  # eps_abs = 1 made a standing robot "infeasible"
+            raise InvalidInput(
+                "eps_abs",
+                f"{self.eps_abs!r}; must be <= {MAX_QP_EPS_ABS:g}: a looser solve leaves "
+                "violations above the reporting tolerance (docs/limits.md)",
+            )
         self.max_iter = bounded_int("max_iter", max_iter, maximum=MAX_ITER)
         self.warm_start = warm_start
         self.update_preconditioner = update_preconditioner
