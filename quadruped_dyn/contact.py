@@ -33,6 +33,7 @@ from quadruped_dyn.typing import FloatArray
 from quadruped_dyn.validation import MAX_FORCE, MAX_FRICTION_FACETS, bounded_int, positive_real
 
 __all__ = [
+    "TORQUE_LIMIT_LEGS",
     "ContactSettings",
     "Violation",
     "contact_excess",
@@ -41,6 +42,9 @@ __all__ = [
     "friction_bound",
     "friction_margin",
 ]
+
+TORQUE_LIMIT_LEGS = ("all", "swing")
+"""Values of :attr:`ContactSettings.torque_limit_legs`."""
 
 CONDITIONS = ("unilateral", "friction", "cop_x", "cop_y", "torque_limit", "dynamics")
 _UNITS = {"unilateral": "N", "friction": "N", "cop_x": "N·m", "cop_y": "N·m", "torque_limit": "N·m"}
@@ -59,6 +63,10 @@ class ContactSettings:
         sole: Sole half-lengths ``(hx, hy)`` [m] for the centre-of-pressure limits; None uses the
             robot's.
         torque_limits: Enforce the joints' torque limits (URDF ``effort``).
+        torque_limit_legs: Which legs' joints the limits apply to at a sample: ``"all"`` (every
+            actuated joint, the physical robot) or ``"swing"`` (only the joints of the legs in
+            swing at that sample, stance legs unlimited: the paper's sec. 5, whose eq. 12-13
+            limit the torque that swings a leg; :data:`TORQUE_LIMIT_LEGS`).
         tol: Violation reported only above this [N or N·m] (solver tolerance).
     """
 
@@ -68,6 +76,7 @@ class ContactSettings:
     sole: tuple[float, float] | None = None
     torque_limits: bool = True
     tol: float = 1e-6
+    torque_limit_legs: str = "all"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mu", positive_real("mu", self.mu))
@@ -81,6 +90,11 @@ class ContactSettings:
             if len(self.sole) != 2 or not all(np.isfinite(self.sole)) or min(self.sole) <= 0:
                 raise InvalidInput("sole", f"{self.sole!r}; need (hx, hy) with both > 0 [m]")
         object.__setattr__(self, "tol", positive_real("tol", self.tol))
+        if self.torque_limit_legs not in TORQUE_LIMIT_LEGS:
+            raise InvalidInput(
+                "torque_limit_legs",
+                f"{self.torque_limit_legs!r}; valid: {', '.join(TORQUE_LIMIT_LEGS)}",
+            )
 
 
 @dataclass(frozen=True)

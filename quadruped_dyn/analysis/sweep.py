@@ -793,8 +793,14 @@ def walk_params(
     swing_height: float,
     max_iter: int = 1000,
     solver: str = "proxsuite",
+    torque_limit_legs: str = "all",
+    coriolis: bool = True,
 ) -> dict:
     """The parameters of one walk point (see :func:`walk_grid` for the arguments).
+
+    ``torque_limit_legs`` (:attr:`~quadruped_dyn.contact.ContactSettings.torque_limit_legs`) and
+    ``coriolis`` (False: the paper's assumption 4) are the report's paper mode; like ``solver``
+    they are recorded only when not the default, so default points keep their keys.
 
     They include :func:`engine_fingerprint`, so that results cached by another version of the
     engine or of the robot model are never reused: a rerun after a code change recomputes. A
@@ -826,6 +832,8 @@ def walk_params(
         "swing_height": float(swing_height),
         "max_iter": int(max_iter),
         **({} if solver == "proxsuite" else {"solver": check_solver_name(solver)}),
+        **({} if torque_limit_legs == "all" else {"torque_limit_legs": torque_limit_legs}),
+        **({} if coriolis is True else {"coriolis": coriolis}),
     }
     check_walk_params(params)
     return params
@@ -859,7 +867,7 @@ def check_walk_params(params: dict) -> None:
     Checks, in this process and before any work: the keys, the robot (it loads, its file has
     the point's ``robot_sha256``, the planners can walk it), the walk (gait, period, stride,
     samples and cycles within the work limits, docs/limits.md), μ, the objective, the iteration
-    cap and the solver.
+    cap, the solver and the paper mode's optional ``torque_limit_legs`` and ``coriolis``.
 
     Args:
         params: A point of :func:`walk_params` (or a :func:`~quadruped_dyn.analysis.criteria.
@@ -890,7 +898,9 @@ def check_walk_params(params: dict) -> None:
         cycles=params["cycles"],
         swing_height=params["swing_height"],
     )
-    ContactSettings(mu=params["mu"])
+    ContactSettings(mu=params["mu"], torque_limit_legs=params.get("torque_limit_legs", "all"))
+    if not isinstance(params.get("coriolis", True), bool):
+        raise InvalidInput("coriolis", f"{params['coriolis']!r}; valid: true, false")
     if params["objective"] not in OBJECTIVES:
         raise InvalidInput("objective", f"{params['objective']!r}; valid: {', '.join(OBJECTIVES)}")
     bounded_int("max_iter", params["max_iter"], maximum=MAX_ITER)
@@ -911,6 +921,7 @@ def evaluate_walk(params: dict):
         params: A point of :func:`walk_params`.
     """
     from planners.wholebody import WalkSpec, plan_and_solve
+    from quadruped_dyn.contact import ContactSettings
     from quadruped_dyn.solvers import make_solver
 
     spec = WalkSpec(
@@ -923,12 +934,16 @@ def evaluate_walk(params: dict):
     )
     name = params.get("solver", "proxsuite")
     options = {"max_iter": params["max_iter"]} if name == "proxsuite" else {}
+    settings = ContactSettings(
+        mu=params["mu"], torque_limit_legs=params.get("torque_limit_legs", "all")
+    )
     return plan_and_solve(
         point_robot(params),
         spec,
-        mu=params["mu"],
         objective=params["objective"],
         solver=make_solver(name, **options),
+        settings=settings,
+        coriolis=params.get("coriolis", True),
     )
 
 

@@ -57,6 +57,7 @@ __all__ = [
     "build_problem",
     "finish_solution",
     "objective_weights",
+    "torque_bounds",
 ]
 
 OBJECTIVES = ("torque", "joule")
@@ -73,6 +74,30 @@ def objective_weights(robot: Robot, objective: str) -> FloatArray:
     if objective == "joule":
         return robot.joule_weights.copy()
     raise InvalidInput("objective", f"{objective!r}; valid: {', '.join(OBJECTIVES)}")
+
+
+def torque_bounds(
+    robot: Robot, settings: ContactSettings, stance: tuple[str, ...]
+) -> tuple[FloatArray, FloatArray]:
+    """The torque bounds ``(lb, ub)`` [N·m], shape (k,) each, of a sample with these stance legs.
+
+    ``±robot.torque_limits`` with ``settings.torque_limits``, else ``±inf``; with
+    ``settings.torque_limit_legs == "swing"`` the joints of the stance legs are unbounded
+    (``±inf``): only the swinging legs' actuators are limited, as in the paper's sec. 5.
+
+    Args:
+        robot: The robot.
+        settings: Contact settings.
+        stance: The sample's stance legs.
+    """
+    if not settings.torque_limits:
+        return np.full(robot.k, -np.inf), np.full(robot.k, np.inf)
+    ub = robot.torque_limits.copy()
+    if settings.torque_limit_legs == "swing" and stance:
+        index = {j: i for i, j in enumerate(robot.actuated_joints)}
+        free = [index[j] for leg in stance for j in robot.leg_joints[leg] if j in index]
+        ub[free] = np.inf
+    return -ub, ub
 
 
 @dataclass(frozen=True, eq=False)
@@ -245,10 +270,7 @@ def build_problem(
     Gf, cf, labels = contact_inequalities(terms.rows, settings, sole)
     G = Gf @ projection.F
     c = cf - Gf @ projection.f0
-    if settings.torque_limits:
-        lb, ub = -robot.torque_limits, robot.torque_limits.copy()
-    else:
-        lb, ub = np.full(robot.k, -np.inf), np.full(robot.k, np.inf)
+    lb, ub = torque_bounds(robot, settings, terms.stance)
     return TorqueProblem(
         robot=robot,
         projection=projection,
@@ -512,7 +534,7 @@ def finish_solution(
         CONTACT_COMPONENTS[terms.contact_model],
     )
     if problem.settings.torque_limits:
-        over = np.abs(u) - robot.torque_limits
+        over = np.abs(u) - problem.ub  # the limits (inf on stance legs with "swing")
         for i in np.flatnonzero(over > problem.settings.tol):
             joint = robot.actuated_joints[i]
             leg = next((lg for lg in robot.legs if joint in robot.leg_joints[lg]), "")

@@ -49,7 +49,7 @@ from quadruped_dyn.contact import (
 )
 from quadruped_dyn.dynamics import TrajectoryTerms, contact_rows, stance_groups
 from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot
-from quadruped_dyn.solvers.base import TorqueSolver
+from quadruped_dyn.solvers.base import TorqueSolver, torque_bounds
 from quadruped_dyn.typing import BoolArray, FloatArray, IntArray
 
 __all__ = ["ACTIVE_SET_ROUNDS", "CONSISTENCY_TOL", "WrenchBatchResult", "solve_wrench_batch"]
@@ -146,19 +146,22 @@ def _violations(
     settings: ContactSettings,
     sole: tuple[float, float] | None,
     moments: bool,
+    ub: FloatArray | None = None,
 ) -> tuple[list[tuple[Violation, ...]], BoolArray]:
     """Contact and torque-limit violations of Ng samples of one stance set, batched.
 
     The contact conditions are ``contact_excess``, the same function ``contact_violations``
     applies to one sample (same conditions, tolerances and order), followed by the torque limits
-    in ``finish_solution``. Returns the per-sample tuples and the flag array.
+    in ``finish_solution`` (``|u| ≤ ub``, the stance set's upper bounds of
+    :func:`~quadruped_dyn.solvers.base.torque_bounds`; None: the robot's limits). Returns the per-sample tuples and the flag
+    array.
     """
     tol = settings.tol
     checks = contact_excess(wrench[:, list(legs_idx)], settings, sole, moments)  # (Ng, ls) each
     viol = np.stack([val for _, val in checks], axis=-1) > tol  # (Ng, ls, nchecks)
     any_contact = np.any(viol, axis=(1, 2))
     if settings.torque_limits:
-        over = np.abs(u) - robot.torque_limits
+        over = np.abs(u) - (robot.torque_limits if ub is None else ub)
         over_flag = over > settings.tol
         any_torque = np.any(over_flag, axis=1)
     else:
@@ -490,16 +493,12 @@ def solve_wrench_batch(
     nb = base.size
     sole = settings.sole if settings.sole is not None else robot.sole
     moments = 3 in comps
-    lb, ub = (
-        (-robot.torque_limits, robot.torque_limits)
-        if settings.torque_limits
-        else (np.full(k, -np.inf), np.full(k, np.inf))
-    )
     groups, inverse = stance_groups(terms.contact)
     group_stance = [tuple(robot.legs[j] for j in grp) for grp in groups]
     out = WrenchBatchResult._empty(N, L, k, [group_stance[j] for j in inverse.tolist()])
     for gi, legs_idx in enumerate(groups):
         idx = np.flatnonzero(inverse == gi)
+        lb, ub = torque_bounds(robot, settings, group_stance[gi])
         m = nc * len(legs_idx)
         if m == 0 or m < nb:
             out.reroute[idx] = True
@@ -521,6 +520,6 @@ def solve_wrench_batch(
         wr_stance = np.zeros((len(idx), len(legs_idx), 6))
         wr_stance[:, :, list(comps)] = f.reshape(len(idx), len(legs_idx), nc)
         wr[:, list(legs_idx)] = wr_stance
-        viols, _ = _violations(robot, legs_idx, wr, u, settings, sole, moments)
+        viols, _ = _violations(robot, legs_idx, wr, u, settings, sole, moments, ub)
         out._store(p, u, f, wr, eom_g, n_it, viols, infos)
     return out
