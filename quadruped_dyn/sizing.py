@@ -328,8 +328,16 @@ def size_actuators(
     groups: Sequence[JointSet] | None = None,
     settings: ContactSettings | None = None,
     progress: bool = False,
+    prune: bool = False,
 ) -> SizingResult:
     """Actuator sizing of a planned walk: per group, the smallest uniform scale of its limits.
+
+    With ``prune``, the walk's own torques (``trajectory.u``) bound each sample's scale from
+    above: a sample whose torques are within every limit and whose ratio
+    ``max |u_j|/ū_j`` over the group is below the largest scale found so far cannot be the
+    binding sample, and its LP is skipped (samples are taken by decreasing bound). The walk's
+    scale, binding sample, joint and needed torque are the same as without pruning (the bound is
+    a feasible point of the LP); ``scales`` then holds that upper bound for the skipped samples.
 
     Args:
         robot: The robot of the walk.
@@ -338,6 +346,7 @@ def size_actuators(
         groups: The groups; default :func:`default_groups`.
         settings: Contact settings; default from the trajectory's meta.
         progress: Show a progress bar over the samples.
+        prune: Skip the samples that cannot bind (above); exact for the walk's scale.
 
     Returns:
         One :class:`GroupSizing` per group (module docstring).
@@ -368,6 +377,10 @@ def size_actuators(
         from tqdm.auto import tqdm
 
         samples = tqdm(samples, desc="sizing", unit="sample")
+    if prune:
+        for n, g in enumerate(sets):
+            _pruned_scales(problems, traj.u, index[n], g.others_limited, scales[n], optima[n])
+        samples = ()
     for i in samples:
         for n, g in enumerate(sets):
             s, u = sample_scale(problems[i], index[n], others_limited=g.others_limited)
@@ -378,6 +391,36 @@ def size_actuators(
         for n, g in enumerate(sets)
     )
     return SizingResult(robot=robot.name, groups=sized, n_samples=N)
+
+
+PRUNE_MARGIN = 1e-6
+"""Relative margin of the pruning bound of :func:`size_actuators` (the walk's torques satisfy its
+limits and contact rows to the QP's tolerance, not exactly)."""
+
+
+def _pruned_scales(
+    problems: Sequence[TorqueProblem],
+    u: FloatArray,
+    group: list[int],
+    others_limited: bool,
+    row: FloatArray,
+    optima: list[FloatArray | None],
+) -> None:
+    """Fill ``row`` (N,) and ``optima`` for one group, skipping the samples that cannot bind."""
+    limits = problems[0].robot.torque_limits
+    idx = np.asarray(group)
+    with np.errstate(invalid="ignore"):
+        within = np.all(np.abs(u) <= limits + PRUNE_MARGIN * limits, axis=1)
+        bound = np.where(within, np.max(np.abs(u[:, idx]) / limits[idx], axis=1), np.inf)
+    best = -math.inf
+    for i in np.argsort(-bound, kind="stable").tolist():
+        if bound[i] * (1.0 + PRUNE_MARGIN) < best:
+            row[i] = bound[i]  # the samples left have smaller bounds: none can bind
+            continue
+        s, x = sample_scale(problems[i], group, others_limited=others_limited)
+        row[i], optima[i] = s, x
+        if math.isfinite(s):
+            best = max(best, s)
 
 
 def _group_sizing(

@@ -24,7 +24,9 @@ r"""The reproduction report: sec. 4-8 of the paper from the engine's own computa
      (:func:`.t_opt.explain_t_opt`);
 
 2. **judge** (:mod:`.conclusions`): the five conclusions of the abstract, each with whether it
-   holds for this model and the computed evidence;
+   holds for this model and the computed evidence, and again under the paper's idealisations
+   (:mod:`.paper_mode`: its own sweep in ``DIR/paper_assumptions``); the actuator sizing of the
+   key walks (:mod:`.sizing`, ``DIR/sizing``) is computed with the sweeps;
 3. **draw** (:mod:`.figures`): the PNG figures;
 4. **write**: ``DIR/report.json`` (:meth:`.model.Report.to_json`, docs/report-json.md) and
    ``DIR/report.md`` (:mod:`.markdown`).
@@ -152,6 +154,13 @@ def build_report(
     report = replace(
         report, conclusions=judge(report, computed.stability, computed.hip_pitch_joints)
     )
+    if report.paper_mode is not None:
+        from quadruped_dyn.analysis.report.paper_mode import judge_paper_mode
+
+        mode = judge_paper_mode(
+            report, report.paper_mode, computed.stability, computed.hip_pitch_joints
+        )
+        report = replace(report, paper_mode=mode)
     files, captions = draw(out, report, computed.stability)
     report = replace(report, figures=files, figure_captions=captions)
     sweep = computed.sweep

@@ -92,7 +92,9 @@ def compute(
     progress: bool,
     compare: str | Sequence[str] | None,
 ) -> Computed:
-    """Run the sweeps into ``out/sweep`` and ``out/compare`` and evaluate the criteria.
+    """Run the sweeps into ``out`` and evaluate the criteria.
+
+    The sweeps' directories: ``sweep``, ``compare``, ``paper_assumptions`` and ``sizing``.
 
     Robots are checked before ``out`` is created.
 
@@ -141,8 +143,34 @@ def compute(
         progress=progress,
     )
     report = assemble(robot, settings, stab, alpha, sweep, comparison)
+    report = _paper_mode_and_sizing(
+        out, robot, report, stab, workers=workers, scheduler=scheduler, progress=progress
+    )
     hip_pitch = tuple(joints[1] for joints in robot.leg_joints.values())
     return Computed(report=report, stability=stab, hip_pitch_joints=hip_pitch, sweep=sweep)
+
+
+def _paper_mode_and_sizing(
+    out: Path,
+    robot: Robot,
+    report: Report,
+    stab: GaitStability,
+    *,
+    workers: int | None,
+    scheduler: str | None,
+    progress: bool,
+) -> Report:
+    """The report with the paper mode (:mod:`.paper_mode`) and the sizing (:mod:`.sizing`)."""
+    from dataclasses import replace
+
+    from quadruped_dyn.analysis.report.paper_mode import compute_paper_mode
+    from quadruped_dyn.analysis.report.sizing import compute_sizing
+
+    paper = compute_paper_mode(
+        out, robot, report.settings, stab, workers=workers, scheduler=scheduler, progress=progress
+    )
+    sizing = compute_sizing(out, report, workers=workers, scheduler=scheduler, progress=progress)
+    return replace(report, paper_mode=paper, sizing=sizing)
 
 
 def assemble(

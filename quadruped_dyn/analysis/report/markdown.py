@@ -72,6 +72,8 @@ def markdown(report: Report) -> str:
         _paper,
         _comparison,
         _conclusions,
+        _paper_mode,
+        _sizing,
         _assumptions,
     )
     return "\n".join(line for section in sections for line in section(report)) + "\n"
@@ -345,6 +347,20 @@ def _conclusions(rep: Report) -> list[str]:
             for c in rep.conclusions
         ),
     ]
+
+
+def _paper_mode(rep: Report) -> list[str]:
+    """The conclusions under the paper's assumptions (:mod:`.paper_mode`)."""
+    from quadruped_dyn.analysis.report.paper_mode import markdown_section
+
+    return markdown_section(rep)
+
+
+def _sizing(rep: Report) -> list[str]:
+    """The actuator sizing of the key walks (:mod:`.sizing`)."""
+    from quadruped_dyn.analysis.report.sizing import markdown_section
+
+    return markdown_section(rep)
 
 
 def _t_opt_explanation(rep: Report) -> list[str]:

@@ -23,7 +23,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from quadruped_dyn.analysis.report._format import json_safe, nan_if_null
 from quadruped_dyn.analysis.report.energy import GaitEnergy
@@ -32,6 +32,10 @@ from quadruped_dyn.analysis.report.settings import COLLIE2, ReportSettings
 from quadruped_dyn.analysis.report.stability import PaceResult, Stability, TrotResult
 from quadruped_dyn.analysis.report.t_opt import TOptExplanation
 from quadruped_dyn.exceptions import InvalidInput
+
+if TYPE_CHECKING:  # they import this module
+    from quadruped_dyn.analysis.report.paper_mode import PaperMode
+    from quadruped_dyn.analysis.report.sizing import ActuatorSizing
 
 __all__ = [
     "Assumption",
@@ -401,6 +405,10 @@ class Report:
             or ``"none: ..."``).
         t_opt_explanation: Why trot's fitted T_opt is not the paper's 0.8 s (None in a file
             written before it existed).
+        paper_mode: The pipeline under the paper's idealisations and the five conclusions under
+            it (:mod:`.paper_mode`; None in a file written before it existed).
+        sizing: Actuator sizing of the key walks and the torque for eq. 17's speed
+            (:mod:`.sizing`; None in a file written before it existed).
         run: Facts of the run that made it (None when read from a file).
     """
 
@@ -423,6 +431,8 @@ class Report:
     assumptions_note: str | None = None
     assumptions_influence: Mapping[str, str] = field(default_factory=dict)
     t_opt_explanation: TOptExplanation | None = None
+    paper_mode: PaperMode | None = None
+    sizing: ActuatorSizing | None = None
     run: RunFacts | None = None
 
     @property
@@ -460,6 +470,13 @@ class Report:
             out["assumptions_influence"] = dict(self.assumptions_influence)
         if self.t_opt_explanation is not None:
             out["t_opt_explanation"] = self.t_opt_explanation.to_json()
+        if self.paper_mode is not None:
+            out["paper_assumptions"] = self.paper_mode.to_json()
+            out["conclusions_paper_assumptions"] = [
+                c.to_json() for c in self.paper_mode.conclusions
+            ]
+        if self.sizing is not None:
+            out["sizing"] = self.sizing.to_json()
         return json_safe(out)
 
     @classmethod
@@ -500,8 +517,24 @@ class Report:
                 t_opt_explanation=TOptExplanation.from_json(d["t_opt_explanation"])
                 if "t_opt_explanation" in d
                 else None,
+                **_paper_mode_and_sizing(d),
             )
         except (KeyError, TypeError, AttributeError) as exc:
             raise InvalidInput(
                 "report.json", f"{type(exc).__name__}: {exc}; see docs/report-json.md"
             ) from exc
+
+
+def _paper_mode_and_sizing(d: dict[str, Any]) -> dict[str, Any]:
+    """The ``paper_mode`` and ``sizing`` fields of :meth:`Report.from_json` (absent: None)."""
+    from quadruped_dyn.analysis.report.paper_mode import PaperMode
+    from quadruped_dyn.analysis.report.sizing import ActuatorSizing
+
+    out: dict[str, Any] = {}
+    if "paper_assumptions" in d:
+        out["paper_mode"] = PaperMode.from_json(
+            d["paper_assumptions"], d.get("conclusions_paper_assumptions", []), d
+        )
+    if "sizing" in d:
+        out["sizing"] = ActuatorSizing.from_json(d["sizing"])
+    return out

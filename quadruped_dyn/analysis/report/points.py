@@ -36,12 +36,14 @@ def report_point(params: Point) -> dict[str, Any]:
     Args:
         params: A walk point (``quadruped_dyn.analysis.sweep.walk_params``, task ``"walk"``), a
             max-stride point (``criteria.max_speed.max_stride_params``, task ``"max_stride"``)
-            or a comparison row (task ``"compare"``, :func:`compare_point`).
+            or a comparison row (task ``"compare"``, :func:`compare_point`), or a sizing point
+            (tasks ``"sizing"`` and ``"speed_torque"``, :mod:`.sizing`).
 
     Raises:
         InvalidInput: On an unknown task.
     """
     from quadruped_dyn.analysis.criteria.max_speed import max_stride_point
+    from quadruped_dyn.analysis.report.sizing import sizing_point, speed_torque_point
     from quadruped_dyn.analysis.sweep import walk_point
 
     task = params.get("task")
@@ -51,7 +53,13 @@ def report_point(params: Point) -> dict[str, Any]:
         return max_stride_point(params)
     if task == "compare":
         return compare_point(params)
-    raise InvalidInput("task", f"{task!r}; valid: 'walk', 'max_stride', 'compare'")
+    if task == "sizing":
+        return sizing_point(params)
+    if task == "speed_torque":
+        return speed_torque_point(params)
+    raise InvalidInput(
+        "task", f"{task!r}; valid: 'walk', 'max_stride', 'compare', 'sizing', 'speed_torque'"
+    )
 
 
 def compare_point(params: Point) -> dict[str, Any]:
@@ -133,6 +141,9 @@ def run(
     workers: int | None,
     scheduler: str | None,
     progress: bool,
+    objective: str = "joule",
+    walk_options: dict[str, Any] | None = None,
+    desc: str = "report sweep",
 ) -> ReportSweep:
     r"""Run (or resume) the report sweep: max-stride bisections first (longest), then the grid.
 
@@ -145,6 +156,10 @@ def run(
         workers: Local worker processes (None: one per core).
         scheduler: Dask scheduler address, or None for local processes.
         progress: Show a progress bar.
+        objective: The torques' objective, ``"joule"`` (eq. 21) or ``"torque"`` (eq. 26).
+        walk_options: Further :func:`~quadruped_dyn.analysis.sweep.walk_params` arguments of
+            every walk (the paper mode's ``torque_limit_legs``, ``coriolis``).
+        desc: The progress bar's label.
     """
     from quadruped_dyn.analysis.criteria.max_speed import max_stride_params
     from quadruped_dyn.analysis.sweep import point_key, run_sweep, walk_params
@@ -158,8 +173,9 @@ def run(
             samples_per_cycle=settings.samples_per_cycle,
             cycles=settings.cycles,
             mu=settings.mu,
-            objective="joule",
+            objective=objective,
             swing_height=settings.swing_height,
+            **(walk_options or {}),
         )
 
     periods = sorted(float(T) for T in settings.periods)
@@ -187,7 +203,7 @@ def run(
         workers=workers,
         scheduler=scheduler,
         progress=progress,
-        desc="report sweep",
+        desc=desc,
     )
     by_key = dict(zip(sweep.keys, sweep.results, strict=True))
     return ReportSweep(
