@@ -153,8 +153,8 @@ def _violations(
     The contact conditions are ``contact_excess``, the same function ``contact_violations``
     applies to one sample (same conditions, tolerances and order), followed by the torque limits
     in ``finish_solution`` (``|u| ≤ ub``, the stance set's upper bounds of
-    :func:`~quadruped_dyn.solvers.base.torque_bounds`; None: the robot's limits). Returns the per-sample tuples and the flag
-    array.
+    :func:`~quadruped_dyn.solvers.base.torque_bounds`; None: the robot's limits). Returns the
+    per-sample tuples and the flag array.
     """
     tol = settings.tol
     checks = contact_excess(wrench[:, list(legs_idx)], settings, sole, moments)  # (Ng, ls) each
