@@ -308,6 +308,8 @@ class PaperMode:
             gaits=tuple(grid["gaits"]),
             periods=tuple(grid["periods"]),
             speeds=tuple(grid["speeds"]),
+            samples_per_cycle=grid["samples_per_cycle"],
+            stride_tol=grid["stride_tol"],
         )
         ms = MaxSpeed.from_json({**report["max_speed"], "numeric": d["max_speed"]["numeric"]})
         return cls(
