@@ -132,6 +132,31 @@ class ReportSweep:
     directory: Path
 
 
+def _walk(
+    settings: ReportSettings,
+    gait: str,
+    period: float,
+    stride: float,
+    objective: str,
+    walk_options: dict[str, Any],
+) -> Point:
+    """A walk point of the report's settings (period [s], stride [m])."""
+    from quadruped_dyn.analysis.sweep import walk_params
+
+    return walk_params(
+        robot=settings.robot,
+        gait=gait,
+        period=period,
+        stride=stride,
+        samples_per_cycle=settings.samples_per_cycle,
+        cycles=settings.cycles,
+        mu=settings.mu,
+        objective=objective,
+        swing_height=settings.swing_height,
+        **walk_options,
+    )
+
+
 def run(
     settings: ReportSettings,
     *,
@@ -162,21 +187,10 @@ def run(
         desc: The progress bar's label.
     """
     from quadruped_dyn.analysis.criteria.max_speed import max_stride_params
-    from quadruped_dyn.analysis.sweep import point_key, run_sweep, walk_params
+    from quadruped_dyn.analysis.sweep import point_key, run_sweep
 
     def walk(g: str, T: float, S: float) -> Point:
-        return walk_params(
-            robot=settings.robot,
-            gait=g,
-            period=T,
-            stride=S,
-            samples_per_cycle=settings.samples_per_cycle,
-            cycles=settings.cycles,
-            mu=settings.mu,
-            objective=objective,
-            swing_height=settings.swing_height,
-            **(walk_options or {}),
-        )
+        return _walk(settings, g, T, S, objective, walk_options or {})
 
     periods = sorted(float(T) for T in settings.periods)
     speeds = sorted(float(V) for V in settings.speeds)

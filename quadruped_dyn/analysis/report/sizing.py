@@ -227,6 +227,27 @@ class ActuatorSizing:
         return cls(walks, target, dict(d["speed_torque"]), tuple(d["groups"]))
 
 
+SPEED_TORQUE_SAMPLES = 20
+"""Samples per cycle of the walks of the torque for eq. 17's speed (``torque_for_speed``'s)."""
+
+
+def _speed_point(report: Report, gait: str, engine: str) -> dict[str, Any]:
+    """The :func:`speed_torque_point` of a gait at eq. 17's V_Gmax over the report's periods."""
+    s = report.settings
+    return {
+        "task": "speed_torque",
+        "engine": engine,
+        "robot": s.robot,
+        "gait": gait,
+        "speed": float(report.max_speed.V_Gmax),
+        "periods": [float(T) for T in sorted(s.periods)],
+        "samples_per_cycle": SPEED_TORQUE_SAMPLES,
+        "mu": s.mu,
+        "xi_limit_deg": s.xi_limit_deg,
+        "trot_T_max_at_S0": s.trot_T_max_at_S0,
+    }
+
+
 def compute_sizing(
     out: Path,
     report: Report,
@@ -275,21 +296,7 @@ def compute_sizing(
     ]
     target = report.max_speed.V_Gmax
     gaits = [g for g in (TROT, PACE) if g in s.gaits]
-    speed_points = [
-        {
-            "task": "speed_torque",
-            "engine": engine_fingerprint(),
-            "robot": s.robot,
-            "gait": g,
-            "speed": float(target),
-            "periods": [float(T) for T in sorted(s.periods)],
-            "samples_per_cycle": max(20, s.samples_per_cycle // 5),
-            "mu": s.mu,
-            "xi_limit_deg": s.xi_limit_deg,
-            "trot_T_max_at_S0": s.trot_T_max_at_S0,
-        }
-        for g in gaits
-    ]
+    speed_points = [_speed_point(report, g, engine_fingerprint()) for g in gaits]
     points = [*walk_points, *speed_points] if math.isfinite(target) else walk_points
     res = run_sweep(
         report_point,
