@@ -558,17 +558,18 @@ def _carried_by(c: Conclusion, full_holds: bool, report: Report, mode: PaperMode
             "changes with the torque distribution (eq. 26 instead of the Joule weights) and with "
             "the walks the stance legs' limits no longer exclude"
         )
-    text, alone = _attribution_text(mode)
+    _, alone = _attribution_text(mode)
     who = (
-        f"{' and '.join(alone)} (alone it makes every maximum-speed walk of the mode feasible)"
+        f"the {' and the '.join(alone)}: alone it makes every maximum-speed walk of the mode "
+        "feasible, each other idealisation alone does not (paper_assumptions.attribution)"
         if alone
-        else "no single idealisation (none alone makes every maximum-speed walk of the mode "
-        "feasible)"
+        else "no single idealisation: none alone makes every maximum-speed walk of the mode "
+        "feasible (paper_assumptions.attribution)"
     )
-    head = verdict + "; " if same else f"{who}: "
+    head = verdict if same else who
     return (
-        f"{head}V_Gmax full model {_speeds(report.max_speed)}; paper's assumptions "
-        f"{_speeds(mode.max_speed)}; {text}"
+        f"{head}; V_Gmax full model {_speeds(report.max_speed)}; paper's assumptions "
+        f"{_speeds(mode.max_speed)}"
     )
 
 

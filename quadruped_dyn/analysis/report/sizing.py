@@ -364,23 +364,44 @@ def markdown_section(report: Report) -> list[str]:
     out.append("")
     if sz.speed_torque:
         out += [
-            f"**The torque eq. 17's V_Gmax = {sz.target_speed:.3f} m/s needs** (per gait, over the "
-            "report's periods stable at that speed, planned with 20 samples per cycle; best: the "
-            "period of least all-joints scale):\n",
-            "| gait | best T [s] | S [m] | all joints scale | hip pitch alone [N·m] | "
-            "eq. 12, 48 J S/(l T²) [N·m] | hip pitch limit [N·m] | periods sized |",
+            f"**The torque eq. 17's V_Gmax = {sz.target_speed:.3f} m/s needs**, per gait and "
+            "period of the report's grid (S = V_G α T; planned with "
+            f"{SPEED_TORQUE_SAMPLES} samples per cycle; `all joints`: the smallest scale of every "
+            "limit, ∞ where none makes every sample feasible; `hip pitch alone`: the other "
+            "joints unlimited):\n",
+            "| gait | T [s] | S [m] | stable | all joints scale | hip pitch alone [N·m] | "
+            "eq. 12, 48 J S/(l T²) [N·m] | note |",
             "|---|---|---|---|---|---|---|---|",
         ]
         for g, r in sz.speed_torque.items():
-            b = r["best"]
-            sized = sum(1 for p in r["points"] if p["scale"] is not None or p["stable"])
-            if b is None:
-                out.append(f"| {g} | — | — | — | — | — | {fmt(r['hip_pitch_limit'])} | 0 |")
-                continue
-            out.append(
-                f"| {g} | {b['period']:g} | {b['stride']:.4f} | {_scale(b)} | "
-                f"{fmt(b['hip_pitch'])} | {fmt(b['analytic'])} | {fmt(r['hip_pitch_limit'])} | "
-                f"{sized} of {len(r['points'])} |"
+            for p in r["points"]:
+                stable = {True: "yes", False: "no", None: "—"}[p["stable"]]
+                planned = p["stable"] is True and not p["note"]
+                scale = _scale(p) if planned else "—"
+                hp = p["hip_pitch"]
+                hp_text = ("∞" if hp is None else fmt(hp, 4)) if planned else "—"
+                out.append(
+                    f"| {g} | {p['period']:g} | {p['stride']:.4f} | {stable} | {scale} | "
+                    f"{hp_text} | {fmt(p['analytic'], 4)} | {p['note']} |"
+                )
+        limit = next(iter(sz.speed_torque.values()))["hip_pitch_limit"]
+        best = {g: r["best"] for g, r in sz.speed_torque.items()}
+        found = ", ".join(
+            f"{g}: all limits x{fmt(b['scale'], 4)} at T = {b['period']:g} s, hip pitch "
+            f"{fmt(b['hip_pitch'], 4)} N·m"
+            for g, b in best.items()
+            if b is not None
+        )
+        out.append(
+            f"\nHip pitch limit {fmt(limit, 4)} N·m. "
+            + (f"Best: {found}." if found else "No stable period of the grid can be sized: ")
+            + (
+                ""
+                if found
+                else "eq. 17's speed is not reachable by scaling the actuators, at any stable "
+                "period the contact conditions (or the leg's reach) fail whatever the torques, or "
+                "the period is unstable at the stride the speed needs."
             )
-        out.append("")
+            + "\n"
+        )
     return out
