@@ -127,7 +127,9 @@ def test_sigkill_of_a_cli_sweep_leaves_no_worker(tmp_path):
         children = parent.children(recursive=True)  # workers and multiprocessing's helper
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
-        survivors = _wait_dead(children, 5.0)
+        # a worker still importing when the sweep dies exits in its initializer, which on a
+        # loaded 2-core machine can run seconds later: "no process left behind", not a timing
+        survivors = _wait_dead(children, 30.0)
         assert not survivors, f"worker processes {survivors} outlived the killed sweep"
         assert not (out / SORTED_FILE).exists()
     finally:  # never leave a process behind, even when the test fails
@@ -145,10 +147,12 @@ def test_parent_watch_fallback_exits_an_orphan(tmp_path):
     script.write_text(
         textwrap.dedent(
             """
-            import subprocess, sys, time
-            code = ("import os; from quadruped_dyn.analysis.sweep import _watch_parent; "
-                    "_watch_parent(os.getppid())")
-            subprocess.Popen([sys.executable, "-c", code])
+            import os, subprocess, sys, time
+            # the parent's pid is passed, as the sweep passes it to its workers: os.getppid()
+            # after the (slow, under load) import could already name the reaper
+            code = ("import sys; from quadruped_dyn.analysis.sweep import _watch_parent; "
+                    "_watch_parent(int(sys.argv[1]))")
+            subprocess.Popen([sys.executable, "-c", code, str(os.getpid())])
             time.sleep(60)
             """
         )
@@ -167,7 +171,8 @@ def test_parent_watch_fallback_exits_an_orphan(tmp_path):
         middle.wait(timeout=10)
         from quadruped_dyn.analysis.sweep import PARENT_POLL_S
 
-        assert not _wait_dead(kids, PARENT_POLL_S + 3.0)
+        # PARENT_POLL_S after the watcher runs; the margin covers its import on a loaded machine
+        assert not _wait_dead(kids, PARENT_POLL_S + 30.0)
     finally:
         for p in kids:
             if _alive([p]):

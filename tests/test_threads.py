@@ -8,7 +8,7 @@ interval is lowered so that the threads interleave often: with the shared data t
 Tolerances: LagrangeSolver is pure NumPy, bitwise identical. ProxSuite's results depend on
 where its inputs lie in memory at the 1e-13 level (Eigen's vectorised loops round differently
 on differently aligned arrays; a lone second thread, with its own allocator arena, differs from
-the main thread as much), so ProxSuite results are compared to 1e-12 relative, 1e-9 on the
+the main thread as much), so ProxSuite results are compared to 1e-12 relative, 1e-6 on the
 diagnosis path (below): a wrong mass matrix or Jacobian moves the torques by 1e-3 N·m or more.
 """
 
@@ -74,9 +74,11 @@ def _threaded(jobs: list, run: Callable) -> list:
         ("lagrange", "random", 0.0, 1000),
         ("proxsuite", "walk", 1e-12, 400),
         # random states are mostly infeasible: the elastic QP of the diagnosis decides them, an
-        # iterative ProxSuite solve at eps_abs = 1e-10 whose alignment-dependent rounding
-        # reaches 2e-11 relative (also between two runs in one thread)
-        ("proxsuite", "random", 1e-9, 150),
+        # iterative ProxSuite solve at eps_abs = 1e-10 on an ill-conditioned problem (weights
+        # 2e-6 on u, 2e-3 on slacks): its allocation-dependent rounding reaches 1.4e-7
+        # relative on one of these 150 states (sample 112) even in a lone second thread with
+        # no other thread running, so 1e-6; a wrong mass matrix or Jacobian moves u by 1e-3+
+        ("proxsuite", "random", 1e-6, 150),
     ],
 )
 def test_solve_torques_from_threads_equals_single_thread(
