@@ -141,6 +141,11 @@ def compute(
         progress=progress,
     )
     report = assemble(robot, settings, stab, alpha, sweep, comparison)
+    from quadruped_dyn.analysis.report.sensitivity import with_sensitivity
+
+    report = with_sensitivity(
+        report, robot, settings, sweep.max_stride, out, workers, scheduler, progress
+    )
     hip_pitch = tuple(joints[1] for joints in robot.leg_joints.values())
     return Computed(report=report, stability=stab, hip_pitch_joints=hip_pitch, sweep=sweep)
 

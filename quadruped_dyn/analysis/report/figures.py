@@ -13,7 +13,9 @@
   :mod:`quadruped_dyn.analysis.energy_figure`);
 * ``walk_torques.png`` and ``walk_contact.png``: one actual walk, the most economical feasible and
   stable walk of the energy grid (:func:`showcase_walk`): joint torques against time with their
-  limits, and floor forces and centre of pressure against their bounds (:mod:`quadruped_dyn.plots`).
+  limits, and floor forces and centre of pressure against their bounds (:mod:`quadruped_dyn.plots`);
+* ``sensitivity.png``: per assumed input, where along its range each conclusion holds
+  (:func:`.sensitivity.plot_sensitivity`), when the sensitivity is computed.
 
 Matplotlib's Agg backend is used, and the files carry no software metadata, so the same results
 give the same bytes.
@@ -52,6 +54,7 @@ FIGURES = {
     "energy_period": "energy_P_vs_period.png",
     "walk_torques": "walk_torques.png",
     "walk_contact": "walk_contact.png",
+    "sensitivity": "sensitivity.png",
 }
 """Figure name (report.json ``figures`` key) -> PNG file name in the report directory."""
 
@@ -120,6 +123,11 @@ def draw(
         "trot_T_max": lambda: _trot_T_max(plt, report, stability),
         "gait_selection": lambda: _gait_selection(plt, report),
     }
+    if report.sensitivity is not None:
+        from quadruped_dyn.analysis.report.sensitivity import plot_sensitivity
+
+        sens = report.sensitivity
+        painters["sensitivity"] = lambda: plot_sensitivity(plt, sens)
     files = {}
     for name, paint in painters.items():
         fig = paint()

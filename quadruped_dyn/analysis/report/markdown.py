@@ -45,6 +45,10 @@ CAPTIONS = {
     "the period's maximum-speed walk (sec. 7).",
     "gait_selection": "Gait selection (sec. 8.3.3): per speed V_G [m/s] the least P [J/m] of each "
     "gait over its stable periods; star: the chosen gait; dotted: each gait's V_Gmax.",
+    "sensitivity": "Sensitivity of the five conclusions: one panel per assumed input over its "
+    "plausible range (the others nominal), one row per conclusion; green where its reduced "
+    "problem says it holds, red where not; black ticks: the flips (bisected); dots: the scanned "
+    "values; dashed: the nominal value.",
 }
 
 
@@ -72,6 +76,7 @@ def markdown(report: Report) -> str:
         _paper,
         _comparison,
         _conclusions,
+        _sensitivity,
         _assumptions,
     )
     return "\n".join(line for section in sections for line in section(report)) + "\n"
@@ -345,6 +350,17 @@ def _conclusions(rep: Report) -> list[str]:
             for c in rep.conclusions
         ),
     ]
+
+
+def _sensitivity(rep: Report) -> list[str]:
+    """The sensitivity of the conclusions to the assumed inputs, with its figure."""
+    if rep.sensitivity is None:
+        return []
+    from quadruped_dyn.analysis.report.sensitivity import markdown_section
+
+    full = tuple(c.holds for c in rep.conclusions)
+    figure = _figure(rep, "sensitivity", "sensitivity") if "sensitivity" in rep.figures else []
+    return [*markdown_section(rep.sensitivity, full), *figure]
 
 
 def _t_opt_explanation(rep: Report) -> list[str]:

@@ -23,7 +23,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from quadruped_dyn.analysis.report._format import json_safe, nan_if_null
 from quadruped_dyn.analysis.report.energy import GaitEnergy
@@ -32,6 +32,9 @@ from quadruped_dyn.analysis.report.settings import COLLIE2, ReportSettings
 from quadruped_dyn.analysis.report.stability import PaceResult, Stability, TrotResult
 from quadruped_dyn.analysis.report.t_opt import TOptExplanation
 from quadruped_dyn.exceptions import InvalidInput
+
+if TYPE_CHECKING:
+    from quadruped_dyn.analysis.report.sensitivity import Sensitivity
 
 __all__ = [
     "Assumption",
@@ -401,6 +404,8 @@ class Report:
             or ``"none: ..."``).
         t_opt_explanation: Why trot's fitted T_opt is not the paper's 0.8 s (None in a file
             written before it existed).
+        sensitivity: The conclusions along each assumed input (:mod:`.sensitivity`; None in a
+            file written before it existed).
         run: Facts of the run that made it (None when read from a file).
     """
 
@@ -423,6 +428,7 @@ class Report:
     assumptions_note: str | None = None
     assumptions_influence: Mapping[str, str] = field(default_factory=dict)
     t_opt_explanation: TOptExplanation | None = None
+    sensitivity: Sensitivity | None = None
     run: RunFacts | None = None
 
     @property
@@ -460,6 +466,8 @@ class Report:
             out["assumptions_influence"] = dict(self.assumptions_influence)
         if self.t_opt_explanation is not None:
             out["t_opt_explanation"] = self.t_opt_explanation.to_json()
+        if self.sensitivity is not None:
+            out["sensitivity"] = self.sensitivity.to_json()
         return json_safe(out)
 
     @classmethod
@@ -500,8 +508,18 @@ class Report:
                 t_opt_explanation=TOptExplanation.from_json(d["t_opt_explanation"])
                 if "t_opt_explanation" in d
                 else None,
+                sensitivity=_sensitivity(d),
             )
         except (KeyError, TypeError, AttributeError) as exc:
             raise InvalidInput(
                 "report.json", f"{type(exc).__name__}: {exc}; see docs/report-json.md"
             ) from exc
+
+
+def _sensitivity(d: dict[str, Any]) -> Sensitivity | None:
+    """report.json's ``sensitivity`` read back (None when absent)."""
+    if "sensitivity" not in d:
+        return None
+    from quadruped_dyn.analysis.report.sensitivity import Sensitivity
+
+    return Sensitivity.from_json(d["sensitivity"])

@@ -1,0 +1,230 @@
+"""Sensitivity of the conclusions: each walk threshold against a direct recomputation at it ± ε.
+
+The thresholds (criteria.sensitivity) come from the sizing LP (HiGHS) and an LP bisection; each is
+checked here by the engine's own pipeline (planner, ProxSuite QP, diagnosis) on a robot or a
+setting built at the threshold's value times (1 ± ε): feasible on one side, not on the other. The
+reduced problem (report.sensitivity_eval) is checked on synthetic walks whose thresholds are linear
+in the stride, where the flip of conclusion (5) is known in closed form.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planners.wholebody import WalkSpec, plan_and_solve
+from quadruped_dyn.analysis.criteria.sensitivity import (
+    MASS,
+    MU,
+    SOLE,
+    STANCE,
+    mass_scaled_robot,
+    sole_scaled_robot,
+    walk_thresholds,
+)
+from quadruped_dyn.contact import ContactSettings
+from quadruped_dyn.robot import Robot
+from quadruped_dyn.torques import solve_sequence
+
+EPS = 1e-4
+SPEC = WalkSpec(gait="pace", period=0.6, stride=0.08, samples_per_cycle=40, swing_height=0.03)
+RANGES = {MU: (0.3, 1.0), SOLE: (0.5, 1.5)}
+TOL = {MU: 0.01, SOLE: 0.02}
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return Robot.collie2()
+
+
+@pytest.fixture(scope="module")
+def walk(robot):
+    return plan_and_solve(robot, SPEC, mu=0.6, objective="joule")
+
+
+@pytest.fixture(scope="module")
+def thresholds(robot, walk):
+    return walk_thresholds(robot, walk, RANGES, TOL)
+
+
+def _feasible(robot, walk, **settings):
+    """The engine's QP verdict on the planned motion of ``walk`` with ``robot`` and settings."""
+    plan = walk.plan
+    sol = solve_sequence(
+        robot,
+        plan.q,
+        plan.v,
+        plan.a,
+        plan.contact,
+        objective="joule",
+        settings=ContactSettings(**{"mu": 0.6, **settings}),
+    )
+    return np.asarray(sol.feasible, dtype=bool)
+
+
+def test_the_walk_binds_near_its_nominal_limits(walk, thresholds):
+    # the probe is feasible and close to its hip pitch limit: every threshold is informative
+    assert walk.summary.feasible
+    assert 0.9 < thresholds[STANCE] < 1.0 and 1.0 < thresholds[MASS] < 1.1
+    assert 0.3 < thresholds[MU] < 0.6 and 0.5 < thresholds[SOLE] <= 1.0
+
+
+def test_mass_threshold_matches_a_robot_built_with_scaled_inertias(robot, thresholds):
+    k = thresholds[MASS]
+    heavy, light = mass_scaled_robot(robot, k * (1 + EPS)), mass_scaled_robot(robot, k * (1 - EPS))
+    assert heavy.mass == pytest.approx(robot.mass * k * (1 + EPS), rel=1e-12)
+    # re-planned on the scaled robot: the planner's motion does not depend on a uniform scale
+    a = plan_and_solve(light, SPEC, mu=0.6, objective="joule")
+    b = plan_and_solve(heavy, SPEC, mu=0.6, objective="joule")
+    assert a.summary.feasible and not b.summary.feasible
+    assert np.max(np.abs(b.plan.q - a.plan.q)) < 1e-9
+
+
+def test_mass_scale_multiplies_the_unlimited_torques(robot, walk):
+    """Homogeneity: without limits the Joule-optimal torques of the same motion scale by k."""
+    k = 1.37
+    heavy = mass_scaled_robot(robot, k)
+    plan = walk.plan
+    args = (plan.q, plan.v, plan.a, plan.contact)
+    free = ContactSettings(mu=0.6, torque_limits=False)
+    u1 = solve_sequence(robot, *args, objective="torque", settings=free).u
+    uk = solve_sequence(heavy, *args, objective="torque", settings=free).u
+    assert np.max(np.abs(uk - k * u1)) < 1e-6 * np.max(np.abs(u1))
+
+
+def _stance_scaled(robot, legs, f):
+    """Collie-2 with the torque limits of the joints of ``legs`` times f."""
+    limits = {
+        j: f * float(robot.torque_limits[robot.actuated_joints.index(j)])
+        for leg in legs
+        for j in robot.leg_joints[leg]
+    }
+    return Robot.from_model(
+        robot.model,
+        legs=dict(zip(robot.legs, robot.foot_frames, strict=True)),
+        contact_model=robot.contact_model,
+        sole=robot.sole,
+        name=robot.name,
+        knee_forward=dict(robot.knee_forward),
+        torque_limits=limits,
+        motors=dict(zip(robot.actuated_joints, robot.motors, strict=True)),
+    )
+
+
+def test_stance_threshold_matches_the_engines_qp_with_stance_limits(robot, walk, thresholds):
+    f = thresholds[STANCE]
+    contact = walk.plan.contact
+    sets = {tuple(np.array(robot.legs)[c]) for c in contact}
+    # each support phase with its own stance legs' limits scaled: the binding phase flips at f
+    verdicts = {}
+    for legs in sets:
+        rows = np.all(contact == np.isin(robot.legs, legs), axis=1)
+        above = _feasible(_stance_scaled(robot, legs, f * (1 + EPS)), walk)[rows]
+        below = _feasible(_stance_scaled(robot, legs, f * (1 - EPS)), walk)[rows]
+        assert above.all()
+        verdicts[legs] = below.all()
+    assert not all(verdicts.values())
+
+
+@pytest.mark.parametrize("name", [MU, SOLE])
+def test_contact_threshold_brackets_the_engines_feasibility(robot, walk, thresholds, name):
+    t = thresholds[name]
+    if name == MU:
+        at, below = _feasible(robot, walk, mu=t), _feasible(robot, walk, mu=t - TOL[MU])
+    else:
+        hx, hy = robot.sole
+        at = _feasible(sole_scaled_robot(robot, t), walk, sole=(t * hx, t * hy))
+        s = t - TOL[SOLE]
+        below = _feasible(sole_scaled_robot(robot, s), walk, sole=(s * hx, s * hy))
+    assert at.all() and not below.all()
+
+
+def test_sole_scaled_robot_keeps_everything_but_the_sole(robot):
+    r = sole_scaled_robot(robot, 0.5)
+    assert r.sole == pytest.approx((0.5 * robot.sole[0], 0.5 * robot.sole[1]), rel=1e-15)
+    assert r.mass == pytest.approx(robot.mass, rel=1e-15)
+    assert np.array_equal(r.torque_limits, robot.torque_limits)
+    assert np.array_equal(r.joule_weights, robot.joule_weights)
+    with pytest.raises(Exception, match="must be"):
+        sole_scaled_robot(robot, -1.0)
+
+
+# ---- the reduced problem on synthetic walks with a closed-form flip -----------------------------
+
+
+def _synthetic(robot):
+    """Trot and pace at T = 0.5 s whose stance thresholds are linear in the stride.
+
+    Trot needs f = S / 0.1 (so S*(f) = 0.1 f, V = 0.4 f), pace f = 1 + (S - 0.1) / 0.05 (V = 0.2
+    + 0.2 f): pace is faster by 0.2 - 0.2 f, more than trot's resolution tol/(alpha T) = 0.016
+    m/s below f = 0.92, so conclusion (5) (trot cheaper at its one point) flips there.
+    """
+    from quadruped_dyn.analysis.criteria.stability import gait_stability
+    from quadruped_dyn.analysis.report.sensitivity_eval import ProbeWalk, ReducedProblem
+
+    stab = gait_stability(robot)
+    T, strides = 0.5, tuple(round(0.02 * k, 12) for k in range(1, 7))
+    need = {"trot": lambda S: S / 0.1, "pace": lambda S: 1 + (S - 0.1) / 0.05}
+    walks = {}
+    for g in ("trot", "pace"):
+        for S in strides:
+            th = {STANCE: need[g](S), MASS: 1 / need[g](S), MU: 0.3, SOLE: 0.5}
+            walks[(g, T, S)] = ProbeWalk(g, T, S, need[g](S) <= 1, 100.0, th)
+        S_e = 0.1 * 0.5 * T
+        walks[(g, T, S_e)] = ProbeWalk(
+            g, T, S_e, True, 100.0 if g == "trot" else 200.0, {STANCE: 0.1, MASS: 3.0}
+        )
+    assert stab.max_stable_stride("trot", T) > strides[-1]
+    return ReducedProblem(
+        robot=robot,
+        duty_factors={"trot": 0.5, "pace": 0.5},
+        speed_periods={"trot": (T,), "pace": (T,)},
+        strides={("trot", T): strides, ("pace", T): strides},
+        stride_step=0.02,
+        resolution=0.004,
+        energy_speed=0.1,
+        energy_periods=(T,),
+        walks=walks,
+        stability_at=lambda name, x: stab,
+    )
+
+
+def test_reduced_problem_finds_the_closed_form_flip(robot):
+    from quadruped_dyn.analysis.report.sensitivity_eval import flips
+
+    rp = _synthetic(robot)
+    for f in (0.6, 0.8, 1.0):
+        d_t, d_p = rp.max_speed("trot", STANCE, f), rp.max_speed("pace", STANCE, f)
+        assert d_t.speed[0] == pytest.approx(0.4 * f, rel=1e-12)
+        assert d_p.speed[0] == pytest.approx(0.2 + 0.2 * f, rel=1e-12)
+    found = flips(rp, STANCE, [0.6, 0.8, 1.0, 1.1], 5, 1e-6)
+    assert len(found) == 1
+    x, holds_above = found[0]
+    assert x == pytest.approx(0.92, abs=1e-6) and holds_above is False
+    assert rp.verdicts(STANCE, 0.92 - 1e-4)[4] and not rp.verdicts(STANCE, 0.92 + 1e-4)[4]
+    # the mass scale reads the same thresholds the other way (feasible iff k <= 1/f*)
+    assert rp.max_speed("trot", MASS, 1 / 0.8).speed[0] == pytest.approx(0.32, rel=1e-12)
+
+
+def test_sensitivity_json_round_trips(robot):
+    from quadruped_dyn.analysis.report.sensitivity import (
+        InputSensitivity,
+        Sensitivity,
+        sensitivity_inputs,
+    )
+    from quadruped_dyn.analysis.report.settings import ReportSettings
+
+    inp = sensitivity_inputs(robot, ReportSettings.quick())
+    assert [i.name for i in inp] == [MASS, STANCE, "xi_limit_deg", MU, SOLE]
+    assert all(i.lo < i.nominal < i.hi for i in inp)
+    no = (False, True, True, True, False)
+    top = (False, True, True, True, True)
+    s = InputSensitivity(inp[1], (0.5, 1.0, 3.0), (no, no, top), ((),) * 4 + (((2.0, True),),))
+    sens = Sensitivity("m", {"walks": 3}, no, (s,))
+    back = Sensitivity.from_json(sens.to_json())
+    assert back.to_json() == sens.to_json()
+    assert sens.conditions(5) == (
+        "would hold: flips on stance_torque_scale in [0.5, 3]: holds above 2, fails below"
+    )
+    assert sens.conditions(1) == "would hold for no single input within its range"
+    assert sens.conditions(2) == "would fail for no single input within its range"
