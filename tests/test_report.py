@@ -76,6 +76,31 @@ def test_five_conclusions_with_holds_and_evidence(report):
         assert isinstance(c["evidence"], str) and len(c["evidence"]) > 40
 
 
+def test_sensitivity_covers_every_input_and_agrees_with_the_judge_at_nominal(out, report):
+    """Each conclusion along each input; the reduced verdicts at nominal are the judge's."""
+    sens = json.loads((out / "report.json").read_text())["sensitivity"]
+    names = [s["input"]["name"] for s in sens["inputs"]]
+    assert names == ["mass_scale", "stance_torque_scale", "xi_limit_deg", "mu", "sole_scale"]
+    assert sens["holds_nominal"] == [c.holds for c in report.conclusions]
+    for s in sens["inputs"]:
+        lo, hi = s["input"]["range"]
+        assert s["values"][0] == lo and s["values"][-1] == hi and s["input"]["source"]
+        for c in "12345":
+            assert len(s["holds"][c]) == len(s["values"])
+            changes = sum(
+                a != b for a, b in zip(s["holds"][c][:-1], s["holds"][c][1:], strict=True)
+            )
+            assert len(s["flips"][c]) == changes
+            assert all(lo < f["value"] < hi for f in s["flips"][c])
+    for check in sens["probes"]["nominal_check"]:  # the interpolated stride within the bracket
+        lo, hi = check["bisection"]
+        step = sens["probes"]["stride_step"]
+        assert lo - step <= check["reduced_stride"] <= hi + 1e-12
+    assert (out / "sensitivity" / "results.json").is_file()
+    assert "## Sensitivity of the conclusions" in (out / "report.md").read_text()
+    assert report.assumptions_influence["torque_limit"].startswith("sensitivity (")
+
+
 def test_figures_are_non_empty_pngs(out, report):
     assert set(report.figures) >= {
         "energy",
@@ -83,6 +108,7 @@ def test_figures_are_non_empty_pngs(out, report):
         "pace_phase",
         "trot_T_max",
         "gait_selection",
+        "sensitivity",
     }
     md = (out / "report.md").read_text()
     for name in report.figures.values():

@@ -18,8 +18,12 @@ r"""The reproduction report: sec. 4-8 of the paper from the engine's own computa
      (:mod:`quadruped_dyn.analysis.criteria.energy_fit`);
    * the **gait selection** (sec. 8.3.3), the paper-versus-engine table (:mod:`.paper`) and the
      comparison across robots;
+   * the **sensitivity** (:mod:`.sensitivity`, sweep ``DIR/sensitivity``): each conclusion on a
+     reduced problem along each assumed input (total mass, stance torque limit,
+     :math:`\xi_{1limit}`, :math:`\mu`, sole size) over a stated range, and where it flips;
    * the **assumptions ledger** (:mod:`.assumptions`): every value used that is not in the
-     paper, with its source and the conclusions it can influence (qualitatively), and why
+     paper, with its source and the conclusions it can influence (qualitatively; measured by
+     the sensitivity for the inputs it varies), and why
      trot's fitted :math:`T_{opt}` is not the paper's 0.8 s, from the terms of :math:`dP/dT`
      (:func:`.t_opt.explain_t_opt`);
 

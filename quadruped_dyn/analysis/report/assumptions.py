@@ -17,8 +17,9 @@ the report uses in their place (:class:`~.model.Assumption`):
 
 Each entry says which of the five conclusions (:data:`~.conclusions.CONCLUSIONS`) it can
 influence. That mapping is **qualitative**, a first reading of where the value enters the
-computation; the quantitative influence is a sensitivity analysis, **not yet computed**
-(:data:`INFLUENCE_NOTE`).
+computation (:data:`INFLUENCE_NOTE`). The quantitative influence of the mass, torque limit,
+stability input, friction and sole groups is measured by :mod:`.sensitivity`, whose verdicts
+replace those groups' texts in the report (:func:`.sensitivity.quantified_influence`).
 """
 
 from __future__ import annotations

@@ -8,8 +8,9 @@ from their thresholds (:mod:`quadruped_dyn.analysis.criteria.sensitivity`):
 2. per gait (trot, pace), the largest feasible and stable stride at each **probe period** (the
    shortest and longest period of the report and the period of the report's :math:`V_{Gmax}`):
    between the first probe stride infeasible at the input and the one below it, the stride where
-   the walks' threshold reaches the input value, interpolated linearly (capped by the stable
-   stride); trended by the report's own rule and resolution (its bisection tolerance);
+   the walks' threshold reaches the input value, interpolated linearly (where the input does not
+   decide the upper probe, the nominal crossing of the stance torque threshold; capped by the
+   stable stride); trended by the report's own rule and resolution (its bisection tolerance);
 3. those same speeds: the largest is before the longest period;
 4. per gait, P at the **probe speed** (the middle speed of the report's grid) over every period
    of the report, feasible at the input: an interior minimum in T;
@@ -171,16 +172,28 @@ class ReducedProblem:
 
 
 def _crossing(lo: ProbeWalk | None, hi: ProbeWalk, name: str, x: float) -> float:
-    """The stride [m] between a feasible probe ``lo`` and an infeasible ``hi`` at threshold ``x``.
+    """The stride [m] between a feasible probe ``lo`` and an infeasible ``hi`` at input ``x``.
 
-    Linear in the threshold; ``lo``'s stride if a threshold is not finite or not positive (mass:
-    0 means infeasible at every scale), 0 without ``lo``.
+    Linear in the input's threshold between the two probes. Where that threshold does not
+    decide ``hi`` (not finite: ``hi`` fails at every value of the range for another reason;
+    an input without walk thresholds, :data:`XI`), the nominal crossing: linear in the stance
+    torque threshold at 1. ``lo``'s stride when neither is defined; 0 without ``lo``.
     """
     if lo is None:
         return 0.0
+    own = _interpolated(lo, hi, name, x)
+    if own is None and lo.feasible:
+        own = _interpolated(lo, hi, STANCE, 1.0)
+    return lo.stride if own is None else own
+
+
+def _interpolated(lo: ProbeWalk, hi: ProbeWalk, name: str, x: float) -> float | None:
+    """Stride where the threshold of ``name``, linear between the probes, is ``x`` (or None)."""
     a, b = lo.thresholds.get(name), hi.thresholds.get(name)
-    if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)) or b <= 0 or a == b:
-        return lo.stride
+    if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)):
+        return None
+    if b <= 0 or a == b:  # mass: 0 means infeasible at every scale
+        return None
     theta = min(max((x - a) / (b - a), 0.0), 1.0)
     return lo.stride + theta * (hi.stride - lo.stride)
 
