@@ -220,7 +220,7 @@ def test_sensitivity_json_round_trips(robot):
     no = (False, True, True, True, False)
     top = (False, True, True, True, True)
     s = InputSensitivity(inp[1], (0.5, 1.0, 3.0), (no, no, top), ((),) * 4 + (((2.0, True),),))
-    sens = Sensitivity("m", {"walks": 3}, no, (s,))
+    sens = Sensitivity("m", {"walks": 3}, no, (s,), {"5": "why"})
     back = Sensitivity.from_json(sens.to_json())
     assert back.to_json() == sens.to_json()
     assert sens.conditions(5) == (

@@ -134,6 +134,20 @@ def _rebuilt(robot: Robot, model: Any, sole: tuple[float, float] | None) -> Robo
     )
 
 
+def _sample_scale(problem: TorqueProblem, group: Sequence[int]) -> float:
+    """:func:`quadruped_dyn.sizing.sample_scale` (others limited), retried once.
+
+    HiGHS has been seen to stop with "Status 0: Not Set" on an LP that it solves when asked again
+    (once in a full-report sweep of ~50 walks on a loaded machine); a second failure raises.
+    """
+    from quadruped_dyn.sizing import sample_scale
+
+    try:
+        return sample_scale(problem, group, others_limited=True)[0]
+    except RuntimeError:
+        return sample_scale(problem, group, others_limited=True)[0]
+
+
 def _stance_group(robot: Robot, problem: TorqueProblem) -> list[int]:
     """Indices (actuated order) of the joints of the sample's stance legs."""
     return [int(j) for leg in problem.projection.terms.stance for j in robot.leg_u_indices(leg)]
@@ -161,8 +175,6 @@ def scale_threshold(
     Returns:
         The scale [-] (``inf`` if a sample is infeasible at every scale).
     """
-    from quadruped_dyn.sizing import sample_scale
-
     limits = robot.torque_limits
     groups = [group(p) for p in problems]
     bounds = np.array(
@@ -175,8 +187,7 @@ def scale_threshold(
     for i in np.argsort(-bounds, kind="stable"):
         if not groups[i] or bounds[i] <= best:
             continue
-        s, _ = sample_scale(problems[i], groups[i], others_limited=True)
-        best = max(best, s)
+        best = max(best, _sample_scale(problems[i], groups[i]))
         if math.isinf(best):
             break
     return best
@@ -188,15 +199,12 @@ def _feasible_at(robot: Robot, problem: TorqueProblem, settings: Any, u: np.ndar
     The nominal torques ``u`` (NaN if none) are tried first: within the limits by construction,
     they decide when they satisfy the new contact rows; else the LP decides.
     """
-    from quadruped_dyn.sizing import sample_scale
-
     p = build_problem(
         robot, problem.projection, problem.a, settings=settings, objective=problem.objective
     )
     if np.all(np.isfinite(u)) and np.all(p.G @ u <= p.c + FEASIBILITY_TOL * (1 + np.abs(p.c))):
         return True
-    s, _ = sample_scale(p, range(robot.k), others_limited=True)
-    return s <= 1.0 + FEASIBILITY_TOL
+    return _sample_scale(p, range(robot.k)) <= 1.0 + FEASIBILITY_TOL
 
 
 def contact_threshold(

@@ -32,6 +32,7 @@ from quadruped_dyn.analysis.report.sensitivity_eval import (
     XI,
     ProbeWalk,
     ReducedProblem,
+    explain,
     flips,
     scan,
     stability_function,
@@ -256,14 +257,19 @@ class Sensitivity:
         probes: The reduced problem's probe walks, in words and numbers.
         holds_nominal: The five reduced verdicts at the nominal inputs.
         inputs: One :class:`InputSensitivity` per input.
-        conditions: Per conclusion (5), the inputs' ranges where its reduced verdict is the
-            opposite of the nominal one, in words ("" when none).
+        mechanisms: Conclusion (``"2"``, ``"5"``) -> the reduced max-speed evidence at
+            nominal and with the stance torque limits at the top of their range, in words, for
+            those that fail at nominal.
+
+    :meth:`conditions` gives, per conclusion, where (one input at a time) its reduced verdict is
+    the opposite of the nominal one.
     """
 
     method: str
     probes: Mapping[str, Any]
     holds_nominal: tuple[bool, ...]
     inputs: tuple[InputSensitivity, ...]
+    mechanisms: Mapping[str, str]
 
     def conditions(self, conclusion: int) -> str:
         """Where (one input at a time) the conclusion's reduced verdict differs from nominal."""
@@ -288,6 +294,7 @@ class Sensitivity:
                 "holds_nominal": list(self.holds_nominal),
                 "inputs": [s.to_json() for s in self.inputs],
                 "conditions": {str(i + 1): self.conditions(i + 1) for i in range(5)},
+                "mechanisms": dict(self.mechanisms),
             }
         )
 
@@ -299,6 +306,7 @@ class Sensitivity:
             probes=dict(d["probes"]),
             holds_nominal=tuple(bool(x) for x in d["holds_nominal"]),
             inputs=tuple(InputSensitivity.from_json(s) for s in d["inputs"]),
+            mechanisms=dict(d["mechanisms"]),
         )
 
 
@@ -444,14 +452,31 @@ def compute_sensitivity(
         tol = preset.flip_tol * (inp.hi - inp.lo)
         fl = tuple(tuple(flips(rp, inp.name, values, c, tol)) for c in range(1, 6))
         out.append(InputSensitivity(inp, tuple(values), tuple(holds), fl))
-    probes = {
+    probes = _probes_json(rp, layout, max_stride, directory)
+    top = next(i.hi for i in inputs if i.name == STANCE)
+    mechanisms = {
+        str(c): f"{explain(rp, STANCE, 1.0)}. {explain(rp, STANCE, top)}"
+        for c in (2, 5)
+        if not nominal[c - 1]
+    }
+    return Sensitivity(METHOD, probes, nominal, tuple(out), mechanisms)
+
+
+def _probes_json(
+    rp: ReducedProblem,
+    layout: Mapping[str, Any],
+    max_stride: Mapping[tuple[str, float], Mapping[str, Any]],
+    directory: Path,
+) -> dict[str, Any]:
+    """``sensitivity.probes``: the layout, and the nominal strides beside the bisection's."""
+    return {
         "gaits": layout["gaits"],
         "speed_periods": {g: list(v) for g, v in layout["speed_periods"].items()},
         "stride_step": layout["step"],
         "strides": {f"{g} {T:g}": list(v) for (g, T), v in layout["strides"].items()},
         "energy_speed": layout["energy_speed"],
         "energy_periods": list(layout["energy_periods"]),
-        "walks": len(walks),
+        "walks": len(rp.walks),
         "directory": directory.name,
         "nominal_check": [
             {
@@ -465,7 +490,6 @@ def compute_sensitivity(
             for k, T in enumerate(d.periods)
         ],
     }
-    return Sensitivity(METHOD, probes, nominal, tuple(out))
 
 
 INFLUENCE_GROUPS: dict[str, str] = {
@@ -532,7 +556,11 @@ def markdown_section(sens: Sensitivity, full: tuple[bool, ...]) -> list[str]:
     out.append("")
     for c in range(1, 6):
         if not full[c - 1] or not sens.holds_nominal[c - 1]:
-            out.append(f"- ({c}) {CONCLUSIONS[c - 1]} It {sens.conditions(c)}.")
+            how = sens.mechanisms.get(str(c))
+            out.append(
+                f"- ({c}) {CONCLUSIONS[c - 1]} It {sens.conditions(c)}."
+                + (f" Mechanism (reduced problem): {how}." if how else "")
+            )
     return [*out, ""]
 
 

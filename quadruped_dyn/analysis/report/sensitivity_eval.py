@@ -29,6 +29,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,7 @@ from quadruped_dyn.analysis.report.max_speed import NumericMaxSpeed
 from quadruped_dyn.analysis.report.settings import PACE, TROT
 from quadruped_dyn.robot import Robot
 
-__all__ = ["XI", "ProbeWalk", "ReducedProblem", "flips", "scan"]
+__all__ = ["XI", "ProbeWalk", "ReducedProblem", "explain", "flips", "scan"]
 
 XI = "xi_limit_deg"
 """The pace limit angle input [deg] (stability only: no walk threshold)."""
@@ -101,7 +102,7 @@ class ReducedProblem:
     energy_periods: tuple[float, ...]
     walks: dict[tuple[str, float, float], ProbeWalk]
     stability_at: Callable[[str, float], GaitStability]
-    _cache: dict[tuple[str, float], tuple[bool, ...]] = field(default_factory=dict)
+    _cache: dict[tuple[str, float], tuple[Any, ...]] = field(default_factory=dict)
 
     @property
     def gaits(self) -> tuple[str, ...]:
@@ -118,16 +119,26 @@ class ReducedProblem:
         periods = self.speed_periods[gait]
         rows = [self._max_stride(gait, T, stab, name, x) for T in periods]
         alpha = self.duty_factors[gait]
-        nan = (math.nan,) * len(periods)
         return NumericMaxSpeed(
             periods=periods,
             stride=tuple(r[0] for r in rows),
             speed=tuple(r[0] / (alpha * T) for r, T in zip(rows, periods, strict=True)),
-            P_at_max=nan,
+            P_at_max=(math.nan,) * len(periods),
             limited_by=tuple(r[1] for r in rows),
             failure=("",) * len(periods),
-            eq15_speed=nan,
+            eq15_speed=tuple(self._eq15(T) for T in periods),
         )
+
+    def _eq15(self, T: float) -> float:
+        """Eq. (15)'s speed limit of the nominal robot at period T [m/s] (the trend's text)."""
+        from planners.swing import speed_limit_torque
+        from quadruped_dyn.analysis.criteria.max_speed import robot_speed_parameters
+
+        key = ("eq15", T)
+        if key not in self._cache:
+            p = robot_speed_parameters(self.robot)
+            self._cache[key] = (float(speed_limit_torque(p.U_limit, p.J, p.l, T)),)
+        return float(self._cache[key][0])
 
     def _max_stride(
         self, gait: str, T: float, stab: GaitStability, name: str, x: float
@@ -168,7 +179,7 @@ class ReducedProblem:
         key = (name, float(x))
         if key not in self._cache:
             self._cache[key] = _verdicts(self, name, float(x))
-        return self._cache[key]
+        return tuple(bool(v) for v in self._cache[key])
 
 
 def _crossing(lo: ProbeWalk | None, hi: ProbeWalk, name: str, x: float) -> float:
@@ -228,6 +239,37 @@ def _verdicts(rp: ReducedProblem, name: str, x: float) -> tuple[bool, ...]:
         res = rp.resolution / (rp.duty_factors[TROT] * dt.T_at_V_Gmax)
         c5 = total > 0 and 2 * wins > total and speeds[PACE].V_Gmax - dt.V_Gmax > res
     return (bool(c1), bool(c2), bool(c3), bool(c4), bool(c5))
+
+
+def explain(rp: ReducedProblem, name: str, x: float) -> str:
+    """The reduced max-speed evidence at input ``name`` = ``x``, in words (conclusions 2, 5).
+
+    Per probed gait, the trend of the largest stride (the report's words) and, at the probe
+    period of its largest speed, the first probe stride beyond it with the stance torque scale
+    it needs (``inf``: no torque scale makes it feasible, a contact condition binds).
+    """
+    from quadruped_dyn.analysis.report.conclusions import _stride_trend
+
+    parts = []
+    for g in rp.gaits:
+        d = rp.max_speed(g, name, x)
+        text = _stride_trend(g, d, rp.resolution, rp.duty_factors[g]).text
+        T = d.T_at_V_Gmax
+        beyond = [S for S in rp.strides[(g, T)] if S > d.V_Gmax * rp.duty_factors[g] * T + 1e-12]
+        if beyond:
+            need = rp.walks[(g, T, beyond[0])].thresholds.get(STANCE, math.nan)
+            text += (
+                f"; at T = {T:g} s the probe S = {100 * beyond[0]:.1f} cm needs stance torque "
+                f"scale {need:.3g}"
+                + (
+                    " (none does: a contact condition binds, so the largest stride is known to "
+                    f"one probe step, {100 * rp.stride_step:.0f} cm)"
+                    if math.isinf(need)
+                    else ""
+                )
+            )
+        parts.append(text)
+    return f"at {name} = {x:g}: " + "; ".join(parts)
 
 
 def scan(rp: ReducedProblem, name: str, values: Sequence[float]) -> list[tuple[bool, ...]]:
