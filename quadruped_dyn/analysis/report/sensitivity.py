@@ -37,7 +37,7 @@ from quadruped_dyn.analysis.report.sensitivity_eval import (
     scan,
     stability_function,
 )
-from quadruped_dyn.analysis.report.settings import PACE, TROT, ReportSettings
+from quadruped_dyn.analysis.report.settings import COLLIE2, PACE, TROT, ReportSettings
 from quadruped_dyn.robot import Robot
 
 __all__ = [
@@ -127,6 +127,18 @@ def sensitivity_inputs(robot: Robot, settings: ReportSettings) -> tuple[Sensitiv
     from quadruped_dyn.analysis.criteria.max_speed import swing_torque_limit
 
     U = swing_torque_limit(robot)
+    if robot.name == COLLIE2:
+        stance_source = (
+            f"the paper's {U:g} N m is the limit of the actuator that swings a leg (sec. 5); a "
+            "stance leg's actuators can hold more for a short time: the assumed hip pitch motor "
+            "stalls at 24 V / 2 ohm x 0.026 N m/A x 12 = 3.7 N m, 3.3 times it"
+        )
+    else:
+        stance_source = (
+            f"the URDF effort ({U:g} N m at the hip pitch) is one rating of the actuators; a "
+            "short-time peak of up to about 3 times a continuous rating is assumed, as for "
+            "Collie-2's motors"
+        )
     out = [
         SensitivityInput(
             MASS,
@@ -144,9 +156,7 @@ def sensitivity_inputs(robot: Robot, settings: ReportSettings) -> tuple[Sensitiv
             1.0,
             0.5,
             3.0,
-            f"the paper's {U:g} N m is the limit of the actuator that swings a leg (sec. 5); a "
-            "stance leg's actuators can hold more for a short time: the assumed hip pitch motor "
-            "stalls at 24 V / 2 ohm x 0.026 N m/A x 12 = 3.7 N m, 3.3 times it",
+            stance_source,
             "the torque limits of every joint of the legs in stance at each sample times the "
             "factor, the swing legs' as they are",
         ),
