@@ -19,10 +19,12 @@ the samples' scales, attained at the **binding sample**; the **needed torque** o
 they must be that much stronger. ``s = inf``: some sample is infeasible at every scale (a contact
 condition, or another group's limit, binds whatever this group can do).
 
-The LP is solved by HiGHS (``scipy.optimize.linprog``, dual simplex) with primal and dual
-feasibility tolerances of :data:`LP_TOL`; eq. (3) is passed as orthonormal rows
-(:meth:`~quadruped_dyn.solvers.TorqueProblem.standard_form`), so that tolerance is in N·m on the
-torques and the scale is exact to about ``LP_TOL / min ū`` (relative 1e-9 for Collie-2).
+The LP is solved by HiGHS (``scipy.optimize.linprog``, dual simplex; where it stops on numerical
+difficulties, as on one sample of a Collie-2 pace at T = 1 s, S = 9 cm, 100 samples per cycle,
+the interior point method) with primal and dual feasibility tolerances of :data:`LP_TOL`; eq. (3)
+is passed as orthonormal rows (:meth:`~quadruped_dyn.solvers.TorqueProblem.standard_form`), so
+that tolerance is in N·m on the torques and the scale is exact to about ``LP_TOL / min ū``
+(relative 1e-9 for Collie-2).
 
 **Groups** (:func:`default_groups`): the joints at one position of every leg chain (hip roll, hip
 pitch, knee, ankle, ... as :func:`quadruped_dyn.plots.joint_groups` names them), each scaled with
@@ -303,16 +305,17 @@ def sample_scale(
         "primal_feasibility_tolerance": LP_TOL,
         "dual_feasibility_tolerance": LP_TOL,
     }
-    res = linprog(
-        cost,
-        A_ub=A_ub,
-        b_ub=b_ub,
-        A_eq=A_eq if A_eq.shape[0] else None,
-        b_eq=form.b if A_eq.shape[0] else None,
-        bounds=bounds,
-        method="highs-ds",
-        options=options,
-    )
+    lp = {
+        "A_ub": A_ub,
+        "b_ub": b_ub,
+        "A_eq": A_eq if A_eq.shape[0] else None,
+        "b_eq": form.b if A_eq.shape[0] else None,
+        "bounds": bounds,
+        "options": options,
+    }
+    res = linprog(cost, method="highs-ds", **lp)
+    if res.status == 4:  # numerical difficulties of the dual simplex: the interior point method
+        res = linprog(cost, method="highs-ipm", **lp)
     if res.status == 2:
         return math.inf, None
     if res.status != 0:

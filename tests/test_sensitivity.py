@@ -139,6 +139,16 @@ def test_contact_threshold_brackets_the_engines_feasibility(robot, walk, thresho
     assert at.all() and not below.all()
 
 
+def test_a_sizing_lp_the_dual_simplex_cannot_solve_falls_back_to_the_interior_point(robot):
+    """Pace T = 1 s, S = 9 cm, 100 samples: one stance LP stopped HiGHS's dual simplex (status 4,
+    "Not Set") and sample_scale raised; the interior point method solves it."""
+    spec = WalkSpec(gait="pace", period=1.0, stride=0.09, samples_per_cycle=100, swing_height=0.03)
+    res = plan_and_solve(robot, spec, mu=0.6, objective="joule")
+    th = walk_thresholds(robot, res, RANGES, {MU: 0.1, SOLE: 0.2})
+    assert res.summary.feasible and 0.5 < th[STANCE] < 1.0
+    assert 1.0 < th[MASS] < 2.0  # feasible at nominal: the mass can grow until a limit binds
+
+
 def test_sole_scaled_robot_keeps_everything_but_the_sole(robot):
     r = sole_scaled_robot(robot, 0.5)
     assert r.sole == pytest.approx((0.5 * robot.sole[0], 0.5 * robot.sole[1]), rel=1e-15)

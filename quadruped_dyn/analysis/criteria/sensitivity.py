@@ -135,17 +135,10 @@ def _rebuilt(robot: Robot, model: Any, sole: tuple[float, float] | None) -> Robo
 
 
 def _sample_scale(problem: TorqueProblem, group: Sequence[int]) -> float:
-    """:func:`quadruped_dyn.sizing.sample_scale` (others limited), retried once.
-
-    HiGHS has been seen to stop with "Status 0: Not Set" on an LP that it solves when asked again
-    (once in a full-report sweep of ~50 walks on a loaded machine); a second failure raises.
-    """
+    """:func:`quadruped_dyn.sizing.sample_scale` of a group, the other joints limited."""
     from quadruped_dyn.sizing import sample_scale
 
-    try:
-        return sample_scale(problem, group, others_limited=True)[0]
-    except RuntimeError:
-        return sample_scale(problem, group, others_limited=True)[0]
+    return sample_scale(problem, group, others_limited=True)[0]
 
 
 def _stance_group(robot: Robot, problem: TorqueProblem) -> list[int]:
