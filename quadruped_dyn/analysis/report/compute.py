@@ -146,6 +146,11 @@ def compute(
     report = _paper_mode_and_sizing(
         out, robot, report, stab, workers=workers, scheduler=scheduler, progress=progress
     )
+    from quadruped_dyn.analysis.report.sensitivity import with_sensitivity
+
+    report = with_sensitivity(
+        report, robot, settings, sweep.max_stride, out, workers, scheduler, progress
+    )
     hip_pitch = tuple(joints[1] for joints in robot.leg_joints.values())
     return Computed(report=report, stability=stab, hip_pitch_joints=hip_pitch, sweep=sweep)
 

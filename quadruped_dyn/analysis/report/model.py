@@ -35,6 +35,7 @@ from quadruped_dyn.exceptions import InvalidInput
 
 if TYPE_CHECKING:  # they import this module
     from quadruped_dyn.analysis.report.paper_mode import PaperMode
+    from quadruped_dyn.analysis.report.sensitivity import Sensitivity
     from quadruped_dyn.analysis.report.sizing import ActuatorSizing
 
 __all__ = [
@@ -409,6 +410,8 @@ class Report:
             it (:mod:`.paper_mode`; None in a file written before it existed).
         sizing: Actuator sizing of the key walks and the torque for eq. 17's speed
             (:mod:`.sizing`; None in a file written before it existed).
+        sensitivity: The conclusions along each assumed input (:mod:`.sensitivity`; None in a
+            file written before it existed).
         run: Facts of the run that made it (None when read from a file).
     """
 
@@ -433,6 +436,7 @@ class Report:
     t_opt_explanation: TOptExplanation | None = None
     paper_mode: PaperMode | None = None
     sizing: ActuatorSizing | None = None
+    sensitivity: Sensitivity | None = None
     run: RunFacts | None = None
 
     @property
@@ -477,6 +481,8 @@ class Report:
             ]
         if self.sizing is not None:
             out["sizing"] = self.sizing.to_json()
+        if self.sensitivity is not None:
+            out["sensitivity"] = self.sensitivity.to_json()
         return json_safe(out)
 
     @classmethod
@@ -518,6 +524,7 @@ class Report:
                 if "t_opt_explanation" in d
                 else None,
                 **_paper_mode_and_sizing(d),
+                sensitivity=_sensitivity(d),
             )
         except (KeyError, TypeError, AttributeError) as exc:
             raise InvalidInput(
@@ -538,3 +545,12 @@ def _paper_mode_and_sizing(d: dict[str, Any]) -> dict[str, Any]:
     if "sizing" in d:
         out["sizing"] = ActuatorSizing.from_json(d["sizing"])
     return out
+
+
+def _sensitivity(d: dict[str, Any]) -> Sensitivity | None:
+    """report.json's ``sensitivity`` read back (None when absent)."""
+    if "sensitivity" not in d:
+        return None
+    from quadruped_dyn.analysis.report.sensitivity import Sensitivity
+
+    return Sensitivity.from_json(d["sensitivity"])
