@@ -14,6 +14,7 @@ from quadruped_dyn.analysis.sweep import (
     RESULTS_FILE,
     SORTED_FILE,
     check_walk_params,
+    describe_failure,
     load_results,
     load_sweep,
     point_key,
@@ -380,3 +381,29 @@ def test_walk_grid_accepts_every_registered_gait():
 
     points = walk_grid(list(GAITS), [0.8], [0.1])
     assert [p["gait"] for p in points] == list(GAITS)
+
+
+def test_describe_failure_names_the_first_of_tied_violations():
+    from planners.wholebody import WalkSummary
+
+    def summary(values):
+        fails = tuple(
+            {
+                "sample": k,
+                "t": 0.1 * k,
+                "condition": "torque_limit",
+                "leg": leg,
+                "joint": j,
+                "value": val,
+            }
+            for k, (leg, j, val) in enumerate(values)
+        )
+        return WalkSummary(False, 40, len(fails), fails, 0.1, 1.2)
+
+    # symmetric legs agree to round-off: the first in sample order, whatever the last bits say
+    tied = [("FL", "FL_hip_pitch", 0.0407342851199), ("HR", "HR_hip_pitch", 0.0407342851200)]
+    assert describe_failure(summary(tied)) == "torque_limit FL_hip_pitch by 0.0407"
+    # a clearly larger violation (1e-4 relative) wins wherever it is
+    larger = [("FL", "FL_hip_pitch", 0.0407), ("HR", "HR_hip_pitch", 0.0407 * (1 + 1e-4))]
+    assert describe_failure(summary(larger)) == "torque_limit HR_hip_pitch by 0.0407"
+    assert describe_failure(WalkSummary(True, 40, 0, (), 0.1, 0.5)) == ""

@@ -932,11 +932,20 @@ def evaluate_walk(params: dict):
     )
 
 
+_TIE = 1e-6  # relative: violations this close are one value (describe_failure)
+
+
 def describe_failure(summary) -> str:
-    """One line naming the worst violated condition of an infeasible walk (``""`` if feasible)."""
+    """One line naming the worst violated condition of an infeasible walk (``""`` if feasible).
+
+    Values within 1e-6 relative of the largest count as tied and the first of them in sample
+    order is named: symmetric legs carry the same load in their part of the cycle (the crawl's
+    four hip pitch joints agree to ~1e-11), and the last bits must not pick the leg.
+    """
     if summary.feasible or not summary.failures:
         return ""
-    worst = max(summary.failures, key=lambda f: f["value"])
+    top = max(f["value"] for f in summary.failures)
+    worst = next(f for f in summary.failures if f["value"] >= top - _TIE * abs(top))
     where = worst["joint"] or worst["leg"] or "body"
     return f"{worst['condition']} {where} by {worst['value']:.3g}"
 
