@@ -48,6 +48,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from planners.gaits import Gait, GaitRecord, RollModel, gait_record, make_gait, walking_speed
 from planners.swing import SwingTrajectory
@@ -446,12 +447,20 @@ def _base_velocity(robot: Robot, v: np.ndarray, a: np.ndarray, pd: np.ndarray, p
 
 
 class _LegIK:
-    """Inverse kinematics and exact differential kinematics of the legs of one robot."""
+    """Inverse kinematics and exact differential kinematics of the legs of one robot.
+
+    Written for the cost of many small calls (plan_walk solves every sample, the balancing sway
+    many more): per Newton iteration one ``computeJointJacobians`` (which also places the
+    joints) and ``updateFramePlacements``, the task error on floats, index arrays and slices
+    built once, LAPACK ``gesv`` (:func:`_solve`) for the square leg systems (every 3- and
+    5-joint leg), and the leg Jacobians of the solved configuration kept for :meth:`rates`.
+    """
 
     def __init__(self, robot: Robot):
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
+        self.fids = [int(f) for f in robot.foot_frame_ids]
         self.rows = {leg: np.array(foot_task_rows(robot, leg), dtype=np.intp) for leg in robot.legs}
         self.cols = {leg: robot.leg_v_indices(leg) for leg in robot.legs}
         self.qidx = {
@@ -461,51 +470,122 @@ class _LegIK:
             for leg in robot.legs
         }
         self.base_cols = np.arange(robot.n_base_v)
+        legs = robot.legs
+        # per leg, in robot leg order: (rows, cols) index of the leg block, q and v slices
+        self._ix = [np.ix_(self.rows[leg], self.cols[leg]) for leg in legs]
+        self._bix = [np.ix_(self.rows[leg], self.base_cols) for leg in legs]
+        self._qs = [_as_slice(self.qidx[leg]) for leg in legs]
+        self._vs = [_as_slice(np.asarray(self.cols[leg])) for leg in legs]
+        self._pos_only = [len(self.rows[leg]) == 3 for leg in legs]
+        self._square = [len(self.rows[leg]) == len(self.cols[leg]) for leg in legs]
+        # every leg joint's q index, its limits, and each leg's positions in that list
+        self._qall = np.concatenate([self.qidx[leg] for leg in legs])
+        self._loall = self.model.lowerPositionLimit[self._qall]
+        self._hiall = self.model.upperPositionLimit[self._qall]
+        ends = np.cumsum([0] + [len(self.qidx[leg]) for leg in legs])
+        self._qpos = [range(int(b), int(e)) for b, e in zip(ends[:-1], ends[1:], strict=True)]
+        self._nb = robot.n_base_v
+        self._held: np.ndarray | None = None  # configuration whose Jacobians data holds
+        self._jac: list[np.ndarray] = []  # LWA foot Jacobians (6, nv) at ``_held``
 
-    def _task_error(self, leg: str, target: np.ndarray) -> np.ndarray:
-        fid = self.robot.foot_frame_ids[self.robot.leg_index(leg)]
-        M = self.data.oMf[fid]
-        e_pos = target - M.translation
+    def _place(self, q: np.ndarray) -> None:
+        """Joint placements, joint Jacobians and frame placements of q in ``self.data``."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+
+    def _task_error(self, i: int, target: Sequence[float]) -> np.ndarray:
+        """Task error of leg i: target − foot position, then ``z_sole × e_z`` (level sole)."""
+        M = self.data.oMf[self.fids[i]]
+        p = M.translation
+        if self._pos_only[i]:
+            return np.array((target[0] - p[0], target[1] - p[1], target[2] - p[2]))
         z = M.rotation[:, 2]
-        e_rot = np.cross(z, np.array([0.0, 0.0, 1.0]))  # rotation taking the sole normal to z
-        err = np.concatenate([e_pos, e_rot])
-        return err[self.rows[leg]]
+        # z × (0, 0, 1) = (z_y, −z_x, 0), the rotation taking the sole normal to z
+        return np.array((target[0] - p[0], target[1] - p[1], target[2] - p[2], z[1], -z[0], 0.0))[
+            self.rows[self.robot.legs[i]]
+        ]
+
+    def _leg_step(self, i: int, err: np.ndarray) -> np.ndarray:
+        """Newton step of leg i's joints for task error err (limited to 0.3 rad per joint).
+
+        The least-squares step; for a square, well-conditioned leg block LU (``gesv``) gives it
+        to round-off at a fraction of the cost. A singular block (a stretched leg) or an LU
+        step beyond 1e6 rad (the block is then near singular, where LU and least squares part)
+        takes ``lstsq``, which drops the singular directions.
+        """
+        J = pin.getFrameJacobian(self.model, self.data, self.fids[i], _LWA)[self._ix[i]]
+        step = math.inf
+        if self._square[i]:
+            dq, info = _dgesv(J, err)[2:]
+            if info == 0:
+                step = max(map(abs, dq.tolist()))
+        if not step <= 1e6:  # also NaN
+            dq = np.linalg.lstsq(J, err, rcond=None)[0]
+            step = max(map(abs, dq.tolist()))
+        if step > 0.3:
+            dq *= 0.3 / step
+        return dq
 
     def solve(self, q: np.ndarray, targets: np.ndarray, t: float) -> np.ndarray:
-        """Leg joint angles putting each foot at its target (world) with a level sole."""
-        model, data, robot = self.model, self.data, self.robot
+        """Leg joint angles putting each foot at its target (world) with a level sole.
+
+        Args:
+            q: Initial guess with the base pose set, shape (nq,).
+            targets: Foot positions in the world frame [m], shape (L, 3), robot leg order.
+            t: Sample time [s] (named in errors).
+
+        Returns:
+            The configuration, shape (nq,).
+
+        Raises:
+            UnreachableTarget: No convergence, a singular leg pose or a joint limit exceeded.
+        """
         q = q.copy()
+        tg = np.asarray(targets, dtype=float).tolist()
+        L = len(self.fids)
         for _ in range(_IK_MAX_ITER):
-            pin.framesForwardKinematics(model, data, q)
-            pin.computeJointJacobians(model, data, q)
+            self._place(q)
             worst = 0.0
-            for i, leg in enumerate(robot.legs):
-                err = self._task_error(leg, targets[i])
-                worst = max(worst, float(np.max(np.abs(err))))
-                if np.max(np.abs(err)) < _IK_TOL:
+            for i in range(L):
+                err = self._task_error(i, tg[i])
+                e = max(map(abs, err.tolist()))
+                worst = max(worst, e)
+                if e < _IK_TOL:
                     continue
-                J = pin.getFrameJacobian(model, data, robot.foot_frame_ids[i], _LWA)
-                Jl = J[np.ix_(self.rows[leg], self.cols[leg])]
-                dq, *_ = np.linalg.lstsq(Jl, err, rcond=None)
-                step = np.max(np.abs(dq))
-                if step > 0.3:
-                    dq *= 0.3 / step
-                q[self.qidx[leg]] += dq
+                q[self._qs[i]] += self._leg_step(i, err)
             if worst < _IK_TOL:
                 break
-        pin.framesForwardKinematics(model, data, q)
-        pin.computeJointJacobians(model, data, q)
+        else:
+            self._place(q)
+        self._check(q, targets, t)
+        return q
+
+    def _check(self, q: np.ndarray, targets: np.ndarray, t: float) -> None:
+        """Raise for a foot off its target, a singular leg pose or a joint beyond its limits.
+
+        Keeps the foot Jacobians of q for :meth:`rates` (``self.data`` holds q's placements).
+        """
+        model, data, robot = self.model, self.data, self.robot
+        self._jac = [pin.getFrameJacobian(model, data, f, _LWA) for f in self.fids]
+        self._held = q.copy()
+        blocks = [J[ix] for J, ix in zip(self._jac, self._ix, strict=True)]
+        sv_all = (
+            np.linalg.svd(np.stack(blocks), compute_uv=False)
+            if len({b.shape for b in blocks}) == 1
+            else None
+        )
+        qall = q[self._qall]
+        outside = ((qall < self._loall - 1e-9) | (qall > self._hiall + 1e-9)).tolist()
         for i, leg in enumerate(robot.legs):
-            err = self._task_error(leg, targets[i])
-            if np.max(np.abs(err)) > 1e-9:
+            err = self._task_error(i, targets[i])
+            e = max(map(abs, err.tolist()))
+            if e > 1e-9:
                 raise UnreachableTarget(
-                    leg,
-                    t,
-                    targets[i],
-                    f"inverse kinematics did not converge (error {np.max(np.abs(err)):.2e} m)",
+                    leg, t, targets[i], f"inverse kinematics did not converge (error {e:.2e} m)"
                 )
-            J = pin.getFrameJacobian(model, data, robot.foot_frame_ids[i], _LWA)
-            sv = np.linalg.svd(J[np.ix_(self.rows[leg], self.cols[leg])], compute_uv=False)
+            sv = (
+                sv_all[i] if sv_all is not None else np.linalg.svd(blocks[i], compute_uv=False)
+            ).tolist()
             if sv[-1] < _SINGULAR_TOL * sv[0]:
                 raise UnreachableTarget(
                     leg,
@@ -513,45 +593,76 @@ class _LegIK:
                     targets[i],
                     f"singular leg pose (relative sigma_min {sv[-1] / sv[0]:.2e})",
                 )
-            lo = model.lowerPositionLimit[self.qidx[leg]]
-            hi = model.upperPositionLimit[self.qidx[leg]]
-            if np.any(q[self.qidx[leg]] < lo - 1e-9) or np.any(q[self.qidx[leg]] > hi + 1e-9):
+            if any(outside[k] for k in self._qpos[i]):
                 raise UnreachableTarget(leg, t, targets[i], "joint limits exceeded")
-        return q
+
+    def _jacobians(self, q: np.ndarray) -> list[np.ndarray]:
+        """LWA foot Jacobians (6, nv) at q (those of the last solve when q is its result)."""
+        if self._held is None or not np.array_equal(q, self._held):
+            pin.computeJointJacobians(self.model, self.data, q)
+            pin.updateFramePlacements(self.model, self.data)
+            self._jac = [pin.getFrameJacobian(self.model, self.data, f, _LWA) for f in self.fids]
+            self._held = q.copy()
+        return self._jac
+
+    def _leg_solve(self, Js: list[np.ndarray], x: np.ndarray, base: np.ndarray, task: list):
+        """Leg joint rates of every leg: ``J_leg x_leg = task − J_base base`` (x in place)."""
+        nb = self._nb
+        for i, J in enumerate(Js):
+            rhs = task[i] - J[self._bix[i]] @ base[:nb]
+            A = J[self._ix[i]]
+            x[self._vs[i]] = (
+                _solve(A, rhs) if self._square[i] else np.linalg.lstsq(A, rhs, rcond=None)[0]
+            )
 
     def rates(self, q, v, a, foot_v, foot_a):
-        """Leg joint velocities and accelerations from foot velocities/accelerations (world)."""
-        model, data, robot = self.model, self.data, self.robot
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        Js = [pin.getFrameJacobian(model, data, f, _LWA) for f in robot.foot_frame_ids]
-        for i, leg in enumerate(robot.legs):
-            rows, cols = self.rows[leg], self.cols[leg]
-            J = Js[i][rows]
-            target = np.concatenate([foot_v[i], np.zeros(3)])[rows]
-            rhs = target - J[:, self.base_cols] @ v[self.base_cols]
-            v[cols] = (
-                np.linalg.solve(J[:, cols], rhs)
-                if len(rows) == len(cols)
-                else np.linalg.lstsq(J[:, cols], rhs, rcond=None)[0]
-            )
+        """Leg joint velocities and accelerations from foot velocities/accelerations (world).
+
+        Args:
+            q: Configuration, shape (nq,).
+            v: Velocity with the base part set, shape (nv,); leg part written in place.
+            a: Acceleration with the base part set, shape (nv,); leg part written in place.
+            foot_v: Foot velocities [m/s], shape (L, 3) (soles keep their orientation).
+            foot_a: Foot accelerations [m/s²], shape (L, 3).
+
+        Returns:
+            ``(v, a)``, the same arrays.
+        """
+        model, data = self.model, self.data
+        Js = self._jacobians(q)
+        L = len(self.fids)
+        rows = [self.rows[leg] for leg in self.robot.legs]
+        zero3 = np.zeros(3)
+        task = [np.concatenate([foot_v[i], zero3])[rows[i]] for i in range(L)]
+        self._leg_solve(Js, v, v, task)
         # drift with the full velocity, zero acceleration
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
         pin.updateFramePlacements(model, data)
-        for i, leg in enumerate(robot.legs):
-            rows, cols = self.rows[leg], self.cols[leg]
-            J = Js[i][rows]
-            drift = pin.getFrameClassicalAcceleration(
-                model, data, robot.foot_frame_ids[i], _LWA
-            ).vector[rows]
-            target = np.concatenate([foot_a[i], np.zeros(3)])[rows]
-            rhs = target - J[:, self.base_cols] @ a[self.base_cols] - drift
-            a[cols] = (
-                np.linalg.solve(J[:, cols], rhs)
-                if len(rows) == len(cols)
-                else np.linalg.lstsq(J[:, cols], rhs, rcond=None)[0]
-            )
+        task = [
+            np.concatenate([foot_a[i], zero3])[rows[i]]
+            - pin.getFrameClassicalAcceleration(model, data, self.fids[i], _LWA).vector[rows[i]]
+            for i in range(L)
+        ]
+        self._leg_solve(Js, a, a, task)
         return v, a
+
+
+def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``A x = b`` for a small square A by LAPACK ``gesv`` without numpy.linalg's call overhead.
+
+    The same routine as ``np.linalg.solve`` (identical results); a singular A goes to
+    ``np.linalg.solve``, which raises ``LinAlgError`` as before.
+    """
+    x, info = _dgesv(A, b)[2:]
+    return x if info == 0 else np.linalg.solve(A, b)
+
+
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """A slice for consecutive indices (cheaper to index with), else the index array."""
+    idx = np.asarray(idx, dtype=np.intp)
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
 
 
 def standing_configuration(robot: Robot, *, height: float | None = None) -> np.ndarray:
