@@ -485,6 +485,7 @@ class _LegIK:
         ends = np.cumsum([0] + [len(self.qidx[leg]) for leg in legs])
         self._qpos = [range(int(b), int(e)) for b, e in zip(ends[:-1], ends[1:], strict=True)]
         self._nb = robot.n_base_v
+        self._row_list = [self.rows[leg] for leg in legs]
         self._held: np.ndarray | None = None  # configuration whose Jacobians data holds
         self._jac: list[np.ndarray] = []  # LWA foot Jacobians (6, nv) at ``_held``
 
@@ -1011,14 +1012,118 @@ def line_moment(
 
     terms = compute_terms(robot, q, v, stance=stance, contact_model="point")
     nb = robot.n_base_v
-    _, _, Vt = np.linalg.svd(terms.E[:, :nb])
-    w = Vt[-1]
-    rot = w[3:nb]  # rotation rates of the base (FreeFlyer: local angular velocity; paper: φ̇)
-    # the SVD's sign is arbitrary: orient the axis along +x (then +y) so that the moment is a
-    # smooth function of the state (Newton differentiates it)
-    key = rot[0] + 1e-3 * rot[1] if rot.size > 1 else rot[0]
-    w = w * (np.sign(key) or 1.0) / max(float(np.linalg.norm(rot)), 1e-12)
+    w = _line_axis(terms.E[:, :nb])
     return float(w @ (terms.A @ a - terms.g)[:nb])
+
+
+def _line_axis(E_base: np.ndarray) -> np.ndarray:
+    """The base motion ``w`` of :func:`line_moment` from the stance rows' base block (m, nb).
+
+    The null vector of the block, scaled to a unit rotation; the SVD's sign is arbitrary, so
+    the axis is oriented along +x (then +y) and the moment is a smooth function of the state
+    (Newton differentiates it).
+    """
+    nb = E_base.shape[1]
+    w = np.linalg.svd(E_base)[2][-1]
+    rot = w[3:nb]  # rotation rates of the base (FreeFlyer: local angular velocity; paper: φ̇)
+    key = rot[0] + 1e-3 * rot[1] if rot.size > 1 else rot[0]
+    return w * (np.sign(key) or 1.0) / max(float(np.linalg.norm(rot)), 1e-12)
+
+
+class _Sway:
+    r"""The line moments of one cycle's two-point-foot samples as functions of a lateral sway.
+
+    A sample's moment ``r_i`` (:func:`line_moment`) depends on the sway's ``y_i, ẏ_i, ÿ_i`` only.
+    Its partials, with ``s = ∂q/∂y`` the base's unit lateral motion with the stance and swing
+    feet held on their paths (implicit function theorem on the leg IK:
+    ``s_leg = −J_leg⁻¹ J_base e_y``, which is also ``∂v/∂ẏ`` and ``∂a/∂ÿ``):
+
+    * ``∂r/∂ÿ = wᵀ (M s)_base``, analytic (r is affine in a);
+    * ``∂r/∂ẏ``: r is a quadratic polynomial of ẏ at fixed q (velocity product terms of the
+      dynamics and of the feet's acceleration drift), so the central difference of step 1e-3 m/s
+      is its derivative to round-off;
+    * ``∂r/∂y``: the central difference of step 1e-6 m along ``s`` (q ± h s, rates recomputed),
+      the same step and accuracy as the full re-planned differences it replaces, without the
+      leg IK solves (moving along the tangent keeps the central difference second order).
+
+    The moments are those of :func:`line_moment`, computed from the leg IK's own kinematics
+    (``rnea`` for ``A ẍ − g`` and the foot Jacobians already at hand).
+    """
+
+    def __init__(self, robot, ik, base, feet, t, contact):
+        self.robot, self.ik, self.t = robot, ik, t
+        self.nominal = base  # base p, v, a without the sway, each (N, 3)
+        self.bp, self.bv, self.ba = (b.copy() for b in base)
+        self.feet, self.feet_v, self.feet_a = feet
+        self.two = np.flatnonzero(contact.sum(axis=1) == 2)
+        self.stance = [np.flatnonzero(c) for c in contact]
+
+    def moment(self, i: int, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> float:
+        """:func:`line_moment` of sample i's stance at (q, v, a) [N·m]."""
+        ik, nb = self.ik, self.robot.n_base_v
+        Js = ik._jacobians(q)
+        w = _line_axis(np.vstack([Js[j][:3, :nb] for j in self.stance[i]]))
+        return float(w @ pin.rnea(ik.model, ik.data, q, v, a)[:nb])
+
+    def rates(self, i: int, q: np.ndarray, dv: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Sample i's v, a at q, the base's lateral velocity changed by dv [m/s]."""
+        v, a = np.zeros(self.robot.nv), np.zeros(self.robot.nv)
+        pd = self.bv[i].copy()
+        pd[1] += dv
+        _base_velocity(self.robot, v, a, pd, self.ba[i])
+        return self.ik.rates(q, v, a, self.feet_v[i], self.feet_a[i])
+
+    def residual(self, y: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Moments of the two-foot samples [N·m] at sway y (3, N), and the configurations.
+
+        Each sample's IK starts from ``guess[i]`` (the previous Newton iterate's solution), or
+        for a guess of shape (nq,) the first sample from it and each next from its predecessor.
+        """
+        for b, nom, k in zip((self.bp, self.bv, self.ba), self.nominal, range(3), strict=True):
+            b[:] = nom
+            b[:, 1] += y[k]
+        q = np.empty((len(self.t), self.robot.nq))
+        moments = {}
+        for i in range(len(self.t)):
+            q[i], v, a = _sample_kinematics(
+                self.robot,
+                self.ik,
+                self.bp[i],
+                self.bv[i],
+                self.ba[i],
+                self.feet[i],
+                self.feet_v[i],
+                self.feet_a[i],
+                self.t[i],
+                guess[i] if guess.ndim == 2 else (q[i - 1] if i else guess),
+            )
+            if len(self.stance[i]) == 2:
+                moments[i] = self.moment(i, q[i], v, a)
+        return np.array([moments[i] for i in self.two.tolist()]), q
+
+    def partials(self, q: np.ndarray) -> np.ndarray:
+        """∂r/∂y, ∂r/∂ẏ, ∂r/∂ÿ of every two-foot sample at the last residual, shape (3, n)."""
+        ik, nb, model = self.ik, self.robot.n_base_v, self.robot.model
+        out = np.zeros((3, self.two.size))
+        h, hv = 1e-6, 1e-3
+        for n, i in enumerate(self.two.tolist()):
+            qi = q[i]
+            Js = ik._jacobians(qi)
+            s = np.zeros(model.nv)
+            s[1] = 1.0  # the base's lateral velocity (level base: world y)
+            ik._leg_solve(Js, s, s, [np.zeros(len(r)) for r in ik._row_list])
+            w = _line_axis(np.vstack([Js[j][:3, :nb] for j in self.stance[i]]))
+            M = pin.crba(model, ik.data, qi)
+            M = np.triu(M) + np.triu(M, 1).T
+            out[2, n] = w @ (M[:nb] @ s)
+            vals = [self.moment(i, qi, *self.rates(i, qi, d)) for d in (hv, -hv)]
+            out[1, n] = (vals[0] - vals[1]) / (2 * hv)
+            vals = []
+            for d in (h, -h):
+                qd = pin.integrate(model, qi, d * s)
+                vals.append(self.moment(i, qd, *self.rates(i, qd)))
+            out[0, n] = (vals[0] - vals[1]) / (2 * h)
+        return out
 
 
 def _balance_sway(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, contact, q0, T):
@@ -1027,14 +1132,17 @@ def _balance_sway(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, co
     Unknowns: the sway ``y`` at the samples of one cycle, a periodic cubic spline (so ``ẏ`` and
     ``ÿ`` are exact derivatives of one C² function). Conditions: :func:`line_moment` = 0 at each
     sample with exactly two stance feet. Newton's method; the Jacobian is local in time (the
-    moment of sample i depends on ``y_i, ẏ_i, ÿ_i`` only), its three partials per sample by
-    central differences, chained with the spline's derivative matrices. On the samples the
-    balance then holds to round-off; the QP sees no ``dynamics`` violation.
+    moment of sample i depends on ``y_i, ẏ_i, ÿ_i`` only), its three partials per sample from
+    :meth:`_Sway.partials`, chained with the spline's derivative matrices, and kept for the next
+    step while each step shrinks the residual at least 100x (then the chord step converges as
+    fast as Newton's from ~1e-3 of mg·l down; a slower step recomputes them). On the samples
+    the balance then holds to round-off; the QP sees no ``dynamics`` violation.
     """
     from scipy.interpolate import CubicSpline
 
     N = len(t)
-    two = np.flatnonzero(contact.sum(axis=1) == 2)
+    sway = _Sway(robot, ik, (base_p, base_v, base_a), (feet, feet_v, feet_a), t, contact)
+    two = sway.two
     y = np.zeros((3, N))
     if two.size == 0:
         return y
@@ -1043,43 +1151,24 @@ def _balance_sway(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, co
     spl = CubicSpline(knots, eye, bc_type="periodic")
     D1 = spl.derivative(1)(t)
     D2 = spl.derivative(2)(t)
-    legs = np.array(robot.legs)
     scale = robot.mass * 9.81 * leg_length(robot)
-
-    def residual(yv, q_guess):
-        bp, bv, ba = base_p.copy(), base_v.copy(), base_a.copy()
-        bp[:, 1] += yv[0]
-        bv[:, 1] += yv[1]
-        ba[:, 1] += yv[2]
-        q, v, a = _whole_body(robot, ik, bp, bv, ba, feet, feet_v, feet_a, t, q_guess)
-        r = np.array([line_moment(robot, q[i], v[i], a[i], tuple(legs[contact[i]])) for i in two])
-        return r, (q, bp, bv, ba)
-
-    r, state = residual(y, q0)
+    r, q = sway.residual(y, q0)
+    J, last = None, math.inf
     for _ in range(12):
-        if np.max(np.abs(r)) < 1e-11 * scale:
+        worst = float(np.max(np.abs(r)))
+        if worst < 1e-11 * scale:
             break
-        q, bp, bv, ba = state
-        dr = np.zeros((3, two.size))
-        for n, i in enumerate(two):
-            st = tuple(legs[contact[i]])
-            for c, h in enumerate((1e-6, 1e-5, 1e-4)):
-                vals = []
-                for sgn in (1.0, -1.0):
-                    pp, vv, aa = bp[i].copy(), bv[i].copy(), ba[i].copy()
-                    (pp, vv, aa)[c][1] += sgn * h
-                    qi, vi, ai = _sample_kinematics(
-                        robot, ik, pp, vv, aa, feet[i], feet_v[i], feet_a[i], t[i], q[i]
-                    )
-                    vals.append(line_moment(robot, qi, vi, ai, st))
-                dr[c, n] = (vals[0] - vals[1]) / (2 * h)
-        J = dr[0][:, None] * np.eye(N)[two] + dr[1][:, None] * D1[two] + dr[2][:, None] * D2[two]
+        if J is None or worst > 1e-2 * last:  # keep the Jacobian while it contracts 100x a step
+            dr = sway.partials(q)
+            J = dr[0][:, None] * np.eye(N)[two] + dr[1][:, None] * D1[two]
+            J += dr[2][:, None] * D2[two]
+        last = worst
         if two.size == N:
             dy = np.linalg.solve(J, -r)
         else:
             dy = np.linalg.lstsq(J, -r, rcond=None)[0]
         y = y + np.vstack([dy, D1 @ dy, D2 @ dy])
-        r, state = residual(y, q0)
+        r, q = sway.residual(y, q)
     if np.max(np.abs(r)) > 1e-8 * scale:
         from quadruped_dyn.exceptions import QuadrupedDynError
 

@@ -236,3 +236,55 @@ def test_record_fields_choose_the_roll_and_balance_motion(collie2, solo12):
     assert abs(moment) == pytest.approx(solo12.mass * 9.81 * abs(d), rel=1e-10)
     pend = bound_pendulum(solo12, plan.q[0], stance)
     assert abs(moment) == pytest.approx(pend.J * pend.b, rel=0.05)
+
+
+def test_balance_sway_partials_match_finite_differences_of_the_full_plan(solo12):
+    """The balancing sway's Newton partials (analytic in ÿ, exact quadratic in ẏ, along the IK
+    tangent in y) equal central differences of the full per-sample plan (leg IK re-solved,
+    rates, then the reference line_moment from compute_terms), at an unbalanced sway."""
+    from planners.wholebody import _LegIK, _sample_kinematics, _Sway, leg_length, line_moment
+
+    plan = plan_walk(
+        solo12, WalkSpec(gait="trot", period=0.5, stride=0.05, samples_per_cycle=16, cycles=1)
+    )
+    model, data = solo12.model, solo12.model.createData()
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    N, L = len(plan.t), len(solo12.legs)
+    feet_v, feet_a = np.zeros((N, L, 3)), np.zeros((N, L, 3))
+    for i in range(N):  # the planned feet's velocities and accelerations, from the plan itself
+        pin.forwardKinematics(model, data, plan.q[i], plan.v[i], plan.a[i])
+        pin.computeJointJacobians(model, data, plan.q[i])
+        pin.updateFramePlacements(model, data)
+        for j, f in enumerate(solo12.foot_frame_ids):
+            feet_v[i, j] = pin.getFrameVelocity(model, data, f, lwa).linear
+            feet_a[i, j] = pin.getFrameClassicalAcceleration(model, data, f, lwa).linear
+    base = (plan.q[:, :3].copy(), plan.v[:, :3].copy(), plan.a[:, :3].copy())
+    ik = _LegIK(solo12)
+    sway = _Sway(solo12, ik, base, (plan.feet, feet_v, feet_a), plan.t, plan.contact)
+    om = 2 * np.pi / 0.5
+    y = 0.004 * np.vstack(
+        [np.sin(om * plan.t), om * np.cos(om * plan.t), -(om**2) * np.sin(om * plan.t)]
+    )
+    r, q = sway.residual(y, plan.q)
+    dr = sway.partials(q)
+    scale = solo12.mass * 9.81 * leg_length(solo12)
+    assert sway.two.size == N and np.max(np.abs(r)) > 1e-3 * scale  # really unbalanced
+    for n, i in enumerate(sway.two):
+        stance = _stance(solo12, plan.contact[i])
+        ref = [sway.bp[i], sway.bv[i], sway.ba[i]]
+        qi, vi, ai = _sample_kinematics(
+            solo12, ik, *ref, plan.feet[i], feet_v[i], feet_a[i], plan.t[i], q[i]
+        )
+        assert r[n] == pytest.approx(line_moment(solo12, qi, vi, ai, stance), abs=1e-12 * scale)
+        for c, h in enumerate((1e-5, 1e-4, 1e-3)):  # y [m], ẏ [m/s], ÿ [m/s²]
+            vals = []
+            for sgn in (1.0, -1.0):
+                moved = [b.copy() for b in ref]
+                moved[c][1] += sgn * h
+                qi, vi, ai = _sample_kinematics(
+                    solo12, ik, *moved, plan.feet[i], feet_v[i], feet_a[i], plan.t[i], q[i]
+                )
+                vals.append(line_moment(solo12, qi, vi, ai, stance))
+            fd = (vals[0] - vals[1]) / (2 * h)
+            # y: truncation h² r''' and round-off eps |terms| / h, both < 1e-8 of the partial
+            assert dr[c, n] == pytest.approx(fd, rel=1e-7, abs=1e-9 * scale)
