@@ -68,6 +68,7 @@ __all__ = [
     "plot_contact",
     "plot_torques",
     "pyramid_tangential",
+    "save_png",
     "stance_intervals",
     "torque_figure",
     "walk_figures",
@@ -590,10 +591,33 @@ def contact_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
     return fig, caption
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    """Write the figure as PNG atomically (a full disk leaves no half-written file)."""
-    atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=DPI, metadata=NO_METADATA))
+def save_png(fig: Figure, path: Path) -> Path:
+    """Write the figure as PNG at :data:`DPI` atomically (a full disk leaves no half-written file).
+
+    ``savefig`` of a figure with a layout engine draws it twice: a pass with rendering disabled
+    that runs the layout, then the drawing. The engine is run here once at the saving
+    resolution and the figure saved with it off: the same bytes (tests/test_plots.py), one
+    drawing pass less (~15 % of the walk figures' time).
+
+    Args:
+        fig: The figure.
+        path: The ``.png`` file.
+
+    Returns:
+        ``path``.
+    """
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        fig.set_dpi(DPI)
+        engine.execute(fig)
+        fig.set_layout_engine("none")
+    try:
+        atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=DPI, metadata=NO_METADATA))
+    finally:
+        if engine is not None:
+            fig.set_layout_engine(engine)
     return path
+
 
 
 def plot_torques(trajectory: Trajectory, robot: Robot, path: str | Path) -> WalkFigure:
@@ -609,7 +633,7 @@ def plot_torques(trajectory: Trajectory, robot: Robot, path: str | Path) -> Walk
     """
     path = check_png_path(path)
     fig, caption = torque_figure(trajectory, robot)
-    return WalkFigure(_save(fig, path), caption)
+    return WalkFigure(save_png(fig, path), caption)
 
 
 def plot_contact(trajectory: Trajectory, robot: Robot, path: str | Path) -> WalkFigure:
@@ -625,7 +649,7 @@ def plot_contact(trajectory: Trajectory, robot: Robot, path: str | Path) -> Walk
     """
     path = check_png_path(path)
     fig, caption = contact_figure(trajectory, robot)
-    return WalkFigure(_save(fig, path), caption)
+    return WalkFigure(save_png(fig, path), caption)
 
 
 #: Figures of :func:`walk_figures`: name -> (file name, drawing function).

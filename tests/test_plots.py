@@ -277,3 +277,19 @@ def test_bad_inputs(collie, trot, solo, tmp_path):
         plots.contact_figure(no_sole, collie)
     assert [p for p in tmp_path.rglob("*.png") if p.is_file()] == []  # nothing half-written
     assert not (tmp_path / "missing").exists()
+
+
+def test_save_png_writes_the_bytes_of_savefig_and_keeps_the_layout(collie, trot, tmp_path):
+    """save_png runs the constrained layout itself and saves once: the same bytes as matplotlib's
+    own savefig (which runs it in a first, non-rendering draw), and the figure keeps its engine."""
+    import io
+
+    for draw in (plots.torque_figure, plots.contact_figure):
+        fig, _ = draw(trot, collie)
+        want = io.BytesIO()
+        fig.savefig(want, format="png", dpi=plots.DPI, metadata=plots.NO_METADATA)
+        fig, _ = draw(trot, collie)
+        engine = fig.get_layout_engine()
+        path = plots.save_png(fig, tmp_path / "f.png")
+        assert path.read_bytes() == want.getvalue()
+        assert fig.get_layout_engine() is engine

@@ -33,8 +33,7 @@ from numpy.typing import NDArray
 
 from quadruped_dyn.analysis.criteria.energy_fit import EnergyFit, fit_energy_model, t_opt_model
 from quadruped_dyn.exceptions import InvalidInput
-from quadruped_dyn.fileio import atomic_write
-from quadruped_dyn.plots import DPI, NO_METADATA, WalkFigure, check_png_path
+from quadruped_dyn.plots import WalkFigure, check_png_path, save_png
 
 __all__ = ["EnergyGrid", "energy_period_figure", "plot_energy_vs_period"]
 
@@ -276,5 +275,4 @@ def plot_energy_vs_period(
     """
     path = check_png_path(path)
     fig, caption = energy_period_figure(grids, paper_T_opt=paper_T_opt)
-    atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=DPI, metadata=NO_METADATA))
-    return WalkFigure(path, caption)
+    return WalkFigure(save_png(fig, path), caption)
