@@ -44,6 +44,9 @@ from quadruped_dyn.robot import Robot
 __all__ = ["StaticMargin", "polygon_margin", "static_margin", "support_points", "support_polygon"]
 
 _PERIOD = 1.0  # [s] the margin does not depend on it (module docstring)
+# [m] margins closer than this are one value: the crawl's mirror-image instants (left and right
+# halves of the cycle) agree to ~1e-17 m, and the last bits must not pick the phase and support
+_TIE = 1e-12
 
 
 @dataclass(frozen=True)
@@ -238,7 +241,7 @@ def static_margin(
             supports.append(plan.contact[k - 1])  # the support that ends here (cyclic: k = 0)
         for stance in supports:
             m = polygon_margin(com, support_polygon(support_points(robot, data, stance)))
-            if m < worst[0]:
+            if m < worst[0] - _TIE:  # mirror-image instants tie: the first one is named
                 worst = (m, k, stance)
     m, k, stance = worst
     return StaticMargin(

@@ -130,3 +130,22 @@ def test_static_margin_bad_inputs(collie2):
         static_margin(collie2, -0.1)
     with pytest.raises(InvalidInput, match="duty factor"):
         static_margin(collie2, 0.1, duty_factor=0.5)
+
+
+def test_mirror_image_minima_name_the_first_instant(collie2):
+    """The crawl's minimum recurs at mirror-image instants (phases 0.25 and 0.75, agreeing to
+    round-off); the reported phase and support are the first instant's, not the last bits'."""
+    m = static_margin(collie2, 0.02)  # 96 samples per cycle
+    plan = plan_walk(collie2, WalkSpec(gait="crawl", period=1.0, stride=0.02, samples_per_cycle=96))
+    model, data = collie2.model, collie2.model.createData()
+    margins = []
+    for k in range(len(plan.t)):
+        pin.centerOfMass(model, data, plan.q[k])
+        pin.updateFramePlacements(model, data)
+        for stance in (plan.contact[k], plan.contact[k - 1]):
+            pts = support_points(collie2, data, stance)
+            margins.append((polygon_margin(data.com[0][:2], support_polygon(pts)), k))
+    low = min(v for v, _ in margins)
+    ties = sorted({k for v, k in margins if v <= low + 1e-12})
+    assert len(ties) >= 2  # the mirror images
+    assert abs(m.margin - low) <= 1e-15 and m.phase == plan.t[ties[0]] / 1.0
