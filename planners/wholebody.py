@@ -910,15 +910,16 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
     t_stance, t_swing = alpha * T, (1.0 - alpha) * T
     for j in range(L):
         X, Y = hips[j, 0], hips[j, 1]
-        for i in range(N):
-            start = phase.start_time[i, j]
-            if phase.stance[i, j]:
-                feet[i, j] = (x_base(start) + X + S / 2.0, Y, 0.0)
-            else:
-                p0 = np.array([x_base(start) + X - S / 2.0, Y, 0.0])
-                p1 = np.array([x_base(start + t_swing) + X + S / 2.0, Y, 0.0])
-                sw = SwingTrajectory(p0, p1, start, t_swing, spec.swing_height)
-                feet[i, j], feet_v[i, j], feet_a[i, j] = sw.evaluate(t[i])
+        start = phase.start_time[:, j]
+        down = np.asarray(phase.stance[:, j], dtype=bool)
+        feet[down, j, 0] = x_base(start[down]) + X + S / 2.0
+        feet[down, j, 1] = Y
+        for t0 in np.unique(start[~down]).tolist():  # one swing phase: all its samples at once
+            idx = np.flatnonzero(~down & (start == t0))
+            p0 = np.array([x_base(t0) + X - S / 2.0, Y, 0.0])
+            p1 = np.array([x_base(t0 + t_swing) + X + S / 2.0, Y, 0.0])
+            sw = SwingTrajectory(p0, p1, t0, t_swing, spec.swing_height)
+            feet[idx, j], feet_v[idx, j], feet_a[idx, j] = sw.evaluate(t[idx])
     del t_stance
 
     ik = _LegIK(robot)
