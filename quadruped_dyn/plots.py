@@ -619,7 +619,6 @@ def save_png(fig: Figure, path: Path) -> Path:
     return path
 
 
-
 def plot_torques(trajectory: Trajectory, robot: Robot, path: str | Path) -> WalkFigure:
     """Draw :func:`torque_figure` into a PNG file.
 
