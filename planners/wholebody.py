@@ -50,6 +50,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from planners.gaits import Gait, GaitRecord, RollModel, gait_record, make_gait, walking_speed
 from planners.swing import SwingTrajectory
@@ -470,12 +471,20 @@ def _base_velocity(robot: Robot, v: np.ndarray, a: np.ndarray, pd: np.ndarray, p
 
 
 class _LegIK:
-    """Inverse kinematics and exact differential kinematics of the legs of one robot."""
+    """Inverse kinematics and exact differential kinematics of the legs of one robot.
+
+    Written for the cost of many small calls (plan_walk solves every sample, the balancing sway
+    many more): per Newton iteration one ``computeJointJacobians`` (which also places the
+    joints) and ``updateFramePlacements``, the task error on floats, index arrays and slices
+    built once, LAPACK ``gesv`` (:func:`_solve`) for the square leg systems (every 3- and
+    5-joint leg), and the leg Jacobians of the solved configuration kept for :meth:`rates`.
+    """
 
     def __init__(self, robot: Robot):
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
+        self.fids = [int(f) for f in robot.foot_frame_ids]
         self.rows = {leg: np.array(foot_task_rows(robot, leg), dtype=np.intp) for leg in robot.legs}
         self.cols = {leg: robot.leg_v_indices(leg) for leg in robot.legs}
         self.qidx = {
@@ -485,51 +494,123 @@ class _LegIK:
             for leg in robot.legs
         }
         self.base_cols = np.arange(robot.n_base_v)
+        legs = robot.legs
+        # per leg, in robot leg order: (rows, cols) index of the leg block, q and v slices
+        self._ix = [np.ix_(self.rows[leg], self.cols[leg]) for leg in legs]
+        self._bix = [np.ix_(self.rows[leg], self.base_cols) for leg in legs]
+        self._qs = [_as_slice(self.qidx[leg]) for leg in legs]
+        self._vs = [_as_slice(np.asarray(self.cols[leg])) for leg in legs]
+        self._pos_only = [len(self.rows[leg]) == 3 for leg in legs]
+        self._square = [len(self.rows[leg]) == len(self.cols[leg]) for leg in legs]
+        # every leg joint's q index, its limits, and each leg's positions in that list
+        self._qall = np.concatenate([self.qidx[leg] for leg in legs])
+        self._loall = self.model.lowerPositionLimit[self._qall]
+        self._hiall = self.model.upperPositionLimit[self._qall]
+        ends = np.cumsum([0] + [len(self.qidx[leg]) for leg in legs])
+        self._qpos = [range(int(b), int(e)) for b, e in zip(ends[:-1], ends[1:], strict=True)]
+        self._nb = robot.n_base_v
+        self._row_list = [self.rows[leg] for leg in legs]
+        self._held: np.ndarray | None = None  # configuration whose Jacobians data holds
+        self._jac: list[np.ndarray] = []  # LWA foot Jacobians (6, nv) at ``_held``
 
-    def _task_error(self, leg: str, target: np.ndarray) -> np.ndarray:
-        fid = self.robot.foot_frame_ids[self.robot.leg_index(leg)]
-        M = self.data.oMf[fid]
-        e_pos = target - M.translation
+    def _place(self, q: np.ndarray) -> None:
+        """Joint placements, joint Jacobians and frame placements of q in ``self.data``."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+
+    def _task_error(self, i: int, target: Sequence[float]) -> np.ndarray:
+        """Task error of leg i: target − foot position, then ``z_sole × e_z`` (level sole)."""
+        M = self.data.oMf[self.fids[i]]
+        p = M.translation
+        if self._pos_only[i]:
+            return np.array((target[0] - p[0], target[1] - p[1], target[2] - p[2]))
         z = M.rotation[:, 2]
-        e_rot = np.cross(z, np.array([0.0, 0.0, 1.0]))  # rotation taking the sole normal to z
-        err = np.concatenate([e_pos, e_rot])
-        return err[self.rows[leg]]
+        # z × (0, 0, 1) = (z_y, −z_x, 0), the rotation taking the sole normal to z
+        return np.array((target[0] - p[0], target[1] - p[1], target[2] - p[2], z[1], -z[0], 0.0))[
+            self.rows[self.robot.legs[i]]
+        ]
+
+    def _leg_step(self, i: int, err: np.ndarray) -> np.ndarray:
+        """Newton step of leg i's joints for task error err (limited to 0.3 rad per joint).
+
+        The least-squares step; for a square, well-conditioned leg block LU (``gesv``) gives it
+        to round-off at a fraction of the cost. A singular block (a stretched leg) or an LU
+        step beyond 1e6 rad (the block is then near singular, where LU and least squares part)
+        takes ``lstsq``, which drops the singular directions.
+        """
+        J = pin.getFrameJacobian(self.model, self.data, self.fids[i], _LWA)[self._ix[i]]
+        step = math.inf
+        if self._square[i]:
+            dq, info = _dgesv(J, err)[2:]
+            if info == 0:
+                step = max(map(abs, dq.tolist()))
+        if not step <= 1e6:  # also NaN
+            dq = np.linalg.lstsq(J, err, rcond=None)[0]
+            step = max(map(abs, dq.tolist()))
+        if step > 0.3:
+            dq *= 0.3 / step
+        return dq
 
     def solve(self, q: np.ndarray, targets: np.ndarray, t: float) -> np.ndarray:
-        """Leg joint angles putting each foot at its target (world) with a level sole."""
-        model, data, robot = self.model, self.data, self.robot
+        """Leg joint angles putting each foot at its target (world) with a level sole.
+
+        Args:
+            q: Initial guess with the base pose set, shape (nq,).
+            targets: Foot positions in the world frame [m], shape (L, 3), robot leg order.
+            t: Sample time [s] (named in errors).
+
+        Returns:
+            The configuration, shape (nq,).
+
+        Raises:
+            UnreachableTarget: No convergence, a singular leg pose or a joint limit exceeded.
+        """
         q = q.copy()
+        tg = np.asarray(targets, dtype=float).tolist()
+        L = len(self.fids)
         for _ in range(_IK_MAX_ITER):
-            pin.framesForwardKinematics(model, data, q)
-            pin.computeJointJacobians(model, data, q)
+            self._place(q)
             worst = 0.0
-            for i, leg in enumerate(robot.legs):
-                err = self._task_error(leg, targets[i])
-                worst = max(worst, float(np.max(np.abs(err))))
-                if np.max(np.abs(err)) < _IK_TOL:
+            for i in range(L):
+                err = self._task_error(i, tg[i])
+                e = max(map(abs, err.tolist()))
+                worst = max(worst, e)
+                if e < _IK_TOL:
                     continue
-                J = pin.getFrameJacobian(model, data, robot.foot_frame_ids[i], _LWA)
-                Jl = J[np.ix_(self.rows[leg], self.cols[leg])]
-                dq, *_ = np.linalg.lstsq(Jl, err, rcond=None)
-                step = np.max(np.abs(dq))
-                if step > 0.3:
-                    dq *= 0.3 / step
-                q[self.qidx[leg]] += dq
+                q[self._qs[i]] += self._leg_step(i, err)
             if worst < _IK_TOL:
                 break
-        pin.framesForwardKinematics(model, data, q)
-        pin.computeJointJacobians(model, data, q)
+        else:
+            self._place(q)
+        self._check(q, targets, t)
+        return q
+
+    def _check(self, q: np.ndarray, targets: np.ndarray, t: float) -> None:
+        """Raise for a foot off its target, a singular leg pose or a joint beyond its limits.
+
+        Keeps the foot Jacobians of q for :meth:`rates` (``self.data`` holds q's placements).
+        """
+        model, data, robot = self.model, self.data, self.robot
+        self._jac = [pin.getFrameJacobian(model, data, f, _LWA) for f in self.fids]
+        self._held = q.copy()
+        blocks = [J[ix] for J, ix in zip(self._jac, self._ix, strict=True)]
+        sv_all = (
+            np.linalg.svd(np.stack(blocks), compute_uv=False)
+            if len({b.shape for b in blocks}) == 1
+            else None
+        )
+        qall = q[self._qall]
+        outside = ((qall < self._loall - 1e-9) | (qall > self._hiall + 1e-9)).tolist()
         for i, leg in enumerate(robot.legs):
-            err = self._task_error(leg, targets[i])
-            if np.max(np.abs(err)) > 1e-9:
+            err = self._task_error(i, targets[i])
+            e = max(map(abs, err.tolist()))
+            if e > 1e-9:
                 raise UnreachableTarget(
-                    leg,
-                    t,
-                    targets[i],
-                    f"inverse kinematics did not converge (error {np.max(np.abs(err)):.2e} m)",
+                    leg, t, targets[i], f"inverse kinematics did not converge (error {e:.2e} m)"
                 )
-            J = pin.getFrameJacobian(model, data, robot.foot_frame_ids[i], _LWA)
-            sv = np.linalg.svd(J[np.ix_(self.rows[leg], self.cols[leg])], compute_uv=False)
+            sv = (
+                sv_all[i] if sv_all is not None else np.linalg.svd(blocks[i], compute_uv=False)
+            ).tolist()
             if sv[-1] < _SINGULAR_TOL * sv[0]:
                 raise UnreachableTarget(
                     leg,
@@ -537,45 +618,76 @@ class _LegIK:
                     targets[i],
                     f"singular leg pose (relative sigma_min {sv[-1] / sv[0]:.2e})",
                 )
-            lo = model.lowerPositionLimit[self.qidx[leg]]
-            hi = model.upperPositionLimit[self.qidx[leg]]
-            if np.any(q[self.qidx[leg]] < lo - 1e-9) or np.any(q[self.qidx[leg]] > hi + 1e-9):
+            if any(outside[k] for k in self._qpos[i]):
                 raise UnreachableTarget(leg, t, targets[i], "joint limits exceeded")
-        return q
+
+    def _jacobians(self, q: np.ndarray) -> list[np.ndarray]:
+        """LWA foot Jacobians (6, nv) at q (those of the last solve when q is its result)."""
+        if self._held is None or not np.array_equal(q, self._held):
+            pin.computeJointJacobians(self.model, self.data, q)
+            pin.updateFramePlacements(self.model, self.data)
+            self._jac = [pin.getFrameJacobian(self.model, self.data, f, _LWA) for f in self.fids]
+            self._held = q.copy()
+        return self._jac
+
+    def _leg_solve(self, Js: list[np.ndarray], x: np.ndarray, base: np.ndarray, task: list):
+        """Leg joint rates of every leg: ``J_leg x_leg = task − J_base base`` (x in place)."""
+        nb = self._nb
+        for i, J in enumerate(Js):
+            rhs = task[i] - J[self._bix[i]] @ base[:nb]
+            A = J[self._ix[i]]
+            x[self._vs[i]] = (
+                _solve(A, rhs) if self._square[i] else np.linalg.lstsq(A, rhs, rcond=None)[0]
+            )
 
     def rates(self, q, v, a, foot_v, foot_a):
-        """Leg joint velocities and accelerations from foot velocities/accelerations (world)."""
-        model, data, robot = self.model, self.data, self.robot
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        Js = [pin.getFrameJacobian(model, data, f, _LWA) for f in robot.foot_frame_ids]
-        for i, leg in enumerate(robot.legs):
-            rows, cols = self.rows[leg], self.cols[leg]
-            J = Js[i][rows]
-            target = np.concatenate([foot_v[i], np.zeros(3)])[rows]
-            rhs = target - J[:, self.base_cols] @ v[self.base_cols]
-            v[cols] = (
-                np.linalg.solve(J[:, cols], rhs)
-                if len(rows) == len(cols)
-                else np.linalg.lstsq(J[:, cols], rhs, rcond=None)[0]
-            )
+        """Leg joint velocities and accelerations from foot velocities/accelerations (world).
+
+        Args:
+            q: Configuration, shape (nq,).
+            v: Velocity with the base part set, shape (nv,); leg part written in place.
+            a: Acceleration with the base part set, shape (nv,); leg part written in place.
+            foot_v: Foot velocities [m/s], shape (L, 3) (soles keep their orientation).
+            foot_a: Foot accelerations [m/s²], shape (L, 3).
+
+        Returns:
+            ``(v, a)``, the same arrays.
+        """
+        model, data = self.model, self.data
+        Js = self._jacobians(q)
+        L = len(self.fids)
+        rows = [self.rows[leg] for leg in self.robot.legs]
+        zero3 = np.zeros(3)
+        task = [np.concatenate([foot_v[i], zero3])[rows[i]] for i in range(L)]
+        self._leg_solve(Js, v, v, task)
         # drift with the full velocity, zero acceleration
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
         pin.updateFramePlacements(model, data)
-        for i, leg in enumerate(robot.legs):
-            rows, cols = self.rows[leg], self.cols[leg]
-            J = Js[i][rows]
-            drift = pin.getFrameClassicalAcceleration(
-                model, data, robot.foot_frame_ids[i], _LWA
-            ).vector[rows]
-            target = np.concatenate([foot_a[i], np.zeros(3)])[rows]
-            rhs = target - J[:, self.base_cols] @ a[self.base_cols] - drift
-            a[cols] = (
-                np.linalg.solve(J[:, cols], rhs)
-                if len(rows) == len(cols)
-                else np.linalg.lstsq(J[:, cols], rhs, rcond=None)[0]
-            )
+        task = [
+            np.concatenate([foot_a[i], zero3])[rows[i]]
+            - pin.getFrameClassicalAcceleration(model, data, self.fids[i], _LWA).vector[rows[i]]
+            for i in range(L)
+        ]
+        self._leg_solve(Js, a, a, task)
         return v, a
+
+
+def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``A x = b`` for a small square A by LAPACK ``gesv`` without numpy.linalg's call overhead.
+
+    The same routine as ``np.linalg.solve`` (identical results); a singular A goes to
+    ``np.linalg.solve``, which raises ``LinAlgError`` as before.
+    """
+    x, info = _dgesv(A, b)[2:]
+    return x if info == 0 else np.linalg.solve(A, b)
+
+
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """A slice for consecutive indices (cheaper to index with), else the index array."""
+    idx = np.asarray(idx, dtype=np.intp)
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
 
 
 def standing_configuration(robot: Robot, *, height: float | None = None) -> np.ndarray:
@@ -830,15 +942,16 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
     t_stance, t_swing = alpha * T, (1.0 - alpha) * T
     for j in range(L):
         X, Y = hips[j, 0], hips[j, 1]
-        for i in range(N):
-            start = phase.start_time[i, j]
-            if phase.stance[i, j]:
-                feet[i, j] = (x_base(start) + X + S / 2.0, Y, 0.0)
-            else:
-                p0 = np.array([x_base(start) + X - S / 2.0, Y, 0.0])
-                p1 = np.array([x_base(start + t_swing) + X + S / 2.0, Y, 0.0])
-                sw = SwingTrajectory(p0, p1, start, t_swing, spec.swing_height)
-                feet[i, j], feet_v[i, j], feet_a[i, j] = sw.evaluate(t[i])
+        start = phase.start_time[:, j]
+        down = np.asarray(phase.stance[:, j], dtype=bool)
+        feet[down, j, 0] = x_base(start[down]) + X + S / 2.0
+        feet[down, j, 1] = Y
+        for t0 in np.unique(start[~down]).tolist():  # one swing phase: all its samples at once
+            idx = np.flatnonzero(~down & (start == t0))
+            p0 = np.array([x_base(t0) + X - S / 2.0, Y, 0.0])
+            p1 = np.array([x_base(t0 + t_swing) + X + S / 2.0, Y, 0.0])
+            sw = SwingTrajectory(p0, p1, t0, t_swing, spec.swing_height)
+            feet[idx, j], feet_v[idx, j], feet_a[idx, j] = sw.evaluate(t[idx])
     del t_stance
 
     if (
@@ -965,14 +1078,118 @@ def line_moment(
 
     terms = compute_terms(robot, q, v, stance=stance, contact_model="point")
     nb = robot.n_base_v
-    _, _, Vt = np.linalg.svd(terms.E[:, :nb])
-    w = Vt[-1]
-    rot = w[3:nb]  # rotation rates of the base (FreeFlyer: local angular velocity; paper: φ̇)
-    # the SVD's sign is arbitrary: orient the axis along +x (then +y) so that the moment is a
-    # smooth function of the state (Newton differentiates it)
-    key = rot[0] + 1e-3 * rot[1] if rot.size > 1 else rot[0]
-    w = w * (np.sign(key) or 1.0) / max(float(np.linalg.norm(rot)), 1e-12)
+    w = _line_axis(terms.E[:, :nb])
     return float(w @ (terms.A @ a - terms.g)[:nb])
+
+
+def _line_axis(E_base: np.ndarray) -> np.ndarray:
+    """The base motion ``w`` of :func:`line_moment` from the stance rows' base block (m, nb).
+
+    The null vector of the block, scaled to a unit rotation; the SVD's sign is arbitrary, so
+    the axis is oriented along +x (then +y) and the moment is a smooth function of the state
+    (Newton differentiates it).
+    """
+    nb = E_base.shape[1]
+    w = np.linalg.svd(E_base)[2][-1]
+    rot = w[3:nb]  # rotation rates of the base (FreeFlyer: local angular velocity; paper: φ̇)
+    key = rot[0] + 1e-3 * rot[1] if rot.size > 1 else rot[0]
+    return w * (np.sign(key) or 1.0) / max(float(np.linalg.norm(rot)), 1e-12)
+
+
+class _Sway:
+    r"""The line moments of one cycle's two-point-foot samples as functions of a lateral sway.
+
+    A sample's moment ``r_i`` (:func:`line_moment`) depends on the sway's ``y_i, ẏ_i, ÿ_i`` only.
+    Its partials, with ``s = ∂q/∂y`` the base's unit lateral motion with the stance and swing
+    feet held on their paths (implicit function theorem on the leg IK:
+    ``s_leg = −J_leg⁻¹ J_base e_y``, which is also ``∂v/∂ẏ`` and ``∂a/∂ÿ``):
+
+    * ``∂r/∂ÿ = wᵀ (M s)_base``, analytic (r is affine in a);
+    * ``∂r/∂ẏ``: r is a quadratic polynomial of ẏ at fixed q (velocity product terms of the
+      dynamics and of the feet's acceleration drift), so the central difference of step 1e-3 m/s
+      is its derivative to round-off;
+    * ``∂r/∂y``: the central difference of step 1e-6 m along ``s`` (q ± h s, rates recomputed),
+      the same step and accuracy as the full re-planned differences it replaces, without the
+      leg IK solves (moving along the tangent keeps the central difference second order).
+
+    The moments are those of :func:`line_moment`, computed from the leg IK's own kinematics
+    (``rnea`` for ``A ẍ − g`` and the foot Jacobians already at hand).
+    """
+
+    def __init__(self, robot, ik, base, feet, t, contact, axis=1):
+        self.robot, self.ik, self.t, self.axis = robot, ik, t, axis
+        self.nominal = base  # base p, v, a without the sway, each (N, 3)
+        self.bp, self.bv, self.ba = (b.copy() for b in base)
+        self.feet, self.feet_v, self.feet_a = feet
+        self.two = np.flatnonzero(contact.sum(axis=1) == 2)
+        self.stance = [np.flatnonzero(c) for c in contact]
+
+    def moment(self, i: int, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> float:
+        """:func:`line_moment` of sample i's stance at (q, v, a) [N·m]."""
+        ik, nb = self.ik, self.robot.n_base_v
+        Js = ik._jacobians(q)
+        w = _line_axis(np.vstack([Js[j][:3, :nb] for j in self.stance[i]]))
+        return float(w @ pin.rnea(ik.model, ik.data, q, v, a)[:nb])
+
+    def rates(self, i: int, q: np.ndarray, dv: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Sample i's v, a at q, the base's lateral velocity changed by dv [m/s]."""
+        v, a = np.zeros(self.robot.nv), np.zeros(self.robot.nv)
+        pd = self.bv[i].copy()
+        pd[self.axis] += dv
+        _base_velocity(self.robot, v, a, pd, self.ba[i])
+        return self.ik.rates(q, v, a, self.feet_v[i], self.feet_a[i])
+
+    def residual(self, y: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Moments of the two-foot samples [N·m] at sway y (3, N), and the configurations.
+
+        Each sample's IK starts from ``guess[i]`` (the previous Newton iterate's solution), or
+        for a guess of shape (nq,) the first sample from it and each next from its predecessor.
+        """
+        for b, nom, k in zip((self.bp, self.bv, self.ba), self.nominal, range(3), strict=True):
+            b[:] = nom
+            b[:, self.axis] += y[k]
+        q = np.empty((len(self.t), self.robot.nq))
+        moments = {}
+        for i in range(len(self.t)):
+            q[i], v, a = _sample_kinematics(
+                self.robot,
+                self.ik,
+                self.bp[i],
+                self.bv[i],
+                self.ba[i],
+                self.feet[i],
+                self.feet_v[i],
+                self.feet_a[i],
+                self.t[i],
+                guess[i] if guess.ndim == 2 else (q[i - 1] if i else guess),
+            )
+            if len(self.stance[i]) == 2:
+                moments[i] = self.moment(i, q[i], v, a)
+        return np.array([moments[i] for i in self.two.tolist()]), q
+
+    def partials(self, q: np.ndarray) -> np.ndarray:
+        """∂r/∂y, ∂r/∂ẏ, ∂r/∂ÿ of every two-foot sample at the last residual, shape (3, n)."""
+        ik, nb, model = self.ik, self.robot.n_base_v, self.robot.model
+        out = np.zeros((3, self.two.size))
+        h, hv = 1e-6, 1e-3
+        for n, i in enumerate(self.two.tolist()):
+            qi = q[i]
+            Js = ik._jacobians(qi)
+            s = np.zeros(model.nv)
+            s[self.axis] = 1.0  # the base's velocity along the sway (level base: world axes)
+            ik._leg_solve(Js, s, s, [np.zeros(len(r)) for r in ik._row_list])
+            w = _line_axis(np.vstack([Js[j][:3, :nb] for j in self.stance[i]]))
+            M = pin.crba(model, ik.data, qi)
+            M = np.triu(M) + np.triu(M, 1).T
+            out[2, n] = w @ (M[:nb] @ s)
+            vals = [self.moment(i, qi, *self.rates(i, qi, d)) for d in (hv, -hv)]
+            out[1, n] = (vals[0] - vals[1]) / (2 * hv)
+            vals = []
+            for d in (h, -h):
+                qd = pin.integrate(model, qi, d * s)
+                vals.append(self.moment(i, qd, *self.rates(i, qd)))
+            out[0, n] = (vals[0] - vals[1]) / (2 * h)
+        return out
 
 
 def _balance_sway(
@@ -983,6 +1200,9 @@ def _balance_sway(
     The sway is along world ``axis``: 1 (lateral, y) for the diagonal and lateral support lines of
     trot and pace, 0 (fore-aft, x) for bound's lateral fore and hind support lines, the one
     direction in which a translation of the body moves its centre of mass across that line.
+    The sway is along world ``axis``: 1 (lateral, y) for the diagonal and lateral support lines of
+    trot and pace, 0 (fore-aft, x) for bound's lateral fore and hind support lines, the one
+    direction in which a translation of the body moves its centre of mass across that line.
     Unknowns: the sway ``y`` at the samples of one cycle, a periodic cubic spline (so ``ẏ`` and
     ``ÿ`` are exact derivatives of one C² function). Conditions: :func:`line_moment` = 0 at each
     sample with exactly two stance feet; where more feet are down (a duty factor above 0.5) the
@@ -990,13 +1210,17 @@ def _balance_sway(
     the cycle's samples, among those meeting the linearised conditions (a minimum-norm step on
     the free samples asks accelerations beyond any friction). Newton's method; the Jacobian is
     local in time (the moment of sample i depends on ``y_i, ẏ_i, ÿ_i`` only), its three partials
-    per sample by central differences, chained with the spline's derivative matrices. On the
-    samples the balance then holds to round-off; the QP sees no ``dynamics`` violation.
+    per sample from
+    :meth:`_Sway.partials`, chained with the spline's derivative matrices, and kept for the next
+    step while each step shrinks the residual at least 100x (then the chord step converges as
+    fast as Newton's from ~1e-3 of mg·l down; a slower step recomputes them). On the samples
+    the balance then holds to round-off; the QP sees no ``dynamics`` violation.
     """
     from scipy.interpolate import CubicSpline
 
     N = len(t)
-    two = np.flatnonzero(contact.sum(axis=1) == 2)
+    sway = _Sway(robot, ik, (base_p, base_v, base_a), (feet, feet_v, feet_a), t, contact, axis)
+    two = sway.two
     y = np.zeros((3, N))
     if two.size == 0:
         return y
@@ -1005,37 +1229,18 @@ def _balance_sway(
     spl = CubicSpline(knots, eye, bc_type="periodic")
     D1 = spl.derivative(1)(t)
     D2 = spl.derivative(2)(t)
-    legs = np.array(robot.legs)
     scale = robot.mass * 9.81 * leg_length(robot)
-
-    def residual(yv, q_guess):
-        bp, bv, ba = base_p.copy(), base_v.copy(), base_a.copy()
-        bp[:, axis] += yv[0]
-        bv[:, axis] += yv[1]
-        ba[:, axis] += yv[2]
-        q, v, a = _whole_body(robot, ik, bp, bv, ba, feet, feet_v, feet_a, t, q_guess)
-        r = np.array([line_moment(robot, q[i], v[i], a[i], tuple(legs[contact[i]])) for i in two])
-        return r, (q, bp, bv, ba)
-
-    r, state = residual(y, q0)
+    r, q = sway.residual(y, q0)
+    J, last = None, math.inf
     for _ in range(12):
-        if np.max(np.abs(r)) < 1e-11 * scale:
+        worst = float(np.max(np.abs(r)))
+        if worst < 1e-11 * scale:
             break
-        q, bp, bv, ba = state
-        dr = np.zeros((3, two.size))
-        for n, i in enumerate(two):
-            st = tuple(legs[contact[i]])
-            for c, h in enumerate((1e-6, 1e-5, 1e-4)):
-                vals = []
-                for sgn in (1.0, -1.0):
-                    pp, vv, aa = bp[i].copy(), bv[i].copy(), ba[i].copy()
-                    (pp, vv, aa)[c][axis] += sgn * h
-                    qi, vi, ai = _sample_kinematics(
-                        robot, ik, pp, vv, aa, feet[i], feet_v[i], feet_a[i], t[i], q[i]
-                    )
-                    vals.append(line_moment(robot, qi, vi, ai, st))
-                dr[c, n] = (vals[0] - vals[1]) / (2 * h)
-        J = dr[0][:, None] * np.eye(N)[two] + dr[1][:, None] * D1[two] + dr[2][:, None] * D2[two]
+        if J is None or worst > 1e-2 * last:  # keep the Jacobian while it contracts 100x a step
+            dr = sway.partials(q)
+            J = dr[0][:, None] * np.eye(N)[two] + dr[1][:, None] * D1[two]
+            J += dr[2][:, None] * D2[two]
+        last = worst
         if two.size == N:
             dy = np.linalg.solve(J, -r)
         else:  # four-foot samples are free: the smoothest sway, least ∫ ÿ² over the cycle
@@ -1044,7 +1249,7 @@ def _balance_sway(
             rhs = np.concatenate([np.zeros(N), J @ y[0] - r])
             dy = np.linalg.solve(kkt, rhs)[:N] - y[0]
         y = y + np.vstack([dy, D1 @ dy, D2 @ dy])
-        r, state = residual(y, q0)
+        r, q = sway.residual(y, q)
     if np.max(np.abs(r)) > 1e-8 * scale:
         from quadruped_dyn.exceptions import QuadrupedDynError
 
