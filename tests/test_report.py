@@ -172,6 +172,26 @@ def test_gait_selection_picks_the_least_stable_feasible_P(report):
         assert s["gait"] == (min(cands, key=cands.get) if cands else None)
 
 
+def test_simulation_of_the_key_walks_is_each_walks_verdict(out, report):
+    """Every gait's max-speed and T_opt walk simulated; each verdict recomputed from figures."""
+    from quadruped_dyn.analysis.report.simulation import CYCLES_QUICK, key_walks, verdict
+
+    sim = report.to_json()["simulation"]
+    l_ = report.robot.leg_length
+    assert sim["cycles"] == CYCLES_QUICK
+    keyed = [(w.gait, w.kind, w.period, w.stride) for w in key_walks(report)]
+    assert [(w["gait"], w["kind"], w["period"], w["stride"]) for w in sim["walks"]] == keyed
+    for w in sim["walks"]:
+        assert isinstance(w["walks"], bool), w
+        assert (w["walks"], tuple(w["failed"])) == verdict(w["figures"], l_)
+        f = w["figures"]
+        assert w["joule_ratio"] == pytest.approx(f["joule_sim"] / f["joule_plan"], rel=1e-12)
+        assert f["fell"] or f["survived_cycles"] == sim["cycles"]
+    md = (out / "report.md").read_text()
+    assert "## Simulated proof of the key walks (MuJoCo)" in md
+    assert (out / "simulation" / "results.json").is_file()
+
+
 def test_report_json_is_bitwise_deterministic_across_worker_counts(out, report, tmp_path):
     """Same inputs, computed afresh in one process instead of two workers: the same bytes."""
     before = (out / "report.json").read_bytes()

@@ -131,6 +131,11 @@ def test_point_foot_report_is_schema_valid_with_figures(which, request):
     assert on_disk["inputs"]["trot_T_max_at_S0"] is None
     assert "not used" in on_disk["inputs"]["trot_T_max_at_S0_reason"]
     assert on_disk["paper_comparison"] == [] and on_disk["paper_comparison_reason"]
+    # a free-flyer base is not mapped to MuJoCo: every key walk says so, none is judged
+    assert on_disk["simulation"]["walks"] and all(
+        w["walks"] is None and "not simulated" in w["reason"]
+        for w in on_disk["simulation"]["walks"]
+    )
     assert set(rep.figures) >= FIGURES
     md = (out / "report.md").read_text(encoding="utf-8")
     for name in rep.figures.values():

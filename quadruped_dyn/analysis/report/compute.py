@@ -20,14 +20,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from quadruped_dyn.analysis.criteria.max_speed import RobotSpeedParameters
 from quadruped_dyn.analysis.criteria.stability import GaitStability
-from quadruped_dyn.analysis.report import points
+from quadruped_dyn.analysis.report import points, simulation
 from quadruped_dyn.analysis.report._format import speed_key
 from quadruped_dyn.analysis.report.energy import (
     Constancy,
@@ -92,7 +92,7 @@ def compute(
     progress: bool,
     compare: str | Sequence[str] | None,
 ) -> Computed:
-    """Run the sweeps into ``out/sweep`` and ``out/compare`` and evaluate the criteria.
+    """Run the sweeps into ``out/sweep``, ``out/compare``, ``out/simulation``; evaluate.
 
     Robots are checked before ``out`` is created.
 
@@ -141,6 +141,16 @@ def compute(
         progress=progress,
     )
     report = assemble(robot, settings, stab, alpha, sweep, comparison)
+    report = replace(
+        report,
+        simulation=simulation.run(
+            report,
+            directory=out / "simulation",
+            workers=workers,
+            scheduler=scheduler,
+            progress=progress,
+        ),
+    )
     hip_pitch = tuple(joints[1] for joints in robot.leg_joints.values())
     return Computed(report=report, stability=stab, hip_pitch_joints=hip_pitch, sweep=sweep)
 

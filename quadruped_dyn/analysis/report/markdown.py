@@ -71,6 +71,7 @@ def markdown(report: Report) -> str:
         _gait_selection,
         _paper,
         _comparison,
+        _simulation,
         _conclusions,
         _assumptions,
     )
@@ -333,6 +334,13 @@ def _comparison(rep: Report) -> list[str]:
         f"Robots: {', '.join(c.robots)} ({recipe} recipe). {c.recipe}.\n",
         f"{c.table}\n",
     ]
+
+
+def _simulation(rep: Report) -> list[str]:
+    """The MuJoCo runs of the key walks (:mod:`.simulation`)."""
+    from quadruped_dyn.analysis.report.simulation import summary_lines
+
+    return summary_lines(rep.simulation, rep.settings.gaits)
 
 
 def _conclusions(rep: Report) -> list[str]:

@@ -29,6 +29,7 @@ from quadruped_dyn.analysis.report._format import json_safe, nan_if_null
 from quadruped_dyn.analysis.report.energy import GaitEnergy
 from quadruped_dyn.analysis.report.max_speed import MaxSpeed
 from quadruped_dyn.analysis.report.settings import COLLIE2, ReportSettings
+from quadruped_dyn.analysis.report.simulation import Simulation
 from quadruped_dyn.analysis.report.stability import PaceResult, Stability, TrotResult
 from quadruped_dyn.analysis.report.t_opt import TOptExplanation
 from quadruped_dyn.exceptions import InvalidInput
@@ -401,6 +402,8 @@ class Report:
             or ``"none: ..."``).
         t_opt_explanation: Why trot's fitted T_opt is not the paper's 0.8 s (None in a file
             written before it existed).
+        simulation: The MuJoCo runs of the key walks (:mod:`.simulation`; None in a file
+            written before it existed).
         run: Facts of the run that made it (None when read from a file).
     """
 
@@ -423,6 +426,7 @@ class Report:
     assumptions_note: str | None = None
     assumptions_influence: Mapping[str, str] = field(default_factory=dict)
     t_opt_explanation: TOptExplanation | None = None
+    simulation: Simulation | None = None
     run: RunFacts | None = None
 
     @property
@@ -460,6 +464,8 @@ class Report:
             out["assumptions_influence"] = dict(self.assumptions_influence)
         if self.t_opt_explanation is not None:
             out["t_opt_explanation"] = self.t_opt_explanation.to_json()
+        if self.simulation is not None:
+            out["simulation"] = self.simulation.to_json()
         return json_safe(out)
 
     @classmethod
@@ -500,6 +506,7 @@ class Report:
                 t_opt_explanation=TOptExplanation.from_json(d["t_opt_explanation"])
                 if "t_opt_explanation" in d
                 else None,
+                simulation=Simulation.from_json(d["simulation"]) if "simulation" in d else None,
             )
         except (KeyError, TypeError, AttributeError) as exc:
             raise InvalidInput(

@@ -35,8 +35,9 @@ def report_point(params: Point) -> dict[str, Any]:
 
     Args:
         params: A walk point (``quadruped_dyn.analysis.sweep.walk_params``, task ``"walk"``), a
-            max-stride point (``criteria.max_speed.max_stride_params``, task ``"max_stride"``)
-            or a comparison row (task ``"compare"``, :func:`compare_point`).
+            max-stride point (``criteria.max_speed.max_stride_params``, task ``"max_stride"``),
+            a comparison row (task ``"compare"``, :func:`compare_point`) or a MuJoCo
+            simulation of a walk (task ``"simulate"``, :func:`.simulation.simulate_point`).
 
     Raises:
         InvalidInput: On an unknown task.
@@ -51,7 +52,11 @@ def report_point(params: Point) -> dict[str, Any]:
         return max_stride_point(params)
     if task == "compare":
         return compare_point(params)
-    raise InvalidInput("task", f"{task!r}; valid: 'walk', 'max_stride', 'compare'")
+    if task == "simulate":
+        from quadruped_dyn.analysis.report.simulation import simulate_point
+
+        return simulate_point(params)
+    raise InvalidInput("task", f"{task!r}; valid: 'walk', 'max_stride', 'compare', 'simulate'")
 
 
 def compare_point(params: Point) -> dict[str, Any]:
