@@ -141,6 +141,15 @@ def test_collie2_keeps_the_paper_grid_and_adds_the_comparison(out, report):
     assert cmp_["robots"] == ["collie2"] and [r["robot"] for r in cmp_["rows"]] == ["collie2"]
     assert cmp_["quick"] is True and cmp_["rows"][0]["trot_T_max"] > 0
     assert cmp_["table"] in (out / "report.md").read_text()
+    # Collie-2's row is the sections' Collie-2: same posture, same limits, same bisection
+    row = cmp_["rows"][0]
+    assert row["pace_T_max_eq10"] == report["stability"]["pace"]["T_max_eq10"]
+    assert row["T_max_eq14"] == report["max_speed"]["T_max_used"]
+    assert row["V_Gmax"] == pytest.approx(report["max_speed"]["V_Gmax"], rel=1e-12)
+    by_gait = report["max_speed"]["by_gait"]
+    assert row["V_Gmax_full"] == max(by_gait["trot"], by_gait["pace"])
+    assert row["borrowed"] == [] and row["not_applicable"] == {}
+    assert row["trot_feasible"] == "4/4"  # at Fr = 0.01, inside Collie-2's V_Gmax
 
 
 def test_energy_fit_reproduces_the_grid_within_its_r2(report):

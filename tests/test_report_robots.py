@@ -15,9 +15,10 @@ import pytest
 
 from planners.pendulum import PACE_XI1_LIMIT_PAPER
 from planners.swing import max_speed_analysis
-from planners.wholebody import leg_length, pace_pendulum, standing_configuration
+from planners.wholebody import leg_length, pace_pendulum
 from quadruped_dyn.analysis.criteria.compare import format_table
 from quadruped_dyn.analysis.criteria.max_speed import robot_speed_parameters
+from quadruped_dyn.analysis.criteria.posture import own_posture
 from quadruped_dyn.analysis.criteria.stability import TROT_CAP_RULE_POINT_FEET, gait_stability
 from quadruped_dyn.analysis.report import (
     CONCLUSIONS,
@@ -188,7 +189,7 @@ def test_comparison_table_of_collie2_and_the_robot(go2_out):
     assert cmp_["robots"] == ["collie2", "go2"] and cmp_["quick"] is True
     assert [row["robot"] for row in cmp_["rows"]] == ["collie2", "go2"]
     robot = get_robot("go2")
-    pend = pace_pendulum(robot, standing_configuration(robot), ("FR", "HR"))
+    pend = pace_pendulum(robot, own_posture(robot).q, ("FR", "HR"))  # its SRDF standing
     go2 = cmp_["rows"][1]
     assert go2["pace_T_max_eq10"] == pend.t_max_eq10(PACE_XI1_LIMIT_PAPER)
     assert go2["trot_T_max"] is None and go2["pace_T_max_exact"] is None

@@ -793,8 +793,12 @@ def walk_params(
     swing_height: float,
     max_iter: int = 1000,
     solver: str = "proxsuite",
+    hip_height: float | None = None,
 ) -> dict:
     """The parameters of one walk point (see :func:`walk_grid` for the arguments).
+
+    ``hip_height`` [m] is the walk's hip height (``WalkSpec.hip_height``); None, the planner's
+    default 0.85 l, leaves it out of the parameters (the same key as before it existed).
 
     They include :func:`engine_fingerprint`, so that results cached by another version of the
     engine or of the robot model are never reused: a rerun after a code change recomputes. A
@@ -826,6 +830,7 @@ def walk_params(
         "swing_height": float(swing_height),
         "max_iter": int(max_iter),
         **({} if solver == "proxsuite" else {"solver": check_solver_name(solver)}),
+        **({} if hip_height is None else {"hip_height": float(hip_height)}),
     }
     check_walk_params(params)
     return params
@@ -889,6 +894,7 @@ def check_walk_params(params: dict) -> None:
         samples_per_cycle=params["samples_per_cycle"],
         cycles=params["cycles"],
         swing_height=params["swing_height"],
+        hip_height=params.get("hip_height"),
     )
     ContactSettings(mu=params["mu"])
     if params["objective"] not in OBJECTIVES:
@@ -920,6 +926,7 @@ def evaluate_walk(params: dict):
         samples_per_cycle=params["samples_per_cycle"],
         cycles=params["cycles"],
         swing_height=params["swing_height"],
+        hip_height=params.get("hip_height"),
     )
     name = params.get("solver", "proxsuite")
     options = {"max_iter": params["max_iter"]} if name == "proxsuite" else {}

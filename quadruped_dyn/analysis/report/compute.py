@@ -139,6 +139,8 @@ def compute(
         workers=workers,
         scheduler=scheduler,
         progress=progress,
+        settings=settings,
+        known=sweep.by_key,
     )
     report = assemble(robot, settings, stab, alpha, sweep, comparison)
     report = replace(

@@ -16,7 +16,7 @@ once into the typed results of :mod:`.model`.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -24,10 +24,32 @@ from quadruped_dyn.analysis.report.model import Comparison
 from quadruped_dyn.analysis.report.settings import COLLIE2, ReportSettings
 from quadruped_dyn.exceptions import InvalidInput, UnknownRobot
 
-__all__ = ["ReportSweep", "compare_names", "compare_point", "comparison", "report_point", "run"]
+__all__ = [
+    "COMPARISON_RECIPE",
+    "ReportSweep",
+    "compare_names",
+    "compare_point",
+    "comparison",
+    "max_stride_points",
+    "report_point",
+    "report_walk",
+    "run",
+]
 
 Point = dict[str, Any]
 """Parameters of one sweep point (JSON-able)."""
+
+
+COMPARISON_RECIPE = (
+    "criteria.compare.robot_criteria, the same recipe for every robot: its own standing "
+    "posture (its SRDF 'standing' state, else legs straight at zero angles as Collie-2's, "
+    "else 0.85 l) and its own torque limits; xi1limit = 10° and the trot calibration "
+    "T_max(S = 0) = 0.8 s are Collie-2's experimental values, borrowed for the others "
+    "(marked per row); V_Gmax analytic by eq. 17/19, V_Gmax full by the report's bisection "
+    "on the stride (trot and pace, the preset's periods scaled to the robot); every speed "
+    "with its Froude number V²/(g l); energy trots at the Froude number {froude:g}"
+)
+"""How the comparison rows are computed, in words (``{froude}``: the energy trots' Fr)."""
 
 
 def report_point(params: Point) -> dict[str, Any]:
@@ -119,6 +141,7 @@ class ReportSweep:
         cached: Points found in the cache.
         computed: Points computed by this run.
         directory: The sweep directory.
+        by_key: Every point's result by its key (:func:`~quadruped_dyn.analysis.sweep.point_key`).
     """
 
     max_stride: dict[tuple[str, float], dict[str, Any]]
@@ -127,6 +150,67 @@ class ReportSweep:
     cached: int
     computed: int
     directory: Path
+    by_key: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def report_walk(
+    settings: ReportSettings,
+    gait: str,
+    period: float,
+    stride: float,
+    hip_height: float | None = None,
+) -> Point:
+    """A walk point of the report's recipe (Joule-optimal torques, the settings' samples, μ).
+
+    Args:
+        settings: The report's settings (robot, samples, cycles, μ, swing height).
+        gait: The gait.
+        period: T [s].
+        stride: S [m].
+        hip_height: Hip height [m]; None for the planner's default 0.85 l.
+    """
+    from quadruped_dyn.analysis.sweep import walk_params
+
+    return walk_params(
+        robot=settings.robot,
+        gait=gait,
+        period=period,
+        stride=stride,
+        samples_per_cycle=settings.samples_per_cycle,
+        cycles=settings.cycles,
+        mu=settings.mu,
+        objective="joule",
+        swing_height=settings.swing_height,
+        hip_height=hip_height,
+    )
+
+
+def max_stride_points(
+    settings: ReportSettings,
+    gaits: Sequence[str],
+    max_stable_stride: dict[tuple[str, float], float],
+    hip_height: float | None = None,
+) -> dict[tuple[str, float], Point]:
+    """The max-stride bisections of the report (sec. 5): (gait, period) -> point.
+
+    Args:
+        settings: The report's settings (periods, search top and tolerance, walk recipe).
+        gaits: The gaits.
+        max_stable_stride: (gait, period) -> largest stable stride [m] (negative: none).
+        hip_height: Hip height of the walks [m]; None for the planner's default 0.85 l.
+    """
+    from quadruped_dyn.analysis.criteria.max_speed import max_stride_params
+
+    return {
+        (g, T): max_stride_params(
+            report_walk(settings, g, T, 0.0, hip_height),
+            s_max=settings.stride_search_max,
+            tol=settings.stride_tol,
+            s_stable=max_stable_stride[(g, T)],
+        )
+        for g in gaits
+        for T in sorted(float(T) for T in settings.periods)
+    }
 
 
 def run(
@@ -151,36 +235,13 @@ def run(
         scheduler: Dask scheduler address, or None for local processes.
         progress: Show a progress bar.
     """
-    from quadruped_dyn.analysis.criteria.max_speed import max_stride_params
-    from quadruped_dyn.analysis.sweep import point_key, run_sweep, walk_params
-
-    def walk(g: str, T: float, S: float) -> Point:
-        return walk_params(
-            robot=settings.robot,
-            gait=g,
-            period=T,
-            stride=S,
-            samples_per_cycle=settings.samples_per_cycle,
-            cycles=settings.cycles,
-            mu=settings.mu,
-            objective="joule",
-            swing_height=settings.swing_height,
-        )
+    from quadruped_dyn.analysis.sweep import point_key, run_sweep
 
     periods = sorted(float(T) for T in settings.periods)
     speeds = sorted(float(V) for V in settings.speeds)
-    stride_points = {
-        (g, T): max_stride_params(
-            walk(g, T, 0.0),
-            s_max=settings.stride_search_max,
-            tol=settings.stride_tol,
-            s_stable=max_stable_stride[(g, T)],
-        )
-        for g in settings.gaits
-        for T in periods
-    }
+    stride_points = max_stride_points(settings, settings.gaits, max_stable_stride)
     energy_points = {
-        (g, T, V): walk(g, T, V * duty_factors[g] * T)
+        (g, T, V): report_walk(settings, g, T, V * duty_factors[g] * T)
         for g in settings.gaits
         for T in periods
         for V in speeds
@@ -202,7 +263,27 @@ def run(
         cached=sweep.n_cached,
         computed=sweep.n_computed,
         directory=directory,
+        by_key=by_key,
     )
+
+
+def _full_speed_points(
+    name: str, quick: bool, settings: ReportSettings | None
+) -> dict[tuple[str, float], Point]:
+    """One robot's full-dynamics bisections (trot, pace), walks in its own posture.
+
+    The reported robot's grid is the report's ``settings``; another's the preset's (quick or
+    full) scaled to it.
+    """
+    from quadruped_dyn.analysis.criteria.compare import FULL_SPEED_GAITS, full_speed_caps
+    from quadruped_dyn.analysis.criteria.posture import own_posture
+    from quadruped_dyn.analysis.sweep import cached_robot
+
+    robot = cached_robot(name)
+    own = settings if settings is not None and settings.robot == name else None
+    s = own or (ReportSettings.quick(robot=name) if quick else ReportSettings.default(robot=name))
+    caps = full_speed_caps(robot, FULL_SPEED_GAITS, s.periods)
+    return max_stride_points(s, FULL_SPEED_GAITS, caps, own_posture(robot).walk_hip_height)
 
 
 def comparison(
@@ -213,43 +294,57 @@ def comparison(
     workers: int | None,
     scheduler: str | None,
     progress: bool,
+    settings: ReportSettings | None = None,
+    known: dict[str, dict[str, Any]] | None = None,
 ) -> Comparison:
-    """The comparison table's rows, as a resumable sweep (one point per robot).
+    """The comparison table's rows, as a resumable sweep: a row point and bisections per robot.
+
+    Each robot has one :func:`compare_point` (its row) and the full-dynamics max-stride
+    bisections of :data:`~quadruped_dyn.analysis.criteria.compare.FULL_SPEED_GAITS` over the
+    report preset's periods scaled to it (the reported robot: the report's own settings), walks
+    in its own posture; points already computed by the report sweep (``known``, same key) are
+    taken from it.
 
     Args:
         names: Robots (:func:`compare_names`); none gives a table-less :class:`Comparison`
             with its reason, and no sweep directory.
-        quick: The quick recipe of ``robot_criteria``.
+        quick: The quick recipe of ``robot_criteria`` and the quick preset's grid.
         directory: The sweep directory (a rerun resumes it).
         workers: Local worker processes (None: one per core).
         scheduler: Dask scheduler address, or None for local processes.
         progress: Show a progress bar.
+        settings: The report's settings (used for its own robot), None for presets only.
+        known: Results of the report sweep by point key (``ReportSweep.by_key``).
     """
-    from quadruped_dyn.analysis.criteria.compare import FROUDE, format_table
-    from quadruped_dyn.analysis.sweep import engine_fingerprint, run_sweep
+    from quadruped_dyn.analysis.criteria.compare import FROUDE, format_table, full_speed
+    from quadruped_dyn.analysis.sweep import cached_robot, engine_fingerprint, point_key, run_sweep
 
-    recipe = (
-        "criteria.compare.robot_criteria, the same recipe for every robot: standing posture "
-        "(hip pitch axes at 0.85 l, knees bent), xi1limit = 10° and the trot calibration "
-        "T_max(S = 0) = 0.8 s (Collie-2's experimental values, assumed for the others), "
-        f"energy trots at the Froude number {FROUDE:g}; the sections above use the neutral "
-        "posture (legs straight), so their values differ from this table's for the same robot"
-    )
+    recipe = COMPARISON_RECIPE.format(froude=FROUDE)
     if not names:
         reason = "no robots to compare (compare='none')"
         return Comparison((), quick, FROUDE, (), None, reason, recipe)
-    points = [
+    known = known or {}
+    rows_p = [
         {"task": "compare", "engine": engine_fingerprint(), "robot": n, "quick": bool(quick)}
         for n in names
     ]
+    bisect = {n: _full_speed_points(n, quick, settings) for n in names}
+    todo = [p for pts in bisect.values() for p in pts.values() if point_key(p) not in known]
     res = run_sweep(
         report_point,
-        points,
+        [*rows_p, *todo],
         directory=directory,
         workers=workers,
         scheduler=scheduler,
         progress=progress,
         desc="comparison",
     )
-    rows = tuple(res.results)
-    return Comparison(names, quick, FROUDE, rows, format_table(rows), None, recipe)
+    found = {**known, **dict(zip(res.keys, res.results, strict=True))}
+    rows = []
+    for n, p in zip(names, rows_p, strict=True):
+        g = -float(cached_robot(n).model.gravity.linear[2])
+        row = found[point_key(p)]
+        results = {k: found[point_key(pt)] for k, pt in bisect[n].items()}
+        rows.append(row | full_speed(row, results, g))
+    rows_t = tuple(rows)
+    return Comparison(names, quick, FROUDE, rows_t, format_table(rows_t), None, recipe)

@@ -331,6 +331,37 @@ def key_walks(report: Report) -> list[_KeyWalk]:
     return out
 
 
+def _points(report: Report, walks: list[_KeyWalk], cycles: int) -> dict[int, dict[str, Any]]:
+    """The simulation sweep's points, by index in ``walks`` (walks with a reason have none)."""
+    from quadruped_dyn.analysis.report.points import report_walk
+
+    s = report.settings
+    height_error = thresholds(report.robot.leg_length)["height_error_max"]
+    params: dict[int, dict[str, Any]] = {}
+    for k, w in enumerate(walks):
+        if w.reason is None:
+            p = report_walk(s, w.gait, w.period, w.stride)
+            p.update(
+                task="simulate",
+                sim_cycles=cycles,
+                timestep=timestep(w.period, s.samples_per_cycle),
+                height_error=height_error,
+            )
+            params[k] = p
+    return params
+
+
+def _simulated(w: _KeyWalk, r: dict[str, Any] | None, g: float, l_: float) -> SimulatedWalk:
+    """A key walk with its simulation's figures and verdict (or why there are none)."""
+    fr = w.speed**2 / (g * l_) if math.isfinite(w.speed) else math.nan
+    head = (w.gait, w.kind, w.period, w.stride, w.speed, fr)
+    reason = w.reason or (r or {}).get("error")
+    if r is None or reason is not None:
+        return SimulatedWalk(*head, None, (), {}, math.nan, reason or "not simulated")
+    ok, failed = verdict(r, l_)
+    return SimulatedWalk(*head, ok, failed, {name: r[name] for name in _FIGURES}, _ratio(r))
+
+
 def run(
     report: Report,
     *,
@@ -349,16 +380,11 @@ def run(
         progress: Show a progress bar.
     """
     from quadruped_dyn.analysis.report.points import report_point
-    from quadruped_dyn.analysis.sweep import point_key, run_sweep, walk_params
+    from quadruped_dyn.analysis.sweep import cached_robot, point_key, run_sweep
 
-    s = report.settings
-    from quadruped_dyn.analysis.sweep import cached_robot
-
-    robot = cached_robot(s.robot)
+    robot = cached_robot(report.settings.robot)
     l_ = report.robot.leg_length
-    g0 = -float(robot.model.gravity.linear[2])
-    cycles = CYCLES_QUICK if s.preset == "quick" else CYCLES
-    th = thresholds(l_)
+    cycles = CYCLES_QUICK if report.settings.preset == "quick" else CYCLES
     walks = key_walks(report)
     if robot.base != "paper":
         why = (
@@ -366,27 +392,7 @@ def run(
             f"robot's base is {robot.base!r}"
         )
         walks = [replace(w, reason=w.reason or why) for w in walks]
-    params: dict[int, dict[str, Any]] = {}
-    for k, w in enumerate(walks):
-        if w.reason is None:
-            p = walk_params(
-                robot=s.robot,
-                gait=w.gait,
-                period=w.period,
-                stride=w.stride,
-                samples_per_cycle=s.samples_per_cycle,
-                cycles=s.cycles,
-                mu=s.mu,
-                objective="joule",
-                swing_height=s.swing_height,
-            )
-            p.update(
-                task="simulate",
-                sim_cycles=cycles,
-                timestep=timestep(w.period, s.samples_per_cycle),
-                height_error=th["height_error_max"],
-            )
-            params[k] = p
+    params = _points(report, walks, cycles)
     results: dict[str, dict[str, Any]] = {}
     if params:
         res = run_sweep(
@@ -400,37 +406,19 @@ def run(
             check=_check,
         )
         results = dict(zip(res.keys, res.results, strict=True))
-    out = []
-    for k, w in enumerate(walks):
-        fr = w.speed**2 / (g0 * l_) if math.isfinite(w.speed) else math.nan
-        r = results.get(point_key(params[k])) if k in params else None
-        reason = w.reason or (r or {}).get("error")
-        if r is None or reason is not None:
-            out.append(
-                SimulatedWalk(
-                    w.gait, w.kind, w.period, w.stride, w.speed, fr, None, (), {}, math.nan, reason
-                )
-            )
-            continue
-        ok, failed = verdict(r, l_)
-        fig = {name: r[name] for name in _FIGURES}
-        out.append(
-            SimulatedWalk(
-                w.gait, w.kind, w.period, w.stride, w.speed, fr, ok, failed, fig, _ratio(r)
-            )
-        )
+    g = -float(robot.model.gravity.linear[2])
+    out = tuple(
+        _simulated(w, results.get(point_key(params[k])) if k in params else None, g, l_)
+        for k, w in enumerate(walks)
+    )
+    fewer = ", fewer than the full report's 5 to keep the quick preset fast"
     method = (
-        f"MuJoCo contact simulation ({cycles} periods per walk"
-        + (
-            ", fewer than the full report's 5 to keep the quick preset fast"
-            if cycles != CYCLES
-            else ""
-        )
-        + "), planned Joule-optimal torques plus the joint PD kp = 3 u_limit/rad, kd = 0.02 s kp, "
+        f"MuJoCo contact simulation ({cycles} periods per walk{fewer if cycles != CYCLES else ''}"
+        "), planned Joule-optimal torques plus the joint PD kp = 3 u_limit/rad, kd = 0.02 s kp, "
         "paper base; per gait the maximum-speed walk (full-dynamics bisection) and the T_opt walk "
         "(least P at the fastest speed with a stable, feasible walk)"
     )
-    return Simulation(cycles, th, tuple(out), method)
+    return Simulation(cycles, thresholds(l_), out, method)
 
 
 def _check(params: dict[str, Any]) -> None:
