@@ -53,14 +53,19 @@ is reported with the same recipe; the robot-specific parts are:
 * the grids of the presets scale with the leg length (:mod:`.settings`, :func:`scaled_settings`).
 
 **Comparison across robots.** ``build_report(..., compare=...)`` adds the table of
-:func:`quadruped_dyn.analysis.criteria.compare.compare_robots` (pendulum :math:`T_{max}`, analytic
-:math:`V_{Gmax}`, :math:`T_{opt}` and :math:`P` at a common Froude number) for Collie-2 and the
-reported robot, or for any list of robots (``"all"``: every registered one). It is computed as a
-resumable sweep in ``DIR/compare`` (one point per robot, the quick recipe with the quick preset)
-and stored under ``"comparison"`` in report.json. Its recipe is the same for every robot and is
-not the one of the sections above: it measures every robot at its standing posture (hip height
-0.85 l, knees bent) while the sections above use the neutral posture (legs straight, as the
-paper's App. B and sec. 5 values of Collie-2), so the two differ for the same robot.
+:func:`quadruped_dyn.analysis.criteria.compare.robot_criteria` (pendulum :math:`T_{max}`, analytic
+:math:`V_{Gmax}` of eq. 17 beside the full-dynamics one of the same bisection as sec. 5's, a Froude
+number for every speed, :math:`T_{opt}` and :math:`P` at a common Froude number) for Collie-2 and
+the reported robot, or for any list of robots (``"all"``: every registered one). It is computed
+as a resumable sweep in ``DIR/compare`` (one row point and the bisections per robot, the quick
+recipe with the quick preset; bisections the report sweep already holds are taken from it) and
+stored under ``"comparison"`` in report.json. Each robot is measured in its own standing posture
+(:mod:`quadruped_dyn.analysis.criteria.posture`) with its own torque limits; Collie-2's row is the
+sections' Collie-2. Inputs borrowed from Collie-2 and criteria that do not apply are marked per row.
+
+**Simulated proof.** Each gait's maximum-speed and T_opt walks are run in MuJoCo
+(:mod:`.simulation`, resumable sweep ``DIR/simulation``) and the report states whether they walk,
+with slip and the Joule ratio (``"simulation"``).
 """
 
 from __future__ import annotations

@@ -69,7 +69,7 @@ DRIFT_MAX_REL = 0.25
 SLIP_MAX_REL = 0.05
 """Walks: a foot's slip in one stance at most this × l [-] (1.5 cm for Collie-2)."""
 JOULE_RATIO_MAX = 2.0
-"""Walks: simulated / planned Joule loss per cycle within [1/this, this] [-]."""
+"""Walks: simulated / planned Joule loss per cycle between 1/this and this [-]."""
 
 _FIGURES = (
     "survived_cycles",
