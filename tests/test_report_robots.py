@@ -132,11 +132,12 @@ def test_point_foot_report_is_schema_valid_with_figures(which, request):
     assert on_disk["inputs"]["trot_T_max_at_S0"] is None
     assert "not used" in on_disk["inputs"]["trot_T_max_at_S0_reason"]
     assert on_disk["paper_comparison"] == [] and on_disk["paper_comparison_reason"]
-    # a free-flyer base is not mapped to MuJoCo: every key walk says so, none is judged
-    assert on_disk["simulation"]["walks"] and all(
-        w["walks"] is None and "not simulated" in w["reason"]
-        for w in on_disk["simulation"]["walks"]
-    )
+    # a free-flyer base is not mapped to MuJoCo: no key walk is judged, each says why (a walk
+    # found says it is not simulated; a gait without one says that)
+    walks = on_disk["simulation"]["walks"]
+    assert walks and all(w["walks"] is None and w["reason"] for w in walks)
+    assert all("not simulated" in w["reason"] for w in walks if w["period"] is not None)
+    assert any(w["period"] is not None for w in walks)
     assert set(rep.figures) >= FIGURES
     md = (out / "report.md").read_text(encoding="utf-8")
     for name in rep.figures.values():
@@ -192,7 +193,9 @@ def test_comparison_table_of_collie2_and_the_robot(go2_out):
     pend = pace_pendulum(robot, own_posture(robot).q, ("FR", "HR"))  # its SRDF standing
     go2 = cmp_["rows"][1]
     assert go2["pace_T_max_eq10"] == pend.t_max_eq10(PACE_XI1_LIMIT_PAPER)
-    assert go2["trot_T_max"] is None and go2["pace_T_max_exact"] is None
+    assert go2["trot_T_max"] is None  # point feet
+    # in its SRDF standing posture Go2's saddle b/a is above 10 deg: the exact T_max exists
+    assert go2["pace_T_max_exact"] == pend.t_max_exact(PACE_XI1_LIMIT_PAPER)
     assert cmp_["rows"][0]["trot_T_max"] > 0  # Collie-2 has soles
     assert cmp_["table"] == format_table(cmp_["rows"])
     md = (out / "report.md").read_text(encoding="utf-8")

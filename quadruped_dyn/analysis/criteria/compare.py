@@ -169,6 +169,7 @@ def robot_criteria(
     from quadruped_dyn.analysis.criteria.posture import own_posture
     from quadruped_dyn.energy import cycle_energy
     from quadruped_dyn.registry import ROBOTS
+    from quadruped_dyn.solvers import make_solver
 
     froude = positive_real("froude", froude)
     check_walkable(robot)
@@ -267,7 +268,15 @@ def robot_criteria(
             hip_height=h_walk,
         )
         try:
-            res = plan_and_solve(robot, walk, mu=mu, objective="joule")
+            # ProxSuite capped at the sweeps' 1000 iterations (analysis.sweep.evaluate_walk):
+            # an infeasible sample would otherwise iterate to its default 10 000
+            res = plan_and_solve(
+                robot,
+                walk,
+                mu=mu,
+                objective="joule",
+                solver=make_solver("proxsuite", max_iter=1000),
+            )
         except QuadrupedDynError as exc:
             failure = failure or f"T = {T:.3f} s: {_reason(exc)}"
             continue

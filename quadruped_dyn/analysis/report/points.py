@@ -1,13 +1,15 @@
 r"""The report's sweep points: what to walk, the point functions, and the comparison sweep.
 
-Two resumable sweeps (:mod:`quadruped_dyn.analysis.sweep`) feed the report:
+Resumable sweeps (:mod:`quadruped_dyn.analysis.sweep`) feed the report:
 
 * ``DIR/sweep``: for every gait and period a max-stride bisection
   (:func:`~quadruped_dyn.analysis.criteria.max_speed.max_stride_point`, sec. 5), and for every
   gait, period and speed a walk of stride :math:`S = V_G\alpha T` with Joule-optimal torques
   (:func:`~quadruped_dyn.analysis.sweep.walk_point`, sec. 6);
 * ``DIR/compare``: one :func:`~quadruped_dyn.analysis.criteria.compare.robot_criteria` row per
-  robot of the comparison table.
+  robot of the comparison table and its full-dynamics max-stride bisections (those the report
+  sweep holds are taken from it);
+* ``DIR/simulation`` (:mod:`.simulation`): the MuJoCo runs of the key walks.
 
 The point functions' results are dicts (the sweep stores them as JSON); :mod:`.compute` reads them
 once into the typed results of :mod:`.model`.
