@@ -167,6 +167,15 @@ def test_collie2_keeps_the_paper_grid_and_adds_the_comparison(out, report):
     assert cmp_["robots"] == ["collie2"] and [r["robot"] for r in cmp_["rows"]] == ["collie2"]
     assert cmp_["quick"] is True and cmp_["rows"][0]["trot_T_max"] > 0
     assert cmp_["table"] in (out / "report.md").read_text()
+    # Collie-2's row is the sections' Collie-2: same posture, same limits, same bisection
+    row = cmp_["rows"][0]
+    assert row["pace_T_max_eq10"] == report["stability"]["pace"]["T_max_eq10"]
+    assert row["T_max_eq14"] == report["max_speed"]["T_max_used"]
+    assert row["V_Gmax"] == pytest.approx(report["max_speed"]["V_Gmax"], rel=1e-12)
+    by_gait = report["max_speed"]["by_gait"]
+    assert row["V_Gmax_full"] == max(by_gait["trot"], by_gait["pace"])
+    assert row["borrowed"] == [] and row["not_applicable"] == {}
+    assert row["trot_feasible"] == "4/4"  # at Fr = 0.01, inside Collie-2's V_Gmax
 
 
 def test_energy_fit_reproduces_the_grid_within_its_r2(report):
@@ -196,6 +205,26 @@ def test_gait_selection_picks_the_least_stable_feasible_P(report):
             if ok.any():
                 cands[g] = P[ok].min()
         assert s["gait"] == (min(cands, key=cands.get) if cands else None)
+
+
+def test_simulation_of_the_key_walks_is_each_walks_verdict(out, report):
+    """Every gait's max-speed and T_opt walk simulated; each verdict recomputed from figures."""
+    from quadruped_dyn.analysis.report.simulation import CYCLES_QUICK, key_walks, verdict
+
+    sim = report.to_json()["simulation"]
+    l_ = report.robot.leg_length
+    assert sim["cycles"] == CYCLES_QUICK
+    keyed = [(w.gait, w.kind, w.period, w.stride) for w in key_walks(report)]
+    assert [(w["gait"], w["kind"], w["period"], w["stride"]) for w in sim["walks"]] == keyed
+    for w in sim["walks"]:
+        assert isinstance(w["walks"], bool), w
+        assert (w["walks"], tuple(w["failed"])) == verdict(w["figures"], l_)
+        f = w["figures"]
+        assert w["joule_ratio"] == pytest.approx(f["joule_sim"] / f["joule_plan"], rel=1e-12)
+        assert f["fell"] or f["survived_cycles"] == sim["cycles"]
+    md = (out / "report.md").read_text()
+    assert "## Simulated proof of the key walks (MuJoCo)" in md
+    assert (out / "simulation" / "results.json").is_file()
 
 
 def test_report_json_is_bitwise_deterministic_across_worker_counts(out, report, tmp_path):

@@ -783,12 +783,15 @@ def walk_params(
     solver: str = "proxsuite",
     torque_limit_legs: str = "all",
     coriolis: bool = True,
+    hip_height: float | None = None,
 ) -> dict:
     """The parameters of one walk point (see :func:`walk_grid` for the arguments).
 
     ``torque_limit_legs`` (:attr:`~quadruped_dyn.contact.ContactSettings.torque_limit_legs`) and
     ``coriolis`` (False: the paper's assumption 4) are the report's paper mode; like ``solver``
     they are recorded only when not the default, so default points keep their keys.
+    ``hip_height`` [m] is the walk's hip height (``WalkSpec.hip_height``); None, the planner's
+    default 0.85 l, leaves it out of the parameters (the same key as before it existed).
 
     They include :func:`engine_fingerprint`, so that results cached by another version of the
     engine or of the robot model are never reused: a rerun after a code change recomputes. A
@@ -822,6 +825,7 @@ def walk_params(
         **({} if solver == "proxsuite" else {"solver": check_solver_name(solver)}),
         **({} if torque_limit_legs == "all" else {"torque_limit_legs": torque_limit_legs}),
         **({} if coriolis is True else {"coriolis": coriolis}),
+        **({} if hip_height is None else {"hip_height": float(hip_height)}),
     }
     check_walk_params(params)
     return params
@@ -885,6 +889,7 @@ def check_walk_params(params: dict) -> None:
         samples_per_cycle=params["samples_per_cycle"],
         cycles=params["cycles"],
         swing_height=params["swing_height"],
+        hip_height=params.get("hip_height"),
     )
     ContactSettings(mu=params["mu"], torque_limit_legs=params.get("torque_limit_legs", "all"))
     if not isinstance(params.get("coriolis", True), bool):
@@ -919,6 +924,7 @@ def evaluate_walk(params: dict):
         samples_per_cycle=params["samples_per_cycle"],
         cycles=params["cycles"],
         swing_height=params["swing_height"],
+        hip_height=params.get("hip_height"),
     )
     name = params.get("solver", "proxsuite")
     options = {"max_iter": params["max_iter"]} if name == "proxsuite" else {}

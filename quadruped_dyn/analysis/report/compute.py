@@ -20,14 +20,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from quadruped_dyn.analysis.criteria.max_speed import RobotSpeedParameters
 from quadruped_dyn.analysis.criteria.stability import GaitStability
-from quadruped_dyn.analysis.report import points
+from quadruped_dyn.analysis.report import points, simulation
 from quadruped_dyn.analysis.report._format import speed_key
 from quadruped_dyn.analysis.report.energy import (
     Constancy,
@@ -94,7 +94,8 @@ def compute(
 ) -> Computed:
     """Run the sweeps into ``out`` and evaluate the criteria.
 
-    The sweeps' directories: ``sweep``, ``compare``, ``paper_assumptions`` and ``sizing``.
+    The sweeps' directories: ``sweep``, ``compare``, ``paper_assumptions``, ``sizing``,
+    ``sensitivity`` and ``simulation``.
 
     Robots are checked before ``out`` is created.
 
@@ -141,6 +142,8 @@ def compute(
         workers=workers,
         scheduler=scheduler,
         progress=progress,
+        settings=settings,
+        known=sweep.by_key,
     )
     report = assemble(robot, settings, stab, alpha, sweep, comparison)
     report = _paper_mode_and_sizing(
@@ -150,6 +153,16 @@ def compute(
 
     report = with_sensitivity(
         report, robot, settings, sweep.max_stride, out, workers, scheduler, progress
+    )
+    report = replace(
+        report,
+        simulation=simulation.run(
+            report,
+            directory=out / "simulation",
+            workers=workers,
+            scheduler=scheduler,
+            progress=progress,
+        ),
     )
     hip_pitch = tuple(joints[1] for joints in robot.leg_joints.values())
     return Computed(report=report, stability=stab, hip_pitch_joints=hip_pitch, sweep=sweep)

@@ -75,6 +75,7 @@ def markdown(report: Report) -> str:
         _gait_selection,
         _paper,
         _comparison,
+        _simulation,
         _conclusions,
         _paper_mode,
         _sizing,
@@ -340,6 +341,13 @@ def _comparison(rep: Report) -> list[str]:
         f"Robots: {', '.join(c.robots)} ({recipe} recipe). {c.recipe}.\n",
         f"{c.table}\n",
     ]
+
+
+def _simulation(rep: Report) -> list[str]:
+    """The MuJoCo runs of the key walks (:mod:`.simulation`)."""
+    from quadruped_dyn.analysis.report.simulation import summary_lines
+
+    return summary_lines(rep.simulation, rep.settings.gaits)
 
 
 def _conclusions(rep: Report) -> list[str]:

@@ -29,6 +29,7 @@ from quadruped_dyn.analysis.report._format import json_safe, nan_if_null
 from quadruped_dyn.analysis.report.energy import GaitEnergy
 from quadruped_dyn.analysis.report.max_speed import MaxSpeed
 from quadruped_dyn.analysis.report.settings import COLLIE2, ReportSettings
+from quadruped_dyn.analysis.report.simulation import Simulation
 from quadruped_dyn.analysis.report.stability import PaceResult, Stability, TrotResult
 from quadruped_dyn.analysis.report.t_opt import TOptExplanation
 from quadruped_dyn.exceptions import InvalidInput
@@ -412,6 +413,8 @@ class Report:
             (:mod:`.sizing`; None in a file written before it existed).
         sensitivity: The conclusions along each assumed input (:mod:`.sensitivity`; None in a
             file written before it existed).
+        simulation: The MuJoCo runs of the key walks (:mod:`.simulation`; None in a file
+            written before it existed).
         run: Facts of the run that made it (None when read from a file).
     """
 
@@ -437,6 +440,7 @@ class Report:
     paper_mode: PaperMode | None = None
     sizing: ActuatorSizing | None = None
     sensitivity: Sensitivity | None = None
+    simulation: Simulation | None = None
     run: RunFacts | None = None
 
     @property
@@ -483,6 +487,8 @@ class Report:
             out["sizing"] = self.sizing.to_json()
         if self.sensitivity is not None:
             out["sensitivity"] = self.sensitivity.to_json()
+        if self.simulation is not None:
+            out["simulation"] = self.simulation.to_json()
         return json_safe(out)
 
     @classmethod
@@ -525,6 +531,7 @@ class Report:
                 else None,
                 **_paper_mode_and_sizing(d),
                 sensitivity=_sensitivity(d),
+                simulation=Simulation.from_json(d["simulation"]) if "simulation" in d else None,
             )
         except (KeyError, TypeError, AttributeError) as exc:
             raise InvalidInput(
