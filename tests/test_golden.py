@@ -114,6 +114,7 @@ def test_plan_matches_the_golden_trajectory_file(tmp_path):
 @pytest.mark.parametrize("name", ["report_quick.json", "plan_trot_collie2.npz"])
 def test_golden_files_are_small(name):
     # report_quick.json was 33 kB before the assumptions ledger (91 values with their sources,
-    # ~30 kB) and the T_opt explanation (~5 kB); the guard still catches a grid or a sweep
-    # dumped into the file by mistake
-    assert (GOLDEN / name).stat().st_size < 96_000
+    # ~30 kB) and the T_opt explanation (~5 kB), 75 kB before the paper mode (~13 kB with its
+    # conclusions), the sizing (~10 kB), the sensitivity (~10 kB) and the MuJoCo runs (~4 kB),
+    # 131 kB now; the guard still catches a grid or a sweep dumped into the file by mistake
+    assert (GOLDEN / name).stat().st_size < 160_000
