@@ -55,15 +55,29 @@ def _plan(name, gait):
     return _PLANS[name, gait]
 
 
+def _independent_rows(A, b):
+    """eq. 3's rows reduced to their rank by SVD (as the lean benchmark pipeline does).
+
+    Two point feet leave the base rows of rank 5 < 6; quadprog needs independent equality rows
+    and calls a dependent pair inconsistent at any residual (2.8e-11 measured on ANYmal B's
+    trot, within the planner's 1e-11 m g l balance). Cut: singular values below 1e-10 of the
+    largest (the dependent one is at 1e-16, the smallest kept at 5e-2).
+    """
+    U, sv, Vt = np.linalg.svd(A, full_matrices=False)
+    r = int(np.sum(sv > 1e-10 * sv[0]))
+    return sv[:r, None] * Vt[:r], U[:, :r].T @ b
+
+
 def _quadprog_u(prob):
     """The u-space QP (orthonormal eq. 3 rows) by quadprog, or None when it is infeasible."""
     form = prob.standard_form(orthonormal=True)
     k = form.P.shape[0]
     lim = np.isfinite(form.ub)
-    C = np.vstack([form.A, -form.G, -np.eye(k)[lim], np.eye(k)[lim]])
-    b = np.concatenate([form.b, -form.h, -form.ub[lim], form.lb[lim]])
+    Aeq, beq = _independent_rows(form.A, form.b)
+    C = np.vstack([Aeq, -form.G, -np.eye(k)[lim], np.eye(k)[lim]])
+    b = np.concatenate([beq, -form.h, -form.ub[lim], form.lb[lim]])
     try:
-        return quadprog.solve_qp(form.P, -form.q, C.T, b, form.A.shape[0])[0]
+        return quadprog.solve_qp(form.P, -form.q, C.T, b, Aeq.shape[0])[0]
     except ValueError:
         return None
 
@@ -80,9 +94,10 @@ def _quadprog_elastic_u(prob):
     P[:k, :k] = np.diag(2e-6 * prob.weights)
     P[k:, k:] = 2e-3 * np.eye(r)
     a = -np.concatenate([np.zeros(k), np.ones(r)])
-    A = np.hstack([form.A, np.zeros((form.A.shape[0], r))])
+    Aeq, beq = _independent_rows(form.A, form.b)
+    A = np.hstack([Aeq, np.zeros((Aeq.shape[0], r))])
     C = np.vstack([A, np.hstack([-Gi, np.eye(r)]), np.hstack([np.zeros((r, k)), np.eye(r)])])
-    b = np.concatenate([form.b, -hi, np.zeros(r)])
+    b = np.concatenate([beq, -hi, np.zeros(r)])
     return quadprog.solve_qp(P, a, C.T, b, A.shape[0])[0][:k]
 
 
@@ -100,27 +115,41 @@ def test_fast_path_every_robot(name, gait, objective, mu):
     assert all(s.info.get("path") == "trajectory" for s in fast.solutions), [
         s.info for s in fast.solutions if s.info.get("path") != "trajectory"
     ]
-    np.testing.assert_array_equal(fast.feasible, ref.feasible)
+    legs = np.array(robot.legs)
+    settings = ContactSettings(mu=mu)
+    probs = []
+    for i in range(len(plan.t)):
+        terms = compute_terms(robot, plan.q[i], plan.v[i], stance=tuple(legs[plan.contact[i]]))
+        probs.append(
+            build_problem(
+                robot, compute_projection(terms), plan.a[i], settings=settings, objective=objective
+            )
+        )
+    # The reference path's diagnosis is ProxSuite's elastic QP (iterative, ill-conditioned):
+    # on a marginal sample (least total violation ~1e-16 by quadprog, exactly) its slack can land
+    # on either side of tol from run to run (solo12 trot at mu = 0.05, sample 3). Where the two
+    # paths disagree, the exact elastic QP decides, and it must side with the fast path.
+    for i in np.flatnonzero(fast.feasible != ref.feasible):
+        form = probs[i].standard_form(orthonormal=True)
+        slack = np.sum(np.maximum(form.G @ _quadprog_elastic_u(probs[i]) - form.h, 0.0))
+        assert slack < 1e-3 * settings.tol, (i, slack)
+        assert fast.feasible[i] == (_quadprog_u(probs[i]) is not None), i
+    same = fast.feasible == ref.feasible
     if mu > 0.5:
         assert fast.feasible.any()
     elif gait != "crawl":  # the slow crawl needs little friction: feasible at μ = 0.05 on Go1
         assert not fast.feasible.all()
-    for a, b in zip(fast.solutions, ref.solutions, strict=True):
+    kept = [i for i in range(len(plan.t)) if same[i]]
+    for a, b in ((fast.solutions[i], ref.solutions[i]) for i in kept):
         assert [(v.condition, v.leg, v.joint) for v in a.violations] == [
             (v.condition, v.leg, v.joint) for v in b.violations
         ]
         for va, vb in zip(a.violations, b.violations, strict=True):
             assert va.value == pytest.approx(vb.value, rel=AMOUNT_REL, abs=1e-5)
-    ok = fast.feasible
+    ok = fast.feasible & same
     if ok.any():
         assert rel_err(fast.u[ok], ref.u[ok]) < 1e-6
-    legs = np.array(robot.legs)
-    settings = ContactSettings(mu=mu)
-    for i in range(len(plan.t)):
-        terms = compute_terms(robot, plan.q[i], plan.v[i], stance=tuple(legs[plan.contact[i]]))
-        prob = build_problem(
-            robot, compute_projection(terms), plan.a[i], settings=settings, objective=objective
-        )
+    for i, prob in enumerate(probs):
         x = _quadprog_u(prob)
         if fast.feasible[i]:
             assert x is not None

@@ -29,7 +29,8 @@ from quadruped_dyn import (
     get_robot,
     solve_torques,
 )
-from quadruped_dyn.analysis.criteria.compare import _fit_t_opt, compare_robots, format_table
+from quadruped_dyn.analysis.criteria.compare import FROUDE, _fit_t_opt, compare_robots, format_table
+from quadruped_dyn.analysis.criteria.posture import own_posture
 from quadruped_dyn.registry import FAILED_ROBOTS, PENDING, ROBOTS
 from quadruped_dyn.robots_erd import example_robot_data_robot, example_robot_data_share
 
@@ -264,14 +265,14 @@ def test_compare_robots(robots):
     rows = compare_robots([robots["collie2"], robots["solo12"]], quick=True)
     collie, solo = rows
     for row, robot in zip(rows, (robots["collie2"], robots["solo12"]), strict=True):
-        q = standing_configuration(robot)
+        q = own_posture(robot).q  # each robot in its own standing posture (criteria.posture)
         pend = pace_pendulum(robot, q, ("FR", "HR"))
         assert row["pace_T_max_eq10"] == pytest.approx(math.sqrt(32 * math.radians(10) / pend.b))
         ms = max_speed_analysis(
-            row["U_limit"], row["J_swing"], row["leg_length"], row["pace_T_max_eq10"]
+            row["U_limit"], row["J_swing"], row["leg_length"], row["T_max_eq14"]
         )
         assert row["V_Gmax"] == pytest.approx(ms.V_Gmax, rel=1e-12)
-        assert row["speed"] == pytest.approx(math.sqrt(0.1 * 9.81 * row["leg_length"]), rel=1e-3)
+        assert row["speed"] == pytest.approx(math.sqrt(FROUDE * 9.81 * row["leg_length"]), rel=1e-3)
         assert len(row["P"]) == 4
     assert collie["trot_T_max"] is not None and solo["trot_T_max"] is None
     assert solo["torque_limits_assumed"] and solo["motors_assumed"]

@@ -146,49 +146,51 @@ def compute(
         known=sweep.by_key,
     )
     report = assemble(robot, settings, stab, alpha, sweep, comparison)
-    report = _paper_mode_and_sizing(
-        out, robot, report, stab, workers=workers, scheduler=scheduler, progress=progress
-    )
-    from quadruped_dyn.analysis.report.sensitivity import with_sensitivity
-
-    report = with_sensitivity(
-        report, robot, settings, sweep.max_stride, out, workers, scheduler, progress
-    )
-    report = replace(
-        report,
-        simulation=simulation.run(
-            report,
-            directory=out / "simulation",
-            workers=workers,
-            scheduler=scheduler,
-            progress=progress,
-        ),
+    report = _explanations(
+        out, robot, report, stab, sweep, workers=workers, scheduler=scheduler, progress=progress
     )
     hip_pitch = tuple(joints[1] for joints in robot.leg_joints.values())
     return Computed(report=report, stability=stab, hip_pitch_joints=hip_pitch, sweep=sweep)
 
 
-def _paper_mode_and_sizing(
+def _explanations(
     out: Path,
     robot: Robot,
     report: Report,
     stab: GaitStability,
+    sweep: points.ReportSweep,
     *,
     workers: int | None,
     scheduler: str | None,
     progress: bool,
 ) -> Report:
-    """The report with the paper mode (:mod:`.paper_mode`) and the sizing (:mod:`.sizing`)."""
-    from dataclasses import replace
+    """The report with what explains its conclusions, each from its own resumable sweep.
 
+    The paper mode (:mod:`.paper_mode`, ``out/paper_assumptions``), the actuator sizing of the
+    key walks (:mod:`.sizing`, ``out/sizing``), the sensitivity of the conclusions
+    (:mod:`.sensitivity`, ``out/sensitivity``) and the MuJoCo runs of the key walks
+    (:mod:`.simulation`, ``out/simulation``).
+    """
     from quadruped_dyn.analysis.report.paper_mode import compute_paper_mode
+    from quadruped_dyn.analysis.report.sensitivity import with_sensitivity
     from quadruped_dyn.analysis.report.sizing import compute_sizing
 
     paper = compute_paper_mode(
         out, robot, report.settings, stab, workers=workers, scheduler=scheduler, progress=progress
     )
     sizing = compute_sizing(out, report, workers=workers, scheduler=scheduler, progress=progress)
-    return replace(report, paper_mode=paper, sizing=sizing)
+    report = replace(report, paper_mode=paper, sizing=sizing)
+    report = with_sensitivity(
+        report, robot, report.settings, sweep.max_stride, out, workers, scheduler, progress
+    )
+    sim = simulation.run(
+        report,
+        directory=out / "simulation",
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+    )
+    return replace(report, simulation=sim)
 
 
 def assemble(
