@@ -189,18 +189,38 @@ class _HasTrajectory(Protocol):
 def default_groups(robot: Robot) -> tuple[JointSet, ...]:
     """The joint groups of the sizing table (module docstring).
 
-    One per position of the leg chains (named as :func:`quadruped_dyn.plots.joint_groups`), then
+    One per position of the leg chains (named as :func:`quadruped_dyn.plots.joint_groups`, without
+    importing matplotlib), then
     ``"all joints"`` and ``"hip pitch alone"`` (the second joint of each chain, others unlimited).
 
     Args:
         robot: The robot.
     """
-    from quadruped_dyn.plots import joint_groups
-
-    groups = [JointSet(g.name, tuple(j for j in g.joints if j)) for g in joint_groups(robot)]
+    groups = list(_position_groups(robot))
     groups.append(JointSet(ALL_JOINTS, tuple(robot.actuated_joints)))
     hip_pitch = tuple(chain[1] for chain in robot.leg_joints.values() if len(chain) > 1)
     groups.append(JointSet(HIP_PITCH_ALONE, hip_pitch, others_limited=False))
+    return tuple(groups)
+
+
+def _position_groups(robot: Robot) -> tuple[JointSet, ...]:
+    """The j-th joint of every leg chain, then the joints of no leg by ``len(robot.legs)``.
+
+    The rows of :func:`quadruped_dyn.plots.joint_groups` (same names, same joints), built here so
+    that sizing does not import matplotlib (1.7 s, measured) through :mod:`quadruped_dyn.plots`.
+    """
+    chains = [robot.leg_joints[leg] for leg in robot.legs]
+    groups = []
+    for j in range(max(len(c) for c in chains)):
+        names = tuple(c[j] for c in chains if j < len(c))
+        suffixes = {n.split("_", 1)[1] if "_" in n else n for n in names}
+        groups.append(JointSet(suffixes.pop() if len(suffixes) == 1 else f"joint {j + 1}", names))
+    in_legs = {n for c in chains for n in c}
+    others = [n for n in robot.actuated_joints if n not in in_legs]
+    width = len(robot.legs)
+    groups += [
+        JointSet("other", tuple(others[i : i + width])) for i in range(0, len(others), width)
+    ]
     return tuple(groups)
 
 

@@ -181,6 +181,24 @@ def test_default_groups_follow_the_leg_chains(collie2):
     assert set(groups[-2].joints) == set(collie2.actuated_joints)
 
 
+def test_default_groups_equal_the_torque_figure_rows_without_matplotlib(collie2):
+    """The leg-position groups are the rows of plots.joint_groups (the figure's oracle), built
+    without importing matplotlib (checked in a fresh interpreter)."""
+    import subprocess
+    import sys
+
+    from quadruped_dyn.plots import joint_groups
+
+    rows = [(g.name, tuple(j for j in g.joints if j)) for g in joint_groups(collie2)]
+    assert [(g.name, g.joints) for g in default_groups(collie2)[:-2]] == rows
+    code = (
+        "import sys; from quadruped_dyn.registry import get_robot; "
+        "from quadruped_dyn.sizing import default_groups; default_groups(get_robot('collie2')); "
+        "sys.exit('matplotlib' in sys.modules)"
+    )
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
+
+
 def test_bad_groups_raise_the_project_error(collie2, walks):
     for bad, pattern in (
         ((JointSet("x", ("FR_nose",)),), "FR_nose"),

@@ -186,7 +186,7 @@ def torque_for_speed(
             note = f"{type(exc).__name__}: {str(exc).splitlines()[0]}"
             points.append(SpeedPoint(T, S, True, verdict.T_max, nan, nan, analytic, note))
             continue
-        sizing = size_actuators(robot, walk, groups=groups)
+        sizing = size_actuators(robot, walk, groups=groups, prune=True)  # exact for the scale
         hp = sizing.group(HIP_PITCH_ALONE)
         points.append(
             SpeedPoint(
