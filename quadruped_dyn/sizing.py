@@ -54,11 +54,14 @@ from quadruped_dyn.typing import FloatArray
 __all__ = [
     "ALL_JOINTS",
     "HIP_PITCH_ALONE",
+    "BATCH_MARGIN",
     "LP_TOL",
     "GroupSizing",
     "JointSet",
     "SizingResult",
+    "batch_scales",
     "default_groups",
+    "pruned_scales",
     "sample_scale",
     "size_actuators",
     "trajectory_problems",
@@ -268,26 +271,19 @@ def trajectory_problems(
     return problems
 
 
-def sample_scale(
-    problem: TorqueProblem, group: Sequence[int], *, others_limited: bool = True
-) -> tuple[float, FloatArray | None]:
-    """The smallest scale of one group's limits at one sample: the LP of the module docstring.
+@dataclass(frozen=True, eq=False)
+class _ScaleLP:
+    """The sizing LP of one sample in ``linprog``'s form, variables ``(u, s)``, shape (k + 1,)."""
 
-    Args:
-        problem: The sample's torque problem (:func:`trajectory_problems`).
-        group: Indices of the group's joints in the actuated-joint order.
-        others_limited: Keep the other joints' limits (True) or drop them (False).
+    A_ub: FloatArray
+    b_ub: FloatArray
+    A_eq: FloatArray
+    b_eq: FloatArray
+    bounds: FloatArray  # (k + 1, 2), ±inf where unbounded
 
-    Returns:
-        ``(s, u)``: the scale [-] and the torques [N·m] (k,) attaining it; ``(inf, None)`` if no
-        scale makes the sample feasible.
 
-    Raises:
-        InvalidInput: If the group is empty or a joint of it has no finite positive limit.
-        RuntimeError: If HiGHS fails for another reason than infeasibility (a bug).
-    """
-    from scipy.optimize import linprog
-
+def _scale_lp(problem: TorqueProblem, group: Sequence[int], others_limited: bool) -> _ScaleLP:
+    """The LP of :func:`sample_scale` (module docstring); validates the group."""
     idx = np.asarray(sorted(set(int(j) for j in group)), dtype=int)
     limits = problem.robot.torque_limits
     k = problem.robot.k
@@ -308,40 +304,142 @@ def sample_scale(
             np.hstack([-sel, -lim[:, None]]),
         ]
     )
-    b_ub = np.concatenate([form.h, np.zeros(2 * n_g)])
-    A_eq = np.hstack([form.A, np.zeros((form.A.shape[0], 1))])
-    bounds: list[tuple[float | None, float | None]] = []
-    in_group = set(idx.tolist())
-    for j in range(k):
-        if j in in_group or not others_limited:
-            bounds.append((None, None))
-        else:
-            lo, hi = float(form.lb[j]), float(form.ub[j])
-            bounds.append((lo if math.isfinite(lo) else None, hi if math.isfinite(hi) else None))
-    bounds.append((0.0, None))
-    cost = np.zeros(k + 1)
-    cost[-1] = 1.0
-    options: dict[str, Any] = {
-        "primal_feasibility_tolerance": LP_TOL,
-        "dual_feasibility_tolerance": LP_TOL,
-    }
+    bounds = np.empty((k + 1, 2))
+    bounds[:k, 0], bounds[:k, 1] = (form.lb, form.ub) if others_limited else (-np.inf, np.inf)
+    bounds[idx] = (-np.inf, np.inf)
+    bounds[k] = (0.0, np.inf)
+    return _ScaleLP(
+        A_ub=A_ub,
+        b_ub=np.concatenate([form.h, np.zeros(2 * n_g)]),
+        A_eq=np.hstack([form.A, np.zeros((form.A.shape[0], 1))]),
+        b_eq=form.b,
+        bounds=bounds,
+    )
+
+
+def _linprog(cost: FloatArray, lp: dict[str, Any], presolve: bool = True) -> Any:
+    """HiGHS on ``lp`` (``linprog`` keywords): dual simplex, else interior point.
+
+    The interior point method where the dual simplex stops on numerical difficulties (status 4).
+    """
+    from scipy.optimize import linprog
+
     lp = {
-        "A_ub": A_ub,
-        "b_ub": b_ub,
-        "A_eq": A_eq if A_eq.shape[0] else None,
-        "b_eq": form.b if A_eq.shape[0] else None,
-        "bounds": bounds,
-        "options": options,
+        **lp,
+        "options": {
+            "primal_feasibility_tolerance": LP_TOL,
+            "dual_feasibility_tolerance": LP_TOL,
+            "presolve": presolve,
+        },
     }
     res = linprog(cost, method="highs-ds", **lp)
-    if res.status == 4:  # numerical difficulties of the dual simplex: the interior point method
+    if res.status == 4:
         res = linprog(cost, method="highs-ipm", **lp)
+    return res
+
+
+def sample_scale(
+    problem: TorqueProblem, group: Sequence[int], *, others_limited: bool = True
+) -> tuple[float, FloatArray | None]:
+    """The smallest scale of one group's limits at one sample: the LP of the module docstring.
+
+    Args:
+        problem: The sample's torque problem (:func:`trajectory_problems`).
+        group: Indices of the group's joints in the actuated-joint order.
+        others_limited: Keep the other joints' limits (True) or drop them (False).
+
+    Returns:
+        ``(s, u)``: the scale [-] and the torques [N·m] (k,) attaining it; ``(inf, None)`` if no
+        scale makes the sample feasible.
+
+    Raises:
+        InvalidInput: If the group is empty or a joint of it has no finite positive limit.
+        RuntimeError: If HiGHS fails for another reason than infeasibility (a bug).
+    """
+    lp = _scale_lp(problem, group, others_limited)
+    k = problem.robot.k
+    cost = np.zeros(k + 1)
+    cost[-1] = 1.0
+    eq = lp.A_eq.shape[0] > 0
+    res = _linprog(
+        cost,
+        {
+            "A_ub": lp.A_ub,
+            "b_ub": lp.b_ub,
+            "A_eq": lp.A_eq if eq else None,
+            "b_eq": lp.b_eq if eq else None,
+            "bounds": [
+                (lo if math.isfinite(lo) else None, hi if math.isfinite(hi) else None)
+                for lo, hi in lp.bounds.tolist()
+            ],
+        },
+    )
     if res.status == 2:
         return math.inf, None
     if res.status != 0:
         raise RuntimeError(f"HiGHS failed on the sizing LP: {res.message}")
     x = np.asarray(res.x, dtype=float)
     return float(x[-1]), x[:k]
+
+
+BATCH_MARGIN = 1e-7
+"""Relative margin of :func:`batch_scales`' screening: the samples whose batched scale is within
+it of the largest are solved again alone (the batched values agree with the single LPs to
+HiGHS' absolute tolerance :data:`LP_TOL`: at most 1e-10 relative on Collie-2 walks' scales, 2.4e-12
+absolute on a scale of 0.0019, measured; the margin is 1e3 times that)."""
+
+
+BATCH_FIRST = 8
+"""Samples of the first batched LP of :func:`pruned_scales` (the largest bounds after the first)."""
+
+
+def batch_scales(
+    problems: Sequence[TorqueProblem], groups: Sequence[Sequence[int]], others_limited: bool
+) -> FloatArray | None:
+    """Every sample's scale from one LP: the samples' sizing LPs side by side, cost ``Σ s_i``.
+
+    The blocks share no variable, so the LP's optima are exactly the tuples of the samples'
+    optima and ``s_i`` is sample i's scale (to HiGHS' tolerance: the vertex, hence the torques,
+    may differ from the single LP's where that optimum is not unique; callers solve the binding
+    candidates again alone, :data:`BATCH_MARGIN`). One HiGHS call instead of N: ``linprog``'s
+    per-call set-up costs about twice the solve of one sample's LP.
+
+    Args:
+        problems: The samples' torque problems, N >= 1.
+        groups: Per sample, the indices of its group's joints (actuated order), each non-empty.
+        others_limited: Keep the other joints' limits (True) or drop them (False).
+
+    Returns:
+        The scales [-], shape (N,); None when the LP is infeasible (some sample has no scale: the
+        caller finds which sample by the single LPs) or HiGHS stops short of an optimum.
+
+    Raises:
+        InvalidInput: If a group is empty or a joint of it has no finite positive limit.
+    """
+    from scipy.sparse import block_diag
+
+    if not problems:
+        return np.empty(0)
+    lps = [_scale_lp(p, g, others_limited) for p, g in zip(problems, groups, strict=True)]
+    n = [lp.bounds.shape[0] for lp in lps]
+    cost = np.concatenate([np.eye(1, m, m - 1)[0] for m in n])
+    eq = sum(lp.A_eq.shape[0] for lp in lps) > 0
+    res = _linprog(
+        cost,
+        {
+            "A_ub": block_diag([lp.A_ub for lp in lps], format="csc"),
+            "b_ub": np.concatenate([lp.b_ub for lp in lps]),
+            "A_eq": block_diag([lp.A_eq for lp in lps], format="csc") if eq else None,
+            "b_eq": np.concatenate([lp.b_eq for lp in lps]) if eq else None,
+            "bounds": np.vstack([lp.bounds for lp in lps]),
+        },
+        presolve=False,  # 2-3 times faster on the block LP; its vertex is not used
+    )
+    if res.status != 0:
+        return None
+    x: FloatArray = np.asarray(res.x, dtype=float)
+    picked: FloatArray = x[np.cumsum(n) - 1]
+    return picked
 
 
 def size_actuators(
@@ -361,6 +459,9 @@ def size_actuators(
     binding sample, and its LP is skipped (samples are taken by decreasing bound). The walk's
     scale, binding sample, joint and needed torque are the same as without pruning (the bound is
     a feasible point of the LP); ``scales`` then holds that upper bound for the skipped samples.
+    The samples' LPs are solved in one batched LP per group (:func:`pruned_scales`), the binding
+    candidates again alone: ``scales`` agree with the single LPs to HiGHS' tolerance (about
+    1e-10 relative), the scale, binding sample, joint and needed torque exactly.
 
     Args:
         robot: The robot of the walk.
@@ -368,7 +469,7 @@ def size_actuators(
             ``WalkResult``).
         groups: The groups; default :func:`default_groups`.
         settings: Contact settings; default from the trajectory's meta.
-        progress: Show a progress bar over the samples.
+        progress: Show a progress bar over the groups.
         prune: Skip the samples that cannot bind (above); exact for the walk's scale.
 
     Returns:
@@ -394,21 +495,22 @@ def size_actuators(
     problems = trajectory_problems(robot, traj, settings=settings)
     N = len(problems)
     scales = np.zeros((len(sets), N))
-    optima: list[list[FloatArray | None]] = [[None] * N for _ in sets]
-    samples: Any = range(N)
+    optima: list[list[FloatArray | None]] = [[] for _ in sets]
+    with np.errstate(invalid="ignore"):
+        lim = robot.torque_limits
+        within = np.all(np.abs(traj.u) <= lim + PRUNE_MARGIN * lim, axis=1)
+    todo: Any = list(enumerate(sets))
     if progress:
         from tqdm.auto import tqdm
 
-        samples = tqdm(samples, desc="sizing", unit="sample")
-    if prune:
-        for n, g in enumerate(sets):
-            _pruned_scales(problems, traj.u, index[n], g.others_limited, scales[n], optima[n])
-        samples = ()
-    for i in samples:
-        for n, g in enumerate(sets):
-            s, u = sample_scale(problems[i], index[n], others_limited=g.others_limited)
-            scales[n, i] = s
-            optima[n][i] = u
+        todo = tqdm(todo, desc="sizing", unit="group")
+    for n, g in todo:
+        with np.errstate(invalid="ignore"):
+            ratio = np.max(np.abs(traj.u[:, index[n]]) / robot.torque_limits[index[n]], axis=1)
+        bound = np.where(within, ratio, np.inf)
+        scales[n], optima[n] = pruned_scales(
+            problems, bound, [index[n]] * N, g.others_limited, prune=prune
+        )
     sized = tuple(
         _group_sizing(g, scales[n], optima[n], index[n], joints, robot.torque_limits, traj.t)
         for n, g in enumerate(sets)
@@ -421,29 +523,80 @@ PRUNE_MARGIN = 1e-6
 limits and contact rows to the QP's tolerance, not exactly)."""
 
 
-def _pruned_scales(
+def pruned_scales(
     problems: Sequence[TorqueProblem],
-    u: FloatArray,
-    group: list[int],
+    bound: FloatArray,
+    groups: Sequence[Sequence[int]],
     others_limited: bool,
-    row: FloatArray,
-    optima: list[FloatArray | None],
-) -> None:
-    """Fill ``row`` (N,) and ``optima`` for one group, skipping the samples that cannot bind."""
-    limits = problems[0].robot.torque_limits
-    idx = np.asarray(group)
-    with np.errstate(invalid="ignore"):
-        within = np.all(np.abs(u) <= limits + PRUNE_MARGIN * limits, axis=1)
-        bound = np.where(within, np.max(np.abs(u[:, idx]) / limits[idx], axis=1), np.inf)
+    *,
+    prune: bool = True,
+) -> tuple[FloatArray, list[FloatArray | None]]:
+    """Per-sample scales of a group, skipping the samples that cannot bind.
+
+    ``bound[i]`` is an upper bound of sample i's scale (``inf``: none known), a feasible point
+    where finite. The samples without a finite bound are solved alone (any of them can be
+    infeasible), only the first when no bound or every bound is finite; a sample whose bound
+    is below the largest scale found (by :data:`PRUNE_MARGIN`) cannot bind and keeps its bound;
+    the others are solved in batched LPs (the :data:`BATCH_FIRST` largest bounds, then the
+    rest, :func:`batch_scales`) and those within :data:`BATCH_MARGIN` of the largest scale found are
+    solved again alone, so the largest scale, its sample (the first where tied) and its torques
+    are those of :func:`sample_scale` on every sample. Where the batched LP is infeasible or
+    fails, the samples are solved one by one, by decreasing bound.
+
+    Args:
+        problems: The samples' torque problems, N >= 1.
+        bound: Upper bounds of the scales [-], shape (N,).
+        groups: Per sample, the indices of its group's joints (actuated order), each non-empty.
+        others_limited: Keep the other joints' limits (True) or drop them (False).
+        prune: Skip the samples that cannot bind (False: every sample is solved, the bounds
+            only tell which samples are feasible).
+
+    Returns:
+        ``(scales, optima)``: shape (N,) (the bound where skipped, ``inf`` where infeasible) and
+        per sample the torques [N·m] (k,) of its optimum (None where skipped, infeasible, or
+        solved only in the batch).
+    """
+    N = len(problems)
+    row = np.asarray(bound, dtype=float).copy()
+    if not prune:
+        bound = np.full(N, math.inf)  # no sample skipped; ``row`` still tells the feasible
+    optima: list[FloatArray | None] = [None] * N
+
+    def alone(i: int) -> float:
+        row[i], optima[i] = sample_scale(problems[i], groups[i], others_limited=others_limited)
+        return float(row[i])
+
+    order = np.argsort(-row, kind="stable").tolist()
+    finite = np.isfinite(row)
+    # a finite bound is a feasible point: only samples without one can be infeasible
+    head = order[: max(1, N - int(np.count_nonzero(finite)))] if finite.any() else order[:1]
     best = -math.inf
-    for i in np.argsort(-bound, kind="stable").tolist():
-        if bound[i] * (1.0 + PRUNE_MARGIN) < best:
-            row[i] = bound[i]  # the samples left have smaller bounds: none can bind
-            continue
-        s, x = sample_scale(problems[i], group, others_limited=others_limited)
-        row[i], optima[i] = s, x
+    for i in head:
+        s = alone(i)
         if math.isfinite(s):
             best = max(best, s)
+    rest = order[len(head) :]
+    batched: list[tuple[int, float]] = []
+    for chunk in (rest[:BATCH_FIRST], rest[BATCH_FIRST:]):  # the first raises ``best`` cheaply
+        chunk = [i for i in chunk if not bound[i] * (1.0 + PRUNE_MARGIN) < best]
+        batch = batch_scales(
+            [problems[i] for i in chunk], [groups[i] for i in chunk], others_limited
+        )
+        if batch is None:  # some sample is infeasible at every scale: one by one, as above
+            for i in chunk:
+                if bound[i] * (1.0 + PRUNE_MARGIN) < best:
+                    continue  # the samples left have smaller bounds: none can bind
+                s = alone(i)
+                if math.isfinite(s):
+                    best = max(best, s)
+            continue
+        row[chunk] = batch
+        batched += zip(chunk, batch.tolist(), strict=True)
+        best = max([best, *batch.tolist()])
+    for i, s in batched:
+        if s >= best * (1.0 - BATCH_MARGIN):
+            alone(i)
+    return row, optima
 
 
 def _group_sizing(

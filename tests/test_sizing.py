@@ -14,7 +14,9 @@ from quadruped_dyn.registry import get_robot
 from quadruped_dyn.sizing import (
     ALL_JOINTS,
     HIP_PITCH_ALONE,
+    LP_TOL,
     JointSet,
+    batch_scales,
     default_groups,
     sample_scale,
     size_actuators,
@@ -179,6 +181,52 @@ def test_default_groups_follow_the_leg_chains(collie2):
     alone = groups[-1]
     assert not alone.others_limited and alone.joints == groups[1].joints
     assert set(groups[-2].joints) == set(collie2.actuated_joints)
+
+
+def _one_by_one(problems, group, others_limited):
+    """The reference path: sample_scale on every sample, no batching, no pruning."""
+    out = [sample_scale(p, group, others_limited=others_limited) for p in problems]
+    return np.array([s for s, _ in out]), [u for _, u in out]
+
+
+@pytest.mark.parametrize("period", [0.8, 0.5])
+def test_batched_and_pruned_sizing_equal_the_one_by_one_lps(collie2, walks, sizings, period):
+    """size_actuators (batched LPs, with and without pruning) against sample_scale on every
+    sample: the same scale (to 1e-12 relative: the binding sample is solved alone in both),
+    binding sample and joint; the batched per-sample scales agree to 1e-9 relative or LP_TOL
+    absolute (HiGHS' tolerances are absolute: 2.4e-12 measured on a scale of 0.0019); the same
+    infeasible samples (T = 0.5 s is beyond the hip pitch limit: some groups are inf)."""
+    walk = walks[period]
+    problems = trajectory_problems(collie2, walk.trajectory)
+    joints = list(collie2.actuated_joints)
+    limits = collie2.torque_limits
+    pruned = size_actuators(collie2, walk, prune=True)
+    for g, p in zip(sizings[period].groups, pruned.groups, strict=True):
+        idx = [joints.index(j) for j in g.joints]
+        ref, optima = _one_by_one(problems, idx, g.others_limited)
+        finite = np.isfinite(ref)
+        np.testing.assert_array_equal(np.isfinite(g.scales), finite)
+        np.testing.assert_allclose(g.scales[finite], ref[finite], rtol=1e-9, atol=LP_TOL)
+        i = int(np.flatnonzero(finite)[np.argmax(ref[finite])])
+        j = joints[idx[int(np.argmax(np.abs(optima[i][idx]) / limits[idx]))]]
+        for sized in (g, p):
+            assert sized.finite_scale == pytest.approx(ref[i], rel=1e-12, abs=0)
+            assert sized.joint == j
+            assert sized.sample == (i if finite.all() else int(np.flatnonzero(~finite)[0]))
+        assert np.all(p.scales[finite] >= ref[finite] * (1 - 1e-9))  # bounds where skipped
+
+
+def test_batch_scales_is_the_single_lps_or_none_when_one_is_infeasible(collie2, walks):
+    problems = trajectory_problems(collie2, walks[0.8].trajectory)
+    group = list(range(collie2.k))
+    ref, _ = _one_by_one(problems, group, True)
+    batch = batch_scales(problems, [group] * len(problems), True)
+    np.testing.assert_allclose(batch, ref, rtol=1e-9, atol=LP_TOL)
+    fast = trajectory_problems(collie2, walks[0.5].trajectory)
+    hip = [list(collie2.actuated_joints).index(j) for j in default_groups(collie2)[0].joints]
+    ref, _ = _one_by_one(fast, hip, True)
+    assert np.isinf(ref).any()  # the hip roll group cannot make the fast trot feasible
+    assert batch_scales(fast, [hip] * len(fast), True) is None
 
 
 def test_default_groups_equal_the_torque_figure_rows_without_matplotlib(collie2):
