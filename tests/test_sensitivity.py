@@ -238,3 +238,54 @@ def test_sensitivity_json_round_trips(robot):
     )
     assert sens.conditions(1) == "would hold for no single input within its range"
     assert sens.conditions(2) == "would fail for no single input within its range"
+
+
+def _bisect(feasible, lo, hi, tol):
+    """The plain bisection of contact_threshold: smallest feasible value to a bracket of tol."""
+    if feasible(lo):
+        return lo
+    if not feasible(hi):
+        return np.inf
+    a, b = lo, hi
+    while b - a > tol:
+        mid = 0.5 * (a + b)
+        a, b = (a, mid) if feasible(mid) else (mid, b)
+    return b
+
+
+def test_batched_thresholds_equal_the_one_by_one_lps(robot, walk, thresholds):
+    """The thresholds (pruned, batched LPs) against the reference: the sizing LP of every sample
+    alone (no pruning, no batch) for the scale thresholds, and for μ and the sole a bisection
+    testing every sample by its own LP at every step. Equal exactly: the batched path solves
+    the binding sample alone and decides near-limit samples by their own LP."""
+    from dataclasses import replace
+
+    from quadruped_dyn.analysis.criteria.sensitivity import FEASIBILITY_TOL
+    from quadruped_dyn.sizing import sample_scale, trajectory_problems
+    from quadruped_dyn.solvers.base import build_problem
+
+    problems = trajectory_problems(robot, walk.trajectory)
+    every = list(range(robot.k))
+
+    def stance(p):
+        return [j for leg in p.projection.terms.stance for j in robot.leg_u_indices(leg)]
+
+    scale = max(sample_scale(p, stance(p))[0] for p in problems if stance(p))
+    assert thresholds[STANCE] == scale
+    assert thresholds[MASS] == 1.0 / max(sample_scale(p, every)[0] for p in problems)
+    base = problems[0].settings
+
+    def feasible_at(settings):
+        def test(p):
+            q = build_problem(robot, p.projection, p.a, settings=settings, objective=p.objective)
+            return sample_scale(q, every)[0] <= 1.0 + FEASIBILITY_TOL
+
+        return all(test(p) for p in problems)
+
+    mu = _bisect(lambda x: feasible_at(replace(base, mu=x)), *RANGES[MU], TOL[MU])
+    assert thresholds[MU] == mu
+    hx, hy = base.sole if base.sole is not None else robot.sole
+    sole = _bisect(
+        lambda x: feasible_at(replace(base, sole=(x * hx, x * hy))), *RANGES[SOLE], TOL[SOLE]
+    )
+    assert thresholds[SOLE] == sole

@@ -157,7 +157,8 @@ def scale_threshold(
     The maximum over the samples of :func:`quadruped_dyn.sizing.sample_scale`. A sample whose
     nominal QP torques ``u_nominal[i]`` are finite (feasible) needs at most the largest
     ``|u_j| / ū_j`` over its group, so samples whose bound is below the maximum found so far are
-    skipped (their LP cannot raise it).
+    skipped (their LP cannot raise it); the others' LPs are batched
+    (:func:`quadruped_dyn.sizing.pruned_scales`: the maximum is a single LP's value).
 
     Args:
         robot: The robot.
@@ -168,6 +169,8 @@ def scale_threshold(
     Returns:
         The scale [-] (``inf`` if a sample is infeasible at every scale).
     """
+    from quadruped_dyn.sizing import pruned_scales
+
     limits = robot.torque_limits
     groups = [group(p) for p in problems]
     bounds = np.array(
@@ -176,14 +179,30 @@ def scale_threshold(
             for u, g in zip(u_nominal, groups, strict=True)
         ]
     )
-    best = 0.0
-    for i in np.argsort(-bounds, kind="stable"):
-        if not groups[i] or bounds[i] <= best:
-            continue
-        best = max(best, _sample_scale(problems[i], groups[i]))
-        if math.isinf(best):
-            break
-    return best
+    some = [i for i, g in enumerate(groups) if g]  # an empty group needs 0
+    if not some:
+        return 0.0
+    row, _ = pruned_scales(
+        [problems[i] for i in some], bounds[some], [groups[i] for i in some], True
+    )
+    return max(0.0, float(np.max(row)))
+
+
+def _with_settings(robot: Robot, problem: TorqueProblem, settings: Any) -> TorqueProblem:
+    """The sample's torque problem with the contact ``settings``."""
+    return build_problem(
+        robot, problem.projection, problem.a, settings=settings, objective=problem.objective
+    )
+
+
+def _nominal_fits(p: TorqueProblem, u: np.ndarray) -> bool:
+    """Whether the nominal torques ``u`` satisfy the contact rows of ``p``.
+
+    ``u`` is NaN where the nominal QP had no solution; it is within the limits by construction.
+    """
+    return bool(
+        np.all(np.isfinite(u)) and np.all(p.G @ u <= p.c + FEASIBILITY_TOL * (1 + np.abs(p.c)))
+    )
 
 
 def _feasible_at(robot: Robot, problem: TorqueProblem, settings: Any, u: np.ndarray) -> bool:
@@ -192,12 +211,31 @@ def _feasible_at(robot: Robot, problem: TorqueProblem, settings: Any, u: np.ndar
     The nominal torques ``u`` (NaN if none) are tried first: within the limits by construction,
     they decide when they satisfy the new contact rows; else the LP decides.
     """
-    p = build_problem(
-        robot, problem.projection, problem.a, settings=settings, objective=problem.objective
-    )
-    if np.all(np.isfinite(u)) and np.all(p.G @ u <= p.c + FEASIBILITY_TOL * (1 + np.abs(p.c))):
-        return True
-    return _sample_scale(p, range(robot.k)) <= 1.0 + FEASIBILITY_TOL
+    p = _with_settings(robot, problem, settings)
+    return _nominal_fits(p, u) or _sample_scale(p, range(robot.k)) <= 1.0 + FEASIBILITY_TOL
+
+
+def _first_infeasible(robot: Robot, problems: Sequence[TorqueProblem], u: np.ndarray) -> int | None:
+    """The position in ``problems`` (with the new settings) of an infeasible sample, else None.
+
+    :func:`_feasible_at`'s test with the LPs batched (:func:`quadruped_dyn.sizing.batch_scales`);
+    a sample whose batched scale is within :data:`~quadruped_dyn.sizing.BATCH_MARGIN` of the
+    feasibility limit is decided by its own LP, so the verdict is :func:`_feasible_at`'s. Where
+    the batched LP is infeasible (a sample is infeasible at every scale), one by one.
+    """
+    from quadruped_dyn.sizing import BATCH_MARGIN, batch_scales
+
+    todo = [i for i, p in enumerate(problems) if not _nominal_fits(p, u[i])]
+    every = list(range(robot.k))
+    limit = 1.0 + FEASIBILITY_TOL
+    batch = batch_scales([problems[i] for i in todo], [every] * len(todo), True)
+    for n, i in enumerate(todo):
+        s = math.inf if batch is None else float(batch[n])
+        if abs(s - limit) <= BATCH_MARGIN * limit or batch is None:
+            s = _sample_scale(problems[i], every)
+        if s > limit:
+            return i
+    return None
 
 
 def contact_threshold(
@@ -215,7 +253,8 @@ def contact_threshold(
 
     Bisection on the input (feasibility is monotone in it), to a bracket of ``tol``; each step
     tests the samples (:func:`_feasible_at`: the nominal torques, else an LP), the sample that
-    failed last first; above the nominal value, samples feasible there are not tested.
+    failed last first (alone), then the others (their LPs batched, :func:`_first_infeasible`);
+    above the nominal value, samples feasible there are not tested.
 
     Args:
         robot: The robot.
@@ -235,13 +274,17 @@ def contact_threshold(
 
     def feasible(x: float) -> bool:
         settings = settings_at(x)
-        for n, i in enumerate(order):
-            if x >= nominal and nominal_ok[i]:
-                continue
-            if not _feasible_at(robot, problems[i], settings, u_nominal[i]):
-                order.insert(0, order.pop(n))
-                return False
-        return True
+        tested = [i for i in order if not (x >= nominal and nominal_ok[i])]
+        if tested and not _feasible_at(robot, problems[tested[0]], settings, u_nominal[tested[0]]):
+            return False  # the sample that failed last fails again: no other is built
+        rest = tested[1:]
+        bad = _first_infeasible(
+            robot, [_with_settings(robot, problems[i], settings) for i in rest], u_nominal[rest]
+        )
+        if bad is None:
+            return True
+        order.insert(0, order.pop(order.index(rest[bad])))  # it is tested first next time
+        return False
 
     if feasible(lo):
         return lo
