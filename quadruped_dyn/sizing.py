@@ -530,6 +530,7 @@ def pruned_scales(
     others_limited: bool,
     *,
     prune: bool = True,
+    stop_at_inf: bool = False,
 ) -> tuple[FloatArray, list[FloatArray | None]]:
     """Per-sample scales of a group, skipping the samples that cannot bind.
 
@@ -550,6 +551,8 @@ def pruned_scales(
         others_limited: Keep the other joints' limits (True) or drop them (False).
         prune: Skip the samples that cannot bind (False: every sample is solved, the bounds
             only tell which samples are feasible).
+        stop_at_inf: Return at the first sample infeasible at every scale (the largest scale is
+            then ``inf``; the samples not solved keep their bounds).
 
     Returns:
         ``(scales, optima)``: shape (N,) (the bound where skipped, ``inf`` where infeasible) and
@@ -575,6 +578,8 @@ def pruned_scales(
         s = alone(i)
         if math.isfinite(s):
             best = max(best, s)
+        elif stop_at_inf:
+            return row, optima
     rest = order[len(head) :]
     batched: list[tuple[int, float]] = []
     for chunk in (rest[:BATCH_FIRST], rest[BATCH_FIRST:]):  # the first raises ``best`` cheaply

@@ -183,7 +183,7 @@ def scale_threshold(
     if not some:
         return 0.0
     row, _ = pruned_scales(
-        [problems[i] for i in some], bounds[some], [groups[i] for i in some], True
+        [problems[i] for i in some], bounds[some], [groups[i] for i in some], True, stop_at_inf=True
     )
     return max(0.0, float(np.max(row)))
 
