@@ -24,7 +24,9 @@ difficulties, as on one sample of a Collie-2 pace at T = 1 s, S = 9 cm, 100 samp
 the interior point method) with primal and dual feasibility tolerances of :data:`LP_TOL`; eq. (3)
 is passed as orthonormal rows (:meth:`~quadruped_dyn.solvers.TorqueProblem.standard_form`), so
 that tolerance is in N·m on the torques and the scale is exact to about ``LP_TOL / min ū``
-(relative 1e-9 for Collie-2).
+(relative 1e-9 for Collie-2). :func:`size_actuators` solves a group's samples side by side in
+block LPs (:func:`batch_scales`) and the binding candidates again alone (:func:`pruned_scales`),
+so its scale, binding sample and joint are those of :func:`sample_scale` on every sample.
 
 **Groups** (:func:`default_groups`): the joints at one position of every leg chain (hip roll, hip
 pitch, knee, ankle, ... as :func:`quadruped_dyn.plots.joint_groups` names them), each scaled with
