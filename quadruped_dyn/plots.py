@@ -58,12 +58,14 @@ from quadruped_dyn.trajectory import Trajectory
 __all__ = [
     "ContactSeries",
     "JointGroup",
+    "Margins",
     "WalkFigure",
     "centre_of_pressure",
     "check_directory",
     "check_png_path",
     "contact_figure",
     "contact_series",
+    "grid_figure",
     "joint_groups",
     "plot_contact",
     "plot_torques",
@@ -81,6 +83,8 @@ NO_METADATA: dict[str, str | None] = {"Software": None}
 _STANCE_COLOR = "0.88"
 _BOUND_COLOR = "tab:red"
 _INFEASIBLE_COLOR = "red"
+#: Figures narrower than this [inches] set the legend below the panels in two rows.
+_WIDE_FIGURE = 9.0
 
 
 @dataclass(frozen=True)
@@ -370,6 +374,68 @@ def check_directory(directory: str | Path) -> Path:
 # ---- drawing -------------------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class Margins:
+    """A fixed figure layout [inches]: the margins around a grid of panels and the gaps between.
+
+    Attributes:
+        left: Left of the first column (its tick labels and two-line y label).
+        right: Right of the last column.
+        top: Above the first row (the figure title and the panels' titles).
+        bottom: Below the last row (tick labels, x label and the legend below the panels).
+        wspace: Between columns (tick labels, and y labels where every column has one).
+        hspace: Between rows (the panels' titles).
+    """
+
+    left: float = 0.8
+    right: float = 0.2
+    top: float = 0.6
+    bottom: float = 0.55
+    wspace: float = 0.5
+    hspace: float = 0.35
+
+
+def grid_figure(
+    size: tuple[float, float], nrows: int, ncols: int, margins: Margins, *, sharex: bool = True
+) -> tuple[Figure, NDArray[np.object_]]:
+    """A figure of ``nrows`` x ``ncols`` panels in a layout fixed in inches (no layout engine).
+
+    A layout engine (constrained layout) measures every tick label and title at each save, which
+    was about 40 % of the walk figures' time; the labels these figures carry have a known size
+    (10 pt ticks, 9-10 pt titles), so margins fixed in inches hold them at any grid size.
+
+    Args:
+        size: Figure (width, height) [inches].
+        nrows: Rows of panels.
+        ncols: Columns of panels.
+        margins: The margins and gaps [inches].
+        sharex: Whether the panels share their x axis.
+
+    Returns:
+        ``(figure, axes)``, the axes of shape (nrows, ncols).
+    """
+    w, h = size
+    m = margins
+    panel_w = (w - m.left - m.right - (ncols - 1) * m.wspace) / ncols
+    panel_h = (h - m.top - m.bottom - (nrows - 1) * m.hspace) / nrows
+    fig = Figure(figsize=size)
+    axes = fig.subplots(
+        nrows,
+        ncols,
+        sharex=sharex,
+        squeeze=False,
+        gridspec_kw={
+            "left": m.left / w,
+            "right": 1.0 - m.right / w,
+            "top": 1.0 - m.top / h,
+            "bottom": m.bottom / h,
+            "wspace": m.wspace / panel_w,
+            "hspace": m.hspace / panel_h,
+        },
+    )
+    return fig, axes
+
+
 def _walk_label(trajectory: Trajectory, robot: Robot) -> str:
     m = trajectory.meta
     return (
@@ -402,7 +468,14 @@ def _legend(fig: Figure, curves: list[tuple[str, str, str]], infeasible: bool) -
         handles.append(
             Line2D([], [], ls="", marker="x", color=_INFEASIBLE_COLOR, label="infeasible sample")
         )
-    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)
+    fig.legend(
+        handles=handles,
+        loc="lower center",
+        bbox_to_anchor=(0.5, 0.0),
+        bbox_transform=fig.transFigure,
+        ncols=len(handles) if fig.get_figwidth() >= _WIDE_FIGURE else -(-len(handles) // 2),
+        fontsize=8,
+    )
 
 
 def _mark_infeasible(ax: Axes, t: NDArray[np.float64], feasible: NDArray[np.bool_]) -> None:
@@ -436,8 +509,14 @@ def torque_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
     _check_pair(trajectory, robot)
     groups = joint_groups(robot)
     ncols = len(robot.legs)
-    fig = Figure(figsize=(3.2 * ncols, 2.1 * len(groups) + 0.8), layout="constrained")
-    axes = fig.subplots(len(groups), ncols, sharex=True, squeeze=False)
+    # an inner row whose next row is empty carries its own t axis: room for its labels
+    inner_x = any(not groups[r + 1].joints[c] for r in range(len(groups) - 1) for c in range(ncols))
+    fig, axes = grid_figure(
+        (3.2 * ncols, 2.1 * len(groups) + 0.8),
+        len(groups),
+        ncols,
+        Margins(left=0.95, top=0.6, bottom=0.8, wspace=0.55, hspace=0.8 if inner_x else 0.35),
+    )
     t, feasible = trajectory.t, trajectory.feasible
     index = {name: i for i, name in enumerate(robot.actuated_joints)}
     unlimited: list[str] = []
@@ -513,8 +592,13 @@ def contact_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
     _check_pair(trajectory, robot)
     cs = contact_series(trajectory)
     ncols = 4 if cs.has_cop else 2
-    fig = Figure(figsize=(3.4 * ncols, 2.2 * len(cs.legs) + 0.8), layout="constrained")
-    axes = fig.subplots(len(cs.legs), ncols, sharex=True, squeeze=False)
+    width = 3.4 * ncols
+    fig, axes = grid_figure(
+        (width, 2.2 * len(cs.legs) + 0.8),
+        len(cs.legs),
+        ncols,
+        Margins(left=0.95, top=0.6, bottom=0.8 if width >= _WIDE_FIGURE else 1.0, wspace=0.85),
+    )
     t = cs.t
     for r, leg in enumerate(cs.legs):
         stance = cs.stance[:, r]
@@ -564,7 +648,7 @@ def contact_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
         bool((~cs.feasible).any()),
     )
     label = _walk_label(trajectory, robot)
-    fig.suptitle(f"Contact forces: {label}")
+    fig.suptitle(f"Contact forces: {label}", fontsize=12 if width >= _WIDE_FIGURE else 9)
     n_bad = int((~cs.feasible).sum())
     caption = (
         f"Floor wrench on each foot against its bounds ({label}), one row per leg, against time "

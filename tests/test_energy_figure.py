@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
+from test_plots import assert_layout_fits
 
 from quadruped_dyn.analysis.energy_figure import (
     EnergyGrid,
@@ -80,6 +81,7 @@ def test_the_report_grid_gives_the_reports_fit_and_t_opt():
     rep = json.loads(GOLDEN.read_text())
     grids = [EnergyGrid.from_report(g, e) for g, e in rep["energy"].items()]
     fig, caption = energy_period_figure(grids, paper_T_opt={"trot": 0.8})
+    assert_layout_fits(fig)  # the fixed layout holds the three panels' log-axis labels
     lines = lines_by_gid(fig)
     for grid in grids:
         e = rep["energy"][grid.gait]

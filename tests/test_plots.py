@@ -279,17 +279,59 @@ def test_bad_inputs(collie, trot, solo, tmp_path):
     assert not (tmp_path / "missing").exists()
 
 
-def test_save_png_writes_the_bytes_of_savefig_and_keeps_the_layout(collie, trot, tmp_path):
-    """save_png runs the constrained layout itself and saves once: the same bytes as matplotlib's
-    own savefig (which runs it in a first, non-rendering draw), and the figure keeps its engine."""
+def assert_layout_fits(fig) -> None:
+    """Every panel's labels, ticks and title inside the figure, none over another panel or over
+    the legend: what the constrained layout guaranteed, checked on the fixed layout's drawing."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig.set_dpi(plots.DPI)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    page = fig.bbox
+    boxes = [ax.get_tightbbox(renderer) for ax in fig.axes if ax.get_visible()]
+    boxes += [leg.get_window_extent(renderer) for leg in fig.legends]
+    boxes.append(fig._suptitle.get_window_extent(renderer))
+    for i, a in enumerate(boxes):
+        assert page.x0 <= a.x0 and a.x1 <= page.x1 and page.y0 <= a.y0 and a.y1 <= page.y1, a
+        for b in boxes[i + 1 :]:
+            overlap_x = min(a.x1, b.x1) - max(a.x0, b.x0)
+            overlap_y = min(a.y1, b.y1) - max(a.y0, b.y0)
+            assert min(overlap_x, overlap_y) <= 0.5, (a, b)  # half a pixel: round-off
+
+
+def test_fixed_layout_holds_every_label(collie, trot, mixed, solo):
+    """The fixed layout (no layout engine) of both figures, sole and point feet, infeasible
+    marks and all, keeps every label clear of the other panels."""
+    robot, traj = solo
+    for draw in (plots.torque_figure, plots.contact_figure):
+        for walk, rb in ((trot, collie), (mixed, collie), (traj, robot)):
+            fig, _ = draw(walk, rb)
+            assert fig.get_layout_engine() is None
+            assert_layout_fits(fig)
+
+
+def test_save_png_writes_the_bytes_of_savefig_and_keeps_the_layout(tmp_path):
+    """save_png runs a figure's layout engine itself and saves once: the same bytes as
+    matplotlib's own savefig (which runs it in a first, non-rendering draw), and the figure keeps
+    its engine; a figure without an engine is saved as savefig saves it."""
     import io
 
-    for draw in (plots.torque_figure, plots.contact_figure):
-        fig, _ = draw(trot, collie)
+    from matplotlib.figure import Figure
+
+    for layout in ("constrained", None):
+        figs = []
+        for _ in range(2):
+            fig = Figure(figsize=(6, 4), layout=layout)
+            for k, ax in enumerate(fig.subplots(2, 2).flat):
+                ax.plot([0, 1, 2], [k, -k, 2 * k], label=f"curve {k}")
+                ax.set_title(f"panel {k}")
+                ax.set_ylabel("y [N]")
+            fig.suptitle("four panels")
+            figs.append(fig)
         want = io.BytesIO()
-        fig.savefig(want, format="png", dpi=plots.DPI, metadata=plots.NO_METADATA)
-        fig, _ = draw(trot, collie)
-        engine = fig.get_layout_engine()
-        path = plots.save_png(fig, tmp_path / "f.png")
+        figs[0].savefig(want, format="png", dpi=plots.DPI, metadata=plots.NO_METADATA)
+        engine = figs[1].get_layout_engine()
+        path = plots.save_png(figs[1], tmp_path / "f.png")
         assert path.read_bytes() == want.getvalue()
-        assert fig.get_layout_engine() is engine
+        assert figs[1].get_layout_engine() is engine

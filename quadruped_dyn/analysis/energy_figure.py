@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from quadruped_dyn.analysis.criteria.energy_fit import EnergyFit, fit_energy_model, t_opt_model
 from quadruped_dyn.exceptions import InvalidInput
-from quadruped_dyn.plots import WalkFigure, check_png_path, save_png
+from quadruped_dyn.plots import Margins, WalkFigure, check_png_path, grid_figure, save_png
 
 __all__ = ["EnergyGrid", "energy_period_figure", "plot_energy_vs_period"]
 
@@ -168,8 +168,14 @@ def energy_period_figure(
     for gait, T in paper.items():
         if gait not in names or not (math.isfinite(T) and T > 0):
             raise InvalidInput("paper_T_opt", f"{gait}: {T!r}; need a gait of the grids, T > 0 [s]")
-    fig = Figure(figsize=(5.0 * len(grids), 4.4), layout="constrained")
-    axes = fig.subplots(1, len(grids), squeeze=False)[0]
+    fig, grid_axes = grid_figure(
+        (5.0 * len(grids), 4.4),
+        1,
+        len(grids),
+        Margins(left=1.0, right=0.15, top=0.6, bottom=0.5, wspace=1.05),
+        sharex=False,
+    )
+    axes = grid_axes[0]
     no_minimum: list[str] = []
     for ax, grid in zip(axes, grids, strict=True):
         fit = grid.fit()
