@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import pickle
 from dataclasses import replace
 from pathlib import Path
 
@@ -99,6 +100,32 @@ def test_draw_from_the_file_writes_every_figure(golden, collie2, tmp_path):
     for name in files.values():
         data = (tmp_path / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
+
+
+def test_draw_in_workers_writes_the_serial_bytes(golden, collie2, tmp_path):
+    """With workers, the walk and energy-vs-period figures are drawn in spawned processes: the
+    same files, captions and bytes as the serial drawing (and a Dask scheduler keeps it serial)."""
+    report, stab = Report.from_json(golden), gait_stability(collie2)
+    serial, pooled = tmp_path / "serial", tmp_path / "pooled"
+    serial.mkdir()
+    pooled.mkdir()
+    want = draw(serial, report, stab)
+    assert draw(pooled, report, stab, workers=2) == want
+    for name in want[0].values():
+        assert (pooled / name).read_bytes() == (serial / name).read_bytes(), name
+    assert sorted(p.name for p in pooled.iterdir()) == sorted(want[0].values())  # no temp files
+
+
+def test_a_workers_project_error_is_raised_with_its_one_line_message(golden, tmp_path):
+    """A worker's project error crosses the process boundary as its class and message."""
+    from quadruped_dyn.analysis.report.figures import _pool_task, _pool_tasks, _RemoteError
+
+    task = _pool_tasks(tmp_path / "missing", Report.from_json(golden))["energy_period"]
+    with pytest.raises(_RemoteError) as remote:
+        _pool_task(task)
+    carried = pickle.loads(pickle.dumps(remote.value))  # as the pool returns it
+    with pytest.raises(InvalidInput, match=r"^invalid path: .*folder .*missing does not exist$"):
+        carried.reraise()
 
 
 def test_from_json_refuses_a_broken_file(golden):

@@ -24,11 +24,12 @@ give the same bytes.
 from __future__ import annotations
 
 import math
+import os
 from collections import defaultdict
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, NoReturn
 
 import numpy as np
 
@@ -97,19 +98,67 @@ def showcase_walk(report: Report) -> ShowcaseWalk | None:
 
 
 def draw(
-    out: Path, report: Report, stability: GaitStability
+    out: Path,
+    report: Report,
+    stability: GaitStability,
+    *,
+    workers: int | None = 1,
+    scheduler: str | None = None,
 ) -> tuple[dict[str, str], dict[str, str]]:
     """Write the figures into ``out``.
+
+    With ``workers`` > 1 (None: one per core) and no Dask scheduler, the walk's torque and
+    contact figures (each replans the showcase walk, :func:`_walk_figure`) and the
+    energy-vs-period figure are drawn in a pool of ``workers`` spawned processes while this
+    process draws the others; each file is written atomically by the process that draws it. A
+    worker's project error is raised here with its one-line message. Serial otherwise: the same
+    files (the drawing is deterministic, whichever process draws it).
 
     Args:
         out: The report directory.
         report: The computed report.
         stability: The robot's stability models (sec. 4), for the pendulum curves.
+        workers: Processes for the drawing, as the report's ``--workers`` (1: serial).
+        scheduler: The report's Dask scheduler address; when given, drawing is serial.
 
     Returns:
         Figure name -> PNG file name (:data:`FIGURES`), report.json's ``figures``; and figure
         name -> caption for the figures whose caption depends on their data
         (``figure_captions``).
+    """
+    tasks = _pool_tasks(out, report)
+    n = (os.cpu_count() or 1) if workers is None else workers
+    if n <= 1 or scheduler is not None:
+        captions = {name: _run_task(task) for name, task in tasks.items()}
+        files = _draw_report_figures(out, report, stability)
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        from quadruped_dyn.analysis.sweep import _worker_init
+
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(
+            max_workers=min(n, len(tasks)) or 1,
+            mp_context=ctx,
+            initializer=_worker_init,
+            initargs=(os.getpid(),),
+        ) as pool:
+            futures = {name: pool.submit(_pool_task, task) for name, task in tasks.items()}
+            files = _draw_report_figures(out, report, stability)
+            try:
+                captions = {name: fut.result() for name, fut in futures.items()}
+            except _RemoteError as exc:
+                exc.reraise()
+    for name in tasks:
+        files[name] = FIGURES[name]
+    return files, captions
+
+
+def _draw_report_figures(out: Path, report: Report, stability: GaitStability) -> dict[str, str]:
+    """The report's pyplot figures, drawn in this process; name -> file name.
+
+    Energy, maximum speed, pace phase plot, trot T_max, gait selection and the sensitivity.
     """
     import matplotlib
 
@@ -133,36 +182,86 @@ def draw(
         fig = paint()
         path = out / FIGURES[name]
         atomic_write(path, partial(_save_png, fig))
+        plt.close(fig)
         files[name] = path.name
-    plt.close("all")
-    captions = {"energy_period": _energy_period(out, report)}
-    files["energy_period"] = FIGURES["energy_period"]
-    walk = _walk(out, report)
-    for name, caption in walk.items():
-        files[name], captions[name] = FIGURES[name], caption
-    return files, captions
+    return files
 
 
-def _energy_period(out: Path, report: Report) -> str:
-    """P against T at fixed speed with eq. 23 and T_opt (the paper's trot value for Collie-2)."""
-    from quadruped_dyn.analysis.energy_figure import EnergyGrid, plot_energy_vs_period
+@dataclass(frozen=True)
+class _Task:
+    """One figure drawn by :func:`_run_task`, in this process or a worker (picklable)."""
+
+    name: str
+    path: Path
+    payload: Any
+
+
+def _pool_tasks(out: Path, report: Report) -> dict[str, _Task]:
+    """The figures that need no pyplot state: energy against period, and the walk's two."""
+    from quadruped_dyn.analysis.energy_figure import EnergyGrid
 
     grids = [EnergyGrid.from_report(g, e.to_json()) for g, e in report.energy.items()]
     paper = (
         {TROT: PAPER_VALUES.T_opt_trot} if report.is_paper_robot and TROT in report.energy else None
     )
-    return plot_energy_vs_period(grids, out / FIGURES["energy_period"], paper_T_opt=paper).caption
+    tasks = {
+        "energy_period": _Task("energy_period", out / FIGURES["energy_period"], (grids, paper))
+    }
+    walk = showcase_walk(report)
+    if walk is not None:
+        for name in ("walk_torques", "walk_contact"):
+            tasks[name] = _Task(name, out / FIGURES[name], (walk, report.settings))
+    return tasks
 
 
-def _walk(out: Path, report: Report) -> dict[str, str]:
-    """The showcase walk replanned as in the sweep, its torque and contact figures' captions."""
+def _run_task(task: _Task) -> str:
+    """Draw one figure of :func:`_pool_tasks` into its file; its caption."""
+    if task.name == "energy_period":
+        from quadruped_dyn.analysis.energy_figure import plot_energy_vs_period
+
+        grids, paper = task.payload
+        return plot_energy_vs_period(grids, task.path, paper_T_opt=paper).caption
+    walk, settings = task.payload
+    return _walk_figure(task.name, task.path, walk, settings)
+
+
+def _pool_task(task: _Task) -> str:
+    """:func:`_run_task` in a worker; a project error travels back as its class and message.
+
+    The project's exceptions take named arguments, which unpickling does not restore.
+    """
+    from quadruped_dyn.exceptions import QuadrupedDynError
+
+    try:
+        return _run_task(task)
+    except QuadrupedDynError as exc:
+        raise _RemoteError(type(exc), str(exc)) from None
+
+
+class _RemoteError(Exception):
+    """A worker's project error, carried to the report's process as its class and message."""
+
+    def __init__(self, cls: type, message: str):
+        super().__init__(cls, message)
+
+    def reraise(self) -> NoReturn:
+        """Raise the worker's error here: its class, its one-line message."""
+        cls, message = self.args
+        exc = cls.__new__(cls)
+        Exception.__init__(exc, message)
+        raise exc from None
+
+
+def _walk_figure(name: str, path: Path, walk: ShowcaseWalk, settings: Any) -> str:
+    """The showcase walk replanned as in the sweep, one of its figures drawn; the caption.
+
+    The replanning (one cycle) is small beside the drawing, so each walk figure replans on its
+    own and the two can be drawn by different processes.
+    """
     from quadruped_dyn.analysis.sweep import cached_robot, evaluate_walk, walk_params
     from quadruped_dyn.plots import plot_contact, plot_torques
 
-    walk = showcase_walk(report)
-    if walk is None:
-        return {}
-    st = report.settings
+    st = settings
     params = walk_params(
         robot=st.robot,
         gait=walk.gait,
@@ -181,9 +280,8 @@ def _walk(out: Path, report: Report) -> dict[str, str]:
         f"(S = {walk.stride:.4g} m), the feasible and stable walk of least P "
         f"({walk.P:.4g} J/m) of the energy grid, Joule-optimal QP torques. "
     )
-    torques = plot_torques(trajectory, robot, out / FIGURES["walk_torques"])
-    contact = plot_contact(trajectory, robot, out / FIGURES["walk_contact"])
-    return {"walk_torques": what + torques.caption, "walk_contact": what + contact.caption}
+    plot = plot_torques if name == "walk_torques" else plot_contact
+    return what + plot(trajectory, robot, path).caption
 
 
 def _save_png(fig: Any, fh: IO[bytes]) -> None:
