@@ -135,6 +135,22 @@ def scheduler_address(text: str) -> str:
         raise argparse.ArgumentTypeError(exc.problem) from None
 
 
+def add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--workers``, ``--scheduler`` and ``--no-progress`` of the sweeping subcommands."""
+    parser.add_argument(
+        "--workers", type=count, default=None, help="local processes (default: cores)"
+    )
+    parser.add_argument(
+        "--scheduler",
+        type=scheduler_address,
+        default=None,
+        help="Dask scheduler address (tcp://host:port); checked before any work, and a scheduler "
+        "that cannot be reached (10 s) or is lost ends the run with exit status 2, the points "
+        "finished kept",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def gait_list(text: str) -> tuple[str, ...]:
     """An argparse type for comma-separated registered gait names (``planners.gaits.GAITS``)."""
     from planners.gaits import GAITS

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from quadruped_dyn.cli.args import count, gait_list, output_dir, positive, scheduler_address
+from quadruped_dyn.cli.args import add_parallel_arguments, count, gait_list, output_dir, positive
 
 __all__ = ["register"]
 
@@ -93,14 +93,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     r.add_argument(
         "--samples-per-cycle", type=count, default=None, help="override samples per cycle"
     )
-    r.add_argument("--workers", type=count, default=None, help="local processes (default: cores)")
-    r.add_argument(
-        "--scheduler",
-        type=scheduler_address,
-        default=None,
-        help="Dask scheduler address (tcp://host:port); checked before any work, and a scheduler "
-        "that cannot be reached (10 s) or is lost ends the run with exit status 2, the points "
-        "finished kept",
-    )
-    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_parallel_arguments(r)
     r.set_defaults(func=_cmd_report)

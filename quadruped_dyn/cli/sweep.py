@@ -12,6 +12,7 @@ import math
 
 from planners.gaits import GAITS
 from quadruped_dyn.cli.args import (
+    add_parallel_arguments,
     add_solver_argument,
     add_stability_arguments,
     count,
@@ -19,7 +20,6 @@ from quadruped_dyn.cli.args import (
     load_robot,
     output_dir,
     positive,
-    scheduler_address,
 )
 from quadruped_dyn.exceptions import InvalidInput
 
@@ -136,14 +136,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--out", type=output_dir, default="sweeps", help="sweep directory (default sweeps/)"
     )
-    s.add_argument("--workers", type=count, default=None, help="local processes (default: cores)")
-    s.add_argument(
-        "--scheduler",
-        type=scheduler_address,
-        default=None,
-        help="Dask scheduler address (tcp://host:port); checked before any work, and a scheduler "
-        "that cannot be reached (10 s) or is lost ends the run with exit status 2, the points "
-        "finished kept",
-    )
-    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_parallel_arguments(s)
     s.set_defaults(func=_cmd_sweep)

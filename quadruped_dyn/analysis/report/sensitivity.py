@@ -345,7 +345,7 @@ def _probe_points(
     """The reduced problem's layout and its sweep points (module docstring of the eval)."""
     from planners.gaits import make_gait
     from quadruped_dyn.analysis.criteria.sensitivity import threshold_params
-    from quadruped_dyn.analysis.sweep import walk_params
+    from quadruped_dyn.analysis.report.points import report_walk
 
     periods = tuple(sorted(float(T) for T in settings.periods))
     speeds = sorted(float(V) for V in settings.speeds)
@@ -367,17 +367,7 @@ def _probe_points(
     tol = {k: (hi - lo) / preset.contact_divisor for k, (lo, hi) in ranges.items()}
 
     def add(g: str, T: float, S: float) -> None:
-        w = walk_params(
-            robot=settings.robot,
-            gait=g,
-            period=T,
-            stride=S,
-            samples_per_cycle=settings.samples_per_cycle,
-            cycles=settings.cycles,
-            mu=settings.mu,
-            objective="joule",
-            swing_height=settings.swing_height,
-        )
+        w = report_walk(settings, g, T, S)
         points[(g, T, S)] = threshold_params(w, ranges=ranges, tol=tol)
 
     for g in gaits:

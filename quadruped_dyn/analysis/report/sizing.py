@@ -265,35 +265,18 @@ def compute_sizing(
         scheduler: Dask scheduler address, or None for local processes.
         progress: Show a progress bar.
     """
-    from quadruped_dyn.analysis.report.points import report_point
+    from quadruped_dyn.analysis.report.points import report_point, report_walk
     from quadruped_dyn.analysis.sweep import (
         cached_robot,
         engine_fingerprint,
         point_key,
         run_sweep,
-        walk_params,
     )
     from quadruped_dyn.sizing import default_groups
 
     s = report.settings
     walks = key_walks(report)
-    walk_points = [
-        {
-            **walk_params(
-                robot=s.robot,
-                gait=w.gait,
-                period=w.period,
-                stride=w.stride,
-                samples_per_cycle=s.samples_per_cycle,
-                cycles=s.cycles,
-                mu=s.mu,
-                objective="joule",
-                swing_height=s.swing_height,
-            ),
-            "task": "sizing",
-        }
-        for w in walks
-    ]
+    walk_points = [{**report_walk(s, w.gait, w.period, w.stride), "task": "sizing"} for w in walks]
     target = report.max_speed.V_Gmax
     gaits = [g for g in (TROT, PACE) if g in s.gaits]
     speed_points = [_speed_point(report, g, engine_fingerprint()) for g in gaits]
