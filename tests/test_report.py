@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -74,6 +75,26 @@ def test_five_conclusions_with_holds_and_evidence(report):
         assert c["statement"] == CONCLUSIONS[c["id"] - 1]
         assert isinstance(c["holds"], bool)
         assert isinstance(c["evidence"], str) and len(c["evidence"]) > 40
+
+
+def test_every_failing_conclusion_carries_its_mechanism_and_conditions(out, report):
+    """Issue bar: a conclusion that does not hold says why and when it would (report.json)."""
+    data = json.loads((out / "report.json").read_text())
+    sens, mode = data["sensitivity"], {c["id"]: c for c in data["conclusions_paper_assumptions"]}
+    failing = [c for c in data["conclusions"] if not c["holds"]]
+    assert failing  # (2) and (5) fail in the full model (the report's own finding)
+    for c in failing:
+        key = str(c["id"])
+        assert c["mechanism"] and c["would_hold_if"], c["id"]
+        assert sens["conditions"][key] in c["would_hold_if"]
+        if mode[c["id"]]["holds"]:  # the paper mode's attribution names the idealisation
+            assert mode[c["id"]]["carried_by"] in c["mechanism"]
+            assert "paper's idealisations" in c["would_hold_if"]
+    for c in data["conclusions"]:
+        if c["holds"]:
+            assert "mechanism" not in c and "would_hold_if" not in c
+    md = (out / "report.md").read_text()
+    assert md.count("**Would hold if:**") == len(failing)
 
 
 def test_sensitivity_covers_every_input_and_agrees_with_the_judge_at_nominal(out, report):
@@ -251,7 +272,7 @@ def test_each_step_from_the_file_gives_the_runs_output(out, report, robot, tmp_p
     """judge, draw and write from report.json alone reproduce what the run wrote."""
     from quadruped_dyn.analysis.criteria.stability import gait_stability
     from quadruped_dyn.analysis.report import Report
-    from quadruped_dyn.analysis.report.conclusions import judge
+    from quadruped_dyn.analysis.report.conclusions import explain_failures, judge
     from quadruped_dyn.analysis.report.figures import draw
     from quadruped_dyn.analysis.report.markdown import markdown
 
@@ -260,7 +281,8 @@ def test_each_step_from_the_file_gives_the_runs_output(out, report, robot, tmp_p
     assert again.to_json() == on_disk == report.to_json()
     stab = gait_stability(robot)
     hip_pitch = tuple(joints[1] for joints in robot.leg_joints.values())
-    assert judge(again, stab, hip_pitch) == report.conclusions
+    judged = replace(again, conclusions=judge(again, stab, hip_pitch))
+    assert explain_failures(judged) == report.conclusions
     # report.md differs in its run-time sentence only (run facts are not in report.json)
     md_run, md_file = (out / "report.md").read_text().splitlines(), markdown(again).splitlines()
     assert [i for i, (a, b) in enumerate(zip(md_run, md_file, strict=True)) if a != b] == [2]

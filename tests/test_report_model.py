@@ -21,7 +21,7 @@ from quadruped_dyn.analysis.criteria.stability import gait_stability
 from quadruped_dyn.analysis.report import CONCLUSIONS, Report, ReportSettings
 from quadruped_dyn.analysis.report._format import fmt, json_safe, speed_key
 from quadruped_dyn.analysis.report.compute import gait_energy, trot_result
-from quadruped_dyn.analysis.report.conclusions import judge
+from quadruped_dyn.analysis.report.conclusions import explain_failures, judge
 from quadruped_dyn.analysis.report.energy import EnergyGrid, GaitEnergy
 from quadruped_dyn.analysis.report.figures import FIGURES, draw
 from quadruped_dyn.analysis.report.markdown import markdown
@@ -76,6 +76,7 @@ def test_judge_gives_the_files_conclusions(golden, collie2):
     rep = Report.from_json(golden)
     hip_pitch = tuple(joints[1] for joints in collie2.leg_joints.values())
     got = judge(replace(rep, conclusions=()), gait_stability(collie2), hip_pitch)
+    got = explain_failures(replace(rep, conclusions=got))  # the judge, then the explanations
     assert [c.to_json() for c in got] == golden["conclusions"]
     assert [c.statement for c in got] == list(CONCLUSIONS)
 

@@ -83,7 +83,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from quadruped_dyn.analysis.report.compute import compute
-from quadruped_dyn.analysis.report.conclusions import CONCLUSIONS, judge
+from quadruped_dyn.analysis.report.conclusions import CONCLUSIONS, explain_failures, judge
 from quadruped_dyn.analysis.report.figures import draw
 from quadruped_dyn.analysis.report.markdown import markdown
 from quadruped_dyn.analysis.report.model import Report, RunFacts
@@ -170,6 +170,7 @@ def build_report(
             report, report.paper_mode, computed.stability, computed.hip_pitch_joints
         )
         report = replace(report, paper_mode=mode)
+    report = replace(report, conclusions=explain_failures(report))
     files, captions = draw(out, report, computed.stability)
     report = replace(report, figures=files, figure_captions=captions)
     sweep = computed.sweep

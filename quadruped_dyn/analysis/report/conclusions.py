@@ -350,3 +350,52 @@ def _trot_for_energy_pace_for_speed(report: Report, hip_pitch_joints: Sequence[s
         + (f" Does not hold: {'; '.join(why)}." if why else "")
     )
     return _conclusion(5, bool(energy_ok and speed_ok), evidence)
+
+
+def explain_failures(report: Report) -> tuple[Conclusion, ...]:
+    """The conclusions, each that does not hold with its mechanism and when it would hold.
+
+    The mechanism is the paper mode's attribution where the mode's verdict differs (which
+    idealisation carries the conclusion, ``conclusions_paper_assumptions[*].carried_by``) and
+    the sensitivity's account of the binding condition (``sensitivity.mechanisms``); the
+    conditions are the sensitivity's flips over the assumed inputs (``sensitivity.conditions``)
+    and whether it holds under the paper's idealisations. A conclusion that holds is unchanged;
+    without the paper mode and the sensitivity (a report file from before them) nothing is added.
+
+    Args:
+        report: The judged report (``conclusions`` set; ``paper_mode`` judged).
+    """
+    from dataclasses import replace
+
+    sens = report.sensitivity.to_json() if report.sensitivity is not None else {}
+    mode = (
+        {c.conclusion.id: c.to_json() for c in report.paper_mode.conclusions}
+        if report.paper_mode is not None
+        else {}
+    )
+    out = []
+    for c in report.conclusions:
+        key = str(c.id)
+        pm = mode.get(c.id)
+        why = (
+            [f"in the full model: {sens['mechanisms'][key]}"]
+            if key in sens.get("mechanisms", {})
+            else []
+        )
+        when = (
+            [f"sensitivity: {sens['conditions'][key]}"] if key in sens.get("conditions", {}) else []
+        )
+        if pm is not None and pm.get("holds") and pm.get("carried_by"):
+            why.insert(0, f"the idealisation that carries it in the paper: {pm['carried_by']}")
+            when.append("it holds under the paper's idealisations (conclusions_paper_assumptions)")
+        if c.holds or not (why or when):
+            out.append(c)
+            continue
+        out.append(
+            replace(
+                c,
+                mechanism="; ".join(why) or None,
+                would_hold_if="; ".join(when) or None,
+            )
+        )
+    return tuple(out)

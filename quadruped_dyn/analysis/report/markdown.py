@@ -356,7 +356,10 @@ def _conclusions(rep: Report) -> list[str]:
         "## The five conclusions of the abstract\n",
         *(
             f"{c.id}. *{c.statement}* — **{'holds' if c.holds else 'does not hold'}** "
-            f"for this model. {c.evidence}\n"
+            f"for this model. {c.evidence}"
+            + (f" **Mechanism:** {c.mechanism}." if c.mechanism else "")
+            + (f" **Would hold if:** {c.would_hold_if}." if c.would_hold_if else "")
+            + "\n"
             for c in rep.conclusions
         ),
     ]

@@ -292,21 +292,32 @@ class Conclusion:
         statement: The paper's sentence.
         holds: Whether it holds for this model.
         evidence: The computed numbers it rests on, in words.
+        mechanism: Only where it does not hold: what makes it fail, in words (from the paper
+            mode's attribution and the sensitivity; None otherwise or before they exist).
+        would_hold_if: Only where it does not hold: the conditions under which it would hold
+            (the sensitivity's flips, the paper mode's verdict), in words.
     """
 
     id: int
     statement: str
     holds: bool
     evidence: str
+    mechanism: str | None = None
+    would_hold_if: str | None = None
 
     def to_json(self) -> dict[str, Any]:
-        """An item of the ``conclusions`` list of report.json."""
-        return {
+        """An item of the ``conclusions`` list of report.json (explanations only when set)."""
+        out: dict[str, Any] = {
             "id": self.id,
             "statement": self.statement,
             "holds": self.holds,
             "evidence": self.evidence,
         }
+        if self.mechanism is not None:
+            out["mechanism"] = self.mechanism
+        if self.would_hold_if is not None:
+            out["would_hold_if"] = self.would_hold_if
+        return out
 
 
 @dataclass(frozen=True)
