@@ -86,7 +86,10 @@ def test_every_failing_conclusion_carries_its_mechanism_and_conditions(out, repo
     for c in failing:
         key = str(c["id"])
         assert c["mechanism"] and c["would_hold_if"], c["id"]
-        assert sens["conditions"][key] in c["would_hold_if"]
+        if sens["holds_nominal"][c["id"] - 1] == c["holds"]:  # the reduced problem agrees
+            assert sens["conditions"][key] in c["would_hold_if"]
+        else:  # the full preset can disagree on (2): its flips are not presented as conditions
+            assert sens["conditions"][key] not in c["would_hold_if"]
         if mode[c["id"]]["holds"]:  # the paper mode's attribution names the idealisation
             assert mode[c["id"]]["carried_by"] in c["mechanism"]
             assert "paper's idealisations" in c["would_hold_if"]

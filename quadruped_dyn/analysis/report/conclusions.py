@@ -359,7 +359,10 @@ def explain_failures(report: Report) -> tuple[Conclusion, ...]:
     idealisation carries the conclusion, ``conclusions_paper_assumptions[*].carried_by``) and
     the sensitivity's account of the binding condition (``sensitivity.mechanisms``); the
     conditions are the sensitivity's flips over the assumed inputs (``sensitivity.conditions``)
-    and whether it holds under the paper's idealisations. A conclusion that holds is unchanged;
+    and whether it holds under the paper's idealisations. The sensitivity's part is used only
+    where its reduced problem gives the judge's verdict at the nominal inputs
+    (``sensitivity.holds_nominal``); otherwise the text says its flips do not apply. A
+    conclusion that holds is unchanged;
     without the paper mode and the sensitivity (a report file from before them) nothing is added.
 
     Args:
@@ -377,14 +380,19 @@ def explain_failures(report: Report) -> tuple[Conclusion, ...]:
     for c in report.conclusions:
         key = str(c.id)
         pm = mode.get(c.id)
-        why = (
-            [f"in the full model: {sens['mechanisms'][key]}"]
-            if key in sens.get("mechanisms", {})
-            else []
-        )
-        when = (
-            [f"sensitivity: {sens['conditions'][key]}"] if key in sens.get("conditions", {}) else []
-        )
+        nominal = sens.get("holds_nominal", [])
+        agrees = len(nominal) >= c.id and bool(nominal[c.id - 1]) == c.holds
+        why: list[str] = []
+        when: list[str] = []
+        if agrees and key in sens.get("mechanisms", {}):
+            why.append(f"in the full model: {sens['mechanisms'][key]}")
+        if agrees and key in sens.get("conditions", {}):
+            when.append(f"sensitivity: {sens['conditions'][key]}")
+        elif sens and not agrees:  # its flips would be those of the other verdict
+            when.append(
+                "sensitivity: not known from it (its reduced problem, a few probe periods per "
+                "gait, gives the other verdict at the nominal inputs, so its flips do not apply)"
+            )
         if pm is not None and pm.get("holds") and pm.get("carried_by"):
             why.insert(0, f"the idealisation that carries it in the paper: {pm['carried_by']}")
             when.append("it holds under the paper's idealisations (conclusions_paper_assumptions)")
