@@ -52,7 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 from quadruped_dyn.contact import friction_bound as cone_bound
 from quadruped_dyn.exceptions import InvalidInput
 from quadruped_dyn.fileio import atomic_write
-from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot
+from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot, joint_rows
 from quadruped_dyn.trajectory import Trajectory
 
 __all__ = [
@@ -252,7 +252,8 @@ def contact_series(trajectory: Trajectory) -> ContactSeries:
 def joint_groups(robot: Robot) -> tuple[JointGroup, ...]:
     """The rows of the torque figure: the j-th joint of every leg chain, then joints of no leg.
 
-    A row is named by what its joints' names share after the leg prefix (the text up to the first
+    The rows of :func:`quadruped_dyn.robot.joint_rows` (also the actuator sizing's groups): a row
+    is named by what its joints' names share after the leg prefix (the text up to the first
     ``_``: ``FR_hip_roll`` and ``HL_hip_roll`` give ``hip_roll``), else ``joint j``.
 
     Args:
@@ -260,23 +261,11 @@ def joint_groups(robot: Robot) -> tuple[JointGroup, ...]:
     """
     if not isinstance(robot, Robot):
         raise InvalidInput("robot", f"{type(robot).__name__}; expected a quadruped_dyn Robot")
-    depth = max(len(j) for j in robot.leg_joints.values())
-    groups = []
-    for j in range(depth):
-        names = tuple(
-            robot.leg_joints[leg][j] if j < len(robot.leg_joints[leg]) else "" for leg in robot.legs
-        )
-        suffixes = {n.split("_", 1)[1] if "_" in n else n for n in names if n}
-        label = suffixes.pop() if len(suffixes) == 1 else f"joint {j + 1}"
-        groups.append(JointGroup(label, names, robot.legs))
-    in_legs = {n for chain in robot.leg_joints.values() for n in chain}
-    others = [n for n in robot.actuated_joints if n not in in_legs]
-    width = len(robot.legs)
-    for i in range(0, len(others), width):
-        row = tuple(others[i : i + width])
-        row += ("",) * (width - len(row))
-        groups.append(JointGroup("other", row, ("",) * width))
-    return tuple(groups)
+    depth = max(len(chain) for chain in robot.leg_joints.values())  # the leg rows come first
+    return tuple(
+        JointGroup(name, names, robot.legs if i < depth else ("",) * len(robot.legs))
+        for i, (name, names) in enumerate(joint_rows(robot))
+    )
 
 
 def stance_intervals(t: ArrayLike, stance: ArrayLike) -> list[tuple[float, float]]:

@@ -82,6 +82,7 @@ __all__ = [
     "Motor",
     "Robot",
     "discover_legs",
+    "joint_rows",
     "model_base",
     "repository_root",
 ]
@@ -998,3 +999,34 @@ class Robot:
             f"Robot({self.name!r}, base={self.base!r}, nq={self.nq}, nv={self.nv}, k={self.k}, "
             f"legs={self.legs}, contact_model={self.contact_model!r})"
         )
+
+
+def joint_rows(robot: Robot) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """The robot's joints by position in the leg chains: one row per position, then the rest.
+
+    Row j holds the j-th joint of every leg chain, in ``robot.legs`` order (``""`` where a chain is
+    shorter), named by what its joints' names share after the leg prefix (the text up to the
+    first ``_``: ``FR_hip_roll`` and ``HL_hip_roll`` give ``hip_roll``), else ``joint j``. The
+    actuated joints of no leg follow in rows of ``len(robot.legs)`` named ``other`` (``""``
+    padded). The rows of the torque figure (:func:`quadruped_dyn.plots.joint_groups`) and the
+    joint groups of the actuator sizing (:func:`quadruped_dyn.sizing.default_groups`).
+
+    Args:
+        robot: The robot.
+
+    Returns:
+        ``(name, joint names)`` per row, each of ``len(robot.legs)`` names.
+    """
+    chains = [robot.leg_joints[leg] for leg in robot.legs]
+    rows = []
+    for j in range(max(len(c) for c in chains)):
+        names = tuple(c[j] if j < len(c) else "" for c in chains)
+        suffixes = {n.split("_", 1)[1] if "_" in n else n for n in names if n}
+        rows.append((suffixes.pop() if len(suffixes) == 1 else f"joint {j + 1}", names))
+    in_legs = {n for c in chains for n in c}
+    others = [n for n in robot.actuated_joints if n not in in_legs]
+    width = len(robot.legs)
+    for i in range(0, len(others), width):
+        row = tuple(others[i : i + width])
+        rows.append(("other", row + ("",) * (width - len(row))))
+    return tuple(rows)

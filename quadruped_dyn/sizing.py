@@ -48,7 +48,7 @@ import numpy as np
 
 from quadruped_dyn.contact import ContactSettings
 from quadruped_dyn.exceptions import InvalidInput
-from quadruped_dyn.robot import Robot
+from quadruped_dyn.robot import Robot, joint_rows
 from quadruped_dyn.solvers.base import TorqueProblem, build_problem
 from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.typing import FloatArray
@@ -209,24 +209,8 @@ def default_groups(robot: Robot) -> tuple[JointSet, ...]:
 
 
 def _position_groups(robot: Robot) -> tuple[JointSet, ...]:
-    """The j-th joint of every leg chain, then the joints of no leg by ``len(robot.legs)``.
-
-    The rows of :func:`quadruped_dyn.plots.joint_groups` (same names, same joints), built here so
-    that sizing does not import matplotlib (1.7 s, measured) through :mod:`quadruped_dyn.plots`.
-    """
-    chains = [robot.leg_joints[leg] for leg in robot.legs]
-    groups = []
-    for j in range(max(len(c) for c in chains)):
-        names = tuple(c[j] for c in chains if j < len(c))
-        suffixes = {n.split("_", 1)[1] if "_" in n else n for n in names}
-        groups.append(JointSet(suffixes.pop() if len(suffixes) == 1 else f"joint {j + 1}", names))
-    in_legs = {n for c in chains for n in c}
-    others = [n for n in robot.actuated_joints if n not in in_legs]
-    width = len(robot.legs)
-    groups += [
-        JointSet("other", tuple(others[i : i + width])) for i in range(0, len(others), width)
-    ]
-    return tuple(groups)
+    """The rows of :func:`quadruped_dyn.robot.joint_rows` as joint sets (padding dropped)."""
+    return tuple(JointSet(name, tuple(n for n in names if n)) for name, names in joint_rows(robot))
 
 
 def trajectory_problems(
