@@ -126,7 +126,9 @@ CLUSTER = textwrap.dedent(
     from distributed import LocalCluster
 
     if __name__ == "__main__":
-        cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+        import sys
+        workers = int(sys.argv[1]) if len(sys.argv) > 1 else 1
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=False,
                                protocol="tcp://", host="127.0.0.1", dashboard_address=None)
         print(cluster.scheduler_address, flush=True)
         while True:
@@ -135,27 +137,107 @@ CLUSTER = textwrap.dedent(
 )
 
 
-@pytest.fixture
-def cluster(tmp_path):
-    """A real scheduler and worker in a child process; yields (process, address)."""
+def _start_cluster(tmp_path, workers: int):
     script = tmp_path / "cluster.py"
     script.write_text(CLUSTER)
     env = {**os.environ, "PYTHONPATH": str(repository_root())}
-    proc = subprocess.Popen(
-        [sys.executable, str(script)],
+    return subprocess.Popen(
+        [sys.executable, str(script), str(workers)],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
         env=env,
     )
+
+
+@pytest.fixture
+def scheduler(tmp_path):
+    """A real scheduler without workers in a child process; yields its address."""
+    proc = _start_cluster(tmp_path, 0)
     try:
         address = proc.stdout.readline().strip()
-        assert address.startswith("tcp://"), "the cluster did not start"
-        yield proc, address
+        assert address.startswith("tcp://"), "the scheduler did not start"
+        yield address
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        proc.kill()
         proc.wait(timeout=30)
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A real scheduler and worker in a child process; yields (process, address)."""
+    proc = _start_cluster(tmp_path, 1)
+    with proc:
+        try:
+            address = proc.stdout.readline().strip()
+            assert address.startswith("tcp://"), "the cluster did not start"
+            yield proc, address
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait(timeout=30)
+
+
+def test_a_scheduler_without_workers_is_one_line(tmp_path, scheduler, short_timeout):
+    """Before: the futures waited forever for a worker."""
+    o = run_cli([*SWEEP, "--out", str(tmp_path / "s"), f"--scheduler={scheduler}"], seconds=60)
+    assert o.status == 2 and not problems("sweep", o), o.err
+    assert f"no worker joined within {short_timeout:g} s" in o.err
+    assert f"'dask worker {scheduler}'" in o.err
+
+
+BROKEN = 'raise ImportError("broken on purpose")\n'
+OTHER_VERSION = (
+    '__version__ = "0.0.0"\n'
+    f"__path__.append({str(repository_root() / 'quadruped_dyn')!r})  # the real modules\n"
+)
+
+
+@pytest.mark.parametrize(
+    ("package", "message"),
+    [
+        (BROKEN, "cannot import quadruped_dyn.analysis.sweep (ImportError('broken on purpose'))"),
+        (OTHER_VERSION, "runs quadruped_dyn 0.0.0, this process "),
+    ],
+)
+def test_a_worker_without_this_package_is_one_line(tmp_path, scheduler, package, message):
+    """A worker whose quadruped_dyn cannot be imported, or is another version, is found before
+    any point is submitted (before: every point failed with the worker's ImportError, an
+    internal error). The worker imports a package shadowing this one from its PYTHONPATH."""
+    from distributed import Client
+
+    fake = tmp_path / "fake" / "quadruped_dyn"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text(package)
+    env = {**os.environ, "PYTHONPATH": str(fake.parent)}
+    worker = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "distributed.cli.dask_worker",
+            scheduler,
+            "--nworkers",
+            "1",
+            "--nthreads",
+            "1",
+            "--no-nanny",
+            "--no-dashboard",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+        cwd=tmp_path,
+    )  # fmt: skip; not in the checkout, whose package `python -m` would import first
+    try:
+        with Client(scheduler, timeout=30) as client:
+            client.wait_for_workers(1, timeout=60)
+        o = run_cli([*SWEEP, "--out", str(tmp_path / "s"), f"--scheduler={scheduler}"], seconds=60)
+    finally:
+        worker.kill()
+        worker.wait(timeout=30)
+    assert o.status == 2 and not problems("sweep", o), o.err
+    assert message in o.err.strip().splitlines()[-1], o.err
+    assert not (tmp_path / "s" / RESULTS_FILE).exists() or not scan_journal(tmp_path / "s").records
 
 
 def _grid(periods: str, strides: str = "0.05,0.1") -> list[str]:

@@ -10,7 +10,10 @@ one :class:`~quadruped_dyn.exceptions.ClusterFailed` (exit status 2 on the comma
   is not a Dask scheduler (no handshake within the timeout);
 * the scheduler lost during the sweep (killed, or its host gone): the client tries to reconnect
   for :data:`DASK_TIMEOUT_S`, then its futures are cancelled;
-* a worker killed repeatedly on one point (Dask's ``KilledWorker``).
+* a worker killed repeatedly on one point (Dask's ``KilledWorker``);
+* no worker joined the scheduler (the futures waited forever), a worker that cannot import the
+  point function's module, or one with another version of this package (checked before any
+  point is submitted, on the workers present then).
 
 distributed's own log records (tracebacks of the reconnection attempts) are silenced while the
 client runs: the one line of the error says what happened.
@@ -29,7 +32,13 @@ from typing import Any, Protocol
 
 from quadruped_dyn.exceptions import ClusterFailed, InvalidInput
 
-__all__ = ["DASK_SCHEMES", "DASK_TIMEOUT_S", "check_scheduler_address", "run_on_cluster"]
+__all__ = [
+    "DASK_SCHEMES",
+    "DASK_TIMEOUT_S",
+    "check_scheduler_address",
+    "run_on_cluster",
+    "worker_package",
+]
 
 #: Seconds to wait for a scheduler: to connect, and to reconnect after losing it.
 DASK_TIMEOUT_S = 10.0
@@ -99,32 +108,110 @@ def _probe(address: str) -> None:
         raise ClusterFailed(address, f"cannot connect ({reason})") from None
 
 
+def _in_thread(work: Callable[[], Any], seconds: float) -> dict[str, Any]:
+    """``work()`` in a daemon thread, waited for at most ``seconds``.
+
+    Returns ``{"result": value}``, ``{"error": exception}``, or ``{}`` if it did not end in time.
+    """
+    box: dict[str, Any] = {}
+
+    def call() -> None:
+        try:
+            box["result"] = work()
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+            box["error"] = exc
+
+    thread = threading.Thread(target=call, name="dask-wait", daemon=True)
+    thread.start()
+    thread.join(seconds)
+    return box
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
 def _client(client_type: Any, address: str) -> Any:
     """A connected ``distributed.Client``, or ClusterFailed within about :data:`DASK_TIMEOUT_S`.
 
     Built in a daemon thread: ``Client(timeout=)`` does not bound the handshake, and a server
     that accepts the connection but is not a Dask scheduler (an HTTP server) held it forever.
     """
-    box: dict[str, Any] = {}
-
-    def build() -> None:
-        try:
-            box["client"] = client_type(address, timeout=DASK_TIMEOUT_S, set_as_default=False)
-        except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread below
-            box["error"] = exc
-
-    thread = threading.Thread(target=build, name="dask-connect", daemon=True)
-    thread.start()
-    thread.join(DASK_TIMEOUT_S + 2.0)
-    if thread.is_alive():
+    box = _in_thread(
+        lambda: client_type(address, timeout=DASK_TIMEOUT_S, set_as_default=False),
+        DASK_TIMEOUT_S + 2.0,
+    )
+    if "error" in box:
+        reason = _first_line(box["error"])
+        raise ClusterFailed(address, f"no Dask scheduler answers ({reason})") from None
+    if "result" not in box:
         raise ClusterFailed(
             address, f"no Dask handshake within {DASK_TIMEOUT_S:g} s (is it a Dask scheduler?)"
         )
-    if "error" in box:
-        exc = box["error"]
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ClusterFailed(address, f"no Dask scheduler answers ({reason})") from None
-    return box["client"]
+    return box["result"]
+
+
+def worker_package(module: str) -> str:
+    """Run on a worker: import ``module`` (the point function's) and return this package's version.
+
+    Args:
+        module: A module of this package, e.g. ``quadruped_dyn.analysis.sweep``.
+
+    Returns:
+        ``quadruped_dyn.__version__`` as the worker imports it.
+    """
+    import importlib
+
+    importlib.import_module(module)
+    import quadruped_dyn
+
+    return str(quadruped_dyn.__version__)
+
+
+def _check_workers(client: Any, address: str, module: str) -> None:
+    """At least one worker, and every worker imports ``module`` at this package's version.
+
+    Without a worker the futures waited forever; a worker that cannot import the package
+    failed every point with an exception that was not the point's own.
+
+    Raises:
+        ClusterFailed: No worker within :data:`DASK_TIMEOUT_S`, a worker that cannot import
+            ``module``, or one whose package version differs from this process's.
+    """
+    import quadruped_dyn
+
+    ours = str(quadruped_dyn.__version__)
+    box = _in_thread(
+        lambda: client.wait_for_workers(1, timeout=DASK_TIMEOUT_S), DASK_TIMEOUT_S + 2.0
+    )
+    if "result" not in box:
+        raise ClusterFailed(
+            address,
+            f"no worker joined within {DASK_TIMEOUT_S:g} s; start workers with "
+            f"'dask worker {address}' where quadruped_dyn {ours} is installed",
+        )
+    box = _in_thread(
+        lambda: client.run(worker_package, module, on_error="return"), DASK_TIMEOUT_S + 2.0
+    )
+    if "result" not in box:
+        why = (
+            _first_line(box["error"])
+            if "error" in box
+            else f"no answer within {DASK_TIMEOUT_S:g} s"
+        )
+        raise ClusterFailed(address, f"its workers cannot be asked for their package ({why})")
+    for worker, answer in sorted(box["result"].items()):
+        if isinstance(answer, BaseException):
+            raise ClusterFailed(
+                address,
+                f"worker {worker} cannot import {module} ({_first_line(answer)}); install "
+                f"quadruped_dyn {ours} on every worker",
+            )
+        if answer != ours:
+            raise ClusterFailed(
+                address, f"worker {worker} runs quadruped_dyn {answer}, this process {ours}"
+            )
 
 
 @contextlib.contextmanager
@@ -188,6 +275,7 @@ def run_on_cluster(
         _probe(scheduler)
         client = _client(Client, scheduler)
         try:
+            _check_workers(client, scheduler, func.__module__)
             _compute(client, as_completed, func, missing, scheduler, journal, done, bar)
         finally:
             with contextlib.suppress(Exception):
