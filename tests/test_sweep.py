@@ -5,6 +5,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import multiprocessing
+import os
 import sys
 
 import numpy as np
@@ -19,6 +21,7 @@ from quadruped_dyn.analysis.sweep import (
     load_sweep,
     point_key,
     run_sweep,
+    shared_workers,
     walk_grid,
     walk_params,
     walk_point,
@@ -97,6 +100,35 @@ def test_parallel_failure_keeps_finished_points(tmp_path):
         )
     again = run_sweep(cheap, POINTS, directory=tmp_path, workers=2, progress=False)
     assert again.n_cached == len(stored) and again.n_computed == 10 - len(stored)
+
+
+def worker_pid(params: dict) -> dict:
+    """Which process computed the point (not deterministic: for the pool test only)."""
+    return {"pid": os.getpid()}
+
+
+def test_sweeps_in_a_shared_workers_block_share_one_pool(tmp_path):
+    """The report's sweeps share their processes: the same two workers compute the sweeps of a
+    block, a point's error leaves the pool usable for the next sweep, and the block's end
+    shuts it down. Results equal those of a sweep with its own pool."""
+    points = [{"x": float(i)} for i in range(6)]
+    with shared_workers(2):
+        a = run_sweep(worker_pid, points, directory=tmp_path / "a", workers=2, progress=False)
+        with pytest.raises(Boom):
+            run_sweep(failing, POINTS, directory=tmp_path / "f", workers=2, progress=False)
+        b = run_sweep(worker_pid, points, directory=tmp_path / "b", workers=2, progress=False)
+        own = run_sweep(cheap, POINTS, directory=tmp_path / "c", workers=2, progress=False)
+        pids = {r["pid"] for r in a.results} | {r["pid"] for r in b.results}
+        alive = {p.pid for p in multiprocessing.active_children()}
+        assert os.getpid() not in pids and len(pids) <= 2 and pids <= alive
+    assert not multiprocessing.active_children()  # shut down with the block
+    alone = run_sweep(cheap, POINTS, directory=tmp_path / "d", workers=2, progress=False)
+    assert (tmp_path / "c" / SORTED_FILE).read_bytes() == (
+        tmp_path / "d" / SORTED_FILE
+    ).read_bytes()
+    assert json.dumps(own.results) == json.dumps(alone.results)
+    c = run_sweep(worker_pid, points, directory=tmp_path / "e", workers=2, progress=False)
+    assert not {r["pid"] for r in c.results} & pids  # outside the block: a pool of its own
 
 
 def test_subset_then_full_sweep_and_a_torn_journal_line(tmp_path):

@@ -27,7 +27,8 @@ function** ``func(params) -> dict`` (a picklable top-level function returning JS
   inherit the parent's threads or Pinocchio state; default one per core). Workers die with the
   sweep: on Linux the kernel kills them when their parent dies (``PR_SET_PDEATHSIG``), elsewhere
   a thread in each worker polls the parent's pid every :data:`PARENT_POLL_S` seconds, so a
-  ``kill -9`` of the sweep leaves no worker behind. With ``scheduler`` the
+  ``kill -9`` of the sweep leaves no worker behind. Successive sweeps in a :func:`shared_workers`
+  block (the report's) share one pool. With ``scheduler`` the
   address of a Dask distributed scheduler (``tcp://host:8786``), the points run on that cluster
   (the workers need this package installed). A :mod:`tqdm` progress bar shows points done and the
   estimated time left.
@@ -50,6 +51,7 @@ recomputed, and a worker that finds the file changed refuses to compute the poin
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import json
@@ -61,7 +63,7 @@ import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from functools import lru_cache
@@ -101,6 +103,7 @@ __all__ = [
     "robot_file_digest",
     "run_sweep",
     "scan_journal",
+    "shared_workers",
     "walk_grid",
     "walk_params",
     "walk_point",
@@ -604,11 +607,61 @@ def _worker_init(parent: int) -> None:
         os._exit(1)
 
 
-def _run_pool(func, missing, n_workers, journal, done, bar) -> None:
+def _new_pool(n_workers: int) -> ProcessPoolExecutor:
+    """A pool of ``n_workers`` spawned processes that die with this one (module docstring)."""
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(
+    return ProcessPoolExecutor(
         max_workers=n_workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
     )
+
+
+class _SharedPool:
+    """The pool of :func:`shared_workers`: started by the first sweep that needs it."""
+
+    def __init__(self, n_workers: int) -> None:
+        self.n_workers = n_workers
+        self.pool: ProcessPoolExecutor | None = None
+
+    def get(self) -> ProcessPoolExecutor:
+        if self.pool is None:
+            self.pool = _new_pool(self.n_workers)
+        return self.pool
+
+
+_shared: list[_SharedPool] = []  # the innermost shared_workers block last
+
+
+@contextlib.contextmanager
+def shared_workers(workers: int | None = None) -> Iterator[None]:
+    """Within the block, the local sweeps of ``workers`` processes share one pool of them.
+
+    Each :func:`run_sweep` otherwise starts its own pool and shuts it down at its end: a spawned
+    worker imports the package and builds its robot again, about 1-2 s of wall time per sweep
+    on 2 cores, which the report, six sweeps in a row, paid six times. The shared pool is
+    started by the first sweep that needs it and shut down when the block ends (also on an
+    error or Ctrl-C: pending points are cancelled, the running ones finish, as in a sweep's
+    own pool). A sweep with another worker count, or on a Dask scheduler, is not affected.
+
+    Args:
+        workers: The worker count of the sweeps that share the pool (default one per core).
+
+    Raises:
+        InvalidInput: On a bad worker count.
+    """
+    shared = _SharedPool(_check_workers(workers))
+    _shared.append(shared)
+    try:
+        yield
+    finally:
+        _shared.remove(shared)
+        if shared.pool is not None:
+            shared.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_pool(func, missing, n_workers, journal, done, bar) -> None:
+    shared = _shared[-1] if _shared and _shared[-1].n_workers >= n_workers else None
+    pool = shared.get() if shared is not None else _new_pool(n_workers)
+    pending = {}
     try:
         pending = {pool.submit(func, params): (key, params) for key, params in missing}
         while pending:
@@ -620,7 +673,11 @@ def _run_pool(func, missing, n_workers, journal, done, bar) -> None:
                 done[key] = {"params": params, "result": result}
                 bar.update(1)
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        if shared is None:
+            pool.shutdown(wait=True, cancel_futures=True)
+        else:  # the block's end shuts the pool down; its running points finish then
+            for fut in pending:
+                fut.cancel()
 
 
 # ---- walks --------------------------------------------------------------------------------------

@@ -149,16 +149,19 @@ def build_report(
         InvalidInput: On bad settings.
         UnknownRobot: If the robot, or a robot to compare, is not registered.
     """
+    from quadruped_dyn.analysis.sweep import shared_workers
+
     t_start = time.perf_counter()
     out = Path(out)
-    computed = compute(
-        out,
-        settings or ReportSettings.default(),
-        workers=workers,
-        scheduler=scheduler,
-        progress=progress,
-        compare=compare,
-    )
+    with shared_workers(workers):  # the report's sweeps share one pool of processes
+        computed = compute(
+            out,
+            settings or ReportSettings.default(),
+            workers=workers,
+            scheduler=scheduler,
+            progress=progress,
+            compare=compare,
+        )
     report = computed.report
     report = replace(
         report, conclusions=judge(report, computed.stability, computed.hip_pitch_joints)
