@@ -131,6 +131,25 @@ def test_sweeps_in_a_shared_workers_block_share_one_pool(tmp_path):
     assert not {r["pid"] for r in c.results} & pids  # outside the block: a pool of its own
 
 
+def preloaded(params: dict) -> dict:
+    return {"loaded": params["module"] in sys.modules}
+
+
+def test_shared_workers_start_at_once_with_their_preloaded_modules(tmp_path):
+    module = "xml.dom.minidom"  # imported by nothing a worker imports to compute `preloaded`
+    point = {"module": module}
+    with shared_workers(2):
+        assert not multiprocessing.active_children()  # started by the first sweep
+    with shared_workers(2, preload=[module]):
+        assert len(multiprocessing.active_children()) == 2  # before any sweep
+        res = run_sweep(preloaded, [point, {**point, "n": 1}], directory=tmp_path / "a",
+                        workers=2, progress=False)  # fmt: skip
+        assert all(r["loaded"] for r in res.results)
+    res = run_sweep(preloaded, [point, {**point, "n": 1}], directory=tmp_path / "b", workers=2,
+                    progress=False)  # fmt: skip
+    assert not any(r["loaded"] for r in res.results)
+
+
 def test_subset_then_full_sweep_and_a_torn_journal_line(tmp_path):
     ref = run_sweep(cheap, POINTS, directory=tmp_path / "ref", workers=1, progress=False)
     work = tmp_path / "work"

@@ -54,6 +54,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import hashlib
+import importlib
 import json
 import math
 import multiprocessing
@@ -595,44 +596,60 @@ def _watch_parent(parent: int) -> None:
     os._exit(1)
 
 
-def _worker_init(parent: int) -> None:
+def _worker_init(parent: int, preload: tuple[str, ...] = ()) -> None:
     """Initializer of a local worker: die with the sweep process ``parent`` (module docstring).
 
     Args:
         parent: The pid of the sweep process that started this worker.
+        preload: Modules to import now, before the first point.
     """
     if not _die_with_parent_linux():
         threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     if os.getppid() != parent:  # the parent died before the kernel was asked to watch it
         os._exit(1)
+    for name in preload:
+        importlib.import_module(name)
 
 
-def _new_pool(n_workers: int) -> ProcessPoolExecutor:
+def _new_pool(n_workers: int, preload: tuple[str, ...] = ()) -> ProcessPoolExecutor:
     """A pool of ``n_workers`` spawned processes that die with this one (module docstring)."""
     ctx = multiprocessing.get_context("spawn")
     return ProcessPoolExecutor(
-        max_workers=n_workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
+        max_workers=n_workers,
+        mp_context=ctx,
+        initializer=_worker_init,
+        initargs=(os.getpid(), preload),
     )
 
 
 class _SharedPool:
-    """The pool of :func:`shared_workers`: started by the first sweep that needs it."""
+    """The pool of :func:`shared_workers`.
 
-    def __init__(self, n_workers: int) -> None:
+    Started at once when it has modules to preload, else by the first sweep that needs it.
+    """
+
+    def __init__(self, n_workers: int, preload: tuple[str, ...]) -> None:
         self.n_workers = n_workers
+        self.preload = preload
         self.pool: ProcessPoolExecutor | None = None
 
     def get(self) -> ProcessPoolExecutor:
         if self.pool is None:
-            self.pool = _new_pool(self.n_workers)
+            self.pool = _new_pool(self.n_workers, self.preload)
         return self.pool
+
+    def start(self) -> None:
+        """Spawn every worker now (a process per task submitted while none is idle)."""
+        pool = self.get()
+        for _ in range(self.n_workers):
+            pool.submit(int)
 
 
 _shared: list[_SharedPool] = []  # the innermost shared_workers block last
 
 
 @contextlib.contextmanager
-def shared_workers(workers: int | None = None) -> Iterator[None]:
+def shared_workers(workers: int | None = None, preload: Sequence[str] = ()) -> Iterator[None]:
     """Within the block, the local sweeps of ``workers`` processes share one pool of them.
 
     Each :func:`run_sweep` otherwise starts its own pool and shuts it down at its end: a spawned
@@ -644,11 +661,15 @@ def shared_workers(workers: int | None = None) -> Iterator[None]:
 
     Args:
         workers: The worker count of the sweeps that share the pool (default one per core).
+        preload: Modules each worker imports first. When given (and ``workers`` > 1), the
+            workers are started at once, so they import while this process works on.
 
     Raises:
         InvalidInput: On a bad worker count.
     """
-    shared = _SharedPool(_check_workers(workers))
+    shared = _SharedPool(_check_workers(workers), tuple(preload))
+    if shared.preload and shared.n_workers > 1:
+        shared.start()
     _shared.append(shared)
     try:
         yield

@@ -117,6 +117,15 @@ __all__ = [
 ]
 
 
+_WORKER_MODULES = (
+    "quadruped_dyn.analysis.report.points",
+    "quadruped_dyn.analysis.report.simulation",
+    "mujoco",
+)
+"""What the report's workers import as they start, while the report works on (the point
+functions' modules)."""
+
+
 def build_report(
     out: str | Path,
     *,
@@ -153,7 +162,7 @@ def build_report(
 
     t_start = time.perf_counter()
     out = Path(out)
-    with shared_workers(workers):  # the report's sweeps share one pool of processes
+    with shared_workers(workers, preload=_WORKER_MODULES if scheduler is None else ()):
         computed = compute(
             out,
             settings or ReportSettings.default(),
