@@ -333,6 +333,13 @@ class PlannedMotion:
         starts = self._starts
         return max(int(np.searchsorted(starts, t + _SNAP * self.spacing, side="right")) - 1, 0)
 
+    def phases_at(self, t: ArrayLike) -> np.ndarray:
+        """:meth:`phase_at` of each time of ``t`` [s], shape (n,): phase indices, shape (n,)."""
+        tt = np.asarray(t, dtype=float)
+        idx = np.searchsorted(self._starts, tt + _SNAP * self.spacing, side="right") - 1
+        out: np.ndarray = np.maximum(idx, 0)
+        return out
+
     def torque(self, t: float, phase: int) -> np.ndarray:
         """Torque [N·m], shape (k,), at time ``t`` within contact phase ``phase``.
 
@@ -351,6 +358,34 @@ class PlannedMotion:
         lo = int(np.clip(int(np.floor(x)) - (width // 2 - 1), p.first, p.last - width + 1))
         sl = slice(lo, lo + width)
         return _lagrange(ts[sl], self.u[sl], t)
+
+    def torques(self, t: ArrayLike, phases: ArrayLike | None = None) -> np.ndarray:
+        """:meth:`torque` at each time of ``t`` [s], shape (n,): torques [N·m], shape (n, k).
+
+        The same arithmetic as :meth:`torque`, time by time (the same values, bit for bit),
+        vectorised over the times.
+
+        Args:
+            t: Times [s], shape (n,).
+            phases: The contact phase of each time, shape (n,); default :meth:`phases_at`.
+        """
+        tt = np.asarray(t, dtype=float)
+        ph = self.phases_at(tt) if phases is None else np.asarray(phases, dtype=int)
+        first = np.array([p.first for p in self.phases], dtype=int)[ph]
+        last = np.array([p.last for p in self.phases], dtype=int)[ph]
+        ts = self.trajectory.t
+        x = (tt - ts[0]) / self.spacing
+        j = np.rint(x).astype(int)  # round half to even, as round()
+        on = (np.abs(x - j) < _SNAP) & (first <= j) & (j <= last)
+        out = np.empty((tt.shape[0], self.u.shape[1]))
+        out[on] = self.u[j[on]]
+        width = np.minimum(4, last - first + 1)
+        lo = np.clip(np.floor(x).astype(int) - (width // 2 - 1), first, last - width + 1)
+        for w in np.unique(width[~on]):
+            sel = np.flatnonzero(~on & (width == w))
+            rows = lo[sel, None] + np.arange(w)[None, :]
+            out[sel] = _lagrange_batch(ts[rows], self.u[rows], tt[sel])
+        return out
 
     def joint_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Planned actuated joint angles [rad] and rates [rad/s], shape (k,) each, at time ``t``.
@@ -383,6 +418,43 @@ class PlannedMotion:
             + h11 * h * tr.a[i + 1, vi]
         )
         return q, v
+
+    def joint_states(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`joint_state` at each time of ``t`` [s], shape (n,): angles, rates, (n, k) each.
+
+        The same arithmetic as :meth:`joint_state`, time by time (the same values, bit for bit;
+        the powers by ``pow`` as Python's ``**`` on a float), vectorised over the times.
+        """
+        tr = self.trajectory
+        qi, vi = self.robot.actuated_q_idx, self.robot.actuated_v_idx
+        tt = np.asarray(t, dtype=float)
+        x = np.clip((tt - tr.t[0]) / self.spacing, 0.0, tr.n_samples - 1)
+        i = np.minimum(np.floor(x).astype(int), tr.n_samples - 2)
+        s = x - i
+        h = self.spacing
+        # np.power with an array exponent calls pow() element by element; s ** 2 would square
+        s2, s3 = np.power(s, np.full_like(s, 2.0)), np.power(s, np.full_like(s, 3.0))
+        h00, h10 = (2 * s3 - 3 * s2 + 1)[:, None], (s3 - 2 * s2 + s)[:, None]
+        h01, h11 = (-2 * s3 + 3 * s2)[:, None], (s3 - s2)[:, None]
+        qa, qb = tr.q[i][:, qi], tr.q[i + 1][:, qi]
+        va, vb = tr.v[i][:, vi], tr.v[i + 1][:, vi]
+        aa, ab = tr.a[i][:, vi], tr.a[i + 1][:, vi]
+        q = h00 * qa + h10 * h * va + h01 * qb + h11 * h * vb
+        v = h00 * va + h10 * h * aa + h01 * vb + h11 * h * ab
+        return q, v
+
+
+def _lagrange_batch(ts: np.ndarray, ys: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """:func:`_lagrange` per row: nodes ``ts`` (n, w), values ``ys`` (n, w, k), times (n,)."""
+    n, width = ts.shape
+    out = np.zeros((n, *ys.shape[2:]))
+    for j in range(width):
+        w = np.ones(n)
+        for m in range(width):
+            if m != j:
+                w *= (t - ts[:, m]) / (ts[:, j] - ts[:, m])
+        out = out + w[:, None] * ys[:, j]
+    return out
 
 
 # ------------------------------------------------------------------------------- the results

@@ -303,6 +303,47 @@ def test_torque_interpolation_is_exact_on_samples_and_cubic_between(robot, walks
     )
 
 
+def test_batch_interpolation_equals_the_scalar_one_bit_for_bit(robot, walks):
+    # PlannedMotion.torques / joint_states / phases_at (the MuJoCo loop's references, computed
+    # for many times at once) against torque / joint_state / phase_at time by time: the same
+    # floats. Two cycles of the trot with the stance flags changed on a few samples, so that
+    # phases of 1, 2 and 3 samples (Lagrange through fewer than 4 samples) occur; times on and
+    # between samples, at phase boundaries and outside the horizon (clamped joint states).
+    tr = extend_trajectory(robot, walks["trot"], cycles=2)
+    contact = tr.contact.copy()
+    contact[5] = ~contact[5]  # a phase of one sample
+    contact[40:42] = ~contact[40:42]  # two samples
+    contact[80:83] = [True, True, True, True]  # three samples
+    tr = replace(tr, contact=contact)
+    motion = PlannedMotion.from_trajectory(robot, tr)
+    widths = {p.last - p.first + 1 for p in motion.phases}
+    assert {1, 2, 3} <= widths and max(widths) >= 4
+    rng = np.random.default_rng(7)
+    t = np.concatenate(
+        [
+            np.arange(int(round(motion.end / (DS / 7)))) * (DS / 7),  # 7 steps per spacing
+            tr.t,
+            [p.start for p in motion.phases],
+            rng.uniform(-2 * DS, motion.end + 2 * DS, 500),
+        ]
+    )
+    phases = motion.phases_at(t)
+    assert phases.tolist() == [motion.phase_at(float(x)) for x in t]
+    scalar_u = [motion.torque(float(x), int(p)) for x, p in zip(t, phases, strict=True)]
+    np.testing.assert_array_equal(motion.torques(t), np.array(scalar_u))
+    q, v = motion.joint_states(t)
+    scalar = [motion.joint_state(float(x)) for x in t]
+    np.testing.assert_array_equal(q, np.array([s[0] for s in scalar]))
+    np.testing.assert_array_equal(v, np.array([s[1] for s in scalar]))
+    # on a sample of its phase the torque is the sample; the joint state the planned one (to
+    # 1e-12: t_j / Δs lands within an ulp of j, the Hermite weights are 0 and 1 to ~1e-15)
+    on = motion.phases_at(tr.t)
+    np.testing.assert_array_equal(motion.torques(tr.t, on), tr.u)
+    q_s, v_s = motion.joint_states(tr.t)
+    np.testing.assert_allclose(q_s, tr.q[:, robot.actuated_q_idx], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(v_s, tr.v[:, robot.actuated_v_idx], rtol=0, atol=1e-12)
+
+
 def test_bad_inputs(robot, walks):
     tr = walks["trot"]
     with pytest.raises(InvalidInput, match="dt"):
