@@ -37,6 +37,7 @@ spent in simulation next to the plan's prediction.
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, replace
 from types import ModuleType
@@ -520,44 +521,58 @@ def _checked_inputs(
     return trajectory, kp, kd
 
 
-def _floor_contacts(
-    mujoco: ModuleType, mj: MujocoModel, d: Any, sole_of: dict[int, int], wrenches: bool
-) -> tuple[np.ndarray, np.ndarray, bool]:
-    """The feet touching the floor, their wrenches (when ``wrenches``) and whether a body does.
+def _floor_pairs(
+    geom_pairs: list[list[int]], floor: int, sole_of: dict[int, int]
+) -> tuple[list[tuple[int, int, bool]], bool]:
+    """The sole-floor contacts among MuJoCo's contacts, and whether another geometry touches.
+
+    Args:
+        geom_pairs: The two geom ids of each contact (``d.contact.geom`` as a list), (ncon, 2).
+        floor: The floor's geom id.
+        sole_of: The foot index of each sole geom id.
 
     Returns:
-        ``(touching, wrench, body_hit)``: shape (L,) flags, shape (L, 6) world-aligned wrenches
-        on the feet about the foot bodies' origins [N, N·m] (zero unless ``wrenches``), and
-        whether a geometry other than a sole touches the floor.
+        ``(soles, body_hit)``: per sole-floor contact ``(contact index, foot index, whether
+        the sole is the contact's first geom)``; whether a geometry other than a sole touches
+        the floor.
     """
-    L = len(sole_of)
-    touching = np.zeros(L, dtype=bool)
-    wrench = np.zeros((L, 6))
+    soles = []
     body_hit = False
-    floor = mj.floor_geom
-    for ic in range(d.ncon):
-        con = d.contact[ic]
-        g1, g2 = int(con.geom[0]), int(con.geom[1])
+    for ic, (g1, g2) in enumerate(geom_pairs):
         other = g2 if g1 == floor else g1 if g2 == floor else None
         if other is None:
             continue
-        if other in sole_of:
-            j = sole_of[other]
-            touching[j] = True
-            if wrenches:
-                f6 = np.zeros(6)
-                mujoco.mj_contactForce(mj.model, d, ic, f6)
-                frame = np.array(con.frame).reshape(3, 3)  # rows: normal, tangents
-                f_world = frame.T @ f6[:3]
-                if other == g1:  # force on geom1 from geom2 is minus the reported one
-                    f_world = -f_world
-                p_foot = d.xpos[mj.foot_bodies[j]]
-                r = np.array(con.pos) - p_foot
-                wrench[j, :3] += f_world
-                wrench[j, 3:] += np.cross(r, f_world)
-        else:
+        j = sole_of.get(other)
+        if j is None:
             body_hit = True
-    return touching, wrench, body_hit
+        else:
+            soles.append((ic, j, other == g1))
+    return soles, body_hit
+
+
+def _sole_wrenches(
+    mujoco: ModuleType, mj: MujocoModel, d: Any, soles: list[tuple[int, int, bool]]
+) -> np.ndarray:
+    """The floor's wrenches on the feet from their contacts (:func:`_floor_pairs`' ``soles``).
+
+    Returns:
+        Shape (L, 6): world-aligned wrenches on the feet about the foot bodies' origins
+        [N, N·m] (zero for a foot without contact).
+    """
+    wrench = np.zeros((len(mj.foot_bodies), 6))
+    f6 = np.zeros(6)
+    frames, points, xpos = d.contact.frame, d.contact.pos, d.xpos
+    for ic, j, sole_first in soles:
+        mujoco.mj_contactForce(mj.model, d, ic, f6)
+        frame = frames[ic].reshape(3, 3)  # rows: normal, tangents
+        f_world = frame.T @ f6[:3]
+        if sole_first:  # force on geom1 from geom2 is minus the reported one
+            f_world = -f_world
+        fx, fy, fz = f_world.tolist()
+        rx, ry, rz = (points[ic] - xpos[mj.foot_bodies[j]]).tolist()
+        wrench[j, :3] += f_world
+        wrench[j, 3:] += (ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx)  # r × f
+    return wrench
 
 
 def _fall_reason(
@@ -580,9 +595,14 @@ def _fall_reason(
     return ""
 
 
+def _running_sum(start: float, per_step: np.ndarray) -> float:
+    """``start`` plus the values of ``per_step`` added one after the other (a running sum)."""
+    return float(np.cumsum(np.concatenate([[start], per_step]))[-1])
+
+
 @dataclass
 class _TorqueTally:
-    """Running sums of the applied torques over the simulation steps."""
+    """Sums of the applied torques over the simulation steps, added block by block."""
 
     sum_pd: float = 0.0
     sum_ff: float = 0.0
@@ -599,43 +619,47 @@ class _TorqueTally:
         w_joule: np.ndarray,
         timestep: float,
     ) -> None:
-        """Add one step: feed-forward, PD and applied (clipped) torques [N·m], shape (k,)."""
-        self.sum_pd += float(np.sum(np.abs(tau_pd)))
-        self.sum_ff += float(np.sum(np.abs(u_ff)))
-        self.sq_pd += float(np.sum(tau_pd**2))
-        self.sq_ff += float(np.sum(u_ff**2))
-        self.joule += float(np.sum(w_joule * tau**2)) * timestep
+        """Add steps: feed-forward, PD and applied (clipped) torques [N·m], shape (n, k) each.
+
+        Per step the sum over the joints, then the running sum over the steps: the sums a
+        step-by-step tally makes, bit for bit.
+        """
+        self.sum_pd = _running_sum(self.sum_pd, np.sum(np.abs(tau_pd), axis=1))
+        self.sum_ff = _running_sum(self.sum_ff, np.sum(np.abs(u_ff), axis=1))
+        self.sq_pd = _running_sum(self.sq_pd, np.sum(tau_pd**2, axis=1))
+        self.sq_ff = _running_sum(self.sq_ff, np.sum(u_ff**2, axis=1))
+        self.joule = _running_sum(self.joule, np.sum(w_joule * tau**2, axis=1) * timestep)
 
 
 class _SlipTracker:
     """Slip of the feet in planned stance (distance from where each first touched) and lift-off."""
 
     def __init__(self, n_legs: int) -> None:
-        self.anchor: list[np.ndarray | None] = [None] * n_legs
-        self.cur_slip = np.zeros(n_legs)
+        self.anchor: list[tuple[float, float] | None] = [None] * n_legs
+        self.cur_slip = [0.0] * n_legs
         self.slips: list[float] = []
         self.stance_steps = 0
         self.off_steps = 0
-        self.prev_flags = np.zeros(n_legs, dtype=bool)
+        self.prev_flags = [False] * n_legs
 
-    def step(self, flags: np.ndarray, touching: np.ndarray, feet_xy: list[np.ndarray]) -> None:
+    def step(self, flags: list[bool], touching: list[bool], feet_xy: list[list[float]]) -> None:
         """One step: planned stance flags, feet touching the floor, feet ``(x, y)`` [m]."""
-        for j in range(len(flags)):
-            if flags[j] and not self.prev_flags[j]:
+        for j, (on, was_on) in enumerate(zip(flags, self.prev_flags, strict=True)):
+            if on and not was_on:
                 self.anchor[j] = None
                 self.cur_slip[j] = 0.0
-            if flags[j]:
+            if on:
                 self.stance_steps += 1
                 if touching[j]:
-                    p = feet_xy[j]
-                    if self.anchor[j] is None:
-                        self.anchor[j] = p
-                    self.cur_slip[j] = max(
-                        self.cur_slip[j], float(np.linalg.norm(p - self.anchor[j]))
-                    )
+                    x, y = feet_xy[j]
+                    a = self.anchor[j]
+                    if a is None:
+                        a = self.anchor[j] = (x, y)
+                    dx, dy = x - a[0], y - a[1]
+                    self.cur_slip[j] = max(self.cur_slip[j], math.sqrt(dx * dx + dy * dy))
                 else:
                     self.off_steps += 1
-            elif self.prev_flags[j]:
+            elif was_on:
                 self.slips.append(self.cur_slip[j])
         self.prev_flags = flags
 
@@ -677,6 +701,99 @@ class _Run:
     t_fail: float | None = None
 
 
+#: Simulation steps whose planned references are computed at once (bounds their memory).
+_BLOCK = 2048
+
+
+@dataclass(frozen=True, eq=False)
+class _Loop:
+    """What the step loop of :func:`_run_steps` reads: the model, the plan and the settings."""
+
+    mujoco: ModuleType
+    mj: MujocoModel
+    d: Any
+    smap: _StateMap
+    plan: Trajectory
+    kp: np.ndarray
+    kd: np.ndarray
+    limits: np.ndarray
+    w_joule: np.ndarray
+    timestep: float
+    per_sample: int
+    criteria: FallCriteria
+    sole_of: dict[int, int]
+
+
+def _slice(index: np.ndarray) -> slice | np.ndarray:
+    """A run of consecutive indices as a slice (a view, no copy), else the indices."""
+    i0 = int(index[0]) if index.size else 0
+    if np.array_equal(index, np.arange(i0, i0 + index.size)):
+        return slice(i0, i0 + index.size)
+    return index
+
+
+def _run_block(loop: _Loop, run: _Run, motion: PlannedMotion, steps: range) -> None:
+    """Simulate the steps ``steps`` (until a fall) and add them to ``run``.
+
+    The feed-forward torques, joint references and stance flags of the block are computed
+    before its loop (:meth:`PlannedMotion.torques`, :meth:`PlannedMotion.joint_states`, the
+    same values as time by time); the torque sums are reduced after it.
+    """
+    mujoco, mj, d, kp, kd, limits = loop.mujoco, loop.mj, loop.d, loop.kp, loop.kd, loop.limits
+    t = np.arange(steps.start, steps.stop) * loop.timestep
+    phase = motion.phases_at(t)
+    flags = np.array([p.flags for p in motion.phases], dtype=bool)[phase].tolist()
+    u_ff = motion.torques(t, phase)
+    th_ref, dth_ref = motion.joint_states(t)
+    qpos, qvel, ctrl, xpos = d.qpos, d.qvel, d.ctrl, d.xpos
+    jq, jd, feet, floor = _slice(mj.joint_qpos), _slice(mj.joint_dof), mj.foot_bodies, mj.floor_geom
+    sole_of, low, n_legs = loop.sole_of, -limits, len(feet)
+    pd_rows, tau_rows, raw_rows = [], [], []
+    for i, step in enumerate(steps):
+        tau_pd = kp * (th_ref[i] - qpos[jq]) + kd * (dth_ref[i] - qvel[jd])
+        raw = u_ff[i] + tau_pd
+        tau = np.minimum(np.maximum(raw, low), limits)  # np.clip's values, without its overhead
+        raw_rows.append(raw)
+        ctrl[:] = tau
+        soles, body_hit = _floor_pairs(d.contact.geom.tolist(), floor, sole_of)
+        if step % loop.per_sample == 0 and _sampled(loop, run, step, tau, soles, body_hit):
+            break
+        pd_rows.append(tau_pd)
+        tau_rows.append(tau)
+        touching = [False] * n_legs
+        for _, j, _ in soles:
+            touching[j] = True
+        run.slip.step(flags[i], touching, xpos[feet, :2].tolist())
+        mujoco.mj_step(mj.model, d)
+    n = len(pd_rows)
+    if n:
+        run.tally.add(u_ff[:n], np.array(pd_rows), np.array(tau_rows), loop.w_joule, loop.timestep)
+    run.tally.sat += int(np.count_nonzero(np.abs(np.array(raw_rows)) >= limits))
+
+
+def _sampled(
+    loop: _Loop,
+    run: _Run,
+    step: int,
+    tau: np.ndarray,
+    soles: list[tuple[int, int, bool]],
+    body_hit: bool,
+) -> bool:
+    """Record a step on a plan sample (state, torques, floor wrenches); True if it fell there."""
+    q_p, v_p, yaw = loop.smap.to_pinocchio(loop.d.qpos, loop.d.qvel)
+    i = step // loop.per_sample
+    run.index.append(i)
+    run.q.append(q_p)
+    run.v.append(v_p)
+    run.u.append(tau)
+    run.wrench.append(_sole_wrenches(loop.mujoco, loop.mj, loop.d, soles))
+    t = step * loop.timestep
+    run.reason = _fall_reason(q_p, yaw, loop.plan.q[i], body_hit, loop.criteria, t)
+    if run.reason:
+        run.fell, run.t_fail = True, t
+    return run.fell
+
+
 def _run_steps(
     mujoco: ModuleType,
     mj: MujocoModel,
@@ -694,51 +811,31 @@ def _run_steps(
 ) -> _Run:
     """Step MuJoCo over the planned motion (feed-forward plus PD), until its end or a fall.
 
-    Kept in one piece: one loop over the simulation steps whose state (the MuJoCo data, the
-    running sums, the slip anchors, the fall flag) carries from one step to the next.
+    The steps go in blocks of :data:`_BLOCK` (:func:`_run_block`): the planned references are
+    computed per block, vectorised, and the per-step loop does only what depends on the
+    simulated state (the PD, the contacts, the samples' records, the slip); the results are
+    those of a step-by-step loop, bit for bit (tests/test_mujoco_sim.py).
     """
-    limits = robot.torque_limits
-    w_joule = robot.joule_weights
     n_steps = int(round(motion.end / timestep))
-    per_sample = int(round(motion.spacing / timestep))
-    L = len(robot.legs)
-    sole_of = {int(g): j for j, g in enumerate(mj.sole_geoms)}
-    run = _Run(_TorqueTally(), _SlipTracker(L))
-    iterator = range(n_steps)
+    loop = _Loop(
+        mujoco, mj, d, smap, plan, kp, kd, robot.torque_limits, robot.joule_weights,
+        timestep, int(round(motion.spacing / timestep)), criteria,
+        {int(g): j for j, g in enumerate(mj.sole_geoms)},
+    )  # fmt: skip
+    run = _Run(_TorqueTally(), _SlipTracker(len(robot.legs)))
+    bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        iterator = tqdm(iterator, desc="mujoco", unit="step", leave=False)
-    for step in iterator:
-        t = step * timestep
-        ip = motion.phase_at(t)
-        flags = np.array(motion.phases[ip].flags)
-        u_ff = motion.torque(t, ip)
-        th_ref, dth_ref = motion.joint_state(t)
-        th, dth = d.qpos[mj.joint_qpos], d.qvel[mj.joint_dof]
-        tau_pd = kp * (th_ref - th) + kd * (dth_ref - dth)
-        tau = np.clip(u_ff + tau_pd, -limits, limits)
-        run.tally.sat += int(np.sum(np.abs(u_ff + tau_pd) >= limits))
-        d.ctrl[:] = tau
-        sampled = step % per_sample == 0
-        touching, wrench, body_hit = _floor_contacts(mujoco, mj, d, sole_of, sampled)
-        if sampled:
-            q_p, v_p, yaw = smap.to_pinocchio(d.qpos, d.qvel)
-            i = step // per_sample
-            run.index.append(i)
-            run.q.append(q_p)
-            run.v.append(v_p)
-            run.u.append(tau.copy())
-            run.wrench.append(wrench)
-            if not run.fell:
-                run.reason = _fall_reason(q_p, yaw, plan.q[i], body_hit, criteria, t)
-                if run.reason:
-                    run.fell, run.t_fail = True, t
-                    break
-        run.tally.add(u_ff, tau_pd, tau, w_joule, timestep)
-        feet_xy = [np.array(d.xpos[mj.foot_bodies[j]][:2]) for j in range(L)]
-        run.slip.step(flags, touching, feet_xy)
-        mujoco.mj_step(mj.model, d)
+        bar = tqdm(total=n_steps, desc="mujoco", unit="step", leave=False)
+    for start in range(0, n_steps, _BLOCK):
+        _run_block(loop, run, motion, range(start, min(start + _BLOCK, n_steps)))
+        if bar is not None:
+            bar.update(min(_BLOCK, n_steps - start))
+        if run.fell:
+            break
+    if bar is not None:
+        bar.close()
     run.slip.finish()
     return run
 

@@ -9,6 +9,7 @@ import pinocchio as pin
 import pytest
 
 from planners.wholebody import WalkSpec, plan_and_solve
+from quadruped_dyn import mujoco_sim
 from quadruped_dyn.cli.main import main
 from quadruped_dyn.dynamics import compute_terms
 from quadruped_dyn.exceptions import InvalidInput
@@ -20,6 +21,7 @@ from quadruped_dyn.mujoco_sim import (
     build_mujoco_model,
     simulate_mujoco,
 )
+from quadruped_dyn.replay import PlannedMotion, extend_trajectory
 from quadruped_dyn.robot import Robot
 from quadruped_dyn.torques import closest_torques
 from quadruped_dyn.trajectory_meta import MujocoSimulationMeta
@@ -128,15 +130,22 @@ def test_feasible_trot_walks_five_cycles(trot):
     assert fz == pytest.approx(robot.mass * 9.81, rel=1e-2)
 
 
-def test_contact_conditions_violated_walk_falls(trot):
+@pytest.fixture(scope="module")
+def falling_pace(trot):
     # the same speed in pace without the pendulum roll: no torques satisfy the centre of
-    # pressure condition; driven by eq. 27's torques (which ignore it) the robot falls in cycle 1.
+    # pressure condition; eq. 27's torques (which ignore it) are its closest torques
     robot = trot[0]
     spec = WalkSpec(
         gait="pace", period=0.6, stride=0.06, samples_per_cycle=40, cycles=1, roll="none"
     )
     res = plan_and_solve(robot, spec, solver="lagrange")
     assert not res.summary.feasible
+    return robot, res
+
+
+def test_contact_conditions_violated_walk_falls(falling_pace):
+    # driven by eq. 27's torques the robot falls in cycle 1
+    robot, res = falling_pace
     with pytest.raises(InvalidInput, match="NaN"):
         simulate_mujoco(robot, res.trajectory, cycles=2)
     rep = simulate_mujoco(robot, res.trajectory, cycles=2, u=res.solution.u_closest)
@@ -234,3 +243,114 @@ def test_simulation_length_is_checked_before_any_work(trot):
         simulate_mujoco(robot, res.trajectory, cycles=10**6)
     with pytest.raises(InvalidInput, match="must divide the sample spacing"):
         simulate_mujoco(robot, res.trajectory, cycles=1, timestep=0.012)  # above the spacing
+
+
+def _reference_run(robot, plan, motion, mj, d, smap, criteria):
+    """The step loop written step by step: every reference, contact and sum at its own step."""
+    gains = PDGains.scaled(robot)
+    dt = mj.model.opt.timestep
+    per_sample = int(round(motion.spacing / dt))
+    sole_of = {int(g): j for j, g in enumerate(mj.sole_geoms)}
+    lim, L = robot.torque_limits, len(robot.legs)
+    out = {"index": [], "q": [], "v": [], "u": [], "wrench": [], "reason": "", "t_fail": None}
+    sums = dict.fromkeys(("sum_pd", "sum_ff", "sq_pd", "sq_ff", "joule", "sat"), 0.0)
+    anchor, slip, slips, prev = [None] * L, np.zeros(L), [], np.zeros(L, dtype=bool)
+    stance = off = 0
+    for step in range(int(round(motion.end / dt))):
+        t = step * dt
+        flags = np.array(motion.phases[motion.phase_at(t)].flags)
+        u_ff = motion.torque(t, motion.phase_at(t))
+        th_ref, dth_ref = motion.joint_state(t)
+        tau_pd = gains.kp * (th_ref - d.qpos[mj.joint_qpos])
+        tau_pd = tau_pd + gains.kd * (dth_ref - d.qvel[mj.joint_dof])
+        tau = np.clip(u_ff + tau_pd, -lim, lim)
+        sums["sat"] += int(np.sum(np.abs(u_ff + tau_pd) >= lim))
+        d.ctrl[:] = tau
+        touching, wrench, body_hit = np.zeros(L, dtype=bool), np.zeros((L, 6)), False
+        for ic in range(d.ncon):
+            con = d.contact[ic]
+            g1, g2 = int(con.geom[0]), int(con.geom[1])
+            other = g2 if g1 == mj.floor_geom else g1 if g2 == mj.floor_geom else None
+            if other is not None and other not in sole_of:
+                body_hit = True
+            elif other is not None:
+                j = sole_of[other]
+                touching[j] = True
+                if step % per_sample:
+                    continue  # the wrench is recorded on the samples only
+                f6 = np.zeros(6)
+                mujoco.mj_contactForce(mj.model, d, ic, f6)
+                f = (-1.0 if other == g1 else 1.0) * (np.array(con.frame).reshape(3, 3).T @ f6[:3])
+                wrench[j] += np.concatenate([f, np.cross(con.pos - d.xpos[mj.foot_bodies[j]], f)])
+        if step % per_sample == 0:
+            q_p, v_p, yaw = smap.to_pinocchio(d.qpos, d.qvel)
+            record = (step // per_sample, q_p, v_p, tau, wrench)
+            for key, val in zip(("index", "q", "v", "u", "wrench"), record, strict=True):
+                out[key].append(val)
+            out["reason"] = mujoco_sim._fall_reason(
+                q_p, yaw, plan.q[step // per_sample], body_hit, criteria, t
+            )
+            if out["reason"]:
+                out["t_fail"] = t
+                break
+        sums["sum_pd"] += float(np.sum(np.abs(tau_pd)))
+        sums["sum_ff"] += float(np.sum(np.abs(u_ff)))
+        sums["sq_pd"] += float(np.sum(tau_pd**2))
+        sums["sq_ff"] += float(np.sum(u_ff**2))
+        sums["joule"] += float(np.sum(robot.joule_weights * tau**2)) * dt
+        for j in range(L):
+            if flags[j] and not prev[j]:
+                anchor[j], slip[j] = None, 0.0
+            if flags[j] and touching[j]:
+                p = np.array(d.xpos[mj.foot_bodies[j]][:2])
+                anchor[j] = p if anchor[j] is None else anchor[j]
+                slip[j] = max(slip[j], float(np.linalg.norm(p - anchor[j])))
+            elif not flags[j] and prev[j]:
+                slips.append(slip[j])
+            stance, off = stance + int(flags[j]), off + int(flags[j] and not touching[j])
+        prev = flags
+        mujoco.mj_step(mj.model, d)
+    slips += [slip[j] for j in range(L) if prev[j]]
+    return out | sums | {"slips": slips, "stance_steps": stance, "off_steps": off}
+
+
+@pytest.mark.parametrize("walk", ["trot", "falling_pace"])
+def test_step_loop_equals_a_step_by_step_loop_bit_for_bit(walk, request, monkeypatch):
+    # _run_steps computes the references per block of steps before its loop and reduces the
+    # sums after it; a loop that computes everything at its own step must give the same floats:
+    # states, applied torques, floor wrenches, sums, slips and the fall. Blocks of 100 steps
+    # (not a multiple of the 12 steps per sample) so that the runs cross block boundaries: the
+    # trot's 1200 steps are 12 blocks, the pace falls at t = 0.39 s (step 312, block 4).
+    robot, res = request.getfixturevalue(walk)
+    u = None if walk == "trot" else res.solution.u_closest
+    traj = res.trajectory if u is None else res.trajectory.with_torques(u)
+    plan = extend_trajectory(robot, traj, cycles=1)
+    motion = PlannedMotion.from_trajectory(robot, plan)
+    runs = []
+    for fast in (True, False):
+        mj = build_mujoco_model(robot, mu=plan.meta.mu, timestep=motion.spacing / 12)
+        d = mujoco.MjData(mj.model)
+        smap = _StateMap(robot, mj)
+        d.qpos[:], d.qvel[:] = smap.to_mujoco(plan.q[0], plan.v[0])
+        mujoco.mj_forward(mj.model, d)
+        if fast:
+            monkeypatch.setattr(mujoco_sim, "_BLOCK", 100)
+            gains = PDGains.scaled(robot)
+            run = mujoco_sim._run_steps(
+                mujoco, mj, d, smap, robot, plan, motion, gains.kp, gains.kd,
+                timestep=motion.spacing / 12, criteria=FallCriteria(), progress=False,
+            )  # fmt: skip
+        else:
+            ref = _reference_run(robot, plan, motion, mj, d, smap, FallCriteria())
+        runs.append(d.qpos.copy())
+    assert run.fell == (walk == "falling_pace") and run.reason == ref["reason"]
+    assert run.t_fail == ref["t_fail"]
+    assert walk == "trot" or run.t_fail > 300 * motion.spacing / 12  # past three blocks
+    assert run.index == ref["index"]
+    for key in ("q", "v", "u", "wrench"):
+        np.testing.assert_array_equal(np.array(getattr(run, key)), np.array(ref[key]), err_msg=key)
+    for key in ("sum_pd", "sum_ff", "sq_pd", "sq_ff", "joule", "sat"):
+        assert getattr(run.tally, key) == ref[key], key
+    assert run.slip.slips == ref["slips"] and len(ref["slips"]) > 0
+    assert (run.slip.stance_steps, run.slip.off_steps) == (ref["stance_steps"], ref["off_steps"])
+    np.testing.assert_array_equal(runs[0], runs[1])  # the final MuJoCo states
