@@ -354,3 +354,16 @@ def test_step_loop_equals_a_step_by_step_loop_bit_for_bit(walk, request, monkeyp
     assert run.slip.slips == ref["slips"] and len(ref["slips"]) > 0
     assert (run.slip.stance_steps, run.slip.off_steps) == (ref["stance_steps"], ref["off_steps"])
     np.testing.assert_array_equal(runs[0], runs[1])  # the final MuJoCo states
+
+
+def test_consecutive_joint_addresses_are_read_as_a_view():
+    # the step loop reads qpos/qvel of the joints through a slice when their addresses are
+    # consecutive (both bases of Collie-2), else by the index array: the same values
+    x = np.arange(30.0) * 1.5
+    for index in (np.array([5, 6, 7, 8]), np.array([7, 5, 6]), np.array([3, 9])):
+        sel = mujoco_sim._slice(index)
+        assert isinstance(sel, slice) == bool(np.all(np.diff(index) == 1))
+        np.testing.assert_array_equal(x[sel], x[index])
+    mj = build_mujoco_model(Robot.collie2(), base="free")
+    assert mujoco_sim._slice(mj.joint_qpos) == slice(7, 27)
+    assert mujoco_sim._slice(mj.joint_dof) == slice(6, 26)
