@@ -43,6 +43,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -70,6 +71,7 @@ __all__ = [
     "plot_contact",
     "plot_torques",
     "pyramid_tangential",
+    "panel_title",
     "save_png",
     "stance_intervals",
     "torque_figure",
@@ -425,6 +427,23 @@ def grid_figure(
     return fig, axes
 
 
+def panel_title(ax: Axes, text: str, **kwargs: Any) -> None:
+    """Set a panel's title at a fixed height: 1.0 in axes coordinates plus matplotlib's pad.
+
+    An automatically placed title (matplotlib's default) is lifted at each draw over the
+    axis above the panel and over the y axis' offset text, which measures every tick label of
+    the panel's y axis once more; these panels have their x ticks below and no offset text
+    (tests/test_plots.py checks), so the title lands where the automatic one would (the same
+    bytes) for about a third less drawing time of a 20-panel figure.
+
+    Args:
+        ax: The panel.
+        text: The title.
+        **kwargs: Text properties (e.g. ``fontsize``), as :meth:`~matplotlib.axes.Axes.set_title`.
+    """
+    ax.set_title(text, y=1.0, **kwargs)
+
+
 def _walk_label(trajectory: Trajectory, robot: Robot) -> str:
     m = trajectory.meta
     return (
@@ -527,7 +546,7 @@ def torque_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
                 ax.set_ylim(*_span(trajectory.u[:, i], 1.15 * lim))
             else:
                 unlimited.append(joint)
-            ax.set_title(joint, fontsize=9)
+            panel_title(ax, joint, fontsize=9)
             ax.grid(True, alpha=0.3)
             if c == 0 or not group.joints[c - 1]:
                 ax.set_ylabel(f"{group.name}\nu [N·m]")
@@ -624,7 +643,7 @@ def contact_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
             f"CoP y = m_x/f_z, |y| ≤ h_y = {cs.sole[1]:g} m",
         ]
     for ax, title in zip(axes[0], titles, strict=True):
-        ax.set_title(title, fontsize=9)
+        panel_title(ax, title, fontsize=9)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     _legend(
@@ -664,8 +683,8 @@ def contact_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
     return fig, caption
 
 
-def save_png(fig: Figure, path: Path) -> Path:
-    """Write the figure as PNG at :data:`DPI` atomically (a full disk leaves no half-written file).
+def save_png(fig: Figure, path: Path, *, dpi: float = DPI) -> Path:
+    """Write the figure as PNG atomically (a full disk leaves no half-written file).
 
     ``savefig`` of a figure with a layout engine draws it twice: a pass with rendering disabled
     that runs the layout, then the drawing. The engine is run here once at the saving
@@ -675,17 +694,18 @@ def save_png(fig: Figure, path: Path) -> Path:
     Args:
         fig: The figure.
         path: The ``.png`` file.
+        dpi: Resolution [dots per inch], :data:`DPI` unless given.
 
     Returns:
         ``path``.
     """
     engine = fig.get_layout_engine()
     if engine is not None:
-        fig.set_dpi(DPI)
+        fig.set_dpi(dpi)
         engine.execute(fig)
         fig.set_layout_engine("none")
     try:
-        atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=DPI, metadata=NO_METADATA))
+        atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi, metadata=NO_METADATA))
     finally:
         if engine is not None:
             fig.set_layout_engine(engine)

@@ -281,7 +281,9 @@ def test_bad_inputs(collie, trot, solo, tmp_path):
 
 def assert_layout_fits(fig) -> None:
     """Every panel's labels, ticks and title inside the figure, none over another panel or over
-    the legend: what the constrained layout guaranteed, checked on the fixed layout's drawing."""
+    the legend: what the constrained layout guaranteed, checked on the fixed layout's drawing.
+    The figure has no layout engine and is drawn at its own resolution."""
+    assert fig.get_layout_engine() is None
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     fig.set_dpi(plots.DPI)
@@ -289,9 +291,13 @@ def assert_layout_fits(fig) -> None:
     canvas.draw()
     renderer = canvas.get_renderer()
     page = fig.bbox
-    boxes = [ax.get_tightbbox(renderer) for ax in fig.axes if ax.get_visible()]
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    for ax in shown:  # a title at a fixed height (plots.panel_title) needs no offset text below
+        assert not (ax.get_title() and ax.yaxis.offsetText.get_text()), ax.get_title()
+    boxes = [ax.get_tightbbox(renderer) for ax in shown]
     boxes += [leg.get_window_extent(renderer) for leg in fig.legends]
-    boxes.append(fig._suptitle.get_window_extent(renderer))
+    if fig._suptitle is not None:
+        boxes.append(fig._suptitle.get_window_extent(renderer))
     for i, a in enumerate(boxes):
         assert page.x0 <= a.x0 and a.x1 <= page.x1 and page.y0 <= a.y0 and a.y1 <= page.y1, a
         for b in boxes[i + 1 :]:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import pickle
 from dataclasses import replace
 from pathlib import Path
 
@@ -103,30 +102,38 @@ def test_draw_from_the_file_writes_every_figure(golden, collie2, tmp_path):
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
 
 
-def test_draw_in_workers_writes_the_serial_bytes(golden, collie2, tmp_path):
-    """With workers, the walk and energy-vs-period figures are drawn in spawned processes: the
-    same files, captions and bytes as the serial drawing (and a Dask scheduler keeps it serial)."""
+def test_draw_writes_the_same_bytes_again(golden, collie2, tmp_path):
+    """The same results give the same files, byte for byte (no metadata, no layout engine)."""
     report, stab = Report.from_json(golden), gait_stability(collie2)
-    serial, pooled = tmp_path / "serial", tmp_path / "pooled"
-    serial.mkdir()
-    pooled.mkdir()
-    want = draw(serial, report, stab)
-    assert draw(pooled, report, stab, workers=2) == want
+    first, second = tmp_path / "first", tmp_path / "second"
+    first.mkdir()
+    second.mkdir()
+    want = draw(first, report, stab)
+    assert draw(second, report, stab) == want
     for name in want[0].values():
-        assert (pooled / name).read_bytes() == (serial / name).read_bytes(), name
-    assert sorted(p.name for p in pooled.iterdir()) == sorted(want[0].values())  # no temp files
+        assert (second / name).read_bytes() == (first / name).read_bytes(), name
+    assert sorted(p.name for p in second.iterdir()) == sorted(want[0].values())  # no temp files
 
 
-def test_a_workers_project_error_is_raised_with_its_one_line_message(golden, tmp_path):
-    """A worker's project error crosses the process boundary as its class and message."""
-    from quadruped_dyn.analysis.report.figures import _pool_task, _pool_tasks, _RemoteError
+def test_report_figures_fixed_layouts_hold_every_label(golden, collie2, solo12):
+    """The report's own figures (fixed layouts, no tight_layout): every label inside the figure
+    and clear of the other panels, with a robot on soles (Collie-2: the trot's pendulum curve)
+    and on point feet (Solo-12: the trot capped by the pace's T_max)."""
+    from test_plots import assert_layout_fits
 
-    task = _pool_tasks(tmp_path / "missing", Report.from_json(golden))["energy_period"]
-    with pytest.raises(_RemoteError) as remote:
-        _pool_task(task)
-    carried = pickle.loads(pickle.dumps(remote.value))  # as the pool returns it
-    with pytest.raises(InvalidInput, match=r"^invalid path: .*folder .*missing does not exist$"):
-        carried.reraise()
+    from quadruped_dyn.analysis.report import figures
+    from quadruped_dyn.analysis.report.sensitivity import plot_sensitivity
+
+    report = Report.from_json(golden)
+    assert report.sensitivity is not None
+    assert_layout_fits(plot_sensitivity(report.sensitivity))
+    assert_layout_fits(figures._energy(report))
+    assert_layout_fits(figures._gait_selection(report))
+    for robot in (collie2, solo12):
+        stab = gait_stability(robot)
+        assert (stab.trot is None) == (robot is solo12)
+        for paint in (figures._max_speed, figures._pace_phase, figures._trot_T_max):
+            assert_layout_fits(paint(report, stab))
 
 
 def test_from_json_refuses_a_broken_file(golden):

@@ -33,7 +33,14 @@ from numpy.typing import NDArray
 
 from quadruped_dyn.analysis.criteria.energy_fit import EnergyFit, fit_energy_model, t_opt_model
 from quadruped_dyn.exceptions import InvalidInput
-from quadruped_dyn.plots import Margins, WalkFigure, check_png_path, grid_figure, save_png
+from quadruped_dyn.plots import (
+    Margins,
+    WalkFigure,
+    check_png_path,
+    grid_figure,
+    panel_title,
+    save_png,
+)
 
 __all__ = ["EnergyGrid", "energy_period_figure", "plot_energy_vs_period"]
 
@@ -227,7 +234,7 @@ def energy_period_figure(
                 label=f"paper T_opt = {T_p:g} s",
             )
         fit_txt = f", eq. 23 R² = {fit.r2:.4f}" if fit is not None else ", no fit (< 4 points)"
-        ax.set_title(f"{grid.gait}{fit_txt}", fontsize=10)
+        panel_title(ax, f"{grid.gait}{fit_txt}", fontsize=10)
         ax.set_xlabel("period T [s]")
         ax.set_ylabel("P [J/m] (eq. 22)")
         ax.set_yscale("log")

@@ -1,4 +1,4 @@
-"""Draw step of the report: the five PNG figures of report.md, from the typed results.
+"""Draw step of the report: the PNG figures of report.md, from the typed results.
 
 * ``energy_P_vs_speed.png``: P (eq. 22) against :math:`V_G` per gait, one curve per period,
   with each period's maximum-speed walk (sec. 7);
@@ -17,19 +17,19 @@
 * ``sensitivity.png``: per assumed input, where along its range each conclusion holds
   (:func:`.sensitivity.plot_sensitivity`), when the sensitivity is computed.
 
-Matplotlib's Agg backend is used, and the files carry no software metadata, so the same results
-give the same bytes.
+Each figure is a matplotlib :class:`~matplotlib.figure.Figure` (no pyplot state) in a layout fixed
+in inches (:func:`quadruped_dyn.plots.grid_figure`, no layout engine), drawn once by matplotlib's
+Agg renderer as it is saved; the files carry no software metadata, so the same results give the
+same bytes.
 """
 
 from __future__ import annotations
 
 import math
-import os
 from collections import defaultdict
 from dataclasses import dataclass
-from functools import partial
 from pathlib import Path
-from typing import IO, Any, NoReturn
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,7 +37,10 @@ from quadruped_dyn.analysis.criteria.stability import GaitStability
 from quadruped_dyn.analysis.report.model import Report
 from quadruped_dyn.analysis.report.paper import PAPER_VALUES
 from quadruped_dyn.analysis.report.settings import CRAWL, PACE, TROT
-from quadruped_dyn.fileio import atomic_write
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 __all__ = ["FIGURES", "GAIT_COLORS", "ShowcaseWalk", "draw", "showcase_walk"]
 
@@ -45,6 +48,10 @@ GAIT_COLORS: dict[str, str] = defaultdict(
     lambda: "tab:purple", {TROT: "tab:blue", PACE: "tab:red", CRAWL: "tab:green"}
 )
 """Colour of each gait in every figure (a gait beyond the paper's three: purple)."""
+
+_DPI = 110
+"""Resolution [dots per inch] of the report's own figures (the walk's and energy-vs-period's:
+:data:`quadruped_dyn.plots.DPI`)."""
 
 FIGURES = {
     "energy": "energy_P_vs_speed.png",
@@ -98,165 +105,63 @@ def showcase_walk(report: Report) -> ShowcaseWalk | None:
 
 
 def draw(
-    out: Path,
-    report: Report,
-    stability: GaitStability,
-    *,
-    workers: int | None = 1,
-    scheduler: str | None = None,
+    out: Path, report: Report, stability: GaitStability
 ) -> tuple[dict[str, str], dict[str, str]]:
-    """Write the figures into ``out``.
+    """Write the figures into ``out``, each file atomically, in this process.
 
-    With ``workers`` > 1 (None: one per core) and no Dask scheduler, the walk's torque and
-    contact figures (each replans the showcase walk, :func:`_walk_figure`) and the
-    energy-vs-period figure are drawn in a pool of ``workers`` spawned processes while this
-    process draws the others; each file is written atomically by the process that draws it. A
-    worker's project error is raised here with its one-line message. Serial otherwise: the same
-    files (the drawing is deterministic, whichever process draws it).
+    Every figure is a :class:`~matplotlib.figure.Figure` with a layout fixed in inches
+    (:func:`quadruped_dyn.plots.grid_figure`), no pyplot state and no layout engine, so each is
+    drawn once, at its save. The showcase walk (:func:`showcase_walk`) is replanned once for its
+    two figures.
 
     Args:
         out: The report directory.
         report: The computed report.
         stability: The robot's stability models (sec. 4), for the pendulum curves.
-        workers: Processes for the drawing, as the report's ``--workers`` (1: serial).
-        scheduler: The report's Dask scheduler address; when given, drawing is serial.
 
     Returns:
         Figure name -> PNG file name (:data:`FIGURES`), report.json's ``figures``; and figure
         name -> caption for the figures whose caption depends on their data
         (``figure_captions``).
     """
-    tasks = _pool_tasks(out, report)
-    n = (os.cpu_count() or 1) if workers is None else workers
-    if n <= 1 or scheduler is not None:
-        captions = {name: _run_task(task) for name, task in tasks.items()}
-        files = _draw_report_figures(out, report, stability)
-    else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        from quadruped_dyn.analysis.sweep import _worker_init
-
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(
-            max_workers=min(n, len(tasks)) or 1,
-            mp_context=ctx,
-            initializer=_worker_init,
-            initargs=(os.getpid(),),
-        ) as pool:
-            futures = {name: pool.submit(_pool_task, task) for name, task in tasks.items()}
-            files = _draw_report_figures(out, report, stability)
-            try:
-                captions = {name: fut.result() for name, fut in futures.items()}
-            except _RemoteError as exc:
-                exc.reraise()
-    for name in tasks:
-        files[name] = FIGURES[name]
-    return files, captions
-
-
-def _draw_report_figures(out: Path, report: Report, stability: GaitStability) -> dict[str, str]:
-    """The report's pyplot figures, drawn in this process; name -> file name.
-
-    Energy, maximum speed, pace phase plot, trot T_max, gait selection and the sensitivity.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from quadruped_dyn.analysis.energy_figure import EnergyGrid, plot_energy_vs_period
+    from quadruped_dyn.plots import save_png
 
     painters = {
-        "energy": lambda: _energy(plt, report),
-        "max_speed": lambda: _max_speed(plt, report, stability),
-        "pace_phase": lambda: _pace_phase(plt, report, stability),
-        "trot_T_max": lambda: _trot_T_max(plt, report, stability),
-        "gait_selection": lambda: _gait_selection(plt, report),
+        "energy": lambda: _energy(report),
+        "max_speed": lambda: _max_speed(report, stability),
+        "pace_phase": lambda: _pace_phase(report, stability),
+        "trot_T_max": lambda: _trot_T_max(report, stability),
+        "gait_selection": lambda: _gait_selection(report),
     }
     if report.sensitivity is not None:
         from quadruped_dyn.analysis.report.sensitivity import plot_sensitivity
 
         sens = report.sensitivity
-        painters["sensitivity"] = lambda: plot_sensitivity(plt, sens)
+        painters["sensitivity"] = lambda: plot_sensitivity(sens)
     files = {}
     for name, paint in painters.items():
-        fig = paint()
-        path = out / FIGURES[name]
-        atomic_write(path, partial(_save_png, fig))
-        plt.close(fig)
-        files[name] = path.name
-    return files
-
-
-@dataclass(frozen=True)
-class _Task:
-    """One figure drawn by :func:`_run_task`, in this process or a worker (picklable)."""
-
-    name: str
-    path: Path
-    payload: Any
-
-
-def _pool_tasks(out: Path, report: Report) -> dict[str, _Task]:
-    """The figures that need no pyplot state: energy against period, and the walk's two."""
-    from quadruped_dyn.analysis.energy_figure import EnergyGrid
-
+        save_png(paint(), out / FIGURES[name], dpi=_DPI)
+        files[name] = FIGURES[name]
     grids = [EnergyGrid.from_report(g, e.to_json()) for g, e in report.energy.items()]
     paper = (
         {TROT: PAPER_VALUES.T_opt_trot} if report.is_paper_robot and TROT in report.energy else None
     )
-    tasks = {
-        "energy_period": _Task("energy_period", out / FIGURES["energy_period"], (grids, paper))
-    }
+    path = out / FIGURES["energy_period"]
+    captions = {"energy_period": plot_energy_vs_period(grids, path, paper_T_opt=paper).caption}
     walk = showcase_walk(report)
     if walk is not None:
-        for name in ("walk_torques", "walk_contact"):
-            tasks[name] = _Task(name, out / FIGURES[name], (walk, report.settings))
-    return tasks
+        captions.update(_walk_figures(out, walk, report.settings))
+    for name in captions:
+        files[name] = FIGURES[name]
+    return files, captions
 
 
-def _run_task(task: _Task) -> str:
-    """Draw one figure of :func:`_pool_tasks` into its file; its caption."""
-    if task.name == "energy_period":
-        from quadruped_dyn.analysis.energy_figure import plot_energy_vs_period
+def _walk_figures(out: Path, walk: ShowcaseWalk, settings: Any) -> dict[str, str]:
+    """The showcase walk replanned as in the sweep, its torque and contact figures drawn.
 
-        grids, paper = task.payload
-        return plot_energy_vs_period(grids, task.path, paper_T_opt=paper).caption
-    walk, settings = task.payload
-    return _walk_figure(task.name, task.path, walk, settings)
-
-
-def _pool_task(task: _Task) -> str:
-    """:func:`_run_task` in a worker; a project error travels back as its class and message.
-
-    The project's exceptions take named arguments, which unpickling does not restore.
-    """
-    from quadruped_dyn.exceptions import QuadrupedDynError
-
-    try:
-        return _run_task(task)
-    except QuadrupedDynError as exc:
-        raise _RemoteError(type(exc), str(exc)) from None
-
-
-class _RemoteError(Exception):
-    """A worker's project error, carried to the report's process as its class and message."""
-
-    def __init__(self, cls: type, message: str):
-        super().__init__(cls, message)
-
-    def reraise(self) -> NoReturn:
-        """Raise the worker's error here: its class, its one-line message."""
-        cls, message = self.args
-        exc = cls.__new__(cls)
-        Exception.__init__(exc, message)
-        raise exc from None
-
-
-def _walk_figure(name: str, path: Path, walk: ShowcaseWalk, settings: Any) -> str:
-    """The showcase walk replanned as in the sweep, one of its figures drawn; the caption.
-
-    The replanning (one cycle) is small beside the drawing, so each walk figure replans on its
-    own and the two can be drawn by different processes.
+    Returns:
+        ``walk_torques`` and ``walk_contact`` -> caption.
     """
     from quadruped_dyn.analysis.sweep import cached_robot, evaluate_walk, walk_params
     from quadruped_dyn.plots import plot_contact, plot_torques
@@ -280,20 +185,42 @@ def _walk_figure(name: str, path: Path, walk: ShowcaseWalk, settings: Any) -> st
         f"(S = {walk.stride:.4g} m), the feasible and stable walk of least P "
         f"({walk.P:.4g} J/m) of the energy grid, Joule-optimal QP torques. "
     )
-    plot = plot_torques if name == "walk_torques" else plot_contact
-    return what + plot(trajectory, robot, path).caption
+    return {
+        name: what + plot(trajectory, robot, out / FIGURES[name]).caption
+        for name, plot in (("walk_torques", plot_torques), ("walk_contact", plot_contact))
+    }
 
 
-def _save_png(fig: Any, fh: IO[bytes]) -> None:
-    """Write a figure as PNG without software metadata (the same results give the same bytes)."""
-    fig.savefig(fh, format="png", dpi=110, metadata={"Software": None})
+def _single(size: tuple[float, float], left: float, title: str) -> tuple[Figure, Axes]:
+    """A one-panel figure of the report in a fixed layout and its panel, titled.
+
+    Args:
+        size: Figure (width, height) [inches].
+        left: Room for the y tick labels and label [inches].
+        title: The panel's title.
+    """
+    from quadruped_dyn.plots import Margins, grid_figure, panel_title
+
+    fig, axes = grid_figure(size, 1, 1, Margins(left=left, right=0.15, top=0.4, bottom=0.6))
+    panel_title(axes[0, 0], title)
+    return fig, axes[0, 0]
 
 
-def _energy(plt: Any, report: Report) -> Any:
+def _energy(report: Report) -> Figure:
     """P against V_G per gait, one curve per period, open circle: the period's maximum speed."""
+    from matplotlib import colormaps
+
+    from quadruped_dyn.plots import Margins, grid_figure, panel_title
+
     gaits = list(report.energy)
-    fig, axes = plt.subplots(1, len(gaits), figsize=(5 * len(gaits), 4), squeeze=False)
-    cmap = plt.get_cmap("viridis")
+    fig, axes = grid_figure(
+        (5.0 * len(gaits), 4.0),
+        1,
+        len(gaits),
+        Margins(left=0.95, right=0.25, top=0.7, bottom=0.6, wspace=0.95),
+        sharex=False,
+    )
+    cmap = colormaps["viridis"]
     for ax, g in zip(axes[0], gaits, strict=True):
         e, num = report.energy[g], report.max_speed.numeric[g]
         grid = e.grid
@@ -317,7 +244,7 @@ def _energy(plt: Any, report: Report) -> Any:
                     color=c,
                     label=f"T = {T:g} s",
                 )
-        ax.set_title(f"{g} (α = {e.duty_factor:g})")
+        panel_title(ax, f"{g} (α = {e.duty_factor:g})")
         ax.set_xlabel("V_G [m/s]")
         ax.set_ylabel("P [J/m]")
         ax.set_yscale("log")
@@ -327,11 +254,10 @@ def _energy(plt: Any, report: Report) -> Any:
         else:
             ax.text(0.5, 0.5, "no feasible, stable walk", transform=ax.transAxes, ha="center")
     fig.suptitle("Energy consumption P (eq. 22); open circle: maximum speed of the period")
-    fig.tight_layout()
     return fig
 
 
-def _max_speed(plt: Any, report: Report, stab: GaitStability) -> Any:
+def _max_speed(report: Report, stab: GaitStability) -> Figure:
     """V_Gmax against T: full dynamics, eq. (15), the stride limit and the stability limits."""
     from planners.swing import speed_limit_torque
 
@@ -340,7 +266,7 @@ def _max_speed(plt: Any, report: Report, stab: GaitStability) -> Any:
     numeric = report.max_speed.numeric
     periods = next(iter(numeric.values())).periods
     Tl = np.linspace(0.2, max(periods) * 1.05, 200)
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    fig, ax = _single((6.5, 4.5), 0.8, "Maximum speed versus period (sec. 5)")
     ax.plot(Tl, speed_limit_torque(U, J, l, Tl), "k--", label="eq. 15: U_limit l T / (24 J)")
     ax.plot(Tl, 4 * l / Tl, "k:", label="stride limit S = 2l: V = 4l/T")
     if stab.trot is not None:
@@ -369,18 +295,16 @@ def _max_speed(plt: Any, report: Report, stab: GaitStability) -> Any:
     ax.set_ylim(0, 1.3 * max(max(num.speed) for num in numeric.values()) + 0.05)
     ax.set_xlabel("T [s]")
     ax.set_ylabel("V_Gmax [m/s]")
-    ax.set_title("Maximum speed versus period (sec. 5)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
     return fig
 
 
-def _pace_phase(plt: Any, report: Report, stab: GaitStability) -> Any:
+def _pace_phase(report: Report, stab: GaitStability) -> Figure:
     """Phase plot of eq. (8): line a (steady walk at T_max) and line b (a fall)."""
     pend = stab.pace.pendulum
     line_a, line_b = pend.phase_lines(stab.pace.T_max_eq10)
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig, ax = _single((6.0, 4.5), 0.85, "Pace roll pendulum, eq. 8: ξ1'' = a ξ1 − b")
     ax.plot(
         np.degrees(line_a.xi1),
         np.degrees(line_a.xi1_dot),
@@ -402,19 +326,18 @@ def _pace_phase(plt: Any, report: Report, stab: GaitStability) -> Any:
     )
     ax.set_xlabel("ξ1 [deg]")
     ax.set_ylabel("dξ1/dt [deg/s]")
-    ax.set_title("Pace roll pendulum, eq. 8: ξ1'' = a ξ1 − b")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
     return fig
 
 
-def _trot_T_max(plt: Any, report: Report, stab: GaitStability) -> Any:
+def _trot_T_max(report: Report, stab: GaitStability) -> Figure:
     """Trot T_max against the stride, or the point-feet cap."""
     trot = report.stability.trot
     settings = report.settings
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig, ax = _single((6.0, 4.5), 0.8, "Trot maximum period versus stride (sec. 4.2)")
     if stab.trot is not None:
+        assert trot.curve_T_max is not None  # the pendulum's curve, computed for soles
         stride = np.array(trot.curve_stride)
         ax.plot(100 * stride, trot.curve_T_max, "b-", label="diagonal pendulum")
         ax.plot([0], [settings.trot_T_max_at_S0], "ks", mfc="white", label="paper, S = 0 (input)")
@@ -440,16 +363,16 @@ def _trot_T_max(plt: Any, report: Report, stab: GaitStability) -> Any:
         ax.set_ylim(0, 1.3 * stab.trot_T_max_at_S0)
     ax.set_xlabel("S [cm]")
     ax.set_ylabel("T_max [s]")
-    ax.set_title("Trot maximum period versus stride (sec. 4.2)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
     return fig
 
 
-def _gait_selection(plt: Any, report: Report) -> Any:
+def _gait_selection(report: Report) -> Figure:
     """Least P per speed of each gait over its stable periods; ★ the chosen gait."""
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    fig, ax = _single(
+        (6.5, 4.5), 0.95, "Gait selection (sec. 8.3.3): ★ = chosen gait; dotted: V_Gmax"
+    )
     selection = report.gait_selection
     for g in report.energy:
         pts = [(s.speed, s.by_gait[g].P) for s in selection if g in s.by_gait]
@@ -469,9 +392,7 @@ def _gait_selection(plt: Any, report: Report) -> Any:
     ax.set_yscale("log")
     ax.set_xlabel("V_G [m/s]")
     ax.set_ylabel("P [J/m]")
-    ax.set_title("Gait selection (sec. 8.3.3): ★ = chosen gait; dotted: V_Gmax")
     ax.grid(True, which="both", alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7)
-    fig.tight_layout()
     return fig

@@ -21,7 +21,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -39,6 +39,9 @@ from quadruped_dyn.analysis.report.sensitivity_eval import (
 )
 from quadruped_dyn.analysis.report.settings import COLLIE2, PACE, TROT, ReportSettings
 from quadruped_dyn.robot import Robot
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = [
     "INFLUENCE_GROUPS",
@@ -610,23 +613,37 @@ def with_sensitivity(
     )
 
 
-def plot_sensitivity(plt: Any, sens: Sensitivity) -> Any:
+def plot_sensitivity(sens: Sensitivity) -> Figure:
     """The figure: per input, where along its range each conclusion holds (green) or not (red).
 
     One panel per input; one row per conclusion; the scanned values as dots, the flips as black
-    ticks, the nominal value as a dashed line.
+    ticks, the nominal value as a dashed line. A layout fixed in inches
+    (:func:`quadruped_dyn.plots.grid_figure`); a panel's bars and ticks are one line collection
+    each.
 
     Args:
-        plt: ``matplotlib.pyplot`` (Agg backend).
         sens: The sensitivity.
 
     Returns:
-        The figure.
+        The figure (not saved).
     """
+    from matplotlib.collections import LineCollection
+
+    from quadruped_dyn.plots import Margins, grid_figure, panel_title
+
     n = len(sens.inputs)
-    fig, axes = plt.subplots(n, 1, figsize=(7.0, 1.3 + 1.15 * n), squeeze=False)
+    fig, axes = grid_figure(
+        (7.0, 1.3 + 1.15 * n),
+        n,
+        1,
+        Margins(left=0.45, right=0.35, top=0.35, bottom=0.6, hspace=0.6),
+        sharex=False,
+    )
     for ax, s in zip(axes[:, 0], sens.inputs, strict=True):
         inp = s.input
+        bars: list[list[tuple[float, float]]] = []
+        colors: list[str] = []
+        ticks: list[list[tuple[float, float]]] = []
         for c in range(5):
             y = 5 - c
             pts = sorted([(x, h[c]) for x, h in zip(s.values, s.holds, strict=True)])
@@ -634,23 +651,21 @@ def plot_sensitivity(plt: Any, sens: Sensitivity) -> Any:
             holds0 = pts[0][1]
             for k, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
                 holds = holds0 if k % 2 == 0 else not holds0
-                ax.plot(
-                    [a, b],
-                    [y, y],
-                    lw=6,
-                    solid_capstyle="butt",
-                    color="tab:green" if holds else "tab:red",
-                )
-            for x, _ in s.flips[c]:
-                ax.plot([x, x], [y - 0.35, y + 0.35], color="black", lw=1.2)
-            ax.plot([x for x, _ in pts], [y] * len(pts), "k.", ms=3)
+                bars.append([(a, y), (b, y)])
+                colors.append("tab:green" if holds else "tab:red")
+            ticks += [[(x, y - 0.35), (x, y + 0.35)] for x, _ in s.flips[c]]
+        ax.add_collection(LineCollection(bars, colors=colors, linewidths=6, capstyle="butt"))
+        ax.add_collection(LineCollection(ticks, colors="black", linewidths=1.2))
+        xs = [x for x in s.values for _ in range(5)]
+        ax.plot(xs, [5 - c for _ in s.values for c in range(5)], "k.", ms=3)
         ax.axvline(inp.nominal, color="0.3", ls="--", lw=0.8)
         ax.set_yticks(range(1, 6), [f"({5 - k})" for k in range(5)])
         ax.set_xlim(inp.lo, inp.hi)
         ax.set_ylim(0.4, 5.6)
         ax.set_xlabel(f"{inp.name} [{inp.unit}]" if inp.unit != "-" else inp.name)
-    axes[0, 0].set_title(
-        "conclusions along each input (green: holds, red: does not; dashed: nominal)", fontsize=9
+    panel_title(
+        axes[0, 0],
+        "conclusions along each input (green: holds, red: does not; dashed: nominal)",
+        fontsize=9,
     )
-    fig.tight_layout()
     return fig
