@@ -500,6 +500,34 @@ def _mark_infeasible(ax: Axes, t: NDArray[np.float64], feasible: NDArray[np.bool
         )
 
 
+def _share_row_y(
+    row: NDArray[np.object_],
+    group: JointGroup,
+    u: NDArray[np.float64],
+    index: dict[str, int],
+    limits: dict[str, float],
+) -> bool:
+    """One torque scale for a row of leg joints whose every joint has a torque limit.
+
+    The row's panels share their y axis, symmetric, holding every panel's ± 1.15 limit and
+    torques (:func:`_span`), so only the row's first panel needs y tick labels. A row of joints
+    of no leg, or one with a joint without limit, keeps a scale per panel.
+
+    Returns:
+        Whether the row shares its y axis.
+    """
+    shown = [(ax, joint) for ax, joint in zip(row, group.joints, strict=True) if joint]
+    lims = [limits[joint] for _, joint in shown]
+    if not shown or not all(group.legs) or not all(np.isfinite(x) and x > 0 for x in lims):
+        return False
+    top = max(_span(u[:, index[joint]], 1.15 * limits[joint])[1] for _, joint in shown)
+    first = shown[0][0]
+    for ax, _ in shown[1:]:
+        ax.sharey(first)
+    first.set_ylim(-top, top)
+    return True
+
+
 def torque_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
     """The joint-torque figure of a walk (module docstring) and its caption; not saved.
 
@@ -527,15 +555,17 @@ def torque_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
     )
     t, feasible = trajectory.t, trajectory.feasible
     index = {name: i for i, name in enumerate(robot.actuated_joints)}
+    limits = {joint: float(robot.torque_limits[i]) for joint, i in index.items()}
     unlimited: list[str] = []
     for r, group in enumerate(groups):
+        shared = _share_row_y(axes[r], group, trajectory.u, index, limits)
         for c, joint in enumerate(group.joints):
             ax = axes[r, c]
             if not joint:
                 ax.set_visible(False)
                 continue
             i = index[joint]
-            lim = float(robot.torque_limits[i])
+            lim = limits[joint]
             if group.legs[c]:
                 _shade(ax, t, trajectory.contact[:, robot.leg_index(group.legs[c])])
             ax.plot(t, trajectory.u[:, i], "-", color="tab:blue", lw=1.2, gid=f"u:{joint}")
@@ -543,13 +573,16 @@ def torque_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
             if np.isfinite(lim) and lim > 0:  # a URDF without effort has no limit to draw
                 ax.axhline(lim, color=_BOUND_COLOR, ls="--", lw=1, gid=f"limit+:{joint}")
                 ax.axhline(-lim, color=_BOUND_COLOR, ls="--", lw=1, gid=f"limit-:{joint}")
-                ax.set_ylim(*_span(trajectory.u[:, i], 1.15 * lim))
+                if not shared:
+                    ax.set_ylim(*_span(trajectory.u[:, i], 1.15 * lim))
             else:
                 unlimited.append(joint)
             panel_title(ax, joint, fontsize=9)
             ax.grid(True, alpha=0.3)
             if c == 0 or not group.joints[c - 1]:
                 ax.set_ylabel(f"{group.name}\nu [N·m]")
+            elif shared:
+                ax.tick_params(labelleft=False)  # the row's scale is labelled on its left
             if r == len(groups) - 1 or not groups[r + 1].joints[c]:
                 ax.set_xlabel("t [s]")
                 ax.tick_params(labelbottom=True)

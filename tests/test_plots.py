@@ -174,6 +174,20 @@ def test_torque_figure_draws_the_torques_limits_and_infeasible_samples(collie, m
     np.testing.assert_allclose(spans, runs, rtol=0, atol=1e-12)
     assert all(a.get_xlabel() == "t [s]" for a in fig.axes[-4:])
     assert fig.axes[0].get_ylabel() == "hip_roll\nu [N·m]"
+    # a row of leg joints with limits: one y scale holding every panel's 1.15 limit and torques,
+    # its tick labels on the row's first panel only
+    ncols = len(collie.legs)
+    for r, group in enumerate(plots.joint_groups(collie)):
+        row = fig.axes[r * ncols : (r + 1) * ncols]
+        bottom, top = row[0].get_ylim()
+        assert bottom == -top
+        for ax, joint in zip(row, group.joints, strict=True):
+            i = collie.actuated_joints.index(joint)
+            u = mixed.u[:, i][np.isfinite(mixed.u[:, i])]
+            assert ax.get_ylim() == (bottom, top)
+            assert 1.15 * collie.torque_limits[i] <= top and np.all(np.abs(u) <= top)
+        assert all(t.get_visible() for t in row[0].get_yticklabels())
+        assert not any(t.get_visible() for ax in row[1:] for t in ax.get_yticklabels())
 
 
 def test_a_joint_without_a_torque_limit_draws_none(collie, trot):
@@ -185,6 +199,12 @@ def test_a_joint_without_a_torque_limit_draws_none(collie, trot):
     fig, caption = plots.torque_figure(trot, robot)
     lines = lines_by_gid(fig)
     assert "limit+:FR_hip_roll" not in lines and "limit+:FR_hip_pitch" in lines
+    # the row of the joint without limit keeps a scale per panel; the others share theirs
+    ncols = len(collie.legs)
+    hip_roll, hip_pitch = fig.axes[:ncols], fig.axes[ncols : 2 * ncols]
+    assert not any(hip_roll[0].get_shared_y_axes().joined(hip_roll[0], ax) for ax in hip_roll[1:])
+    assert all(hip_pitch[0].get_shared_y_axes().joined(hip_pitch[0], ax) for ax in hip_pitch[1:])
+    assert all(t.get_visible() for t in hip_roll[1].get_yticklabels())
     assert "No torque limit in the URDF for FR_hip_roll." in caption
 
 
