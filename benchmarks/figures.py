@@ -1,15 +1,16 @@
 """CPU time of the report's draw step (``figures.draw``) on the golden quick report.
 
-Reads tests/golden/report_quick.json back (``Report.from_json``), builds Collie-2's stability
-models as the report does, then times one ``figures.draw`` call, the nine PNG figures of
-``report --quick``, with ``time.process_time`` (the machine may be shared: CPU time is the
-comparable number) and ``time.perf_counter``. Matplotlib is imported inside the timed call, as in
-the report, whose computation does not import it. Run it in a fresh process per measurement::
+Reads tests/golden/report_quick.json (or the report.json given with ``--report``, e.g. of a full
+report) back (``Report.from_json``), builds the robot's stability models as the report does, then
+times one ``figures.draw`` call (the nine PNG figures of ``report --quick``) with
+``time.process_time`` (the machine may be shared: CPU time is the comparable number) and
+``time.perf_counter``. Matplotlib is imported inside the timed call, as in the report, whose
+computation does not import it. Run it in a fresh process per measurement::
 
     PYTHONPATH=$PWD python benchmarks/figures.py --out /tmp/figs
 
-It prints the times and the PNG sizes, and checks the files and captions against the golden
-report.json.
+It prints the times and the PNG sizes, and checks the files and captions against the
+report.json (the run that wrote it drew the same figures with the same captions).
 """
 
 from __future__ import annotations
@@ -32,8 +33,9 @@ def main() -> None:
     """Time one draw of the golden report's figures into ``--out``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="folder for the PNG files")
+    parser.add_argument("--report", type=Path, default=GOLDEN, help="a report.json to draw")
     args = parser.parse_args()
-    golden = json.loads(GOLDEN.read_text(encoding="utf-8"))
+    golden = json.loads(args.report.read_text(encoding="utf-8"))
     report = Report.from_json(golden)
     st = report.settings
     stab = gait_stability(
