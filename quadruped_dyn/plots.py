@@ -8,7 +8,8 @@ matplotlib's Agg renderer into a PNG (docs/figures.md):
 * :func:`plot_torques`: each actuated joint's torque :math:`u_i` [N·m] against time [s], one row per
   joint of the leg chain (hip roll, hip pitch, knee, ...; :func:`joint_groups`), one column per
   leg, with the torque limits :math:`\pm` URDF ``effort``, the leg's stance phases shaded and the
-  infeasible samples (no valid torque: NaN, a gap in the curve) marked;
+  infeasible samples (no valid torque: NaN, a gap in the curve) marked; a row whose joints all
+  have a limit shares one y scale, labelled on its first panel;
 * :func:`plot_contact`: per leg, the normal force :math:`f_z` [N] against its bound
   :math:`f_z \ge 0` (condition b.1); the tangential force against the friction bound
   :math:`\mu f_z` (b.2, :func:`contact_series`); for sole models (``paper``, ``flat``) the centre of
