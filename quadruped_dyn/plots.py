@@ -8,7 +8,8 @@ matplotlib's Agg renderer into a PNG (docs/figures.md):
 * :func:`plot_torques`: each actuated joint's torque :math:`u_i` [N·m] against time [s], one row per
   joint of the leg chain (hip roll, hip pitch, knee, ...; :func:`joint_groups`), one column per
   leg, with the torque limits :math:`\pm` URDF ``effort``, the leg's stance phases shaded and the
-  infeasible samples (no valid torque: NaN, a gap in the curve) marked;
+  infeasible samples (no valid torque: NaN, a gap in the curve) marked; a row whose joints all
+  have a limit shares one y scale, labelled on its first panel;
 * :func:`plot_contact`: per leg, the normal force :math:`f_z` [N] against its bound
   :math:`f_z \ge 0` (condition b.1); the tangential force against the friction bound
   :math:`\mu f_z` (b.2, :func:`contact_series`); for sole models (``paper``, ``flat``) the centre of
@@ -43,6 +44,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -70,6 +72,7 @@ __all__ = [
     "plot_contact",
     "plot_torques",
     "pyramid_tangential",
+    "panel_title",
     "save_png",
     "stance_intervals",
     "torque_figure",
@@ -425,6 +428,23 @@ def grid_figure(
     return fig, axes
 
 
+def panel_title(ax: Axes, text: str, **kwargs: Any) -> None:
+    """Set a panel's title at a fixed height: 1.0 in axes coordinates plus matplotlib's pad.
+
+    An automatically placed title (matplotlib's default) is lifted at each draw over the
+    axis above the panel and over the y axis' offset text, which measures every tick label of
+    the panel's y axis once more; these panels have their x ticks below and no offset text
+    (tests/test_plots.py checks), so the title lands where the automatic one would (the same
+    bytes) for about a third less drawing time of a 20-panel figure.
+
+    Args:
+        ax: The panel.
+        text: The title.
+        **kwargs: Text properties (e.g. ``fontsize``), as :meth:`~matplotlib.axes.Axes.set_title`.
+    """
+    ax.set_title(text, y=1.0, **kwargs)
+
+
 def _walk_label(trajectory: Trajectory, robot: Robot) -> str:
     m = trajectory.meta
     return (
@@ -481,6 +501,34 @@ def _mark_infeasible(ax: Axes, t: NDArray[np.float64], feasible: NDArray[np.bool
         )
 
 
+def _share_row_y(
+    row: NDArray[np.object_],
+    group: JointGroup,
+    u: NDArray[np.float64],
+    index: dict[str, int],
+    limits: dict[str, float],
+) -> bool:
+    """One torque scale for a row of leg joints whose every joint has a torque limit.
+
+    The row's panels share their y axis, symmetric, holding every panel's ± 1.15 limit and
+    torques (:func:`_span`), so only the row's first panel needs y tick labels. A row of joints
+    of no leg, or one with a joint without limit, keeps a scale per panel.
+
+    Returns:
+        Whether the row shares its y axis.
+    """
+    shown = [(ax, joint) for ax, joint in zip(row, group.joints, strict=True) if joint]
+    lims = [limits[joint] for _, joint in shown]
+    if not shown or not all(group.legs) or not all(np.isfinite(x) and x > 0 for x in lims):
+        return False
+    top = max(_span(u[:, index[joint]], 1.15 * limits[joint])[1] for _, joint in shown)
+    first = shown[0][0]
+    for ax, _ in shown[1:]:
+        ax.sharey(first)
+    first.set_ylim(-top, top)
+    return True
+
+
 def torque_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
     """The joint-torque figure of a walk (module docstring) and its caption; not saved.
 
@@ -508,15 +556,17 @@ def torque_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
     )
     t, feasible = trajectory.t, trajectory.feasible
     index = {name: i for i, name in enumerate(robot.actuated_joints)}
+    limits = {joint: float(robot.torque_limits[i]) for joint, i in index.items()}
     unlimited: list[str] = []
     for r, group in enumerate(groups):
+        shared = _share_row_y(axes[r], group, trajectory.u, index, limits)
         for c, joint in enumerate(group.joints):
             ax = axes[r, c]
             if not joint:
                 ax.set_visible(False)
                 continue
             i = index[joint]
-            lim = float(robot.torque_limits[i])
+            lim = limits[joint]
             if group.legs[c]:
                 _shade(ax, t, trajectory.contact[:, robot.leg_index(group.legs[c])])
             ax.plot(t, trajectory.u[:, i], "-", color="tab:blue", lw=1.2, gid=f"u:{joint}")
@@ -524,13 +574,16 @@ def torque_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
             if np.isfinite(lim) and lim > 0:  # a URDF without effort has no limit to draw
                 ax.axhline(lim, color=_BOUND_COLOR, ls="--", lw=1, gid=f"limit+:{joint}")
                 ax.axhline(-lim, color=_BOUND_COLOR, ls="--", lw=1, gid=f"limit-:{joint}")
-                ax.set_ylim(*_span(trajectory.u[:, i], 1.15 * lim))
+                if not shared:
+                    ax.set_ylim(*_span(trajectory.u[:, i], 1.15 * lim))
             else:
                 unlimited.append(joint)
-            ax.set_title(joint, fontsize=9)
+            panel_title(ax, joint, fontsize=9)
             ax.grid(True, alpha=0.3)
             if c == 0 or not group.joints[c - 1]:
                 ax.set_ylabel(f"{group.name}\nu [N·m]")
+            elif shared:
+                ax.tick_params(labelleft=False)  # the row's scale is labelled on its left
             if r == len(groups) - 1 or not groups[r + 1].joints[c]:
                 ax.set_xlabel("t [s]")
                 ax.tick_params(labelbottom=True)
@@ -624,7 +677,7 @@ def contact_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
             f"CoP y = m_x/f_z, |y| ≤ h_y = {cs.sole[1]:g} m",
         ]
     for ax, title in zip(axes[0], titles, strict=True):
-        ax.set_title(title, fontsize=9)
+        panel_title(ax, title, fontsize=9)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     _legend(
@@ -664,8 +717,8 @@ def contact_figure(trajectory: Trajectory, robot: Robot) -> tuple[Figure, str]:
     return fig, caption
 
 
-def save_png(fig: Figure, path: Path) -> Path:
-    """Write the figure as PNG at :data:`DPI` atomically (a full disk leaves no half-written file).
+def save_png(fig: Figure, path: Path, *, dpi: float = DPI) -> Path:
+    """Write the figure as PNG atomically (a full disk leaves no half-written file).
 
     ``savefig`` of a figure with a layout engine draws it twice: a pass with rendering disabled
     that runs the layout, then the drawing. The engine is run here once at the saving
@@ -675,17 +728,18 @@ def save_png(fig: Figure, path: Path) -> Path:
     Args:
         fig: The figure.
         path: The ``.png`` file.
+        dpi: Resolution [dots per inch], :data:`DPI` unless given.
 
     Returns:
         ``path``.
     """
     engine = fig.get_layout_engine()
     if engine is not None:
-        fig.set_dpi(DPI)
+        fig.set_dpi(dpi)
         engine.execute(fig)
         fig.set_layout_engine("none")
     try:
-        atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=DPI, metadata=NO_METADATA))
+        atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi, metadata=NO_METADATA))
     finally:
         if engine is not None:
             fig.set_layout_engine(engine)
