@@ -8,6 +8,7 @@ caller can both show a one-line message and react programmatically.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 __all__ = [
     "ClusterFailed",
@@ -32,7 +33,23 @@ __all__ = [
 
 
 class QuadrupedDynError(Exception):
-    """Base class of every error this project raises on purpose."""
+    """Base class of every error this project raises on purpose.
+
+    Its instances pickle with their message and attributes: an error raised in a sweep's worker
+    process reaches the sweep as itself. (The subclasses take named arguments, which the default
+    unpickling of an exception does not pass back, so a worker's error broke the process pool.)
+    """
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return _rebuild, (type(self), self.args, dict(self.__dict__))
+
+
+def _rebuild(cls: type[QuadrupedDynError], args: tuple[Any, ...], state: dict[str, Any]) -> Any:
+    """An unpickled :class:`QuadrupedDynError`: its class, message and attributes."""
+    exc = cls.__new__(cls)
+    Exception.__init__(exc, *args)
+    exc.__dict__.update(state)
+    return exc
 
 
 class InvalidInput(QuadrupedDynError, ValueError):

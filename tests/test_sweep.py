@@ -150,6 +150,25 @@ def test_shared_workers_start_at_once_with_their_preloaded_modules(tmp_path):
     assert not any(r["loaded"] for r in res.results)
 
 
+def invalid(params: dict) -> dict:
+    if params["x"] == 5:
+        raise InvalidInput("x", "5; must not be 5")
+    return cheap(params)
+
+
+def test_a_project_error_in_a_worker_reaches_the_sweep_as_itself(tmp_path):
+    """Before: the error could not be unpickled in the sweep's process, which broke the pool
+    (BrokenProcessPool, an internal error, instead of the point's one-line message)."""
+    with pytest.raises(InvalidInput, match="invalid x: 5; must not be 5") as info:
+        run_sweep(invalid, POINTS, directory=tmp_path, workers=2, progress=False)
+    assert info.value.name == "x"
+    with shared_workers(2):  # and a shared pool stays usable after it
+        with pytest.raises(InvalidInput):
+            run_sweep(invalid, POINTS, directory=tmp_path / "a", workers=2, progress=False)
+        res = run_sweep(cheap, POINTS, directory=tmp_path / "b", workers=2, progress=False)
+    assert len(res.results) == len(POINTS)
+
+
 def test_subset_then_full_sweep_and_a_torn_journal_line(tmp_path):
     ref = run_sweep(cheap, POINTS, directory=tmp_path / "ref", workers=1, progress=False)
     work = tmp_path / "work"

@@ -105,3 +105,45 @@ def test_scalar_or_1d():
     )
     assert "non-finite" in _message(finite_scalar_or_1d, "t", [0.0, np.inf])
     assert "real numbers" in _message(finite_scalar_or_1d, "t", "soon")
+
+
+def _errors():
+    import quadruped_dyn.exceptions as ex
+
+    made = [
+        ex.InvalidInput("stride", "1e9; must be <= 2 m"),
+        ex.InvalidURDF("robot.urdf", "no links"),
+        ex.InvalidMJCF("robot.xml", "no bodies"),
+        ex.UnknownName("x", ["a", "b"]),
+        ex.UnknownFrame("foot", ["FR_foot"]),
+        ex.UnknownLeg("XX", ["FR", "FL"]),
+        ex.UnknownJoint("j", ["FR_knee"]),
+        ex.UnknownGait("gallop", ["trot", "pace"]),
+        ex.UnknownMetaKey("k", ["robot"]),
+        ex.UnknownRobot("spot", ["collie2"]),
+        ex.SingularConfiguration("FR", 1e-9, "knee straight"),
+        ex.UnreachableTarget("FR", 0.25, [0.1, 0.0, -0.5], "beyond the leg's reach"),
+        ex.InfeasibleContact(3, "friction", "FR", 0.12),
+        ex.SolverError("did not converge"),
+        ex.WriteFailed("out/report.json", "No space left on device"),
+        ex.ClusterFailed("tcp://h:1", "lost during the sweep"),
+        ex.QuadrupedDynError("plain"),
+    ]
+    classes = {
+        c for c in vars(ex).values() if isinstance(c, type) and issubclass(c, ex.QuadrupedDynError)
+    }
+    assert classes == {type(e) for e in made}, "every project error is in the list"
+    return made
+
+
+def test_project_errors_pickle_with_their_message_and_attributes():
+    """A worker's error reaches the sweep as itself. Before, unpickling called the subclasses'
+    __init__ with the message alone (TypeError), which broke the process pool: a sweep whose
+    point raised InvalidInput in a worker ended in BrokenProcessPool."""
+    import pickle
+
+    for exc in _errors():
+        back = pickle.loads(pickle.dumps(exc))
+        assert type(back) is type(exc)
+        assert str(back) == str(exc) and back.args == exc.args
+        assert vars(back) == vars(exc)
