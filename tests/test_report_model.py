@@ -22,7 +22,13 @@ from quadruped_dyn.analysis.report._format import fmt, json_safe, speed_key
 from quadruped_dyn.analysis.report.compute import gait_energy, trot_result
 from quadruped_dyn.analysis.report.conclusions import explain_failures, judge
 from quadruped_dyn.analysis.report.energy import EnergyGrid, GaitEnergy
-from quadruped_dyn.analysis.report.figures import FIGURES, draw
+from quadruped_dyn.analysis.report.figures import (
+    ASSEMBLED,
+    FIGURES,
+    draw,
+    draw_assembled,
+    merge_drawn,
+)
 from quadruped_dyn.analysis.report.markdown import markdown
 from quadruped_dyn.analysis.report.stability import TrotResult
 from quadruped_dyn.exceptions import InvalidInput, UnknownGait
@@ -113,6 +119,28 @@ def test_draw_writes_the_same_bytes_again(golden, collie2, tmp_path):
     for name in want[0].values():
         assert (second / name).read_bytes() == (first / name).read_bytes(), name
     assert sorted(p.name for p in second.iterdir()) == sorted(want[0].values())  # no temp files
+
+
+def test_figures_drawn_apart_in_a_worker_are_the_same(golden, collie2, tmp_path):
+    """The report draws the assembled report's figures in a worker while its later sweeps run
+    (draw_assembled, its stability models rebuilt there), the sensitivity's at the end: the
+    same files, bytes, captions and order as one serial draw."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    report, stab = Report.from_json(golden), gait_stability(collie2)
+    whole, apart = tmp_path / "whole", tmp_path / "apart"
+    whole.mkdir()
+    apart.mkdir()
+    want = draw(whole, report, stab)
+    with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
+        early = pool.submit(draw_assembled, apart, report).result()
+    late = draw(apart, report, stab, [n for n in FIGURES if n not in ASSEMBLED])
+    got = merge_drawn(early, late)
+    assert got == want and list(got[0]) == list(want[0]) and list(got[1]) == list(want[1])
+    assert set(early[0]) == set(ASSEMBLED) and set(late[0]) == {"sensitivity"}
+    for name in want[0].values():
+        assert (apart / name).read_bytes() == (whole / name).read_bytes(), name
 
 
 def test_report_figures_fixed_layouts_hold_every_label(golden, collie2, solo12):

@@ -65,7 +65,7 @@ import threading
 import time
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -105,6 +105,7 @@ __all__ = [
     "run_sweep",
     "scan_journal",
     "shared_workers",
+    "submit_shared",
     "walk_grid",
     "walk_params",
     "walk_point",
@@ -677,6 +678,22 @@ def shared_workers(workers: int | None = None, preload: Sequence[str] = ()) -> I
         _shared.remove(shared)
         if shared.pool is not None:
             shared.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def submit_shared(fn: Callable[..., Any], *args: Any) -> Future[Any] | None:
+    """``fn(*args)`` in the pool of the innermost :func:`shared_workers` block, or None.
+
+    None when no block is active or its pool has one worker (then there is nothing to share:
+    the caller computes in its own process). The pool is started if it was not. ``fn`` and
+    ``args`` must be picklable; the future's result re-raises what ``fn`` raised.
+
+    Args:
+        fn: A top-level function.
+        *args: Its arguments.
+    """
+    if not _shared or _shared[-1].n_workers <= 1:
+        return None
+    return _shared[-1].get().submit(fn, *args)
 
 
 def _run_pool(func, missing, n_workers, journal, done, bar) -> None:

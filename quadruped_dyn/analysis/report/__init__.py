@@ -79,12 +79,20 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Sequence
+from concurrent.futures import Future
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from quadruped_dyn.analysis.report.compute import compute
 from quadruped_dyn.analysis.report.conclusions import CONCLUSIONS, explain_failures, judge
-from quadruped_dyn.analysis.report.figures import draw
+from quadruped_dyn.analysis.report.figures import (
+    ASSEMBLED,
+    FIGURES,
+    draw,
+    draw_assembled,
+    merge_drawn,
+)
 from quadruped_dyn.analysis.report.markdown import markdown
 from quadruped_dyn.analysis.report.model import Report, RunFacts
 from quadruped_dyn.analysis.report.paper import PAPER_VALUES
@@ -98,6 +106,9 @@ from quadruped_dyn.analysis.report.settings import (
     scaled_settings,
 )
 from quadruped_dyn.fileio import atomic_write
+
+if TYPE_CHECKING:
+    from quadruped_dyn.analysis.criteria.stability import GaitStability
 
 __all__ = [
     "COLLIE2",
@@ -137,6 +148,11 @@ def build_report(
 ) -> Report:
     """Compute the report and write ``out/report.md``, ``out/report.json`` and the figures.
 
+    With local workers (``workers`` > 1, no scheduler) the report's sweeps share one pool of
+    processes (:func:`~quadruped_dyn.analysis.sweep.shared_workers`), and the figures of the
+    assembled report are drawn in it while the later sweeps run
+    (:func:`~.figures.draw_assembled`; the same bytes as drawn here, tested).
+
     Args:
         out: Output directory (created); the sweep cache is ``out/sweep`` (a rerun resumes it),
             the comparison's ``out/compare``.
@@ -158,10 +174,16 @@ def build_report(
         InvalidInput: On bad settings.
         UnknownRobot: If the robot, or a robot to compare, is not registered.
     """
-    from quadruped_dyn.analysis.sweep import shared_workers
+    from quadruped_dyn.analysis.sweep import shared_workers, submit_shared
 
     t_start = time.perf_counter()
     out = Path(out)
+    early: list[Future[tuple[dict[str, str], dict[str, str]]]] = []
+
+    def start_figures(assembled: Report, stability: GaitStability) -> None:
+        if scheduler is None and (fut := submit_shared(draw_assembled, out, assembled)):
+            early.append(fut)  # drawn in a worker while the later sweeps run
+
     with shared_workers(workers, preload=_WORKER_MODULES if scheduler is None else ()):
         computed = compute(
             out,
@@ -170,7 +192,9 @@ def build_report(
             scheduler=scheduler,
             progress=progress,
             compare=compare,
+            on_assembled=start_figures,
         )
+        drawn = early[0].result() if early else None
     report = computed.report
     report = replace(
         report, conclusions=judge(report, computed.stability, computed.hip_pitch_joints)
@@ -183,7 +207,11 @@ def build_report(
         )
         report = replace(report, paper_mode=mode)
     report = replace(report, conclusions=explain_failures(report))
-    files, captions = draw(out, report, computed.stability)
+    if drawn is None:
+        files, captions = draw(out, report, computed.stability)
+    else:
+        late = [name for name in FIGURES if name not in ASSEMBLED]
+        files, captions = merge_drawn(drawn, draw(out, report, computed.stability, late))
     report = replace(report, figures=files, figure_captions=captions)
     sweep = computed.sweep
     run = RunFacts(time.perf_counter() - t_start, sweep.directory, sweep.cached, sweep.computed)

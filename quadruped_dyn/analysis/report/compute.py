@@ -19,7 +19,7 @@ the later steps evaluate (:class:`Computed`).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -57,7 +57,7 @@ from quadruped_dyn.analysis.report.stability import (
 from quadruped_dyn.analysis.report.t_opt import explain_t_opt
 from quadruped_dyn.robot import Robot
 
-__all__ = ["Computed", "assemble", "compute"]
+__all__ = ["Computed", "assemble", "compute", "report_stability"]
 
 GRID_SCALING_RULE = (
     "presets: periods and speeds x sqrt(l/0.3 m), strides and swing height x "
@@ -91,6 +91,7 @@ def compute(
     scheduler: str | None,
     progress: bool,
     compare: str | Sequence[str] | None,
+    on_assembled: Callable[[Report, GaitStability], None] | None = None,
 ) -> Computed:
     """Run the sweeps into ``out`` and evaluate the criteria.
 
@@ -106,22 +107,19 @@ def compute(
         scheduler: Dask scheduler address, or None for local processes.
         progress: Show progress bars.
         compare: Robots of the comparison table (:func:`.points.compare_names`).
+        on_assembled: Called with the assembled report (the sweep's criteria, before the
+            explanations' sweeps) and the stability models; the report starts its figures so.
 
     Raises:
         UnknownRobot: If the robot or a robot to compare is not registered.
     """
     from planners.gaits import make_gait
-    from quadruped_dyn.analysis.criteria.stability import gait_stability
     from quadruped_dyn.analysis.sweep import cached_robot
 
     robot = cached_robot(settings.robot)
     names = points.compare_names(compare, settings.robot)
     out.mkdir(parents=True, exist_ok=True)
-    stab = gait_stability(
-        robot,
-        xi_limit=math.radians(settings.xi_limit_deg),
-        trot_T_max_at_S0=settings.trot_T_max_at_S0,
-    )
+    stab = report_stability(settings)
     alpha = {g: make_gait(g).duty_factor for g in settings.gaits}
     periods = sorted(float(T) for T in settings.periods)
     sweep = points.run(
@@ -146,11 +144,33 @@ def compute(
         known=sweep.by_key,
     )
     report = assemble(robot, settings, stab, alpha, sweep, comparison)
+    if on_assembled is not None:
+        on_assembled(report, stab)
     report = _explanations(
         out, robot, report, stab, sweep, workers=workers, scheduler=scheduler, progress=progress
     )
     hip_pitch = tuple(joints[1] for joints in robot.leg_joints.values())
     return Computed(report=report, stability=stab, hip_pitch_joints=hip_pitch, sweep=sweep)
+
+
+def report_stability(settings: ReportSettings) -> GaitStability:
+    r"""The stability models (sec. 4) of the report's robot from the report's inputs.
+
+    Args:
+        settings: The report's settings (robot, :math:`\xi_{1limit}`, trot
+            :math:`T_{max}(S = 0)`).
+
+    Raises:
+        UnknownRobot: If the robot is not registered.
+    """
+    from quadruped_dyn.analysis.criteria.stability import gait_stability
+    from quadruped_dyn.analysis.sweep import cached_robot
+
+    return gait_stability(
+        cached_robot(settings.robot),
+        xi_limit=math.radians(settings.xi_limit_deg),
+        trot_T_max_at_S0=settings.trot_T_max_at_S0,
+    )
 
 
 def _explanations(

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -42,7 +43,16 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["FIGURES", "GAIT_COLORS", "ShowcaseWalk", "draw", "showcase_walk"]
+__all__ = [
+    "ASSEMBLED",
+    "FIGURES",
+    "GAIT_COLORS",
+    "ShowcaseWalk",
+    "draw",
+    "draw_assembled",
+    "merge_drawn",
+    "showcase_walk",
+]
 
 GAIT_COLORS: dict[str, str] = defaultdict(
     lambda: "tab:purple", {TROT: "tab:blue", PACE: "tab:red", CRAWL: "tab:green"}
@@ -104,8 +114,28 @@ def showcase_walk(report: Report) -> ShowcaseWalk | None:
     return best
 
 
+ASSEMBLED = (
+    "energy",
+    "max_speed",
+    "pace_phase",
+    "trot_T_max",
+    "gait_selection",
+    "energy_period",
+    "walk_torques",
+    "walk_contact",
+)
+"""The figures drawn from the assembled report alone (all but the sensitivity's): the report
+draws them in a worker while its later sweeps run (:func:`draw_assembled`)."""
+
+_ORDER = (*ASSEMBLED[:5], "sensitivity", *ASSEMBLED[5:])
+"""The order of report.json's ``figures`` (the report's own figures, then the walk's)."""
+
+
 def draw(
-    out: Path, report: Report, stability: GaitStability
+    out: Path,
+    report: Report,
+    stability: GaitStability,
+    names: Sequence[str] | None = None,
 ) -> tuple[dict[str, str], dict[str, str]]:
     """Write the figures into ``out``, each file atomically, in this process.
 
@@ -118,6 +148,7 @@ def draw(
         out: The report directory.
         report: The computed report.
         stability: The robot's stability models (sec. 4), for the pendulum curves.
+        names: The figures to draw (default all of :data:`FIGURES` the report has data for).
 
     Returns:
         Figure name -> PNG file name (:data:`FIGURES`), report.json's ``figures``; and figure
@@ -127,6 +158,7 @@ def draw(
     from quadruped_dyn.analysis.energy_figure import EnergyGrid, plot_energy_vs_period
     from quadruped_dyn.plots import save_png
 
+    wanted = set(FIGURES if names is None else names)
     painters = {
         "energy": lambda: _energy(report),
         "max_speed": lambda: _max_speed(report, stability),
@@ -141,20 +173,52 @@ def draw(
         painters["sensitivity"] = lambda: plot_sensitivity(sens)
     files = {}
     for name, paint in painters.items():
-        save_png(paint(), out / FIGURES[name], dpi=_DPI)
-        files[name] = FIGURES[name]
-    grids = [EnergyGrid.from_report(g, e.to_json()) for g, e in report.energy.items()]
-    paper = (
-        {TROT: PAPER_VALUES.T_opt_trot} if report.is_paper_robot and TROT in report.energy else None
-    )
-    path = out / FIGURES["energy_period"]
-    captions = {"energy_period": plot_energy_vs_period(grids, path, paper_T_opt=paper).caption}
+        if name in wanted:
+            save_png(paint(), out / FIGURES[name], dpi=_DPI)
+            files[name] = FIGURES[name]
+    captions = {}
+    if "energy_period" in wanted:
+        grids = [EnergyGrid.from_report(g, e.to_json()) for g, e in report.energy.items()]
+        paper = (
+            {TROT: PAPER_VALUES.T_opt_trot}
+            if report.is_paper_robot and TROT in report.energy
+            else None
+        )
+        path = out / FIGURES["energy_period"]
+        captions["energy_period"] = plot_energy_vs_period(grids, path, paper_T_opt=paper).caption
     walk = showcase_walk(report)
-    if walk is not None:
+    if walk is not None and {"walk_torques", "walk_contact"} & wanted:
         captions.update(_walk_figures(out, walk, report.settings))
     for name in captions:
         files[name] = FIGURES[name]
     return files, captions
+
+
+def draw_assembled(out: Path, report: Report) -> tuple[dict[str, str], dict[str, str]]:
+    """:func:`draw` of the :data:`ASSEMBLED` figures, the stability models rebuilt here.
+
+    A top-level function of picklable arguments, for a worker process; the models are those of
+    the report's compute step (:func:`~.compute.report_stability`, the same numbers).
+
+    Args:
+        out: The report directory.
+        report: The report as assembled (its sweep's criteria; no explanations needed).
+    """
+    from quadruped_dyn.analysis.report.compute import report_stability
+
+    return draw(out, report, report_stability(report.settings), ASSEMBLED)
+
+
+def merge_drawn(
+    *parts: tuple[dict[str, str], dict[str, str]],
+) -> tuple[dict[str, str], dict[str, str]]:
+    """The files and captions of figures drawn apart, in :func:`draw`'s order of all of them."""
+    files = {k: v for part in parts for k, v in part[0].items()}
+    captions = {k: v for part in parts for k, v in part[1].items()}
+    return (
+        {k: files[k] for k in _ORDER if k in files},
+        {k: captions[k] for k in _ORDER if k in captions},
+    )
 
 
 def _walk_figures(out: Path, walk: ShowcaseWalk, settings: Any) -> dict[str, str]:
