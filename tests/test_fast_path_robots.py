@@ -157,3 +157,60 @@ def test_fast_path_every_robot(name, gait, objective, mu):
         else:
             assert fast.solutions[i].info.get("qp_infeasible")
             assert rel_err(fast.u_closest[i], _quadprog_elastic_u(prob)) < 1e-6
+
+
+@pytest.mark.parametrize("mu", [0.6, 0.05])
+@pytest.mark.parametrize("gait", ["trot", "pace", "crawl"])
+@pytest.mark.parametrize("name", robot_names())
+def test_early_exits_change_no_result(name, gait, mu, monkeypatch):
+    """The batched active set's cycle exit and the elastic QP's carried working set
+    (quadruped_dyn.solvers.wrench) against the same path without them, every robot and gait:
+    the same feasibility and violations, torques and wrenches (infeasible samples' closest ones
+    included) to 1e-9 N·m / N. Where the path without them ran a problem out of its rounds, the
+    cycle exit must have spared rounds; where two or more samples of one stance set are
+    infeasible, a working set must have been carried."""
+    from quadruped_dyn.solvers import wrench
+
+    robot, plan = _plan(name, gait)
+    args = (robot, plan.q, plan.v, plan.a, plan.contact)
+    rounds = {"total": 0, "exhausted": 0}
+    carried = [0]
+    active_set, elastic = wrench._active_set_batch, wrench._elastic_qp
+
+    def counting_active_set(*a, **kw):
+        x, done, r = active_set(*a, **kw)
+        rounds["total"] += int(r.sum())
+        rounds["exhausted"] += int(np.sum(~done & (r >= kw["max_rounds"])))
+        return x, done, r
+
+    def recording_elastic(*a):
+        carried[0] += int(np.any(a[-1]))
+        return elastic(*a)
+
+    monkeypatch.setattr(wrench, "_active_set_batch", counting_active_set)
+    monkeypatch.setattr(wrench, "_elastic_qp", recording_elastic)
+    fast = solve_sequence(*args, mu=mu)
+    fast_rounds = rounds["total"]
+    rounds.update(total=0, exhausted=0)
+
+    def cold_elastic(*a):
+        return elastic(*a[:-1], np.zeros_like(a[-1]))
+
+    monkeypatch.setattr(wrench, "_DETECT_CYCLES", False)
+    monkeypatch.setattr(wrench, "_elastic_qp", cold_elastic)
+    cold = solve_sequence(*args, mu=mu)
+    np.testing.assert_array_equal(fast.feasible, cold.feasible)
+    # every sample, the infeasible ones' elastic (closest) torques included
+    assert np.max(np.abs(fast.u_closest - cold.u_closest)) <= 1e-9
+    assert np.max(np.abs(fast.wrench_closest - cold.wrench_closest)) <= 1e-9
+    for a, b in zip(fast.solutions, cold.solutions, strict=True):
+        assert [(v.condition, v.leg, v.joint) for v in a.violations] == [
+            (v.condition, v.leg, v.joint) for v in b.violations
+        ]
+        for va, vb in zip(a.violations, b.violations, strict=True):
+            assert abs(va.value - vb.value) <= 1e-9
+    if rounds["exhausted"]:
+        assert fast_rounds < rounds["total"], (fast_rounds, rounds)
+    infeasible_stances = [tuple(c) for c in plan.contact[~fast.feasible].tolist()]
+    if any(infeasible_stances.count(st) >= 2 for st in infeasible_stances):
+        assert carried[0] > 0

@@ -103,6 +103,10 @@ _INF = 1e20
 #: singular KKT matrix gives residuals of order 1 (seen: 0.6 N on a Go2 crawl sample).
 _KKT_RESIDUAL = 1e-9
 
+#: Give up a problem of the batched active set as soon as its active set repeats
+#: (:func:`_active_set_batch`); False only to check that it changes no result (tests).
+_DETECT_CYCLES = True
+
 
 @dataclass(frozen=True, eq=False)
 class WrenchBatchResult:
@@ -306,7 +310,11 @@ def _active_set_batch(
     stationarity and the equalities by construction, every row ``D x ≤ e + tol (1 + |e|)`` and every
     multiplier ``z ≥ −tol (1 + max |z|)``. For a strictly convex QP these conditions identify
     *the* optimum, however the active set was found; problems not done after ``max_rounds`` (or
-    with a singular KKT matrix) are left to the solver's QP. ``eq_pad`` (B, nb) marks equality
+    with a singular KKT matrix) are left to the solver's QP. A problem whose active set returns
+    to one of its earlier rounds' is given up at once (``done`` False, as after ``max_rounds``):
+    a round's iterate and multipliers are the KKT solution of its active set, so the rounds are
+    a function of the active set alone and a repeated set cycles for ever (infeasible problems
+    do: they used to spend all ``max_rounds`` rounds there). ``eq_pad`` (B, nb) marks equality
     rows that are absent (zero rows of a base block reduced to its rank): their multiplier is
     pinned to 0 by a unit diagonal in the KKT matrix.
 
@@ -323,6 +331,7 @@ def _active_set_batch(
     failed = np.zeros(B, dtype=bool)
     rounds = np.zeros(B, dtype=int)
     scale_e = 1.0 + np.abs(np.where(np.isfinite(e), e, 0.0))
+    seen = [active.copy()]  # the active sets of the rounds so far, (B, R) each
     for _ in range(max_rounds + 1):
         todo = np.flatnonzero(~done & ~failed)
         if todo.size == 0:
@@ -350,6 +359,15 @@ def _active_set_batch(
         if int(active[t].sum(axis=1).max(initial=0)) > m - nb + 1 + m:
             failed[t] = True  # more active rows than the KKT can hold: give up
             continue
+        if _DETECT_CYCLES:
+            cycled = np.zeros(t.size, dtype=bool)
+            for earlier in seen:
+                cycled |= np.all(earlier[t] == active[t], axis=1)
+            seen.append(active.copy())
+            failed[t[cycled]] = True
+            t = t[~cycled]
+            if t.size == 0:
+                continue
         xt, z[t], bad = _kkt_solve(
             H[t], g[t], Aeq[t], beq[t], D[t], e[t], active[t],
             None if eq_pad is None else eq_pad[t],
@@ -569,11 +587,13 @@ def _diagnose_infeasible(
     """
     kkt_tol, slack_tol = tols
     rest = []
+    work = np.zeros(C.shape[1], dtype=bool)  # the last sample's working set (same rows)
     for s in need.tolist():
-        el = _elastic_qp(p, s, C[s], l_in[s], u_in[s], f[s], kkt_tol)
+        el = _elastic_qp(p, s, C[s], l_in[s], u_in[s], f[s], kkt_tol, work)
         if el is None or el[1] <= slack_tol:
             rest.append(s)
             continue
+        work = el[3]
         f[s] = el[0]
         n_it[s] += el[2]
         infos[s] = {
@@ -634,7 +654,8 @@ def _elastic_qp(
     u_in: np.ndarray,
     f0: np.ndarray,
     tol: float,
-) -> tuple[np.ndarray, float, int] | None:
+    work0: np.ndarray,
+) -> tuple[np.ndarray, float, int, np.ndarray] | None:
     r"""The diagnosis's elastic QP for sample ``s`` in wrench coordinates, solved by quadprog.
 
     The elastic QP of :mod:`quadruped_dyn.solvers.diagnosis` (eq. 3 exact, every inequality
@@ -644,7 +665,10 @@ def _elastic_qp(
     most one side is violated, so the objective and the minimiser are those of the u-space QP,
     whose rows are the same (the contact rows ``G_f f ≤ c_f`` and ``|u| ≤ u_limit``).
 
-    Only the rows of a working set S enter (first those ``f0`` violates): a row left out costs
+    Only the rows of a working set S enter (first those ``f0`` violates and those of
+    ``work0``, the previous infeasible sample's final set: consecutive samples of a walk bind
+    the same rows, and a row of S that holds at the minimiser costs nothing either, so any
+    starting S gives the same minimiser, only in fewer rounds): a row left out costs
     nothing while it holds, so when every row outside S holds at the minimiser over S (within
     ``tol (1 + |bound|)``), that minimiser satisfies the full problem's KKT conditions (slack
     and multiplier 0 there) and *is* its minimiser; otherwise the violated rows join S and it
@@ -653,7 +677,8 @@ def _elastic_qp(
     (tests/test_qpsolvers_backend.py).
 
     Returns:
-        ``(f, total slack [N, N·m], quadprog iterations)``, or None when not solved (quadprog
+        ``(f, total slack [N, N·m], quadprog iterations, final working set (R,) bool)``, or None
+        when not solved (quadprog
         fails, e.g. on a singular cost when m > k; or the rounds run out): the reference path
         decides.
     """
@@ -664,7 +689,7 @@ def _elastic_qp(
         cf = C @ f
         return np.maximum(np.where(hi, cf - u_in, -np.inf), np.where(lo, l_in - cf, -np.inf))
 
-    work = excess(f0) > 0.0
+    work = (excess(f0) > 0.0) | work0
     iterations = 0
     for _ in range(ELASTIC_ROUNDS):
         res = _elastic_subproblem(p, s, C, l_in, u_in, np.flatnonzero(work))
@@ -674,7 +699,7 @@ def _elastic_qp(
         iterations += it
         out = ~work & (excess(f) > tol * scale)
         if not np.any(out):
-            return f, slack, iterations
+            return f, slack, iterations, work
         work |= out
     return None
 
@@ -692,21 +717,33 @@ def _elastic_subproblem(
     Returns ``(f, total slack, quadprog iterations)`` or None.
     """
     m, nt = p.m, rows.size
-    hi, lo = u_in[rows] < _INF, l_in[rows] > -_INF
+    u_r, l_r = u_in[rows], l_in[rows]
+    hi, lo = np.flatnonzero(u_r < _INF), np.flatnonzero(l_r > -_INF)
     G = np.zeros((m + nt, m + nt))
     G[:m, :m] = 0.5e-6 * (p.H[s] + p.H[s].T)
-    G[m:, m:] = 2e-3 * np.eye(nt)
-    a = -np.concatenate([1e-6 * p.g[s], np.ones(nt)])
-    keep = ~p.eq_pad[s]
-    eq = np.hstack([p.B[s].T[keep], np.zeros((int(keep.sum()), nt))])
-    eye = np.eye(nt)
-    Cr = C[rows]
-    A = np.vstack(
-        [eq, np.hstack([-Cr, eye])[hi], np.hstack([Cr, eye])[lo], np.hstack([0 * Cr, eye])]
-    )
-    b = np.concatenate([p.beta[s][keep], -u_in[rows][hi], l_in[rows][lo], np.zeros(nt)])
+    diag = np.arange(m, m + nt)
+    G[diag, diag] = 2e-3
+    a = np.empty(m + nt)
+    a[:m] = -1e-6 * p.g[s]
+    a[m:] = -1.0
+    keep = np.flatnonzero(~p.eq_pad[s])
+    ne, nh, nl = keep.size, hi.size, lo.size
+    # quadprog's constraint columns Aᵀ (m + nt, ne + nh + nl + nt): the base rows (equalities),
+    # u_i − C_i f + t_i ≥ 0, C_i f − l_i + t_i ≥ 0, t ≥ 0
+    At = np.zeros((m + nt, ne + nh + nl + nt))
+    At[:m, :ne] = p.B[s][:, keep]
+    Cr_t = C[rows].T
+    At[:m, ne : ne + nh] = -Cr_t[:, hi]
+    At[:m, ne + nh : ne + nh + nl] = Cr_t[:, lo]
+    At[m + hi, ne + np.arange(nh)] = 1.0
+    At[m + lo, ne + nh + np.arange(nl)] = 1.0
+    At[diag, ne + nh + nl + np.arange(nt)] = 1.0
+    b = np.zeros(ne + nh + nl + nt)
+    b[:ne] = p.beta[s][keep]
+    b[ne : ne + nh] = -u_r[hi]
+    b[ne + nh : ne + nh + nl] = l_r[lo]
     try:
-        res = quadprog.solve_qp(G, a, A.T, b, eq.shape[0])
+        res = quadprog.solve_qp(G, a, At, b, ne)
     except ValueError:
         return None
     x = res[0]
