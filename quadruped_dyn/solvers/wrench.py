@@ -223,6 +223,26 @@ def _violations(
     return out, flagged
 
 
+def _solve_stack(K: FloatArray, rhs: FloatArray) -> tuple[FloatArray, BoolArray]:
+    """``K x = rhs`` for a stack K (B, n, n), rhs (B, n): ``(x, singular)``, (B, n) and (B,).
+
+    One batched LAPACK solve; when a matrix of the stack is exactly singular (numpy then raises
+    for the whole stack) the stack is halved and each half solved the same way, so the regular
+    matrices still go by a few batched calls (not B single ones: the crawls' active sets hit
+    such matrices on most rounds) and get the same LAPACK solve, bit for bit. Singular
+    matrices get x = NaN.
+    """
+    try:
+        return np.linalg.solve(K, rhs[..., None])[..., 0], np.zeros(len(K), dtype=bool)
+    except np.linalg.LinAlgError:
+        if len(K) == 1:
+            return np.full_like(rhs, np.nan), np.ones(1, dtype=bool)
+    h = len(K) // 2
+    x0, s0 = _solve_stack(K[:h], rhs[:h])
+    x1, s1 = _solve_stack(K[h:], rhs[h:])
+    return np.concatenate([x0, x1]), np.concatenate([s0, s1])
+
+
 def _kkt_solve(
     H: FloatArray,
     g: FloatArray,
@@ -264,17 +284,8 @@ def _kkt_solve(
     if eq_pad is not None:
         _pad_equalities(K, eq_pad, m)
     rhs = np.concatenate([-g, beq, es], axis=1)
-    try:
-        sol = np.linalg.solve(K, rhs[..., None])[..., 0]
-        bad = ~np.all(np.isfinite(sol), axis=1)
-    except np.linalg.LinAlgError:
-        sol = np.zeros_like(rhs)
-        bad = np.zeros(B, dtype=bool)
-        for s in range(B):
-            try:
-                sol[s] = np.linalg.solve(K[s], rhs[s])
-            except np.linalg.LinAlgError:
-                bad[s] = True
+    sol, bad = _solve_stack(K, rhs)
+    bad |= ~np.all(np.isfinite(sol), axis=1)
     z = np.zeros(active.shape)
     np.put_along_axis(z, order, np.where(valid, sol[:, m + nb :], 0.0), axis=1)
     # a nearly singular K solves without error but not accurately: check the residual
@@ -494,15 +505,8 @@ def _closed_form(p: _GroupProblem) -> np.ndarray:
     K[:, m:, :m] = p.B.transpose(0, 2, 1)
     _pad_equalities(K, p.eq_pad, m)
     rhs = np.concatenate([-p.g, p.beta], axis=1)
-    try:
-        sol = np.linalg.solve(K, rhs[..., None])[..., 0]
-    except np.linalg.LinAlgError:
-        sol = np.full_like(rhs, np.nan)
-        for s in range(ng):
-            try:
-                sol[s] = np.linalg.solve(K[s], rhs[s])
-            except np.linalg.LinAlgError:
-                p.ok[s] = False
+    sol, singular = _solve_stack(K, rhs)
+    p.ok &= ~singular
     f = sol[:, :m]
     p.ok &= np.all(np.isfinite(f), axis=1)
     return np.where(p.ok[:, None], f, 0.0)
