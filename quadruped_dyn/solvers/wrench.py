@@ -233,7 +233,8 @@ def _solve_stack(K: FloatArray, rhs: FloatArray) -> tuple[FloatArray, BoolArray]
     matrices get x = NaN.
     """
     try:
-        return np.linalg.solve(K, rhs[..., None])[..., 0], np.zeros(len(K), dtype=bool)
+        x: FloatArray = np.linalg.solve(K, rhs[..., None])[..., 0].astype(float, copy=False)
+        return x, np.zeros(len(K), dtype=bool)
     except np.linalg.LinAlgError:
         if len(K) == 1:
             return np.full_like(rhs, np.nan), np.ones(1, dtype=bool)
