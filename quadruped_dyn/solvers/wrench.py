@@ -31,13 +31,16 @@ to their rank in batch by the SVD ``E_b = U S Vᵀ`` of the (Ng, m, nb) stack, `
 τ_b`` without the components of zero singular value, which ``τ_b`` must not have (a motion no
 torque realises; checked, such samples go to the reference path's diagnosis).
 
-**Infeasible samples** are decided and diagnosed here too: what the active set does not settle
-goes to the diagnosis's elastic QP (:mod:`quadruped_dyn.solvers.diagnosis`) written in wrench
-coordinates, the same rows and objective as in u-space so the same minimiser, solved exactly by
-quadprog on a working set of rows. A total slack above the reporting tolerance makes the sample
-infeasible, its elastic torques the closest ones, and the batched checks name each violated
-condition, leg and amount as the reference path does. The rest (feasible) goes to the solver's
-QP workspace (:meth:`TorqueSolver.wrench_qp
+**Infeasible samples** are decided and diagnosed here too. The active set gives a sample up as
+soon as its active set repeats (an exact cycle: an infeasible sample cannot converge, and used to
+spend every round of :data:`ACTIVE_SET_ROUNDS`); what it does not settle goes to the
+diagnosis's elastic QP (:mod:`quadruped_dyn.solvers.diagnosis`) written in wrench coordinates,
+the same rows and objective as in u-space so the same minimiser, solved exactly by quadprog on a
+working set of rows (started from the previous infeasible sample's: consecutive samples bind the
+same rows, so one quadprog solve instead of two or three). A total slack above the reporting
+tolerance makes the sample infeasible, its elastic torques the closest ones, and the batched
+checks name each violated condition, leg and amount as the reference path does. The rest
+(feasible) goes to the solver's QP workspace (:meth:`TorqueSolver.wrench_qp
 <quadruped_dyn.solvers.base.TorqueSolver.wrench_qp>`; ProxSuite warm-started, for the default
 solver), one per stance set and rank.
 
