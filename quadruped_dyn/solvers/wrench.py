@@ -673,11 +673,11 @@ def _elastic_qp(
     most one side is violated, so the objective and the minimiser are those of the u-space QP,
     whose rows are the same (the contact rows ``G_f f ≤ c_f`` and ``|u| ≤ u_limit``).
 
-    Only the rows of a working set S enter (first those ``f0`` violates and those of
-    ``work0``, the previous infeasible sample's final set: consecutive samples of a walk bind
+    Only the rows of a working set S enter (first those ``f0`` violates and those of ``work0``
+    (R,) bool, the previous infeasible sample's final set: consecutive samples of a walk bind
     the same rows, and a row of S that holds at the minimiser costs nothing either, so any
-    starting S gives the same minimiser, only in fewer rounds): a row left out costs
-    nothing while it holds, so when every row outside S holds at the minimiser over S (within
+    starting S gives the same minimiser, only in fewer rounds): a row left out costs nothing
+    while it holds, so when every row outside S holds at the minimiser over S (within
     ``tol (1 + |bound|)``), that minimiser satisfies the full problem's KKT conditions (slack
     and multiplier 0 there) and *is* its minimiser; otherwise the violated rows join S and it
     is solved again (at most :data:`ELASTIC_ROUNDS` times). quadprog (Goldfarb-Idnani) solves
@@ -686,9 +686,8 @@ def _elastic_qp(
 
     Returns:
         ``(f, total slack [N, N·m], quadprog iterations, final working set (R,) bool)``, or None
-        when not solved (quadprog
-        fails, e.g. on a singular cost when m > k; or the rounds run out): the reference path
-        decides.
+        when not solved (quadprog fails, e.g. on a singular cost when m > k; or the rounds run
+        out): the reference path decides.
     """
     hi, lo = u_in < _INF, l_in > -_INF
     scale = 1.0 + np.where(hi, np.abs(u_in), 0.0) + np.where(lo, np.abs(l_in), 0.0)
