@@ -691,10 +691,12 @@ def _elastic_qp(
     """
     hi, lo = u_in < _INF, l_in > -_INF
     scale = 1.0 + np.where(hi, np.abs(u_in), 0.0) + np.where(lo, np.abs(l_in), 0.0)
+    u_hi, l_lo = np.where(hi, u_in, np.inf), np.where(lo, l_in, -np.inf)  # no bound: ±inf
 
     def excess(f: np.ndarray) -> np.ndarray:
         cf = C @ f
-        return np.maximum(np.where(hi, cf - u_in, -np.inf), np.where(lo, l_in - cf, -np.inf))
+        out: np.ndarray = np.maximum(cf - u_hi, l_lo - cf)
+        return out
 
     work = (excess(f0) > 0.0) | work0
     iterations = 0
