@@ -108,31 +108,27 @@ def support_polygon(points: ArrayLike) -> NDArray[np.float64]:
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) == 0 or not np.all(np.isfinite(pts)):
         raise InvalidInput("points", f"must be finite with shape (K, 2), K >= 1; got {pts.shape}")
-    uniq = sorted({(float(x), float(y)) for x, y in pts})
+    return _hull(pts)
+
+
+def _hull(pts: np.ndarray) -> NDArray[np.float64]:
+    """:func:`support_polygon` of checked points, shape (K, 2)."""
+    uniq = sorted(set(map(tuple, pts.tolist())))
     if len(uniq) <= 2:
         return np.array(uniq)
-
-    def cross(o, a, b) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, float]] = []
-    upper: list[tuple[float, float]] = []
-    for p in uniq:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0.0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(uniq):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0.0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
-
-
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    d = b - a
-    length2 = float(d @ d)
-    s = 0.0 if length2 == 0.0 else min(max(float((p - a) @ d) / length2, 0.0), 1.0)
-    return float(np.linalg.norm(p - (a + s * d)))
+    chain: list[tuple[float, float]] = []  # the lower hull, then the upper one
+    for half in (uniq, uniq[::-1]):
+        start = len(chain)
+        for p in half:
+            # pop while the last two vertices and p do not turn counter-clockwise
+            while len(chain) >= start + 2:
+                (ox, oy), (ax, ay) = chain[-2], chain[-1]
+                if (ax - ox) * (p[1] - oy) - (ay - oy) * (p[0] - ox) > 0.0:
+                    break
+                chain.pop()
+            chain.append(p)
+        chain.pop()  # each half's last vertex is the other half's first
+    return np.array(chain)
 
 
 def polygon_margin(point: ArrayLike, vertices: ArrayLike) -> float:
@@ -157,16 +153,27 @@ def polygon_margin(point: ArrayLike, vertices: ArrayLike) -> float:
         raise InvalidInput("point, vertices", f"shapes {p.shape}, {v.shape}; need (2,), (H, 2)")
     if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
         raise InvalidInput("point, vertices", "must be finite")
-    edges = [(v[i], v[(i + 1) % len(v)]) for i in range(len(v))]
-    outside = -min(_segment_distance(p, a, b) for a, b in edges)
-    if len(v) < 3:
-        return outside
-    inward = []
-    for a, b in edges:
-        d = b - a
-        inward.append(float(np.array([-d[1], d[0]]) @ (p - a)) / float(np.linalg.norm(d)))
-    inside = min(inward)
-    return inside if inside > 0.0 else outside
+    return _signed_distance(p, v)
+
+
+def _signed_distance(p: np.ndarray, v: np.ndarray) -> float:
+    """:func:`polygon_margin` of a checked point (2,) and polygon (H, 2), all edges at once."""
+    d = v[np.arange(1, len(v) + 1) % len(v)] - v  # edge i: v[i] to v[i + 1], cyclic
+    r = p - v
+    length2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+    if len(v) >= 3:  # inside: the distance to the nearest edge's line
+        inside = float(np.min((d[:, 0] * r[:, 1] - d[:, 1] * r[:, 0]) / np.sqrt(length2)))
+        if inside > 0.0:
+            return inside
+    # outside or on the boundary: minus the distance to the nearest point of an edge
+    along = np.divide(
+        r[:, 0] * d[:, 0] + r[:, 1] * d[:, 1],
+        length2,
+        out=np.zeros(len(v)),
+        where=length2 > 0.0,
+    )
+    gap = r - np.clip(along, 0.0, 1.0)[:, None] * d
+    return -float(np.sqrt(np.min(gap[:, 0] * gap[:, 0] + gap[:, 1] * gap[:, 1])))
 
 
 def support_points(robot: Robot, data: pin.Data, stance: ArrayLike) -> NDArray[np.float64]:
@@ -181,17 +188,24 @@ def support_points(robot: Robot, data: pin.Data, stance: ArrayLike) -> NDArray[n
         World x, y [m] of the four corners of every stance sole (or of every stance foot),
         shape (K, 2).
     """
-    pts = []
-    for j in np.flatnonzero(np.asarray(stance, dtype=bool)):
-        M = data.oMf[robot.foot_frame_ids[j]]
-        if robot.sole is None:
-            pts.append(M.translation[:2])
-            continue
-        hx, hy = robot.sole
-        for sx in (-1.0, 1.0):
-            for sy in (-1.0, 1.0):
-                pts.append((M.translation + M.rotation @ np.array([sx * hx, sy * hy, 0.0]))[:2])
-    return np.array(pts)
+    return _foot_points(robot, data)[np.asarray(stance, dtype=bool)].reshape(-1, 2)
+
+
+def _foot_points(robot: Robot, data: pin.Data) -> NDArray[np.float64]:
+    """World x, y [m] of every foot's contact points, shape (L, C, 2).
+
+    C = 4 sole corners (x, y signs --, -+, +-, ++, the order of :func:`support_points`) or C = 1
+    foot point; ``data`` holds the frame placements of the configuration.
+    """
+    feet = [data.oMf[fid] for fid in robot.foot_frame_ids]
+    origin = np.array([M.translation[:2] for M in feet])[:, None, :]
+    if robot.sole is None:
+        return origin
+    hx, hy = robot.sole
+    corners = np.array([[-hx, -hy], [-hx, hy], [hx, -hy], [hx, hy]])
+    # the corner (cx, cy, 0) of the foot frame: the x, y rows of the first two rotation columns
+    axes = np.array([M.rotation[:2, :2] for M in feet])
+    return origin + np.einsum("lij,cj->lci", axes, corners)
 
 
 def static_margin(
@@ -267,8 +281,9 @@ def plan_margin(robot: Robot, plan: WalkPlan) -> StaticMargin:
         supports = [plan.contact[k]]
         if not np.array_equal(plan.contact[k - 1], plan.contact[k]):
             supports.append(plan.contact[k - 1])  # the support that ends here (cyclic: k = 0)
+        points = _foot_points(robot, data)
         for stance in supports:
-            m = polygon_margin(com, support_polygon(support_points(robot, data, stance)))
+            m = _signed_distance(com, _hull(points[stance].reshape(-1, 2)))
             if m < worst[0] - _TIE:  # mirror-image instants tie: the first one is named
                 worst = (m, k, stance)
     m, k, stance = worst

@@ -520,3 +520,30 @@ def test_fit_rejects_bad_grids():
         fit_energy_model(-V, T, P)
     with pytest.raises(InvalidInput, match="shape"):
         fit_energy_model(V, T, P[:-1])
+
+
+def test_static_margins_are_kept_per_stride_and_bounded(robot, monkeypatch):
+    """A stride's margin is computed once and kept (the same object again), at most
+    MAX_KEPT_MARGINS of them, the least recently asked forgotten first; a forgotten stride's
+    margin computed again is the fresh computation's."""
+    from planners.static_margin import static_margin
+    from quadruped_dyn.analysis.criteria import stability
+
+    computed = []
+
+    def counting(*args, **kwargs):
+        computed.append(args[1])
+        return static_margin(*args, **kwargs)
+
+    monkeypatch.setattr(stability, "static_margin", counting)
+    monkeypatch.setattr(stability, "MAX_KEPT_MARGINS", 2)
+    lim = gait_stability(robot).limit("crawl")
+    first = lim.margin(0.02)
+    assert lim.margin(0.02) is first and lim.is_stable(0.5, 0.02) and computed == [0.02]
+    lim.margin(0.04)
+    lim.margin(0.02)  # 0.02 is now the most recently asked: 0.04 goes first
+    lim.margin(0.06)
+    assert list(lim.margins) == [0.02, 0.06] and computed == [0.02, 0.04, 0.06]
+    again = lim.margin(0.04)
+    assert computed == [0.02, 0.04, 0.06, 0.04] and list(lim.margins) == [0.06, 0.04]
+    assert again == static_margin(robot, 0.04)  # every field, exactly

@@ -149,3 +149,51 @@ def test_mirror_image_minima_name_the_first_instant(collie2):
     ties = sorted({k for v, k in margins if v <= low + 1e-12})
     assert len(ties) >= 2  # the mirror images
     assert abs(m.margin - low) <= 1e-15 and m.phase == plan.t[ties[0]] / 1.0
+
+
+def _reference_margin(robot, plan) -> tuple[float, int, tuple[bool, ...]]:
+    """The margin of a plan by independent code: each sole corner from the foot placement
+    (translation + rotation @ corner), qhull's facet distances inside, the QP's distance outside;
+    the minimum over the samples and their supports, the first of tied instants."""
+    model, data = robot.model, robot.model.createData()
+    worst = (np.inf, 0, ())
+    for k in range(plan.spec.samples_per_cycle):
+        pin.centerOfMass(model, data, plan.q[k])
+        pin.updateFramePlacements(model, data)
+        c = np.array(data.com[0][:2])
+        for stance in dict.fromkeys([tuple(plan.contact[k]), tuple(plan.contact[k - 1])]):
+            pts = []
+            for j in np.flatnonzero(stance):
+                M = data.oMf[robot.foot_frame_ids[j]]
+                hx, hy = robot.sole or (0.0, 0.0)
+                for sx, sy in ((-1, -1), (-1, 1), (1, -1), (1, 1)):
+                    pts.append((M.translation + M.rotation @ np.array([sx * hx, sy * hy, 0]))[:2])
+            pts = np.unique(np.array(pts), axis=0)
+            inside = -np.inf
+            if len(pts) >= 3 and np.linalg.matrix_rank(pts[1:] - pts[0], tol=1e-12) == 2:
+                hull = ConvexHull(pts)
+                inside = np.min(-(hull.equations[:, :2] @ c + hull.equations[:, 2]))
+            m = inside if inside > 0 else -_distance_to_hull(c, pts)
+            if m < worst[0] - 1e-12:
+                worst = (m, k, stance)
+    return worst
+
+
+@pytest.mark.parametrize(
+    ("name", "gait", "stride"),
+    [("collie2", "crawl", 0.0), ("collie2", "crawl", 0.12), ("collie2", "trot", 0.06),
+     ("go2", "crawl", 0.0), ("solo12", "crawl", 0.05)],
+)  # fmt: skip
+def test_plan_margin_against_an_independent_loop(name, gait, stride):
+    """The margin's vectorised geometry (all feet's corners at once, all edges at once) against
+    qhull and a QP on corners placed one by one: 1e-12 inside (round-off of the facet
+    equations), 1e-8 outside (the QP's accuracy); the same sample and support."""
+    robot = get_robot(name)
+    m = static_margin(robot, stride, gait=gait, samples_per_cycle=48)
+    plan = plan_walk(robot, WalkSpec(gait=gait, period=1.0, stride=stride, samples_per_cycle=48))
+    ref, k, stance = _reference_margin(robot, plan)
+    assert m.margin == pytest.approx(ref, abs=1e-12 if ref > 0 else 1e-8)
+    if abs(ref) > 1e-9:  # solo12's crawl has the CoM on the diagonal: any instant is the minimum
+        assert m.phase == plan.t[k] and m.support == tuple(
+            leg for leg, down in zip(robot.legs, stance, strict=True) if down
+        )

@@ -84,6 +84,7 @@ from quadruped_dyn.validation import MAX_PERIOD, real_in_range
 from quadruped_dyn.validation import positive_real as _positive
 
 __all__ = [
+    "MAX_KEPT_MARGINS",
     "TROT_CAP_RULE_POINT_FEET",
     "BoundStability",
     "DiagonalPendulumLimit",
@@ -119,6 +120,8 @@ TROT_CAP_RULE_POINT_FEET = (
 """The stability rule of trot for robots without soles (module docstring)."""
 
 _MAX_STRIDE = 2.0  # [m] the largest stride a WalkSpec accepts: the static scan's end
+MAX_KEPT_MARGINS = 1024
+"""Static margins a :class:`StaticMarginLimit` keeps (least recently asked strides forgotten)."""
 
 
 def _pair(robot, support_legs, roles: tuple[int, int]) -> tuple[str, str]:
@@ -562,7 +565,8 @@ class StaticMarginLimit(PeriodLimit):
     """A static walk: stable where the static stability margin is positive, at every period.
 
     The margin is :func:`planners.static_margin.static_margin` of the walk the planner plans,
-    computed when first asked for a stride and kept. It does not depend on the period, so
+    computed when first asked for a stride and kept (the :data:`MAX_KEPT_MARGINS` most recently
+    asked strides: a report asks for ~50). It does not depend on the period, so
     :meth:`T_max` is ``inf`` at a stride whose margin is positive and 0 at one whose margin is
     not. :meth:`max_stable_stride` scans the strides ``0, step, 2 step, ...`` until the legs cannot
     make them (then the reach, not the stability, bounds the stride: ``inf``) and bisects the
@@ -594,7 +598,7 @@ class StaticMarginLimit(PeriodLimit):
 
     @property
     def margins(self) -> Mapping[float, StaticMargin]:
-        """The margins computed so far, stride [m] -> :class:`StaticMargin` (read only)."""
+        """The margins kept, stride [m] -> :class:`StaticMargin` (read only; class docstring)."""
         return MappingProxyType(self._margins)
 
     def margin(self, stride: float) -> StaticMargin:
@@ -607,11 +611,13 @@ class StaticMarginLimit(PeriodLimit):
             UnreachableTarget: If the legs cannot make the stride.
         """
         S = _positive("stride", stride, allow_zero=True)
-        if S not in self._margins:
-            self._margins[S] = static_margin(
-                self.robot, S, gait=self.gait, duty_factor=self.duty_factor
-            )
-        return self._margins[S]
+        found = self._margins.pop(S, None)  # re-inserted last: the least recently used go first
+        if found is None:
+            found = static_margin(self.robot, S, gait=self.gait, duty_factor=self.duty_factor)
+            while len(self._margins) >= MAX_KEPT_MARGINS:
+                del self._margins[next(iter(self._margins))]
+        self._margins[S] = found
+        return found
 
     def T_max(self, stride: float) -> float:
         """``inf`` if the margin at the stride is positive, else 0 [s]."""
