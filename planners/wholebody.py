@@ -72,6 +72,7 @@ from quadruped_dyn.validation import (
 
 if TYPE_CHECKING:
     from planners.pendulum import PacePendulum
+    from planners.plan_cache import PlanCache
 
 __all__ = [
     "ROLL_MODES",
@@ -1289,6 +1290,7 @@ def plan_and_solve(
     coriolis: bool = True,
     progress: bool = False,
     stability: StabilityJudge | None = None,
+    plans: PlanCache | None = None,
 ) -> WalkResult:
     """Plan a walk, compute the torques of every sample, and judge its stability.
 
@@ -1309,13 +1311,15 @@ def plan_and_solve(
             ``quadruped_dyn.analysis.criteria.stability.stability_judge(robot)`` (the report's
             criteria and inputs). None: the summary's ``stability`` is None (not judged); the
             planners cannot evaluate the criteria themselves (they live in the analysis layer).
+        plans: A cache of plans (:class:`planners.plan_cache.PlanCache`) to plan through (the
+            same plan, planned once per robot and spec); None: plan afresh.
 
     Returns:
         The plan, the trajectory (NaN torques on infeasible samples), the per-sample solutions
         and the summary (torque feasibility and the stability verdict).
     """
     settings = settings or ContactSettings(mu=mu)
-    plan = plan_walk(robot, spec)
+    plan = plan_walk(robot, spec) if plans is None else plans.plan(robot, spec)
     sol = solve_sequence(
         robot,
         plan.q,

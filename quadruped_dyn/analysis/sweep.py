@@ -910,9 +910,14 @@ def evaluate_walk(params: dict):
     10 000 before being declared infeasible, which makes the infeasible walks of a sweep (the
     bisection of the maximum stride meets many) take minutes each.
 
+    The plan comes from the process's plan cache (:data:`planners.plan_cache.PLANS`): points that
+    differ only in what the plan does not depend on (contact settings, objective, solver) or that
+    a later step of the report evaluates again are planned once per process.
+
     Args:
         params: A point of :func:`walk_params`.
     """
+    from planners.plan_cache import PLANS
     from planners.wholebody import WalkSpec, plan_and_solve
     from quadruped_dyn.contact import ContactSettings
     from quadruped_dyn.solvers import make_solver
@@ -938,6 +943,7 @@ def evaluate_walk(params: dict):
         solver=make_solver(name, **options),
         settings=settings,
         coriolis=params.get("coriolis", True),
+        plans=PLANS,
     )
 
 
