@@ -12,6 +12,9 @@ exact floats, and ``-0.0`` apart from ``0.0``, ``1`` from ``1.0``).
 on every call: a caller that changes a returned plan's arrays in place changes neither the cached
 plan nor what the next caller gets.
 
+**Threads.** The bookkeeping is locked, so one cache may serve several threads (docs/threads.md);
+the planning itself runs outside the lock.
+
 **Robot identity.** A robot is held by a weak reference: the key is the robot object itself (not
 an equal one, not its name), and an entry whose robot was garbage collected never answers for a
 new robot that reuses its ``id``.
@@ -19,6 +22,7 @@ new robot that reuses its ``id``.
 
 from __future__ import annotations
 
+import threading
 import weakref
 from collections import OrderedDict
 from dataclasses import fields, replace
@@ -82,6 +86,7 @@ class PlanCache:
         self._plans: OrderedDict[tuple[int, str], tuple[weakref.ref[Robot], WalkPlan, int]] = (
             OrderedDict()
         )
+        self._lock = threading.Lock()  # the bookkeeping; planning runs outside it
 
     def __len__(self) -> int:
         """Number of plans kept."""
@@ -89,8 +94,9 @@ class PlanCache:
 
     def clear(self) -> None:
         """Forget every plan (and the hit and miss counts)."""
-        self._plans.clear()
-        self.hits = self.misses = self.nbytes = 0
+        with self._lock:
+            self._plans.clear()
+            self.hits = self.misses = self.nbytes = 0
 
     def plan(self, robot: Robot, spec: WalkSpec) -> WalkPlan:
         """:func:`planners.wholebody.plan_walk` of ``(robot, spec)``, planned once and copied.
@@ -108,21 +114,23 @@ class PlanCache:
         from planners.wholebody import plan_walk
 
         key = (id(robot), repr(spec))  # repr: exact floats, and tells -0.0 from 0.0, 1 from 1.0
-        found = self._plans.get(key)
-        if found is not None and found[0]() is robot:
-            self._plans.move_to_end(key)
-            self.hits += 1
-            return _copy(found[1])
-        self.misses += 1
-        plan = plan_walk(robot, spec)
-        if found is not None:  # its robot is gone: another robot has its id
-            self._forget(key)
+        with self._lock:
+            found = self._plans.get(key)
+            if found is not None and found[0]() is robot:
+                self._plans.move_to_end(key)
+                self.hits += 1
+                return _copy(found[1])
+            self.misses += 1
+        plan = plan_walk(robot, spec)  # two threads may plan one walk at once: the same plan
         size = _nbytes(plan)
-        if size <= self.max_bytes:
-            self._plans[key] = (weakref.ref(robot), _copy(plan), size)
-            self.nbytes += size
-            while len(self._plans) > self.maxsize or self.nbytes > self.max_bytes:
-                self._forget(next(iter(self._plans)))
+        with self._lock:
+            if key in self._plans:  # another thread's, or an entry whose robot is gone
+                self._forget(key)
+            if size <= self.max_bytes:
+                self._plans[key] = (weakref.ref(robot), _copy(plan), size)
+                self.nbytes += size
+                while len(self._plans) > self.maxsize or self.nbytes > self.max_bytes:
+                    self._forget(next(iter(self._plans)))
         return plan
 
     def _forget(self, key: tuple[int, str]) -> None:

@@ -7,7 +7,7 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from planners.plan_cache import PLANS, PlanCache
+from planners.plan_cache import PLANS, PlanCache, _nbytes
 from planners.wholebody import WalkSpec, leg_length, plan_and_solve, plan_walk
 from quadruped_dyn.exceptions import InvalidInput, UnreachableTarget
 from quadruped_dyn.robot import Robot
@@ -133,3 +133,16 @@ def test_the_sweep_evaluates_walks_through_the_process_cache():
     assert (PLANS.misses, PLANS.hits) == (1, 1)
     _assert_same_plan(again.plan, first.plan)
     np.testing.assert_array_equal(evaluate_walk(params).trajectory.u, first.trajectory.u)
+
+
+def test_one_cache_serves_several_threads(collie2):
+    from concurrent.futures import ThreadPoolExecutor
+
+    cache = PlanCache(maxsize=2)  # small: the threads also evict each other's plans
+    strides = [0.01, 0.02, 0.03] * 4
+    with ThreadPoolExecutor(4) as pool:
+        plans = list(pool.map(lambda S: cache.plan(collie2, _spec(S)), strides))
+    for S, plan in zip(strides, plans, strict=True):
+        _assert_same_plan(plan, plan_walk(collie2, _spec(S)))
+    assert cache.hits + cache.misses == len(strides) and len(cache) <= 2
+    assert cache.nbytes == len(cache) * _nbytes(plans[0])  # the books agree with what is kept
