@@ -84,7 +84,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from quadruped_dyn.analysis.report.compute import compute
+from quadruped_dyn.analysis.report.compute import Computed, compute
 from quadruped_dyn.analysis.report.conclusions import CONCLUSIONS, explain_failures, judge
 from quadruped_dyn.analysis.report.figures import (
     ASSEMBLED,
@@ -195,18 +195,7 @@ def build_report(
             on_assembled=start_figures,
         )
         drawn = early[0].result() if early else None
-    report = computed.report
-    report = replace(
-        report, conclusions=judge(report, computed.stability, computed.hip_pitch_joints)
-    )
-    if report.paper_mode is not None:
-        from quadruped_dyn.analysis.report.paper_mode import judge_paper_mode
-
-        mode = judge_paper_mode(
-            report, report.paper_mode, computed.stability, computed.hip_pitch_joints
-        )
-        report = replace(report, paper_mode=mode)
-    report = replace(report, conclusions=explain_failures(report))
+    report = _judged(computed)
     if drawn is None:
         files, captions = draw(out, report, computed.stability)
     else:
@@ -218,6 +207,22 @@ def build_report(
     report = replace(report, run=run)
     write_report(out, report)
     return report
+
+
+def _judged(computed: Computed) -> Report:
+    """The computed report with its conclusions, under the full model and the paper's mode."""
+    report = computed.report
+    report = replace(
+        report, conclusions=judge(report, computed.stability, computed.hip_pitch_joints)
+    )
+    if report.paper_mode is not None:
+        from quadruped_dyn.analysis.report.paper_mode import judge_paper_mode
+
+        mode = judge_paper_mode(
+            report, report.paper_mode, computed.stability, computed.hip_pitch_joints
+        )
+        report = replace(report, paper_mode=mode)
+    return replace(report, conclusions=explain_failures(report))
 
 
 def write_report(out: str | Path, report: Report) -> None:
