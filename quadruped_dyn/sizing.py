@@ -24,9 +24,11 @@ difficulties, as on one sample of a Collie-2 pace at T = 1 s, S = 9 cm, 100 samp
 the interior point method) with primal and dual feasibility tolerances of :data:`LP_TOL`; eq. (3)
 is passed as orthonormal rows (:meth:`~quadruped_dyn.solvers.TorqueProblem.standard_form`), so
 that tolerance is in N·m on the torques and the scale is exact to about ``LP_TOL / min ū``
-(relative 1e-9 for Collie-2). :func:`size_actuators` solves a group's samples side by side in
-block LPs (:func:`batch_scales`) and the binding candidates again alone (:func:`pruned_scales`),
-so its scale, binding sample and joint are those of :func:`sample_scale` on every sample.
+(relative 1e-9 for Collie-2). :func:`size_actuators` screens a group's samples with
+:func:`fast_scale` (the same LP on one reused ``highspy`` model, warm-started from the last
+sample's basis) and decides the binding candidates and the infeasible samples by
+:func:`sample_scale` (:func:`pruned_scales`), so its scale, binding sample and joint are those of
+:func:`sample_scale` on every sample.
 
 **Groups** (:func:`default_groups`): the joints at one position of every leg chain (hip roll, hip
 pitch, knee, ankle, ... as :func:`quadruped_dyn.plots.joint_groups` names them), each scaled with
@@ -40,7 +42,7 @@ else binds. See ``docs/sizing.md``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -56,14 +58,16 @@ from quadruped_dyn.typing import FloatArray
 __all__ = [
     "ALL_JOINTS",
     "HIP_PITCH_ALONE",
-    "BATCH_MARGIN",
     "LP_TOL",
+    "SCREEN_MARGIN",
     "GroupSizing",
     "JointSet",
+    "OnDemand",
     "SizingResult",
-    "batch_scales",
     "default_groups",
+    "fast_scale",
     "pruned_scales",
+    "sample_problems",
     "sample_scale",
     "size_actuators",
     "trajectory_problems",
@@ -226,6 +230,44 @@ def trajectory_problems(
     Raises:
         InvalidInput: If the trajectory's shapes do not fit the robot.
     """
+    return list(sample_problems(robot, trajectory, settings=settings))
+
+
+class OnDemand(Sequence[TorqueProblem]):
+    """A sequence of N torque problems, each built on first use (``build(i)``) and then kept.
+
+    For callers that need only some samples' problems (pruned LPs never index the others).
+    """
+
+    def __init__(self, build: Callable[[int], TorqueProblem], n: int):
+        self._build = build
+        self._items: list[TorqueProblem | None] = [None] * n
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __getitem__(self, i: int) -> TorqueProblem:  # type: ignore[override]  # no slices
+        if not -len(self._items) <= i < len(self._items):
+            raise IndexError(i)
+        p = self._items[i]
+        if p is None:
+            p = self._items[i] = self._build(i % len(self._items))
+        return p
+
+
+def sample_problems(
+    robot: Robot, trajectory: Trajectory, *, settings: ContactSettings | None = None
+) -> OnDemand:
+    """:func:`trajectory_problems` as an :class:`OnDemand` sequence: each built when indexed.
+
+    Args:
+        robot: The robot of the trajectory.
+        trajectory: The trajectory.
+        settings: Contact settings; default from the trajectory's meta, torque limits enforced.
+
+    Raises:
+        InvalidInput: If the trajectory's shapes do not fit the robot.
+    """
     from quadruped_dyn.dynamics import compute_terms
     from quadruped_dyn.projection import compute_projection
 
@@ -243,8 +285,8 @@ def trajectory_problems(
             sole=(float(meta.sole[0]), float(meta.sole[1])) if meta.sole is not None else None,
         )
     legs = np.array(robot.legs)
-    problems = []
-    for i in range(tr.n_samples):
+
+    def build(i: int) -> TorqueProblem:
         terms = compute_terms(
             robot,
             tr.q[i],
@@ -253,8 +295,9 @@ def trajectory_problems(
             contact_model=meta.contact_model,
             coriolis=meta.coriolis,
         )
-        problems.append(build_problem(robot, compute_projection(terms), tr.a[i], settings=settings))
-    return problems
+        return build_problem(robot, compute_projection(terms), tr.a[i], settings=settings)
+
+    return OnDemand(build, tr.n_samples)
 
 
 @dataclass(frozen=True, eq=False)
@@ -268,7 +311,13 @@ class _ScaleLP:
     bounds: FloatArray  # (k + 1, 2), ±inf where unbounded
 
 
-def _scale_lp(problem: TorqueProblem, group: Sequence[int], others_limited: bool) -> _ScaleLP:
+Rows = tuple[FloatArray, FloatArray]
+"""Contact rows ``(G, c)`` on u (``G u <= c``), shapes (r, k) and (r,), replacing a problem's."""
+
+
+def _scale_lp(
+    problem: TorqueProblem, group: Sequence[int], others_limited: bool, rows: Rows | None = None
+) -> _ScaleLP:
     """The LP of :func:`sample_scale` (module docstring); validates the group."""
     idx = np.asarray(sorted(set(int(j) for j in group)), dtype=int)
     limits = problem.robot.torque_limits
@@ -279,24 +328,21 @@ def _scale_lp(problem: TorqueProblem, group: Sequence[int], others_limited: bool
     if not np.all(np.isfinite(lim) & (lim > 0)):
         raise InvalidInput("group", f"joint limits {lim.tolist()}; need finite limits > 0")
     form = problem.standard_form(orthonormal=True)
-    n_g = idx.size
-    sel = np.zeros((n_g, k))
-    sel[np.arange(n_g), idx] = 1.0
+    G, h = (form.G, form.h) if rows is None else rows
+    n_g, r = idx.size, G.shape[0]
     # |u_j| <= s ū_j as two rows each: u_j - ū_j s <= 0, -u_j - ū_j s <= 0
-    A_ub = np.vstack(
-        [
-            np.hstack([form.G, np.zeros((form.G.shape[0], 1))]),
-            np.hstack([sel, -lim[:, None]]),
-            np.hstack([-sel, -lim[:, None]]),
-        ]
-    )
+    A_ub = np.zeros((r + 2 * n_g, k + 1))
+    A_ub[:r, :k] = G
+    A_ub[r + np.arange(n_g), idx] = 1.0
+    A_ub[r + n_g + np.arange(n_g), idx] = -1.0
+    A_ub[r:, k] = -np.concatenate([lim, lim])
     bounds = np.empty((k + 1, 2))
     bounds[:k, 0], bounds[:k, 1] = (form.lb, form.ub) if others_limited else (-np.inf, np.inf)
     bounds[idx] = (-np.inf, np.inf)
     bounds[k] = (0.0, np.inf)
     return _ScaleLP(
         A_ub=A_ub,
-        b_ub=np.concatenate([form.h, np.zeros(2 * n_g)]),
+        b_ub=np.concatenate([h, np.zeros(2 * n_g)]),
         A_eq=np.hstack([form.A, np.zeros((form.A.shape[0], 1))]),
         b_eq=form.b,
         bounds=bounds,
@@ -325,7 +371,11 @@ def _linprog(cost: FloatArray, lp: dict[str, Any], presolve: bool = True) -> Any
 
 
 def sample_scale(
-    problem: TorqueProblem, group: Sequence[int], *, others_limited: bool = True
+    problem: TorqueProblem,
+    group: Sequence[int],
+    *,
+    others_limited: bool = True,
+    rows: Rows | None = None,
 ) -> tuple[float, FloatArray | None]:
     """The smallest scale of one group's limits at one sample: the LP of the module docstring.
 
@@ -333,6 +383,8 @@ def sample_scale(
         problem: The sample's torque problem (:func:`trajectory_problems`).
         group: Indices of the group's joints in the actuated-joint order.
         others_limited: Keep the other joints' limits (True) or drop them (False).
+        rows: Contact rows ``(G, c)`` replacing the problem's (other contact settings on the
+            same sample, :data:`Rows`); None: the problem's.
 
     Returns:
         ``(s, u)``: the scale [-] and the torques [N·m] (k,) attaining it; ``(inf, None)`` if no
@@ -342,7 +394,7 @@ def sample_scale(
         InvalidInput: If the group is empty or a joint of it has no finite positive limit.
         RuntimeError: If HiGHS fails for another reason than infeasibility (a bug).
     """
-    lp = _scale_lp(problem, group, others_limited)
+    lp = _scale_lp(problem, group, others_limited, rows)
     k = problem.robot.k
     cost = np.zeros(k + 1)
     cost[-1] = 1.0
@@ -368,64 +420,106 @@ def sample_scale(
     return float(x[-1]), x[:k]
 
 
-BATCH_MARGIN = 1e-7
-"""Relative margin of :func:`batch_scales`' screening: the samples whose batched scale is within
-it of the largest are solved again alone (the batched values agree with the single LPs to
-HiGHS' absolute tolerance :data:`LP_TOL`: at most 1e-10 relative on Collie-2 walks' scales, 2.4e-12
-absolute on a scale of 0.0019, measured; the margin is 1e3 times that)."""
+SCREEN_MARGIN = 1e-7
+"""Relative margin of the screening by :func:`fast_scale`: where its value decides something
+within this margin (the largest scale of a walk, a scale against a feasibility limit), the
+sample's :func:`sample_scale` decides instead. The two agree to HiGHS' absolute tolerance
+:data:`LP_TOL` (at most 4e-13 on Collie-2 walks' scales, measured; the margin is 1e5 times
+that)."""
 
 
-BATCH_FIRST = 8
-"""Samples of the first batched LP of :func:`pruned_scales` (the largest bounds after the first)."""
+class _FastLP:
+    """One HiGHS instance (``highspy``) solving sizing LPs one after the other.
+
+    The model is passed whole (no presolve, dual simplex, :data:`LP_TOL`) and started from the
+    optimal basis of the last LP of the same shape: consecutive samples of a walk have nearly the
+    same LP, so the simplex takes a few iterations instead of tens. The basis changes the path,
+    not the optimum.
+    """
+
+    def __init__(self) -> None:
+        import highspy
+
+        self._hs = highspy
+        self._h = highspy.Highs()  # type: ignore[no-untyped-call]
+        for name, value in (
+            ("output_flag", False),
+            ("presolve", "off"),
+            ("simplex_strategy", 1),  # dual simplex, as ``linprog(method="highs-ds")``
+            ("primal_feasibility_tolerance", LP_TOL),
+            ("dual_feasibility_tolerance", LP_TOL),
+        ):
+            self._h.setOptionValue(name, value)
+        self._basis: dict[tuple[int, int], Any] = {}
+
+    def scale(self, lp: _ScaleLP) -> float:
+        """The LP's optimal ``s``; ``inf`` if infeasible; NaN if HiGHS stops short of either."""
+        hs, h = self._hs, self._h
+        inf = hs.kHighsInf
+        A = np.vstack([lp.A_ub, lp.A_eq])
+        m, n = A.shape
+        col, row = np.nonzero(A.T)  # column-wise, rows ascending within a column
+        model = hs.HighsLp()
+        model.num_col_, model.num_row_ = n, m
+        cost = np.zeros(n)
+        cost[-1] = 1.0
+        model.col_cost_ = cost
+        model.col_lower_ = np.maximum(lp.bounds[:, 0], -inf)  # ±inf as HiGHS' infinity
+        model.col_upper_ = np.minimum(lp.bounds[:, 1], inf)
+        model.row_lower_ = np.concatenate([np.full(lp.A_ub.shape[0], -inf), lp.b_eq])
+        model.row_upper_ = np.concatenate([lp.b_ub, lp.b_eq])
+        model.a_matrix_.format_ = hs.MatrixFormat.kColwise
+        start = np.zeros(n + 1, dtype=np.int32)
+        np.cumsum(np.bincount(col, minlength=n), out=start[1:])
+        model.a_matrix_.start_ = start
+        model.a_matrix_.index_ = row.astype(np.int32)
+        model.a_matrix_.value_ = A[row, col]
+        h.passModel(model)
+        basis = self._basis.get((m, n))
+        if basis is not None:
+            h.setBasis(basis)
+        h.run()
+        status = h.getModelStatus()
+        if status == hs.HighsModelStatus.kInfeasible:
+            return math.inf
+        if status != hs.HighsModelStatus.kOptimal:
+            self._basis.pop((m, n), None)
+            return math.nan
+        self._basis[(m, n)] = h.getBasis()
+        return float(h.getSolution().col_value[-1])
 
 
-def batch_scales(
-    problems: Sequence[TorqueProblem], groups: Sequence[Sequence[int]], others_limited: bool
-) -> FloatArray | None:
-    """Every sample's scale from one LP: the samples' sizing LPs side by side, cost ``Σ s_i``.
+_FAST: list[_FastLP] = []
 
-    The blocks share no variable, so the LP's optima are exactly the tuples of the samples'
-    optima and ``s_i`` is sample i's scale (to HiGHS' tolerance: the vertex, hence the torques,
-    may differ from the single LP's where that optimum is not unique; callers solve the binding
-    candidates again alone, :data:`BATCH_MARGIN`). One HiGHS call instead of N: ``linprog``'s
-    per-call set-up costs about twice the solve of one sample's LP.
+
+def fast_scale(
+    problem: TorqueProblem,
+    group: Sequence[int],
+    *,
+    others_limited: bool = True,
+    rows: Rows | None = None,
+) -> float:
+    """:func:`sample_scale`'s value by a reused HiGHS model (:class:`_FastLP`), 5-10x faster.
+
+    The same LP and tolerances; the value agrees with :func:`sample_scale`'s to :data:`LP_TOL`
+    (callers decide anything within :data:`SCREEN_MARGIN` by :func:`sample_scale`).
 
     Args:
-        problems: The samples' torque problems, N >= 1.
-        groups: Per sample, the indices of its group's joints (actuated order), each non-empty.
+        problem: The sample's torque problem.
+        group: Indices of the group's joints (actuated order), non-empty.
         others_limited: Keep the other joints' limits (True) or drop them (False).
+        rows: Contact rows replacing the problem's (:data:`Rows`), or None.
 
     Returns:
-        The scales [-], shape (N,); None when the LP is infeasible (some sample has no scale: the
-        caller finds which sample by the single LPs) or HiGHS stops short of an optimum.
+        The scale [-]; ``inf`` if no scale makes the sample feasible; NaN if HiGHS stops on
+        numerical difficulties (the caller then asks :func:`sample_scale`).
 
     Raises:
-        InvalidInput: If a group is empty or a joint of it has no finite positive limit.
+        InvalidInput: If the group is empty or a joint of it has no finite positive limit.
     """
-    from scipy.sparse import block_diag
-
-    if not problems:
-        return np.empty(0)
-    lps = [_scale_lp(p, g, others_limited) for p, g in zip(problems, groups, strict=True)]
-    n = [lp.bounds.shape[0] for lp in lps]
-    cost = np.concatenate([np.eye(1, m, m - 1)[0] for m in n])
-    eq = sum(lp.A_eq.shape[0] for lp in lps) > 0
-    res = _linprog(
-        cost,
-        {
-            "A_ub": block_diag([lp.A_ub for lp in lps], format="csc"),
-            "b_ub": np.concatenate([lp.b_ub for lp in lps]),
-            "A_eq": block_diag([lp.A_eq for lp in lps], format="csc") if eq else None,
-            "b_eq": np.concatenate([lp.b_eq for lp in lps]) if eq else None,
-            "bounds": np.vstack([lp.bounds for lp in lps]),
-        },
-        presolve=False,  # 2-3 times faster on the block LP; its vertex is not used
-    )
-    if res.status != 0:
-        return None
-    x: FloatArray = np.asarray(res.x, dtype=float)
-    picked: FloatArray = x[np.cumsum(n) - 1]
-    return picked
+    if not _FAST:
+        _FAST.append(_FastLP())
+    return _FAST[0].scale(_scale_lp(problem, group, others_limited, rows))
 
 
 def size_actuators(
@@ -445,9 +539,10 @@ def size_actuators(
     binding sample, and its LP is skipped (samples are taken by decreasing bound). The walk's
     scale, binding sample, joint and needed torque are the same as without pruning (the bound is
     a feasible point of the LP); ``scales`` then holds that upper bound for the skipped samples.
-    The samples' LPs are solved in one batched LP per group (:func:`pruned_scales`), the binding
-    candidates again alone: ``scales`` agree with the single LPs to HiGHS' tolerance (about
-    1e-10 relative), the scale, binding sample, joint and needed torque exactly.
+    The samples' LPs are screened by :func:`fast_scale` (:func:`pruned_scales`), the binding
+    candidates solved again by :func:`sample_scale`: ``scales`` agree with the single LPs to
+    HiGHS' tolerance (about 1e-10 relative), the scale, binding sample, joint and needed torque
+    exactly.
 
     Args:
         robot: The robot of the walk.
@@ -478,7 +573,7 @@ def size_actuators(
                 "groups", f"{g.name}: joints {bad or '(none)'}; valid: actuated joints {joints}"
             )
         index.append([joints.index(j) for j in g.joints])
-    problems = trajectory_problems(robot, traj, settings=settings)
+    problems = sample_problems(robot, traj, settings=settings)  # pruned samples: never built
     N = len(problems)
     scales = np.zeros((len(sets), N))
     optima: list[list[FloatArray | None]] = [[] for _ in sets]
@@ -521,72 +616,52 @@ def pruned_scales(
     """Per-sample scales of a group, skipping the samples that cannot bind.
 
     ``bound[i]`` is an upper bound of sample i's scale (``inf``: none known), a feasible point
-    where finite. The samples without a finite bound are solved alone (any of them can be
-    infeasible), only the first when no bound or every bound is finite; a sample whose bound
-    is below the largest scale found (by :data:`PRUNE_MARGIN`) cannot bind and keeps its bound;
-    the others are solved in batched LPs (the :data:`BATCH_FIRST` largest bounds, then the
-    rest, :func:`batch_scales`) and those within :data:`BATCH_MARGIN` of the largest scale found are
-    solved again alone, so the largest scale, its sample (the first where tied) and its torques
-    are those of :func:`sample_scale` on every sample. Where the batched LP is infeasible or
-    fails, the samples are solved one by one, by decreasing bound.
+    where finite. The samples are taken by decreasing bound; one whose bound is below the largest
+    scale found (by :data:`PRUNE_MARGIN`) cannot bind and keeps its bound, and so do all after
+    it. The others are solved by :func:`fast_scale` (where HiGHS stops short, by
+    :func:`sample_scale`), and at the end those within :data:`SCREEN_MARGIN` of the largest scale
+    found by :func:`sample_scale` again: the largest scale, its sample (the first where tied)
+    and its torques are those of :func:`sample_scale` on every sample; the infeasible samples
+    are those of the same LP (tests: the same as :func:`sample_scale`'s).
 
     Args:
         problems: The samples' torque problems, N >= 1.
         bound: Upper bounds of the scales [-], shape (N,).
         groups: Per sample, the indices of its group's joints (actuated order), each non-empty.
         others_limited: Keep the other joints' limits (True) or drop them (False).
-        prune: Skip the samples that cannot bind (False: every sample is solved, the bounds
-            only tell which samples are feasible).
+        prune: Skip the samples that cannot bind (False: every sample is solved).
         stop_at_inf: Return at the first sample infeasible at every scale (the largest scale is
             then ``inf``; the samples not solved keep their bounds).
 
     Returns:
         ``(scales, optima)``: shape (N,) (the bound where skipped, ``inf`` where infeasible) and
         per sample the torques [N·m] (k,) of its optimum (None where skipped, infeasible, or
-        solved only in the batch).
+        solved only by :func:`fast_scale`).
     """
     N = len(problems)
     row = np.asarray(bound, dtype=float).copy()
     if not prune:
-        bound = np.full(N, math.inf)  # no sample skipped; ``row`` still tells the feasible
+        bound = np.full(N, math.inf)  # no sample skipped
     optima: list[FloatArray | None] = [None] * N
-
-    def alone(i: int) -> float:
-        row[i], optima[i] = sample_scale(problems[i], groups[i], others_limited=others_limited)
-        return float(row[i])
-
-    order = np.argsort(-row, kind="stable").tolist()
-    finite = np.isfinite(row)
-    # a finite bound is a feasible point: only samples without one can be infeasible
-    head = order[: max(1, N - int(np.count_nonzero(finite)))] if finite.any() else order[:1]
     best = -math.inf
-    for i in head:
-        s = alone(i)
-        if math.isfinite(s):
-            best = max(best, s)
-        elif stop_at_inf:
-            return row, optima
-    rest = order[len(head) :]
-    batched: list[tuple[int, float]] = []
-    for chunk in (rest[:BATCH_FIRST], rest[BATCH_FIRST:]):  # the first raises ``best`` cheaply
-        chunk = [i for i in chunk if not bound[i] * (1.0 + PRUNE_MARGIN) < best]
-        batch = batch_scales(
-            [problems[i] for i in chunk], [groups[i] for i in chunk], others_limited
-        )
-        if batch is None:  # some sample is infeasible at every scale: one by one, as above
-            for i in chunk:
-                if bound[i] * (1.0 + PRUNE_MARGIN) < best:
-                    continue  # the samples left have smaller bounds: none can bind
-                s = alone(i)
-                if math.isfinite(s):
-                    best = max(best, s)
+    screened = []
+    for i in np.argsort(-row, kind="stable").tolist():
+        if bound[i] * (1.0 + PRUNE_MARGIN) < best:
+            break  # the samples left have smaller bounds: none can bind
+        s = fast_scale(problems[i], groups[i], others_limited=others_limited)
+        if math.isnan(s):  # HiGHS stopped short: the reference decides
+            s, optima[i] = sample_scale(problems[i], groups[i], others_limited=others_limited)
+        row[i] = s
+        if math.isinf(s):
+            if stop_at_inf:
+                return row, optima
             continue
-        row[chunk] = batch
-        batched += zip(chunk, batch.tolist(), strict=True)
-        best = max([best, *batch.tolist()])
-    for i, s in batched:
-        if s >= best * (1.0 - BATCH_MARGIN):
-            alone(i)
+        best = max(best, s)
+        if optima[i] is None:
+            screened.append(i)
+    for i in screened:
+        if row[i] >= best * (1.0 - SCREEN_MARGIN):
+            row[i], optima[i] = sample_scale(problems[i], groups[i], others_limited=others_limited)
     return row, optima
 
 

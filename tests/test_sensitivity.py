@@ -253,11 +253,13 @@ def _bisect(feasible, lo, hi, tol):
     return b
 
 
-def test_batched_thresholds_equal_the_one_by_one_lps(robot, walk, thresholds):
-    """The thresholds (pruned, batched LPs) against the reference: the sizing LP of every sample
-    alone (no pruning, no batch) for the scale thresholds, and for μ and the sole a bisection
-    testing every sample by its own LP at every step. Equal exactly: the batched path solves
-    the binding sample alone and decides near-limit samples by their own LP."""
+def test_screened_thresholds_equal_the_one_by_one_lps(robot, walk, thresholds):
+    """The thresholds (pruned, fast_scale screening, contact rows rebuilt from the nominal
+    problems, per-sample verdicts carried along the bisection by monotonicity) against the
+    reference: the sizing LP (linprog) of every sample alone for the scale thresholds, and for
+    μ and the sole a bisection testing every sample, its problem rebuilt by build_problem, by
+    its own LP at every step. Equal exactly: the binding sample and near-limit samples are
+    decided by linprog on both paths."""
     from dataclasses import replace
 
     from quadruped_dyn.analysis.criteria.sensitivity import FEASIBILITY_TOL
@@ -289,3 +291,24 @@ def test_batched_thresholds_equal_the_one_by_one_lps(robot, walk, thresholds):
         lambda x: feasible_at(replace(base, sole=(x * hx, x * hy))), *RANGES[SOLE], TOL[SOLE]
     )
     assert thresholds[SOLE] == sole
+
+
+@pytest.mark.parametrize("settings", [{"mu": 0.35}, {"sole": (0.004, 0.003)}, {"mu": 1.0}])
+def test_contact_rows_are_build_problems(robot, walk, settings):
+    """The sensitivity's contact rows at other settings (built once per stance rows, applied
+    to the nominal problem's projection) are those of build_problem at those settings, bit for
+    bit, on every sample."""
+    from dataclasses import replace
+
+    from quadruped_dyn.analysis.criteria.sensitivity import _contact_rows
+    from quadruped_dyn.sizing import trajectory_problems
+    from quadruped_dyn.solvers.base import build_problem
+
+    memo: dict = {}
+    for p in trajectory_problems(robot, walk.trajectory):
+        s = replace(p.settings, **settings)
+        q = build_problem(robot, p.projection, p.a, settings=s, objective=p.objective)
+        G, c = _contact_rows(p, s, memo)
+        np.testing.assert_array_equal(G, q.G)
+        np.testing.assert_array_equal(c, q.c)
+    assert 0 < len(memo) <= 4  # one per stance set of the pace (and flight, if any)

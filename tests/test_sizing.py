@@ -16,8 +16,9 @@ from quadruped_dyn.sizing import (
     HIP_PITCH_ALONE,
     LP_TOL,
     JointSet,
-    batch_scales,
     default_groups,
+    fast_scale,
+    sample_problems,
     sample_scale,
     size_actuators,
     trajectory_problems,
@@ -184,17 +185,17 @@ def test_default_groups_follow_the_leg_chains(collie2):
 
 
 def _one_by_one(problems, group, others_limited):
-    """The reference path: sample_scale on every sample, no batching, no pruning."""
+    """The reference path: sample_scale on every sample, no screening, no pruning."""
     out = [sample_scale(p, group, others_limited=others_limited) for p in problems]
     return np.array([s for s, _ in out]), [u for _, u in out]
 
 
 @pytest.mark.parametrize("period", [0.8, 0.5])
-def test_batched_and_pruned_sizing_equal_the_one_by_one_lps(collie2, walks, sizings, period):
-    """size_actuators (batched LPs, with and without pruning) against sample_scale on every
-    sample: the same scale (to 1e-12 relative: the binding sample is solved alone in both),
-    binding sample and joint; the batched per-sample scales agree to 1e-9 relative or LP_TOL
-    absolute (HiGHS' tolerances are absolute: 2.4e-12 measured on a scale of 0.0019); the same
+def test_screened_and_pruned_sizing_equal_the_one_by_one_lps(collie2, walks, sizings, period):
+    """size_actuators (fast_scale screening, with and without pruning) against sample_scale on
+    every sample: the same scale (to 1e-12 relative: the binding sample is solved by
+    sample_scale in both), binding sample and joint; the screened per-sample scales agree to
+    1e-9 relative or LP_TOL absolute (HiGHS' tolerances are absolute: 2.4e-12 measured on a scale of 0.0019); the same
     infeasible samples (T = 0.5 s is beyond the hip pitch limit: some groups are inf)."""
     walk = walks[period]
     problems = trajectory_problems(collie2, walk.trajectory)
@@ -216,17 +217,62 @@ def test_batched_and_pruned_sizing_equal_the_one_by_one_lps(collie2, walks, sizi
         assert np.all(p.scales[finite] >= ref[finite] * (1 - 1e-9))  # bounds where skipped
 
 
-def test_batch_scales_is_the_single_lps_or_none_when_one_is_infeasible(collie2, walks):
+@pytest.mark.parametrize("period", [0.8, 0.5])
+def test_fast_scale_is_the_linprog_lp_on_every_sample_and_group(collie2, walks, period):
+    """fast_scale (one reused highspy model, warm-started, no presolve) against sample_scale
+    (scipy's linprog with presolve, the reference) on every sample and group, others limited
+    and not: the same infeasible samples and the same scales to 1e-9 relative or LP_TOL
+    (measured: <= 4e-13); its basis carried from sample to sample changes nothing."""
+    problems = trajectory_problems(collie2, walks[period].trajectory)
+    joints = list(collie2.actuated_joints)
+    infeasible = 0
+    for g in default_groups(collie2):
+        idx = [joints.index(j) for j in g.joints]
+        ref, _ = _one_by_one(problems, idx, g.others_limited)
+        got = np.array([fast_scale(p, idx, others_limited=g.others_limited) for p in problems])
+        np.testing.assert_array_equal(np.isinf(got), np.isinf(ref))
+        finite = np.isfinite(ref)
+        np.testing.assert_allclose(got[finite], ref[finite], rtol=1e-9, atol=LP_TOL)
+        infeasible += int((~finite).sum())
+    assert (infeasible > 0) == (period == 0.5)  # the fast trot has groups without a scale
+
+
+def test_fast_scale_with_replaced_contact_rows_is_the_linprog_lp(collie2, walks):
+    """The ``rows`` override (the sensitivity's other μ): fast_scale and sample_scale on the
+    rows of the problem rebuilt at μ = 0.05 agree, and equal sample_scale on that problem."""
+    from dataclasses import replace
+
+    from quadruped_dyn.solvers.base import build_problem
+
     problems = trajectory_problems(collie2, walks[0.8].trajectory)
-    group = list(range(collie2.k))
-    ref, _ = _one_by_one(problems, group, True)
-    batch = batch_scales(problems, [group] * len(problems), True)
-    np.testing.assert_allclose(batch, ref, rtol=1e-9, atol=LP_TOL)
-    fast = trajectory_problems(collie2, walks[0.5].trajectory)
-    hip = [list(collie2.actuated_joints).index(j) for j in default_groups(collie2)[0].joints]
-    ref, _ = _one_by_one(fast, hip, True)
-    assert np.isinf(ref).any()  # the hip roll group cannot make the fast trot feasible
-    assert batch_scales(fast, [hip] * len(fast), True) is None
+    every = list(range(collie2.k))
+    changed = infeasible = 0
+    for p in problems:
+        q = build_problem(collie2, p.projection, p.a, settings=replace(p.settings, mu=0.05))
+        ref, _ = sample_scale(q, every)
+        assert sample_scale(p, every, rows=(q.G, q.c))[0] == ref
+        got = fast_scale(p, every, rows=(q.G, q.c))
+        assert np.isinf(got) == np.isinf(ref)
+        if np.isfinite(ref):
+            assert got == pytest.approx(ref, rel=1e-9, abs=LP_TOL)
+        changed += int(np.isfinite(ref) and ref > sample_scale(p, every)[0] * (1 + 1e-6))
+        infeasible += int(np.isinf(ref))
+    assert changed > 0 and infeasible > 0  # μ = 0.05 raises some scales, removes others
+
+
+def test_sample_problems_are_trajectory_problems_built_on_demand(collie2, walks):
+    traj = walks[0.8].trajectory
+    lazy = sample_problems(collie2, traj)
+    full = trajectory_problems(collie2, traj)
+    assert len(lazy) == len(full) == traj.n_samples
+    assert lazy[3] is lazy[3] and lazy[-1] is lazy[len(lazy) - 1]
+    for a, b in zip(lazy, full, strict=True):
+        np.testing.assert_array_equal(a.G, b.G)
+        np.testing.assert_array_equal(a.c, b.c)
+        np.testing.assert_array_equal(a.A_eq, b.A_eq)
+        np.testing.assert_array_equal(a.b_eq, b.b_eq)
+    with pytest.raises(IndexError):
+        lazy[len(lazy)]
 
 
 def test_default_groups_equal_the_torque_figure_rows_without_matplotlib(collie2):

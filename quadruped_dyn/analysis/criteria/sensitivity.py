@@ -46,7 +46,8 @@ import numpy as np
 
 from quadruped_dyn.exceptions import InvalidInput, QuadrupedDynError
 from quadruped_dyn.robot import Robot
-from quadruped_dyn.solvers.base import TorqueProblem, build_problem
+from quadruped_dyn.sizing import Rows
+from quadruped_dyn.solvers.base import TorqueProblem
 
 __all__ = [
     "FEASIBILITY_TOL",
@@ -134,45 +135,38 @@ def _rebuilt(robot: Robot, model: Any, sole: tuple[float, float] | None) -> Robo
     )
 
 
-def _sample_scale(problem: TorqueProblem, group: Sequence[int]) -> float:
-    """:func:`quadruped_dyn.sizing.sample_scale` of a group, the other joints limited."""
-    from quadruped_dyn.sizing import sample_scale
-
-    return sample_scale(problem, group, others_limited=True)[0]
-
-
-def _stance_group(robot: Robot, problem: TorqueProblem) -> list[int]:
-    """Indices (actuated order) of the joints of the sample's stance legs."""
-    return [int(j) for leg in problem.projection.terms.stance for j in robot.leg_u_indices(leg)]
+def _stance_group(robot: Robot, stance: Sequence[str]) -> list[int]:
+    """Indices (actuated order) of the joints of a sample's stance legs."""
+    return [int(j) for leg in stance for j in robot.leg_u_indices(leg)]
 
 
 def scale_threshold(
     robot: Robot,
     problems: Sequence[TorqueProblem],
     u_nominal: np.ndarray,
-    group: Callable[[TorqueProblem], list[int]],
+    groups: Sequence[list[int]],
 ) -> float:
     """The walk's smallest scale of a per-sample group of limits (the others as they are).
 
     The maximum over the samples of :func:`quadruped_dyn.sizing.sample_scale`. A sample whose
     nominal QP torques ``u_nominal[i]`` are finite (feasible) needs at most the largest
     ``|u_j| / ū_j`` over its group, so samples whose bound is below the maximum found so far are
-    skipped (their LP cannot raise it); the others' LPs are batched
-    (:func:`quadruped_dyn.sizing.pruned_scales`: the maximum is a single LP's value).
+    skipped (their LP cannot raise it, and their problem is not indexed); the others are
+    screened by :func:`quadruped_dyn.sizing.fast_scale` (:func:`quadruped_dyn.sizing.
+    pruned_scales`: the maximum is a :func:`~quadruped_dyn.sizing.sample_scale` value).
 
     Args:
         robot: The robot.
         problems: The samples' torque problems (nominal limits).
         u_nominal: The nominal QP torques [N·m], shape (N, k); NaN rows where infeasible.
-        group: Sample's problem -> indices of its group's joints (empty: the sample needs 0).
+        groups: Per sample, the indices of its group's joints (empty: the sample needs 0).
 
     Returns:
         The scale [-] (``inf`` if a sample is infeasible at every scale).
     """
-    from quadruped_dyn.sizing import pruned_scales
+    from quadruped_dyn.sizing import OnDemand, pruned_scales
 
     limits = robot.torque_limits
-    groups = [group(p) for p in problems]
     bounds = np.array(
         [
             float(np.max(np.abs(u[g]) / limits[g])) if g and np.all(np.isfinite(u)) else math.inf
@@ -183,59 +177,59 @@ def scale_threshold(
     if not some:
         return 0.0
     row, _ = pruned_scales(
-        [problems[i] for i in some], bounds[some], [groups[i] for i in some], True, stop_at_inf=True
+        OnDemand(lambda j: problems[some[j]], len(some)),
+        bounds[some],
+        [groups[i] for i in some],
+        True,
+        stop_at_inf=True,
     )
     return max(0.0, float(np.max(row)))
 
 
-def _with_settings(robot: Robot, problem: TorqueProblem, settings: Any) -> TorqueProblem:
-    """The sample's torque problem with the contact ``settings``."""
-    return build_problem(
-        robot, problem.projection, problem.a, settings=settings, objective=problem.objective
-    )
+def _contact_rows(problem: TorqueProblem, settings: Any, memo: dict) -> Rows:
+    """The sample's contact rows ``(G, c)`` on u with the contact ``settings``.
+
+    The rows of :func:`quadruped_dyn.solvers.build_problem` (``G = G_f F``, ``c = c_f - G_f f0``):
+    only the rows on the wrench depend on μ and the sole, not the sample's projection, so they
+    are built once per stance rows and settings (``memo``) and the sample's problem is reused.
+    """
+    from quadruped_dyn.contact import contact_inequalities
+
+    proj = problem.projection
+    rows = proj.terms.rows
+    sole = settings.sole if settings.sole is not None else problem.robot.sole
+    key = (rows, settings, sole)
+    if key not in memo:
+        memo[key] = contact_inequalities(rows, settings, sole)[:2]
+    Gf, cf = memo[key]
+    return Gf @ proj.F, cf - Gf @ proj.f0
 
 
-def _nominal_fits(p: TorqueProblem, u: np.ndarray) -> bool:
-    """Whether the nominal torques ``u`` satisfy the contact rows of ``p``.
+def _nominal_fits(rows: Rows, u: np.ndarray) -> bool:
+    """Whether the nominal torques ``u`` satisfy the contact rows ``(G, c)``.
 
     ``u`` is NaN where the nominal QP had no solution; it is within the limits by construction.
     """
-    return bool(
-        np.all(np.isfinite(u)) and np.all(p.G @ u <= p.c + FEASIBILITY_TOL * (1 + np.abs(p.c)))
-    )
+    G, c = rows
+    return bool(np.all(np.isfinite(u)) and np.all(G @ u <= c + FEASIBILITY_TOL * (1 + np.abs(c))))
 
 
-def _feasible_at(robot: Robot, problem: TorqueProblem, settings: Any, u: np.ndarray) -> bool:
-    """Whether one sample has torques within every limit and contact row of ``settings``.
+def _lp_feasible(problem: TorqueProblem, rows: Rows) -> bool:
+    """Whether the sample has torques within every limit and the contact ``rows``.
 
-    The nominal torques ``u`` (NaN if none) are tried first: within the limits by construction,
-    they decide when they satisfy the new contact rows; else the LP decides.
+    That is, its all-joints sizing scale is <= 1 + :data:`FEASIBILITY_TOL`: by
+    :func:`quadruped_dyn.sizing.fast_scale`; where that value is within
+    :data:`~quadruped_dyn.sizing.SCREEN_MARGIN` of the limit (or HiGHS stops short), by
+    :func:`quadruped_dyn.sizing.sample_scale`, so the verdict is the latter's.
     """
-    p = _with_settings(robot, problem, settings)
-    return _nominal_fits(p, u) or _sample_scale(p, range(robot.k)) <= 1.0 + FEASIBILITY_TOL
+    from quadruped_dyn.sizing import SCREEN_MARGIN, fast_scale, sample_scale
 
-
-def _first_infeasible(robot: Robot, problems: Sequence[TorqueProblem], u: np.ndarray) -> int | None:
-    """The position in ``problems`` (with the new settings) of an infeasible sample, else None.
-
-    :func:`_feasible_at`'s test with the LPs batched (:func:`quadruped_dyn.sizing.batch_scales`);
-    a sample whose batched scale is within :data:`~quadruped_dyn.sizing.BATCH_MARGIN` of the
-    feasibility limit is decided by its own LP, so the verdict is :func:`_feasible_at`'s. Where
-    the batched LP is infeasible (a sample is infeasible at every scale), one by one.
-    """
-    from quadruped_dyn.sizing import BATCH_MARGIN, batch_scales
-
-    todo = [i for i, p in enumerate(problems) if not _nominal_fits(p, u[i])]
-    every = list(range(robot.k))
+    every = range(problem.robot.k)
     limit = 1.0 + FEASIBILITY_TOL
-    batch = batch_scales([problems[i] for i in todo], [every] * len(todo), True)
-    for n, i in enumerate(todo):
-        s = math.inf if batch is None else float(batch[n])
-        if abs(s - limit) <= BATCH_MARGIN * limit or batch is None:
-            s = _sample_scale(problems[i], every)
-        if s > limit:
-            return i
-    return None
+    s = fast_scale(problem, every, rows=rows)
+    if math.isnan(s) or abs(s - limit) <= SCREEN_MARGIN * limit:
+        s = sample_scale(problem, every, rows=rows)[0]
+    return s <= limit
 
 
 def contact_threshold(
@@ -251,10 +245,14 @@ def contact_threshold(
 ) -> float:
     """Smallest value in ``[lo, hi]`` of a contact input at which every sample is feasible.
 
-    Bisection on the input (feasibility is monotone in it), to a bracket of ``tol``; each step
-    tests the samples (:func:`_feasible_at`: the nominal torques, else an LP), the sample that
-    failed last first (alone), then the others (their LPs batched, :func:`_first_infeasible`);
-    above the nominal value, samples feasible there are not tested.
+    Bisection on the input (feasibility is monotone in it: a larger cone or sole only adds
+    torques), to a bracket of ``tol``. Each step tests the samples, the one that failed last
+    first (then those infeasible at the nominal value), and stops at the first infeasible one
+    (the problems of the samples never tested are not built). A sample is feasible at the
+    step's value when it is known feasible at a value below it (monotone), infeasible when known
+    infeasible at a value above it; else when its nominal torques satisfy the new contact rows;
+    else by its LP (:func:`_lp_feasible`). Above the nominal value, samples feasible there are
+    not tested.
 
     Args:
         robot: The robot.
@@ -269,22 +267,35 @@ def contact_threshold(
     Returns:
         The threshold (the top of the final bracket), ``lo`` or ``inf``.
     """
-    order = list(range(len(problems)))
+    N = len(problems)
     nominal_ok = np.all(np.isfinite(u_nominal), axis=1)
+    order = np.argsort(nominal_ok, kind="stable").tolist()  # the likeliest to fail first
+    feasible_from = np.full(N, math.inf)  # smallest value where the sample was found feasible
+    infeasible_to = np.full(N, -math.inf)  # largest value where it was found infeasible
+    memo: dict = {}
+
+    def sample_ok(i: int, x: float, settings: Any) -> bool:
+        if x >= feasible_from[i]:
+            return True
+        if x <= infeasible_to[i]:
+            return False
+        rows = _contact_rows(problems[i], settings, memo)
+        ok = _nominal_fits(rows, u_nominal[i]) or _lp_feasible(problems[i], rows)
+        if ok:
+            feasible_from[i] = x
+        else:
+            infeasible_to[i] = x
+        return ok
 
     def feasible(x: float) -> bool:
         settings = settings_at(x)
-        tested = [i for i in order if not (x >= nominal and nominal_ok[i])]
-        if tested and not _feasible_at(robot, problems[tested[0]], settings, u_nominal[tested[0]]):
-            return False  # the sample that failed last fails again: no other is built
-        rest = tested[1:]
-        bad = _first_infeasible(
-            robot, [_with_settings(robot, problems[i], settings) for i in rest], u_nominal[rest]
-        )
-        if bad is None:
-            return True
-        order.insert(0, order.pop(order.index(rest[bad])))  # it is tested first next time
-        return False
+        for i in order:
+            if x >= nominal and nominal_ok[i]:
+                continue
+            if not sample_ok(i, x, settings):
+                order.insert(0, order.pop(order.index(i)))  # it is tested first next time
+                return False
+        return True
 
     if feasible(lo):
         return lo
@@ -318,15 +329,17 @@ def walk_thresholds(
         ``STANCE`` (smallest stance-limit scale, ``inf`` if none), ``MASS`` (largest mass scale,
         0 if none), ``MU`` and ``SOLE`` (smallest value in range, ``lo``, or ``inf``).
     """
-    from quadruped_dyn.sizing import trajectory_problems
+    from quadruped_dyn.sizing import sample_problems
 
     traj = result.trajectory
-    problems = trajectory_problems(robot, traj)
+    problems = sample_problems(robot, traj)  # built when a threshold needs them
     u = np.asarray(traj.u, dtype=float)
     ok = np.asarray(result.solution.feasible, dtype=bool)
     u = np.where(ok[:, None], u, np.nan)
-    stance = scale_threshold(robot, problems, u, lambda p: _stance_group(robot, p))
-    every = scale_threshold(robot, problems, u, lambda p: list(range(robot.k)))
+    legs = np.array(robot.legs)
+    stances = [_stance_group(robot, tuple(legs[c])) for c in np.asarray(traj.contact, dtype=bool)]
+    stance = scale_threshold(robot, problems, u, stances)
+    every = scale_threshold(robot, problems, u, [list(range(robot.k))] * traj.n_samples)
     base = problems[0].settings
     out = {STANCE: stance, MASS: 0.0 if math.isinf(every) else 1.0 / every}
     out[MU] = contact_threshold(
