@@ -450,10 +450,14 @@ class _FastLP:
             ("dual_feasibility_tolerance", LP_TOL),
         ):
             self._h.setOptionValue(name, value)
-        self._basis: dict[tuple[int, int], Any] = {}
+        self._basis: dict[Any, Any] = {}
 
-    def scale(self, lp: _ScaleLP) -> float:
-        """The LP's optimal ``s``; ``inf`` if infeasible; NaN if HiGHS stops short of either."""
+    def scale(self, lp: _ScaleLP, kind: Any = None) -> float:
+        """The LP's optimal ``s``; ``inf`` if infeasible; NaN if HiGHS stops short of either.
+
+        ``kind`` (hashable) tells LPs of the same structure apart (group, stance): the basis is
+        carried between LPs of the same kind and shape.
+        """
         hs, h = self._hs, self._h
         inf = hs.kHighsInf
         A = np.vstack([lp.A_ub, lp.A_eq])
@@ -475,7 +479,8 @@ class _FastLP:
         model.a_matrix_.index_ = row.astype(np.int32)
         model.a_matrix_.value_ = A[row, col]
         h.passModel(model)
-        basis = self._basis.get((m, n))
+        key = (m, n, kind)
+        basis = self._basis.get(key)
         if basis is not None:
             h.setBasis(basis)
         h.run()
@@ -483,9 +488,9 @@ class _FastLP:
         if status == hs.HighsModelStatus.kInfeasible:
             return math.inf
         if status != hs.HighsModelStatus.kOptimal:
-            self._basis.pop((m, n), None)
+            self._basis.pop(key, None)
             return math.nan
-        self._basis[(m, n)] = h.getBasis()
+        self._basis[key] = h.getBasis()
         return float(h.getSolution().col_value[-1])
 
 
@@ -519,7 +524,8 @@ def fast_scale(
     """
     if not _FAST:
         _FAST.append(_FastLP())
-    return _FAST[0].scale(_scale_lp(problem, group, others_limited, rows))
+    kind = (tuple(group), others_limited, problem.projection.terms.stance)
+    return _FAST[0].scale(_scale_lp(problem, group, others_limited, rows), kind)
 
 
 def size_actuators(

@@ -195,8 +195,9 @@ def test_screened_and_pruned_sizing_equal_the_one_by_one_lps(collie2, walks, siz
     """size_actuators (fast_scale screening, with and without pruning) against sample_scale on
     every sample: the same scale (to 1e-12 relative: the binding sample is solved by
     sample_scale in both), binding sample and joint; the screened per-sample scales agree to
-    1e-9 relative or LP_TOL absolute (HiGHS' tolerances are absolute: 2.4e-12 measured on a scale of 0.0019); the same
-    infeasible samples (T = 0.5 s is beyond the hip pitch limit: some groups are inf)."""
+    1e-9 relative or LP_TOL absolute (HiGHS' tolerances are absolute: 2.4e-12 measured on a
+    scale of 0.0019); the same infeasible samples (T = 0.5 s is beyond the hip pitch limit:
+    some groups are inf)."""
     walk = walks[period]
     problems = trajectory_problems(collie2, walk.trajectory)
     joints = list(collie2.actuated_joints)

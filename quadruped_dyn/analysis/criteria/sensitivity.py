@@ -26,7 +26,8 @@ for every input the walk's feasibility is a **threshold** on that input, compute
   they multiply the normal force in the rows, so the threshold is found by bisection on the input,
   each step a feasibility test of the samples (:func:`contact_threshold`): a sample whose nominal
   torques satisfy the rows at the new value is feasible, any other is tested by LP; samples
-  feasible at the nominal value are not re-tested above it.
+  feasible at the nominal value are not re-tested above it, and a sample found feasible
+  (infeasible) at one value is so at every larger (smaller) value without another LP.
 
 Thresholds are clamped to the input's stated range: a walk feasible at the range's low end has
 the low end as its threshold, one infeasible at
