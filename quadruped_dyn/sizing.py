@@ -463,22 +463,27 @@ class _FastLP:
         A = np.vstack([lp.A_ub, lp.A_eq])
         m, n = A.shape
         col, row = np.nonzero(A.T)  # column-wise, rows ascending within a column
-        model = hs.HighsLp()
-        model.num_col_, model.num_row_ = n, m
         cost = np.zeros(n)
         cost[-1] = 1.0
-        model.col_cost_ = cost
-        model.col_lower_ = np.maximum(lp.bounds[:, 0], -inf)  # ±inf as HiGHS' infinity
-        model.col_upper_ = np.minimum(lp.bounds[:, 1], inf)
-        model.row_lower_ = np.concatenate([np.full(lp.A_ub.shape[0], -inf), lp.b_eq])
-        model.row_upper_ = np.concatenate([lp.b_ub, lp.b_eq])
-        model.a_matrix_.format_ = hs.MatrixFormat.kColwise
         start = np.zeros(n + 1, dtype=np.int32)
         np.cumsum(np.bincount(col, minlength=n), out=start[1:])
-        model.a_matrix_.start_ = start
-        model.a_matrix_.index_ = row.astype(np.int32)
-        model.a_matrix_.value_ = A[row, col]
-        h.passModel(model)
+        h.passModel(  # the arrays as buffers (a HighsLp's fields copy them element by element)
+            n,
+            m,
+            row.size,
+            int(hs.MatrixFormat.kColwise),
+            int(hs.ObjSense.kMinimize),
+            0.0,
+            cost,
+            np.maximum(lp.bounds[:, 0], -inf),  # ±inf as HiGHS' infinity
+            np.minimum(lp.bounds[:, 1], inf),
+            np.concatenate([np.full(lp.A_ub.shape[0], -inf), lp.b_eq]),
+            np.concatenate([lp.b_ub, lp.b_eq]),
+            start[:n],
+            row.astype(np.int32),
+            A[row, col],
+            np.zeros(n, dtype=np.int32),  # every column continuous
+        )
         key = (m, n, kind)
         basis = self._basis.get(key)
         if basis is not None:
@@ -491,7 +496,7 @@ class _FastLP:
             self._basis.pop(key, None)
             return math.nan
         self._basis[key] = h.getBasis()
-        return float(h.getSolution().col_value[-1])
+        return float(h.getSolution().col_value[n - 1])
 
 
 _FAST: list[_FastLP] = []
