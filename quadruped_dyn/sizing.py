@@ -42,6 +42,7 @@ else binds. See ``docs/sizing.md``.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -499,7 +500,8 @@ class _FastLP:
         return float(h.getSolution().col_value[n - 1])
 
 
-_FAST: list[_FastLP] = []
+_FAST = threading.local()
+"""This thread's :class:`_FastLP` (``_FAST.lp``): a HiGHS instance is not shared between threads."""
 
 
 def fast_scale(
@@ -512,7 +514,9 @@ def fast_scale(
     """:func:`sample_scale`'s value by a reused HiGHS model (:class:`_FastLP`), 5-10x faster.
 
     The same LP and tolerances; the value agrees with :func:`sample_scale`'s to :data:`LP_TOL`
-    (callers decide anything within :data:`SCREEN_MARGIN` by :func:`sample_scale`).
+    (callers decide anything within :data:`SCREEN_MARGIN` by :func:`sample_scale`). One model
+    per thread; its warm start makes the value depend on the LPs the thread solved before, at
+    the level of :data:`LP_TOL` (1e-13 measured), never the verdicts that callers take from it.
 
     Args:
         problem: The sample's torque problem.
@@ -527,10 +531,11 @@ def fast_scale(
     Raises:
         InvalidInput: If the group is empty or a joint of it has no finite positive limit.
     """
-    if not _FAST:
-        _FAST.append(_FastLP())
+    fast = getattr(_FAST, "lp", None)
+    if fast is None:
+        fast = _FAST.lp = _FastLP()
     kind = (tuple(group), others_limited, problem.projection.terms.stance)
-    return _FAST[0].scale(_scale_lp(problem, group, others_limited, rows), kind)
+    return fast.scale(_scale_lp(problem, group, others_limited, rows), kind)
 
 
 def size_actuators(

@@ -261,6 +261,24 @@ def test_fast_scale_with_replaced_contact_rows_is_the_linprog_lp(collie2, walks)
     assert changed > 0 and infeasible > 0  # μ = 0.05 raises some scales, removes others
 
 
+def test_fast_scale_from_threads_is_the_single_lp(collie2, walks):
+    """Four threads screening the same walk at once (one HiGHS model per thread) get the values
+    of sample_scale, as one thread does."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    problems = trajectory_problems(collie2, walks[0.8].trajectory)
+    every = list(range(collie2.k))
+    ref, _ = _one_by_one(problems, every, True)
+
+    def run(_):
+        return np.array([fast_scale(p, every) for p in problems for _ in range(3)])
+
+    with ThreadPoolExecutor(4) as ex:
+        outs = list(ex.map(run, range(4)))
+    for out in outs:
+        np.testing.assert_allclose(out, np.repeat(ref, 3), rtol=1e-9, atol=LP_TOL)
+
+
 def test_sample_problems_are_trajectory_problems_built_on_demand(collie2, walks):
     traj = walks[0.8].trajectory
     lazy = sample_problems(collie2, traj)
