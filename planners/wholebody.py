@@ -53,6 +53,10 @@ from numpy.typing import ArrayLike
 from scipy.linalg.lapack import dgesv as _dgesv
 
 from planners.gaits import Gait, GaitRecord, RollModel, gait_record, make_gait, walking_speed
+from planners.leg_batch import IK_MAX_ITER as _IK_MAX_ITER
+from planners.leg_batch import IK_TOL as _IK_TOL
+from planners.leg_batch import SINGULAR_TOL as _SINGULAR_TOL
+from planners.leg_batch import LegBatch
 from planners.swing import SwingTrajectory
 from quadruped_dyn.contact import ContactSettings, Violation
 from quadruped_dyn.exceptions import InvalidInput, UnreachableTarget
@@ -97,9 +101,6 @@ ROLL_MODES = ("pendulum", "none", "shift")
 _ROLLING = ("pendulum", "shift")  # the modes that plan the gait's roll or balance model
 SUPPORT_MODES = ("constant", "galerkin")
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-_IK_TOL = 1e-12  # [m, rad] Newton stops below this task error
-_IK_MAX_ITER = 50
-_SINGULAR_TOL = 1e-4  # relative smallest singular value of a leg Jacobian called singular
 # point feet: the roll models balanced by a base sway about two-foot support lines -> sway axis
 _LINE_BALANCE_AXIS = {
     RollModel.LATERAL_PENDULUM: 1,
@@ -512,6 +513,14 @@ class _LegIK:
         self._row_list = [self.rows[leg] for leg in legs]
         self._held: np.ndarray | None = None  # configuration whose Jacobians data holds
         self._jac: list[np.ndarray] = []  # LWA foot Jacobians (6, nv) at ``_held``
+        self._batch: LegBatch | None | bool = False  # False: not built yet
+
+    @property
+    def batch(self) -> LegBatch | None:
+        """The robot's :class:`~planners.leg_batch.LegBatch` (all samples at once), or None."""
+        if self._batch is False:
+            self._batch = LegBatch.build(self.robot)
+        return self._batch  # type: ignore[return-value]
 
     def _place(self, q: np.ndarray) -> None:
         """Joint placements, joint Jacobians and frame placements of q in ``self.data``."""
@@ -1030,7 +1039,22 @@ def _com_shift(robot, q_stand, base, feet, stance, t, V, spec) -> None:
 
 
 def _whole_body(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, q_guess):
-    """Joint angles, rates and accelerations of every sample (IK warm-started sample to sample)."""
+    """Joint angles, rates and accelerations of every sample.
+
+    All samples at once (:class:`~planners.leg_batch.LegBatch`, each IK started from
+    ``q_guess``, shape (nq,), or ``q_guess[i]``, shape (N, nq)) where the robot allows, else
+    sample by sample (each IK warm-started from the previous sample's solution).
+    """
+    batch = ik.batch
+    if batch is not None:
+        q, pose = _batch_solve(batch, base_p, feet, t, q_guess)
+        v = np.zeros((len(t), robot.nv))
+        a = np.zeros((len(t), robot.nv))
+        v[:, :3] = base_v
+        a[:, :3] = base_a
+        return (q, *batch.rates(pose, v, a, feet_v, feet_a))
+    if q_guess.ndim == 2:
+        q_guess = q_guess[0]
     N = len(t)
     q = np.zeros((N, robot.nq))
     v = np.zeros((N, robot.nv))
@@ -1042,6 +1066,28 @@ def _whole_body(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, q_gu
         )
         guess = q[i]
     return q, v, a
+
+
+def _batch_solve(batch: LegBatch, base_p, feet, t, q_guess):
+    """Leg IK of all samples at once, started where the sample-by-sample solve starts.
+
+    ``q_guess`` of shape (N, nq): sample i starts from ``q_guess[i]``. Of shape (nq,): the
+    sample-by-sample solve starts sample 0 from it and each next sample from its predecessor's
+    solution; a first batched pass from ``q_guess`` gives those solutions (to the IK tolerance),
+    and the second pass starts each sample from its predecessor's. Newton's final iterate is
+    insensitive to its start to first order, so the second pass reproduces the sequential
+    iterates, stopping rule included, to ~1e-14 (a single pass would differ by the stopping
+    tolerance, ~1e-11 rad in q and ~1e-10 in the accelerations).
+
+    Returns:
+        ``(q, pose)`` of :meth:`~planners.leg_batch.LegBatch.solve`.
+    """
+    q0 = np.array(np.broadcast_to(q_guess, (len(t), batch.robot.nq)))
+    q0[:, :3] = base_p  # the level base (_set_base): position, level orientation kept
+    if np.ndim(q_guess) == 1:
+        first = batch.solve(q0, feet, t, check=False)[0]
+        q0[1:, 3:] = first[:-1, 3:]
+    return batch.solve(q0, feet, t)
 
 
 def _sample_kinematics(robot, ik, p, pd, pdd, feet, feet_v, feet_a, t, guess):
@@ -1089,11 +1135,17 @@ def _line_axis(E_base: np.ndarray) -> np.ndarray:
     the axis is oriented along +x (then +y) and the moment is a smooth function of the state
     (Newton differentiates it).
     """
-    nb = E_base.shape[1]
-    w = np.linalg.svd(E_base)[2][-1]
-    rot = w[3:nb]  # rotation rates of the base (FreeFlyer: local angular velocity; paper: φ̇)
-    key = rot[0] + 1e-3 * rot[1] if rot.size > 1 else rot[0]
-    return w * (np.sign(key) or 1.0) / max(float(np.linalg.norm(rot)), 1e-12)
+    return _line_axes(E_base[None])[0]
+
+
+def _line_axes(E_base: np.ndarray) -> np.ndarray:
+    """:func:`_line_axis` of a stack of base blocks (K, m, nb), shape (K, nb)."""
+    nb = E_base.shape[2]
+    w = np.linalg.svd(E_base)[2][:, -1]
+    rot = w[:, 3:nb]  # rotation rates of the base (FreeFlyer: local angular velocity; paper: φ̇)
+    key = rot[:, 0] + 1e-3 * rot[:, 1] if rot.shape[1] > 1 else rot[:, 0]
+    sign = np.where(key == 0.0, 1.0, np.sign(key))
+    return w * (sign / np.maximum(np.linalg.norm(rot, axis=1), 1e-12))[:, None]
 
 
 class _Sway:
@@ -1139,6 +1191,25 @@ class _Sway:
         _base_velocity(self.robot, v, a, pd, self.ba[i])
         return self.ik.rates(q, v, a, self.feet_v[i], self.feet_a[i])
 
+    def _moments(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, pose) -> np.ndarray:
+        """:meth:`moment` of every two-foot sample at q, v, a (each (n, ·)), pose of q [N·m]."""
+        batch, nb, model, data = self.ik.batch, self.robot.n_base_v, self.ik.model, self.ik.data
+        n, L = len(q), batch.L
+        E = batch.base_block(pose, np.repeat(q[:, :3], L, axis=0)).reshape(n, L, 3, nb)
+        legs = np.array([self.stance[i] for i in self.two.tolist()])  # (n, 2), leg order
+        w = _line_axes(E[np.arange(n)[:, None], legs].reshape(n, 3 * legs.shape[1], nb))
+        tau = np.array([pin.rnea(model, data, q[k], v[k], a[k])[:nb] for k in range(n)])
+        return np.einsum("ki,ki->k", w, tau)
+
+    def _rates_batch(self, pose, dv: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`rates` of every two-foot sample at the pose's q, each (n, nv)."""
+        two, nv = self.two, self.robot.nv
+        v, a = np.zeros((two.size, nv)), np.zeros((two.size, nv))
+        v[:, :3] = self.bv[two]
+        v[:, self.axis] += dv
+        a[:, :3] = self.ba[two]
+        return self.ik.batch.rates(pose, v, a, self.feet_v[two], self.feet_a[two])
+
     def residual(self, y: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Moments of the two-foot samples [N·m] at sway y (3, N), and the configurations.
 
@@ -1148,6 +1219,11 @@ class _Sway:
         for b, nom, k in zip((self.bp, self.bv, self.ba), self.nominal, range(3), strict=True):
             b[:] = nom
             b[:, self.axis] += y[k]
+        batch, two = self.ik.batch, self.two
+        if batch is not None:
+            kin = (self.bp, self.bv, self.ba, self.feet, self.feet_v, self.feet_a, self.t)
+            q, v, a = _whole_body(self.robot, self.ik, *kin, guess)
+            return self._moments(q[two], v[two], a[two], batch.pose(q[two])), q
         q = np.empty((len(self.t), self.robot.nq))
         moments = {}
         for i in range(len(self.t)):
@@ -1170,8 +1246,10 @@ class _Sway:
     def partials(self, q: np.ndarray) -> np.ndarray:
         """∂r/∂y, ∂r/∂ẏ, ∂r/∂ÿ of every two-foot sample at the last residual, shape (3, n)."""
         ik, nb, model = self.ik, self.robot.n_base_v, self.robot.model
-        out = np.zeros((3, self.two.size))
         h, hv = 1e-6, 1e-3
+        if ik.batch is not None:
+            return self._partials_batch(q, h, hv)
+        out = np.zeros((3, self.two.size))
         for n, i in enumerate(self.two.tolist()):
             qi = q[i]
             Js = ik._jacobians(qi)
@@ -1189,6 +1267,36 @@ class _Sway:
                 qd = pin.integrate(model, qi, d * s)
                 vals.append(self.moment(i, qd, *self.rates(i, qd)))
             out[0, n] = (vals[0] - vals[1]) / (2 * h)
+        return out
+
+    def _partials_batch(self, q: np.ndarray, h: float, hv: float) -> np.ndarray:
+        """:meth:`partials` with the batched leg kinematics (the same differences)."""
+        batch, model, data = self.ik.batch, self.robot.model, self.ik.data
+        two, nb, n = self.two, self.robot.n_base_v, self.two.size
+        Q = q[two]
+        pose = batch.pose(Q)
+        s = np.zeros((n, model.nv))
+        s[:, self.axis] = 1.0  # the base's velocity along the sway (level base: world axes)
+        task = np.zeros((n * batch.L, batch.r, 1))
+        task[:, self.axis] = -1.0  # −J_base e_axis: the feet held
+        s[:, batch.vidx] = np.linalg.solve(pose.J, task).reshape(n, batch.L, batch.n)
+        E = batch.base_block(pose, np.repeat(Q[:, :3], batch.L, axis=0))
+        E = E.reshape(n, batch.L, 3, nb)
+        legs = np.array([self.stance[i] for i in two.tolist()])
+        w = _line_axes(E[np.arange(n)[:, None], legs].reshape(n, 3 * legs.shape[1], nb))
+        out = np.zeros((3, n))
+        for k in range(n):
+            M = pin.crba(model, data, Q[k])
+            M = np.triu(M) + np.triu(M, 1).T
+            out[2, k] = w[k] @ (M[:nb] @ s[k])
+        vals = [self._moments(Q, *self._rates_batch(pose, d), pose) for d in (hv, -hv)]
+        out[1] = (vals[0] - vals[1]) / (2 * hv)
+        vals = []
+        for d in (h, -h):
+            Qd = np.array([pin.integrate(model, Q[k], d * s[k]) for k in range(n)])
+            pd = batch.pose(Qd)
+            vals.append(self._moments(Qd, *self._rates_batch(pd), pd))
+        out[0] = (vals[0] - vals[1]) / (2 * h)
         return out
 
 
@@ -1242,12 +1350,12 @@ def _balance_sway(
             J += dr[2][:, None] * D2[two]
         last = worst
         if two.size == N:
-            dy = np.linalg.solve(J, -r)
+            dy = _solve(J, -r)
         else:  # four-foot samples are free: the smoothest sway, least ∫ ÿ² over the cycle
             W = D2.T @ D2 + 1e-9 * np.trace(D2.T @ D2) / N * np.eye(N)
             kkt = np.block([[W, J.T], [J, np.zeros((two.size, two.size))]])
             rhs = np.concatenate([np.zeros(N), J @ y[0] - r])
-            dy = np.linalg.solve(kkt, rhs)[:N] - y[0]
+            dy = _solve(kkt, rhs)[:N] - y[0]
         y = y + np.vstack([dy, D1 @ dy, D2 @ dy])
         r, q = sway.residual(y, q)
     if np.max(np.abs(r)) > 1e-8 * scale:

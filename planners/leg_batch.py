@@ -1,0 +1,404 @@
+r"""Leg kinematics of many samples at once, for a level base (the walk planner's hot path).
+
+:class:`LegBatch` does what :class:`planners.wholebody._LegIK` does one sample at a time —
+Newton's method on each leg's own Jacobian, the singularity and joint-limit checks, and the
+exact differential kinematics ``J_leg q̇_leg = ṗ_foot − ṗ_base`` and
+``J_leg q̈_leg = p̈_foot − p̈_base − h(q, v)`` — on stacks of (sample, leg) pairs with numpy, so
+that the Python cost is paid per Newton iteration of a whole cycle instead of per sample.
+
+It is built only for the chains it reproduces exactly (:meth:`LegBatch.build` returns ``None``
+otherwise and the planner keeps the per-sample path): every leg a chain of revolute joints
+about their own x, y or z axis hanging from the base joint, with the foot frame on the last leg
+joint, and a base whose level pose at position ``p`` places the base body at ``(I, c + p)``
+with its translational velocity columns the identity on every foot (both checked against
+Pinocchio at construction). The forward kinematics is the chain product of the joint
+placements and axis rotations; the foot Jacobian's column of joint k is ``z_k × (p_f − p_k)``
+(position) and ``z_k`` (orientation), world-aligned; the foot's classical acceleration drift
+at zero joint and base acceleration and zero base angular velocity is the recursion
+
+.. math::
+    α_k = α_{k-1} + ω_{k-1} × \dot q_k z_k,\quad
+    a_k = a_{k-1} + α_{k-1} × d_k + ω_{k-1} × (ω_{k-1} × d_k),\quad
+    ω_k = ω_{k-1} + \dot q_k z_k
+
+(``d_k`` from joint k−1 to joint k, the foot the last link). ``tests/test_leg_batch.py`` checks
+all three against Pinocchio's ``forwardKinematics``/``getFrameJacobian``/
+``getFrameClassicalAcceleration`` and the rates against finite differences.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from quadruped_dyn.exceptions import UnreachableTarget
+from quadruped_dyn.robot import Robot
+
+__all__ = ["IK_MAX_ITER", "IK_TOL", "SINGULAR_TOL", "LegBatch"]
+
+IK_TOL = 1e-12  # [m, rad] Newton stops below this task error
+IK_MAX_ITER = 50
+SINGULAR_TOL = 1e-4  # relative smallest singular value of a leg Jacobian called singular
+_AXES = {"RX": 0, "RY": 1, "RZ": 2}
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of stacks of 3-vectors on the last axis (a, b broadcast), shape (..., 3)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
+def _axis_rotations(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotations by ``angle`` [rad] (K,) about the coordinate axes ``axis`` (K,) ∈ {0, 1, 2}.
+
+    Returns shape (K, 3, 3), the matrices of Pinocchio's ``JointModelRX/RY/RZ``.
+    """
+    K = angle.shape[0]
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.zeros((K, 3, 3))
+    idx = np.arange(K)
+    i = axis
+    j = (axis + 1) % 3
+    k = (axis + 2) % 3
+    R[idx, i, i] = 1.0
+    R[idx, j, j] = c
+    R[idx, k, k] = c
+    R[idx, j, k] = -s
+    R[idx, k, j] = s
+    return R
+
+
+class _Pose:
+    """Forward kinematics of K (sample, leg) chains: joint frames, foot frame, task Jacobian.
+
+    Attributes:
+        p: Joint origins in the world [m], shape (K, n, 3).
+        z: Joint axes in the world, shape (K, n, 3).
+        foot: Foot positions [m], shape (K, 3).
+        Rf: Foot frame rotations, shape (K, 3, 3).
+        J: Task Jacobians (rows: position, then the sole's x and y tilt rates for 5 rows),
+            shape (K, r, n).
+    """
+
+    __slots__ = ("J", "Rf", "foot", "p", "z")
+
+    def __init__(self, p, z, foot, Rf, J):
+        self.p, self.z, self.foot, self.Rf, self.J = p, z, foot, Rf, J
+
+
+class LegBatch:
+    """Batched leg inverse and differential kinematics of a robot with a level base.
+
+    Use :meth:`build`; arrays are in robot leg order, the world frame, SI units.
+    """
+
+    def __init__(self, robot: Robot, rows: int, chains: list[list[int]], base: tuple):
+        model = robot.model
+        self.robot = robot
+        self.legs = list(robot.legs)
+        self.L = len(self.legs)
+        self.n = len(chains[0])
+        self.r = rows  # task rows per leg: 3 (point foot) or 5 (level sole)
+        self.R0, self.c0, self.u, self.w = base  # base body placement at p = 0: (I, c0)
+        # base velocity column c moves a foot at r (from the base body) by u[c] + w[c] × r
+        L, n = self.L, self.n
+        self.Rp = np.empty((L, n, 3, 3))  # joint placements in their parent
+        self.tp = np.empty((L, n, 3))
+        self.ax = np.empty((L, n), dtype=np.intp)  # rotation axis index
+        self.unit = np.zeros((L, n, 3))  # the axis as a vector
+        for li, chain in enumerate(chains):
+            for k, jid in enumerate(chain):
+                M = model.jointPlacements[jid]
+                self.Rp[li, k], self.tp[li, k] = M.rotation, M.translation
+                self.ax[li, k] = _AXES[model.joints[jid].shortname()[-2:]]
+                self.unit[li, k, self.ax[li, k]] = 1.0
+        # per joint position: the axis shared by every leg's joint with an identity placement
+        self._plain = [
+            int(self.ax[0, k])
+            if (self.ax[:, k] == self.ax[0, k]).all() and (self.Rp[:, k] == np.eye(3)).all()
+            else None
+            for k in range(n)
+        ]
+        self.Rf = np.empty((L, 3, 3))
+        self.tf = np.empty((L, 3))
+        for li, fid in enumerate(robot.foot_frame_ids):
+            F = model.frames[int(fid)].placement
+            self.Rf[li], self.tf[li] = F.rotation, F.translation
+        self.qidx = np.array(
+            [[model.joints[j].idx_q for j in chain] for chain in chains], dtype=np.intp
+        )
+        self.vidx = np.array(
+            [[model.joints[j].idx_v for j in chain] for chain in chains], dtype=np.intp
+        )
+        self.lo = model.lowerPositionLimit[self.qidx]
+        self.hi = model.upperPositionLimit[self.qidx]
+
+    @classmethod
+    def build(cls, robot: Robot) -> LegBatch | None:
+        """The batch of a robot it reproduces exactly (module docstring), else ``None``."""
+        model = robot.model
+        if robot.base not in ("paper", "free_flyer") or len(robot.legs) == 0:
+            return None
+        chains = [[robot.joint_id(j) for j in robot.leg_joints[leg]] for leg in robot.legs]
+        n = len(chains[0])
+        if n not in (3, 5) or any(len(c) != n for c in chains):
+            return None
+        base_id = int(model.parents[chains[0][0]])
+        for chain, fid in zip(chains, robot.foot_frame_ids, strict=True):
+            parents = [base_id, *chain[:-1]]
+            if [int(model.parents[j]) for j in chain] != parents:
+                return None
+            if any(model.joints[j].shortname()[-2:] not in _AXES for j in chain):
+                return None
+            if any(not model.joints[j].shortname().startswith("JointModelR") for j in chain):
+                return None
+            if int(model.frames[int(fid)].parentJoint) != chain[-1]:
+                return None
+        base = cls._level_base(robot, base_id)
+        if base is None:
+            return None
+        return cls(robot, 5 if n == 5 else 3, chains, base)
+
+    @staticmethod
+    def _level_base(robot: Robot, base_id: int) -> tuple[np.ndarray, ...] | None:
+        """``(R0, c0, u, w)`` of a level base, or None where it does not hold.
+
+        The base body sits at ``(R0, c0 + p)`` for a level base at position p with
+        ``R0 = I``, and base velocity column c moves a foot at ``r`` from the base body by
+        ``u[c] + w[c] × r`` (linear) and ``w[c]`` (angular), the three translational columns
+        being the identity. Checked on every foot at two base positions and a bent leg.
+        """
+        from planners.wholebody import _set_base
+
+        model, data = robot.model, robot.model.createData()
+        nb = robot.n_base_v
+        q = robot.neutral()
+        q[nb + 1 :] += 0.3  # the leg joints bent (free flyer: nq = nv + 1)
+        out = []
+        for p in (np.zeros(3), np.array([0.31, -0.17, 0.23])):
+            _set_base(robot, q, p)
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            M = data.oMi[base_id]
+            cols = []
+            for fid in robot.foot_frame_ids:
+                J = pin.getFrameJacobian(model, data, int(fid), _LWA)[:, :nb]
+                if np.max(np.abs(J[:, :3] - np.eye(6, 3))) > 1e-14:
+                    return None
+                w = J[3:].T  # (nb, 3)
+                r = data.oMf[int(fid)].translation - M.translation
+                cols.append((J[:3].T - _cross(w, r), w))
+            out.append((M.rotation.copy(), M.translation - p, cols))
+        (R0, c0, cols0), (R1, c1, cols1) = out
+        if np.max(np.abs(R0 - np.eye(3))) > 0 or np.max(np.abs(R1 - R0)) > 0:
+            return None
+        if np.max(np.abs(c1 - c0)) > 1e-14:
+            return None
+        u, w = cols0[0]
+        for uf, wf in cols0 + cols1:
+            if max(np.max(np.abs(uf - u)), np.max(np.abs(wf - w))) > 1e-13:
+                return None
+        return R0, c0, u, w
+
+    # ------------------------------------------------------------------ forward kinematics
+    def _pose(self, qleg: np.ndarray, base: np.ndarray, leg: np.ndarray) -> _Pose:
+        """Chains of the pairs: joint angles (K, n), base positions (K, 3), leg indices (K,)."""
+        K, n = qleg.shape
+        R = np.broadcast_to(self.R0, (K, 3, 3))
+        t = base + self.c0
+        p = np.empty((K, n, 3))
+        z = np.empty((K, n, 3))
+        Rp, tp, ax, unit = self.Rp[leg], self.tp[leg], self.ax[leg], self.unit[leg]
+        for k in range(n):
+            t = t + np.einsum("kij,kj->ki", R, tp[:, k])
+            i = self._plain[k]
+            if i is None:  # general: a placement rotation or axes differing between legs
+                R = R @ Rp[:, k]
+                z[:, k] = np.einsum("kij,kj->ki", R, unit[:, k])
+                R = R @ _axis_rotations(ax[:, k], qleg[:, k])
+            else:  # identity placement, axis i on every leg: rotate two columns of R
+                c, s = np.cos(qleg[:, k, None]), np.sin(qleg[:, k, None])
+                cj, ck = R[:, :, (i + 1) % 3], R[:, :, (i + 2) % 3]
+                z[:, k] = R[:, :, i]
+                R = np.array(R)
+                R[:, :, (i + 1) % 3] = c * cj + s * ck
+                R[:, :, (i + 2) % 3] = c * ck - s * cj
+            p[:, k] = t
+        foot = t + np.einsum("kij,kj->ki", R, self.tf[leg])
+        Rf = R @ self.Rf[leg]
+        J = np.empty((K, self.r, n))
+        J[:, :3] = np.swapaxes(_cross(z, foot[:, None, :] - p), 1, 2)
+        if self.r == 5:
+            J[:, 3:] = np.swapaxes(z[:, :, :2], 1, 2)
+        return _Pose(p, z, foot, Rf, J)
+
+    def _error(self, pose: _Pose, target: np.ndarray) -> np.ndarray:
+        """Task error (K, r): target − foot, then ``z_sole × e_z``'s x, y (level sole)."""
+        e = target - pose.foot
+        if self.r == 3:
+            return e
+        zs = pose.Rf[:, :, 2]
+        return np.concatenate([e, zs[:, 1:2], -zs[:, 0:1]], axis=1)
+
+    # ------------------------------------------------------------------ inverse kinematics
+    def solve(
+        self, q0: np.ndarray, targets: np.ndarray, t: np.ndarray, *, check: bool = True
+    ) -> tuple[np.ndarray, _Pose]:
+        """Leg joint angles of every sample putting each foot at its target with a level sole.
+
+        Per (sample, leg) the Newton iteration of ``_LegIK.solve`` (the same step, 0.3 rad step
+        limit, tolerance and iteration limit), all pairs at once.
+
+        Args:
+            q0: Initial guesses with the base poses set (level), shape (M, nq).
+            targets: Foot positions [m], shape (M, L, 3).
+            t: Sample times [s], shape (M,) (named in errors).
+            check: Whether to raise for unreachable targets (else the iterates are returned).
+
+        Returns:
+            The configurations (M, nq) and the pose of the solution (pairs sample-major).
+
+        Raises:
+            UnreachableTarget: The first sample (in time) whose leg did not converge, is
+                singular or beyond its joint limits, as ``_LegIK.solve`` says it.
+        """
+        M, L = q0.shape[0], self.L
+        q = np.array(q0, dtype=float)
+        leg = np.tile(np.arange(L), M)
+        base = np.repeat(q[:, :3], L, axis=0)
+        tg = np.asarray(targets, dtype=float).reshape(M * L, 3)
+        qleg = q[:, self.qidx].reshape(M * L, self.n)
+        active = np.arange(M * L)
+        for _ in range(IK_MAX_ITER):
+            pose = self._pose(qleg[active], base[active], leg[active])
+            err = self._error(pose, tg[active])
+            keep = np.max(np.abs(err), axis=1) >= IK_TOL
+            if not keep.any():
+                break
+            active = active[keep]
+            qleg[active] += self._steps(pose.J[keep], err[keep])
+        pose = self._pose(qleg, base, leg)
+        q[:, self.qidx] = qleg.reshape(M, L, self.n)
+        if check:
+            self._check(q, pose, tg, t)
+        return q, pose
+
+    @staticmethod
+    def _steps(J: np.ndarray, err: np.ndarray) -> np.ndarray:
+        """Newton steps (K, n) of ``_LegIK._leg_step`` for Jacobians (K, r, n), errors (K, r).
+
+        LU; ``lstsq`` where LU fails or its step exceeds 1e6 rad; then at most 0.3 rad per joint.
+        """
+        try:
+            dq = np.linalg.solve(J, err[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            dq = np.full(err.shape, np.nan)
+            for k in range(J.shape[0]):
+                try:
+                    dq[k] = np.linalg.solve(J[k], err[k])
+                except np.linalg.LinAlgError:
+                    pass
+        step = np.max(np.abs(dq), axis=1)
+        for k in np.flatnonzero(~(step <= 1e6)).tolist():  # also NaN
+            dq[k] = np.linalg.lstsq(J[k], err[k], rcond=None)[0]
+            step[k] = np.max(np.abs(dq[k]))
+        big = step > 0.3
+        dq[big] *= (0.3 / step[big])[:, None]
+        return dq
+
+    def _check(self, q: np.ndarray, pose: _Pose, tg: np.ndarray, t: np.ndarray) -> None:
+        """Raise for the first sample with a foot off target, a singular leg or a joint limit."""
+        L = self.L
+        e = np.max(np.abs(self._error(pose, tg)), axis=1)
+        sv = np.linalg.svd(pose.J, compute_uv=False)
+        singular = sv[:, -1] < SINGULAR_TOL * sv[:, 0]
+        qleg = q[:, self.qidx]
+        outside = ((qleg < self.lo - 1e-9) | (qleg > self.hi + 1e-9)).any(axis=2).reshape(-1)
+        bad = (e > 1e-9) | singular | outside
+        if not bad.any():
+            return
+        i = int(np.flatnonzero(bad)[0]) // L
+        for k in range(i * L, (i + 1) * L):  # the per-sample order: legs, then the checks
+            args = (self.legs[k - i * L], float(t[i]), tg[k])
+            if e[k] > 1e-9:
+                raise UnreachableTarget(
+                    *args, f"inverse kinematics did not converge (error {e[k]:.2e} m)"
+                )
+            if singular[k]:
+                raise UnreachableTarget(
+                    *args, f"singular leg pose (relative sigma_min {sv[k, -1] / sv[k, 0]:.2e})"
+                )
+            if outside[k]:
+                raise UnreachableTarget(*args, "joint limits exceeded")
+
+    # ------------------------------------------------------------- differential kinematics
+    def pose(self, q: np.ndarray) -> _Pose:
+        """The pose of configurations q (M, nq) with level bases (pairs sample-major)."""
+        M, L = q.shape[0], self.L
+        return self._pose(
+            q[:, self.qidx].reshape(M * L, self.n),
+            np.repeat(q[:, :3], L, axis=0),
+            np.tile(np.arange(L), M),
+        )
+
+    def base_block(self, pose: _Pose, base: np.ndarray) -> np.ndarray:
+        """Foot position rows of the base Jacobian columns, shape (K, 3, nb).
+
+        Args:
+            pose: The pose of K (sample, leg) pairs.
+            base: The base positions of the pairs [m], shape (K, 3).
+        """
+        r = pose.foot - (base + self.c0)
+        return np.swapaxes(self.u[None] + _cross(self.w[None], r[:, None, :]), 1, 2)
+
+    def rates(
+        self,
+        pose: _Pose,
+        v: np.ndarray,
+        a: np.ndarray,
+        foot_v: np.ndarray,
+        foot_a: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Leg joint velocities and accelerations of every sample (in place in v, a).
+
+        Args:
+            pose: The pose of the samples (:meth:`solve` or :meth:`pose`).
+            v: Velocities with the base part set (translation; base angular rates zero),
+                shape (M, nv); the leg part is written.
+            a: Accelerations likewise, shape (M, nv).
+            foot_v: Foot velocities [m/s], shape (M, L, 3) (soles keep their orientation).
+            foot_a: Foot accelerations [m/s²], shape (M, L, 3).
+
+        Returns:
+            ``(v, a)``, the same arrays.
+        """
+        M, L, n, r = v.shape[0], self.L, self.n, self.r
+        task = np.zeros((M * L, r))
+        task[:, :3] = (np.asarray(foot_v, dtype=float) - v[:, None, :3]).reshape(M * L, 3)
+        qd = np.linalg.solve(pose.J, task[..., None])[..., 0]
+        v[:, self.vidx] = qd.reshape(M, L, n)
+        drift = self._drift(pose, qd)
+        task[:] = 0.0
+        task[:, :3] = (np.asarray(foot_a, dtype=float) - a[:, None, :3]).reshape(M * L, 3)
+        task -= drift[:, :r]
+        a[:, self.vidx] = np.linalg.solve(pose.J, task[..., None])[..., 0].reshape(M, L, n)
+        return v, a
+
+    def _drift(self, pose: _Pose, qd: np.ndarray) -> np.ndarray:
+        """Classical foot acceleration (linear, angular) at zero accelerations, shape (K, 6)."""
+        K, n = qd.shape
+        w = np.zeros((K, 3))
+        alpha = np.zeros((K, 3))
+        acc = np.zeros((K, 3))
+        for k in range(n):
+            wz = qd[:, k, None] * pose.z[:, k]
+            if k:
+                d = pose.p[:, k] - pose.p[:, k - 1]
+                acc = acc + _cross(alpha, d) + _cross(w, _cross(w, d))
+                alpha = alpha + _cross(w, wz)
+            w = w + wz
+        d = pose.foot - pose.p[:, n - 1]
+        acc = acc + _cross(alpha, d) + _cross(w, _cross(w, d))
+        return np.concatenate([acc, alpha], axis=1)
