@@ -1,0 +1,159 @@
+"""The batched leg kinematics (planners.leg_batch) against Pinocchio and the per-sample path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from planners import leg_batch
+from planners.leg_batch import LegBatch
+from planners.wholebody import WalkSpec, plan_walk, standing_configuration
+from quadruped_dyn import UnreachableTarget
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _random_states(robot, batch, rng, m=6):
+    """Bent-leg configurations near standing, base velocities and leg rates, each (m, ·)."""
+    q = np.tile(standing_configuration(robot), (m, 1))
+    q[:, batch.qidx.ravel()] += rng.normal(0.0, 0.2, (m, batch.qidx.size))
+    q[:, :3] += rng.normal(0.0, 0.1, (m, 3))
+    v = np.zeros((m, robot.nv))
+    v[:, :3] = rng.normal(0.0, 1.0, (m, 3))
+    v[:, batch.vidx.ravel()] = rng.normal(0.0, 2.0, (m, batch.vidx.size))
+    a = np.zeros((m, robot.nv))
+    a[:, :3] = rng.normal(0.0, 1.0, (m, 3))
+    a[:, batch.vidx.ravel()] = rng.normal(0.0, 5.0, (m, batch.vidx.size))
+    return q, v, a
+
+
+def _feet(robot, q, v, a):
+    """Pinocchio's foot positions, velocities, classical accelerations and rotations (world)."""
+    model, data = robot.model, robot.model.createData()
+    pin.forwardKinematics(model, data, q, v, a)
+    pin.updateFramePlacements(model, data)
+    fids = [int(f) for f in robot.foot_frame_ids]
+    return (
+        np.array([data.oMf[f].translation for f in fids]),
+        np.array([pin.getFrameVelocity(model, data, f, LWA).vector for f in fids]),
+        np.array([pin.getFrameClassicalAcceleration(model, data, f, LWA).vector for f in fids]),
+        np.array([data.oMf[f].rotation for f in fids]),
+    )
+
+
+@pytest.mark.parametrize("name", ["collie2", "collie2_ff", "solo12"])
+def test_pose_jacobian_and_drift_equal_pinocchio(request, name):
+    """Forward kinematics, task Jacobian (LWA rows) and the acceleration drift of the batch equal
+    Pinocchio's forwardKinematics / getFrameJacobian / getFrameClassicalAcceleration."""
+    robot = request.getfixturevalue(name)
+    batch = LegBatch.build(robot)
+    assert batch is not None
+    q, v, _ = _random_states(robot, batch, np.random.default_rng(1))
+    pose = batch.pose(q)
+    drift = batch._drift(pose, v[:, batch.vidx].reshape(-1, batch.n))
+    model, data = robot.model, robot.model.createData()
+    for i in range(len(q)):
+        pos, _, acc, rot = _feet(robot, q[i], v[i], np.zeros(robot.nv))
+        pin.computeJointJacobians(model, data, q[i])
+        pin.updateFramePlacements(model, data)
+        for j, fid in enumerate(robot.foot_frame_ids):
+            k = i * batch.L + j
+            np.testing.assert_allclose(pose.foot[k], pos[j], rtol=0, atol=1e-14)
+            np.testing.assert_allclose(pose.Rf[k], rot[j], rtol=0, atol=1e-14)
+            J = pin.getFrameJacobian(model, data, int(fid), LWA)
+            np.testing.assert_allclose(
+                pose.J[k], J[: batch.r][:, batch.vidx[j]], rtol=0, atol=1e-14
+            )
+            np.testing.assert_allclose(
+                batch.base_block(pose, np.repeat(q[:, :3], batch.L, axis=0))[k],
+                J[:3, : robot.n_base_v],
+                rtol=0,
+                atol=1e-14,
+            )
+            np.testing.assert_allclose(drift[k], acc[j], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["collie2", "solo12"])
+def test_rates_move_the_feet_as_asked(request, name):
+    """The batch's joint rates give the asked foot velocities and accelerations: exactly by
+    Pinocchio's frame velocity and classical acceleration, and by central differences of the
+    feet's positions (:func:`_fd_rates`, steps 1e-4 and 5e-5 s: velocity to 1e-9 m/s,
+    acceleration to 1e-6 m/s², the extrapolation's truncation and round-off); soles keep their
+    orientation."""
+    robot = request.getfixturevalue(name)
+    batch = LegBatch.build(robot)
+    rng = np.random.default_rng(2)
+    q, v, a = _random_states(robot, batch, rng)
+    m, L = len(q), batch.L
+    foot_v, foot_a = rng.normal(0.0, 0.5, (m, L, 3)), rng.normal(0.0, 3.0, (m, L, 3))
+    v[:, batch.vidx.ravel()] = 0.0
+    a[:, batch.vidx.ravel()] = 0.0
+    batch.rates(batch.pose(q), v, a, foot_v, foot_a)
+    for i in range(m):
+        _, vel, acc, _ = _feet(robot, q[i], v[i], a[i])
+        np.testing.assert_allclose(vel[:, :3], foot_v[i], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(acc[:, :3], foot_a[i], rtol=0, atol=1e-10)
+        if batch.r == 5:  # level soles: no tilt rate or acceleration
+            np.testing.assert_allclose(vel[:, 3:5], 0.0, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(acc[:, 3:5], 0.0, rtol=0, atol=1e-10)
+        fd_v, fd_a = _fd_rates(robot, q[i], v[i], a[i], 1e-4)
+        np.testing.assert_allclose(fd_v, foot_v[i], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(fd_a, foot_a[i], rtol=0, atol=1e-6)
+
+
+def _fd_rates(robot, q, v, a, h):
+    """Central differences of the feet along q(t) = q + t v + t² a / 2, Richardson-extrapolated
+    from steps h and h / 2 (truncation ~h⁴): the velocity (round-off ~eps / h) and the
+    acceleration (round-off ~eps / h²), each (L, 3)."""
+    zero = np.zeros(robot.nv)
+
+    def at(s):
+        return _feet(robot, pin.integrate(robot.model, q, s * v + s * s / 2 * a), zero, zero)[0]
+
+    p0 = at(0.0)
+    first = [(at(d) - at(-d)) / (2 * d) for d in (h, h / 2)]
+    second = [(at(d) - 2 * p0 + at(-d)) / d**2 for d in (h, h / 2)]
+    return (4 * first[1] - first[0]) / 3, (4 * second[1] - second[0]) / 3
+
+
+def test_planned_feet_are_on_their_targets_by_pinocchio(solo12, collie2):
+    """Every sample of a batched plan puts each foot on the plan's target (Pinocchio's forward
+    kinematics, 1e-10 m) and keeps Collie-2's soles level (1e-10)."""
+    for robot in (solo12, collie2):
+        plan = plan_walk(
+            robot, WalkSpec(gait="trot", period=0.8, stride=0.06, samples_per_cycle=24, cycles=1)
+        )
+        zero = np.zeros(robot.nv)
+        for i in range(len(plan.t)):
+            pos, _, _, rot = _feet(robot, plan.q[i], zero, zero)
+            np.testing.assert_allclose(pos, plan.feet[i], rtol=0, atol=1e-10)
+            if robot.contact_model != "point":
+                np.testing.assert_allclose(rot[:, :2, 2], 0.0, rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("gait", ["trot", "pace", "crawl", "bound"])
+@pytest.mark.parametrize("name", ["collie2", "solo12"])
+def test_batched_plan_equals_the_per_sample_plan(request, monkeypatch, name, gait):
+    """plan_walk with the batch equals plan_walk sample by sample (_LegIK, the batch switched
+    off) to 1e-10 in q, v and a, balancing sway (point feet) included."""
+    robot = request.getfixturevalue(name)
+    spec = WalkSpec(gait=gait, period=0.8, stride=0.06, samples_per_cycle=20, cycles=2)
+    fast = plan_walk(robot, spec)
+    monkeypatch.setattr(leg_batch.LegBatch, "build", classmethod(lambda cls, robot: None))
+    slow = plan_walk(robot, spec)
+    for key in ("q", "v", "a"):
+        np.testing.assert_allclose(getattr(fast, key), getattr(slow, key), rtol=0, atol=1e-10)
+
+
+def test_unreachable_target_named_as_the_per_sample_path_names_it(collie2, monkeypatch):
+    """An unreachable stride fails at the same sample and leg, for the same reason, batched or
+    not."""
+    spec = WalkSpec(gait="trot", period=0.8, stride=0.6, samples_per_cycle=16, cycles=1)
+    with pytest.raises(UnreachableTarget) as fast:
+        plan_walk(collie2, spec)
+    monkeypatch.setattr(leg_batch.LegBatch, "build", classmethod(lambda cls, robot: None))
+    with pytest.raises(UnreachableTarget) as slow:
+        plan_walk(collie2, spec)
+    assert (fast.value.leg, fast.value.time) == (slow.value.leg, slow.value.time)
+    assert fast.value.reason.split("(")[0] == slow.value.reason.split("(")[0]
