@@ -13,8 +13,8 @@ Per robot, gait and samples per cycle (one cycle of :func:`planners.wholebody.pl
   after a warm-up on the first samples; ``engine / lean`` is the ratio of the two per-sample
   times in the same run. The lean torques are checked against the engine's on the samples both
   call feasible (``max |Δu|``), and the samples where they disagree on feasibility are counted;
-* **planning**: the plan_walk call that made the samples, per sample (timed once, not part of
-  the torque numbers);
+* **planning**: the plan_walk call that made the samples, per sample, wall and CPU time
+  (``time.process_time``) (timed once, not part of the torque numbers);
 * **infeasible samples**: the engine re-timed on the feasible and on the infeasible samples
   apart (one run each, warm), µs per sample of each.
 
@@ -79,9 +79,10 @@ def bench_row(
     """One row: engine, lean pipelines, planning and infeasible-sample costs."""
     from quadruped_dyn import solve_sequence
 
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     ps = walk_problem(robot, gait, samples_per_cycle=spc, cycles=1)
     plan_us = (time.perf_counter() - t) / ps.n * 1e6
+    plan_cpu_us = (time.process_time() - cpu) / ps.n * 1e6
     q, v, a, c = ps.q, ps.v, ps.a, ps.contact
 
     def engine(idx: Any = slice(None)) -> Any:
@@ -98,6 +99,7 @@ def bench_row(
         "stance_legs": sorted({int(x) for x in c.sum(1)}),
         "engine_us": engine_us,
         "planning_us": plan_us,
+        "planning_cpu_us": plan_cpu_us,
         "engine_feasible": int(feas.sum()),
         "engine_infeasible": int((~feas).sum()),
     }
@@ -324,6 +326,7 @@ def main(argv: list[str] | None = None) -> int:
         ("ratio_proxsuite", "engine/ProxSuite", "{:.2f}"),
         ("ratio_fastest", "engine/fastest lean", "{:.2f}"),
         ("planning_us", "planning", "{:.0f}"),
+        ("planning_cpu_us", "planning CPU", "{:.0f}"),
         ("planning_ratio_fastest", "planning/fastest lean", "{:.1f}"),
     ]
     print(table(rows, cols))

@@ -50,6 +50,15 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
 
 
+def _det3(A: np.ndarray) -> np.ndarray:
+    """Determinants of a stack of 3x3 matrices (K, 3, 3), shape (K,)."""
+    return (
+        A[:, 0, 0] * (A[:, 1, 1] * A[:, 2, 2] - A[:, 1, 2] * A[:, 2, 1])
+        - A[:, 0, 1] * (A[:, 1, 0] * A[:, 2, 2] - A[:, 1, 2] * A[:, 2, 0])
+        + A[:, 0, 2] * (A[:, 1, 0] * A[:, 2, 1] - A[:, 1, 1] * A[:, 2, 0])
+    )
+
+
 def _axis_rotations(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Rotations by ``angle`` [rad] (K,) about the coordinate axes ``axis`` (K,) ∈ {0, 1, 2}.
 
@@ -211,15 +220,17 @@ class LegBatch:
         p = np.empty((K, n, 3))
         z = np.empty((K, n, 3))
         Rp, tp, ax, unit = self.Rp[leg], self.tp[leg], self.ax[leg], self.unit[leg]
+        cos, sin = np.cos(qleg)[:, :, None], np.sin(qleg)[:, :, None]
         for k in range(n):
-            t = t + np.einsum("kij,kj->ki", R, tp[:, k])
+            # R0 = I (checked in build): the first joint's parent frame is the base's
+            t = t + (tp[:, 0] if k == 0 else np.einsum("kij,kj->ki", R, tp[:, k]))
             i = self._plain[k]
             if i is None:  # general: a placement rotation or axes differing between legs
                 R = R @ Rp[:, k]
                 z[:, k] = np.einsum("kij,kj->ki", R, unit[:, k])
                 R = R @ _axis_rotations(ax[:, k], qleg[:, k])
             else:  # identity placement, axis i on every leg: rotate two columns of R
-                c, s = np.cos(qleg[:, k, None]), np.sin(qleg[:, k, None])
+                c, s = cos[:, k], sin[:, k]
                 cj, ck = R[:, :, (i + 1) % 3], R[:, :, (i + 2) % 3]
                 z[:, k] = R[:, :, i]
                 R = np.array(R)
@@ -312,7 +323,16 @@ class LegBatch:
         """Raise for the first sample with a foot off target, a singular leg or a joint limit."""
         L = self.L
         e = np.max(np.abs(self._error(pose, tg)), axis=1)
-        sv = np.linalg.svd(pose.J, compute_uv=False)
+        # σ_min / σ_max ≥ |det J| / ‖J‖_F^n (σ_min σ_max^(n-1) ≥ |det|, σ_max ≤ ‖J‖_F): only
+        # the legs this bound does not clear (with a factor 2 for round-off) need their SVD
+        J = pose.J
+        n = J.shape[2]
+        fro = np.einsum("kij,kij->k", J, J) ** (n / 2)
+        det = _det3(J) if n == 3 else np.linalg.det(J)
+        doubt = np.flatnonzero(~(np.abs(det) >= 2 * SINGULAR_TOL * fro))
+        sv = np.ones((J.shape[0], n))
+        if doubt.size:
+            sv[doubt] = np.linalg.svd(J[doubt], compute_uv=False)
         singular = sv[:, -1] < SINGULAR_TOL * sv[:, 0]
         qleg = q[:, self.qidx]
         outside = ((qleg < self.lo - 1e-9) | (qleg > self.hi + 1e-9)).any(axis=2).reshape(-1)

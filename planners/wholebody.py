@@ -979,7 +979,7 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
         axis = _LINE_BALANCE_AXIS[record.roll_model]
         n_c = spec.samples_per_cycle
         one = slice(0, n_c)
-        y_bal = _balance_sway(
+        y_bal, q_bal = _balance_sway(
             robot,
             ik,
             base_p[one],
@@ -998,7 +998,12 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
         base_p[:, axis] += np.tile(y_bal[0], reps)
         base_v[:, axis] += np.tile(y_bal[1], reps)
         base_a[:, axis] += np.tile(y_bal[2], reps)
-    q, v, a = _whole_body(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, q_stand)
+        # the sway's last IK solutions (every cycle alike: a level base, translated feet)
+        approx = None if q_bal is None else np.tile(q_bal, (reps, 1))
+    else:
+        approx = None
+    kin = (base_p, base_v, base_a, feet, feet_v, feet_a, t)
+    q, v, a = _whole_body(robot, ik, *kin, q_stand, approx=approx)
     return WalkPlan(
         spec=spec,
         gait=gait,
@@ -1038,16 +1043,19 @@ def _com_shift(robot, q_stand, base, feet, stance, t, V, spec) -> None:
         base[k][:, :2] += np.tile(shift[k], (spec.cycles, 1))
 
 
-def _whole_body(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, q_guess):
+def _whole_body(
+    robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, q_guess, *, approx=None
+):
     """Joint angles, rates and accelerations of every sample.
 
-    All samples at once (:class:`~planners.leg_batch.LegBatch`, each IK started from
-    ``q_guess``, shape (nq,), or ``q_guess[i]``, shape (N, nq)) where the robot allows, else
-    sample by sample (each IK warm-started from the previous sample's solution).
+    Each sample's IK starts from the previous sample's solution, the first from ``q_guess``
+    (shape (nq,)), or, for ``q_guess`` of shape (N, nq), sample i from ``q_guess[i]``. All
+    samples at once where the robot allows (:func:`_batch_solve`; ``approx``, shape (N, nq),
+    solutions to the IK tolerance if known), else sample by sample.
     """
     batch = ik.batch
     if batch is not None:
-        q, pose = _batch_solve(batch, base_p, feet, t, q_guess)
+        q, pose = _batch_solve(batch, base_p, feet, t, q_guess, approx)
         v = np.zeros((len(t), robot.nv))
         a = np.zeros((len(t), robot.nv))
         v[:, :3] = base_v
@@ -1068,7 +1076,7 @@ def _whole_body(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, q_gu
     return q, v, a
 
 
-def _batch_solve(batch: LegBatch, base_p, feet, t, q_guess):
+def _batch_solve(batch: LegBatch, base_p, feet, t, q_guess, approx=None):
     """Leg IK of all samples at once, started where the sample-by-sample solve starts.
 
     ``q_guess`` of shape (N, nq): sample i starts from ``q_guess[i]``. Of shape (nq,): the
@@ -1077,7 +1085,8 @@ def _batch_solve(batch: LegBatch, base_p, feet, t, q_guess):
     and the second pass starts each sample from its predecessor's. Newton's final iterate is
     insensitive to its start to first order, so the second pass reproduces the sequential
     iterates, stopping rule included, to ~1e-14 (a single pass would differ by the stopping
-    tolerance, ~1e-11 rad in q and ~1e-10 in the accelerations).
+    tolerance, ~1e-11 rad in q and ~1e-10 in the accelerations). ``approx`` (N, nq), solutions
+    known to the IK tolerance, replaces the first pass.
 
     Returns:
         ``(q, pose)`` of :meth:`~planners.leg_batch.LegBatch.solve`.
@@ -1085,7 +1094,7 @@ def _batch_solve(batch: LegBatch, base_p, feet, t, q_guess):
     q0 = np.array(np.broadcast_to(q_guess, (len(t), batch.robot.nq)))
     q0[:, :3] = base_p  # the level base (_set_base): position, level orientation kept
     if np.ndim(q_guess) == 1:
-        first = batch.solve(q0, feet, t, check=False)[0]
+        first = batch.solve(q0, feet, t, check=False)[0] if approx is None else approx
         q0[1:, 3:] = first[:-1, 3:]
     return batch.solve(q0, feet, t)
 
@@ -1308,9 +1317,6 @@ def _balance_sway(
     The sway is along world ``axis``: 1 (lateral, y) for the diagonal and lateral support lines of
     trot and pace, 0 (fore-aft, x) for bound's lateral fore and hind support lines, the one
     direction in which a translation of the body moves its centre of mass across that line.
-    The sway is along world ``axis``: 1 (lateral, y) for the diagonal and lateral support lines of
-    trot and pace, 0 (fore-aft, x) for bound's lateral fore and hind support lines, the one
-    direction in which a translation of the body moves its centre of mass across that line.
     Unknowns: the sway ``y`` at the samples of one cycle, a periodic cubic spline (so ``ẏ`` and
     ``ÿ`` are exact derivatives of one C² function). Conditions: :func:`line_moment` = 0 at each
     sample with exactly two stance feet; where more feet are down (a duty factor above 0.5) the
@@ -1323,6 +1329,11 @@ def _balance_sway(
     step while each step shrinks the residual at least 100x (then the chord step converges as
     fast as Newton's from ~1e-3 of mg·l down; a slower step recomputes them). On the samples
     the balance then holds to round-off; the QP sees no ``dynamics`` violation.
+
+    Returns:
+        ``(y, q)``: the sway, its value, rate and acceleration at the samples, shape (3, N), and
+        the configurations of the last residual (at that sway), shape (N, nq), or None where no
+        sample has two feet down (no sway).
     """
     from scipy.interpolate import CubicSpline
 
@@ -1331,7 +1342,7 @@ def _balance_sway(
     two = sway.two
     y = np.zeros((3, N))
     if two.size == 0:
-        return y
+        return y, None
     knots = np.append(t, t[0] + T)
     eye = np.vstack([np.eye(N), np.eye(N)[:1]])
     spl = CubicSpline(knots, eye, bc_type="periodic")
@@ -1365,7 +1376,7 @@ def _balance_sway(
             f"no balancing sway found for the two-point-foot phases of {robot.name}: residual "
             f"moment {np.max(np.abs(r)):.3e} N·m after Newton's method"
         )
-    return y
+    return y, q
 
 
 def _urdf_meta(robot: Robot) -> str:
