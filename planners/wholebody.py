@@ -27,7 +27,9 @@ of the whole robot:
 * **Feet**: a stance foot stays where it touched down, ``S/2`` ahead of its hip; a swinging foot
   follows :class:`planners.swing.SwingTrajectory` (App. C's cubic, with a lift of height ΔH)
   from lift-off to the next touch-down. Feet are kept level (sole parallel to the floor).
-* **Joints** by inverse kinematics (Newton on each leg's own Jacobian, Pinocchio), and joint
+* **Joints** by inverse kinematics (Newton on each leg's own Jacobian; all samples of a walk at
+  once by :mod:`planners.leg_batch` where the leg chains allow, else sample by sample with
+  Pinocchio, the same iterates to ~1e-14), and joint
   velocities and accelerations by exact differential kinematics:
   ``J_leg q̇_leg = ṗ_foot − J_base v_base`` and
   ``J_leg q̈_leg = p̈_foot − J_base a_base − h(q, v)``, with the foot's classical acceleration
