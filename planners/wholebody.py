@@ -1063,18 +1063,15 @@ def _whole_body(
         v[:, :3] = base_v
         a[:, :3] = base_a
         return (q, *batch.rates(pose, v, a, feet_v, feet_a))
-    if q_guess.ndim == 2:
-        q_guess = q_guess[0]
     N = len(t)
     q = np.zeros((N, robot.nq))
     v = np.zeros((N, robot.nv))
     a = np.zeros((N, robot.nv))
-    guess = q_guess.copy()
     for i in range(N):
+        guess = q_guess[i] if q_guess.ndim == 2 else (q[i - 1] if i else q_guess)
         q[i], v[i], a[i] = _sample_kinematics(
             robot, ik, base_p[i], base_v[i], base_a[i], feet[i], feet_v[i], feet_a[i], t[i], guess
         )
-        guess = q[i]
     return q, v, a
 
 
@@ -1231,28 +1228,11 @@ class _Sway:
             b[:] = nom
             b[:, self.axis] += y[k]
         batch, two = self.ik.batch, self.two
+        kin = (self.bp, self.bv, self.ba, self.feet, self.feet_v, self.feet_a, self.t)
+        q, v, a = _whole_body(self.robot, self.ik, *kin, guess)
         if batch is not None:
-            kin = (self.bp, self.bv, self.ba, self.feet, self.feet_v, self.feet_a, self.t)
-            q, v, a = _whole_body(self.robot, self.ik, *kin, guess)
             return self._moments(q[two], v[two], a[two], batch.pose(q[two])), q
-        q = np.empty((len(self.t), self.robot.nq))
-        moments = {}
-        for i in range(len(self.t)):
-            q[i], v, a = _sample_kinematics(
-                self.robot,
-                self.ik,
-                self.bp[i],
-                self.bv[i],
-                self.ba[i],
-                self.feet[i],
-                self.feet_v[i],
-                self.feet_a[i],
-                self.t[i],
-                guess[i] if guess.ndim == 2 else (q[i - 1] if i else guess),
-            )
-            if len(self.stance[i]) == 2:
-                moments[i] = self.moment(i, q[i], v, a)
-        return np.array([moments[i] for i in self.two.tolist()]), q
+        return np.array([self.moment(i, q[i], v[i], a[i]) for i in two.tolist()]), q
 
     def partials(self, q: np.ndarray) -> np.ndarray:
         """∂r/∂y, ∂r/∂ẏ, ∂r/∂ÿ of every two-foot sample at the last residual, shape (3, n)."""

@@ -133,10 +133,11 @@ def test_planned_feet_are_on_their_targets_by_pinocchio(solo12, collie2):
 
 
 @pytest.mark.parametrize("gait", ["trot", "pace", "crawl", "bound"])
-@pytest.mark.parametrize("name", ["collie2", "solo12"])
+@pytest.mark.parametrize("name", ["collie2", "collie2_ff", "solo12"])
 def test_batched_plan_equals_the_per_sample_plan(request, monkeypatch, name, gait):
     """plan_walk with the batch equals plan_walk sample by sample (_LegIK, the batch switched
-    off) to 1e-10 in q, v and a, balancing sway (point feet) included."""
+    off) to 1e-10 in q, v and a, balancing sway (point feet) included; Collie-2 on its paper
+    base and on a free flyer."""
     robot = request.getfixturevalue(name)
     spec = WalkSpec(gait=gait, period=0.8, stride=0.06, samples_per_cycle=20, cycles=2)
     fast = plan_walk(robot, spec)
