@@ -34,7 +34,7 @@ import pinocchio as pin
 from quadruped_dyn.exceptions import UnreachableTarget
 from quadruped_dyn.robot import Robot
 
-__all__ = ["IK_MAX_ITER", "IK_TOL", "SINGULAR_TOL", "LegBatch"]
+__all__ = ["IK_MAX_ITER", "IK_TOL", "SINGULAR_TOL", "LegBatch", "cross"]
 
 IK_TOL = 1e-12  # [m, rad] Newton stops below this task error
 IK_MAX_ITER = 50
@@ -43,7 +43,7 @@ _AXES = {"RX": 0, "RY": 1, "RZ": 2}
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of stacks of 3-vectors on the last axis (a, b broadcast), shape (..., 3)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
@@ -112,6 +112,10 @@ class LegBatch:
         self.r = rows  # task rows per leg: 3 (point foot) or 5 (level sole)
         self.R0, self.c0, self.u, self.w = base  # base body placement at p = 0: (I, c0)
         # base velocity column c moves a foot at r (from the base body) by u[c] + w[c] × r
+        eye = np.eye(6)
+        self.free_base = self.u.shape[0] == 6 and bool(
+            max(np.max(np.abs(self.u - eye[:, :3])), np.max(np.abs(self.w - eye[:, 3:]))) < 1e-12
+        )  # a free flyer's twist (v, ω) at the base origin, world-aligned
         L, n = self.L, self.n
         self.Rp = np.empty((L, n, 3, 3))  # joint placements in their parent
         self.tp = np.empty((L, n, 3))
@@ -198,7 +202,7 @@ class LegBatch:
                     return None
                 w = J[3:].T  # (nb, 3)
                 r = data.oMf[int(fid)].translation - M.translation
-                cols.append((J[:3].T - _cross(w, r), w))
+                cols.append((J[:3].T - cross(w, r), w))
             out.append((M.rotation.copy(), M.translation - p, cols))
         (R0, c0, cols0), (R1, c1, cols1) = out
         if np.max(np.abs(R0 - np.eye(3))) > 0 or np.max(np.abs(R1 - R0)) > 0:
@@ -240,7 +244,7 @@ class LegBatch:
         foot = t + np.einsum("kij,kj->ki", R, self.tf[leg])
         Rf = R @ self.Rf[leg]
         J = np.empty((K, self.r, n))
-        J[:, :3] = np.swapaxes(_cross(z, foot[:, None, :] - p), 1, 2)
+        J[:, :3] = np.swapaxes(cross(z, foot[:, None, :] - p), 1, 2)
         if self.r == 5:
             J[:, 3:] = np.swapaxes(z[:, :, :2], 1, 2)
         return _Pose(p, z, foot, Rf, J)
@@ -371,7 +375,7 @@ class LegBatch:
             base: The base positions of the pairs [m], shape (K, 3).
         """
         r = pose.foot - (base + self.c0)
-        return np.swapaxes(self.u[None] + _cross(self.w[None], r[:, None, :]), 1, 2)
+        return np.swapaxes(self.u[None] + cross(self.w[None], r[:, None, :]), 1, 2)
 
     def rates(
         self,
@@ -416,9 +420,9 @@ class LegBatch:
             wz = qd[:, k, None] * pose.z[:, k]
             if k:
                 d = pose.p[:, k] - pose.p[:, k - 1]
-                acc = acc + _cross(alpha, d) + _cross(w, _cross(w, d))
-                alpha = alpha + _cross(w, wz)
+                acc = acc + cross(alpha, d) + cross(w, cross(w, d))
+                alpha = alpha + cross(w, wz)
             w = w + wz
         d = pose.foot - pose.p[:, n - 1]
-        acc = acc + _cross(alpha, d) + _cross(w, _cross(w, d))
+        acc = acc + cross(alpha, d) + cross(w, cross(w, d))
         return np.concatenate([acc, alpha], axis=1)

@@ -59,6 +59,7 @@ from planners.leg_batch import IK_MAX_ITER as _IK_MAX_ITER
 from planners.leg_batch import IK_TOL as _IK_TOL
 from planners.leg_batch import SINGULAR_TOL as _SINGULAR_TOL
 from planners.leg_batch import LegBatch
+from planners.leg_batch import cross as _cross
 from planners.swing import SwingTrajectory
 from quadruped_dyn.contact import ContactSettings, Violation
 from quadruped_dyn.exceptions import InvalidInput, UnreachableTarget
@@ -1148,8 +1149,12 @@ def _line_axis(E_base: np.ndarray) -> np.ndarray:
 
 def _line_axes(E_base: np.ndarray) -> np.ndarray:
     """:func:`_line_axis` of a stack of base blocks (K, m, nb), shape (K, nb)."""
-    nb = E_base.shape[2]
-    w = np.linalg.svd(E_base)[2][:, -1]
+    return _orient_axes(np.linalg.svd(E_base)[2][:, -1])
+
+
+def _orient_axes(w: np.ndarray) -> np.ndarray:
+    """Null vectors w (K, nb) of base blocks scaled to a unit rotation, oriented along +x, +y."""
+    nb = w.shape[1]
     rot = w[:, 3:nb]  # rotation rates of the base (FreeFlyer: local angular velocity; paper: φ̇)
     key = rot[:, 0] + 1e-3 * rot[:, 1] if rot.shape[1] > 1 else rot[:, 0]
     sign = np.where(key == 0.0, 1.0, np.sign(key))
@@ -1201,13 +1206,28 @@ class _Sway:
 
     def _moments(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, pose) -> np.ndarray:
         """:meth:`moment` of every two-foot sample at q, v, a (each (n, ·)), pose of q [N·m]."""
-        batch, nb, model, data = self.ik.batch, self.robot.n_base_v, self.ik.model, self.ik.data
-        n, L = len(q), batch.L
-        E = batch.base_block(pose, np.repeat(q[:, :3], L, axis=0)).reshape(n, L, 3, nb)
-        legs = np.array([self.stance[i] for i in self.two.tolist()])  # (n, 2), leg order
-        w = _line_axes(E[np.arange(n)[:, None], legs].reshape(n, 3 * legs.shape[1], nb))
-        tau = np.array([pin.rnea(model, data, q[k], v[k], a[k])[:nb] for k in range(n)])
+        nb, model, data = self.robot.n_base_v, self.ik.model, self.ik.data
+        w = self._axes(q, pose)
+        tau = np.array([pin.rnea(model, data, q[k], v[k], a[k])[:nb] for k in range(len(q))])
         return np.einsum("ki,ki->k", w, tau)
+
+    def _axes(self, q: np.ndarray, pose) -> np.ndarray:
+        """:func:`_line_axis` of every two-foot sample at q (n, nq), pose of q, shape (n, nb).
+
+        For a free-flyer base in closed form: the base twist ``(v, ω)`` that keeps feet at
+        ``r₁, r₂`` (from the base) fixed is ``ω ∥ r₁ − r₂``, ``v = r₁ × ω`` (the null vector of
+        the 6 x 6 block, which the SVD gives otherwise).
+        """
+        batch, nb = self.ik.batch, self.robot.n_base_v
+        n = len(q)
+        legs = np.array([self.stance[i] for i in self.two.tolist()])  # (n, 2), leg order
+        pairs = np.arange(n)[:, None] * batch.L + legs
+        if batch.free_base:
+            d = pose.foot[pairs[:, 0]] - pose.foot[pairs[:, 1]]
+            r = pose.foot[pairs[:, 0]] - (q[:, :3] + batch.c0)
+            return _orient_axes(np.concatenate([_cross(r, d), d], axis=1))
+        E = batch.base_block(pose, np.repeat(q[:, :3], batch.L, axis=0))[pairs]
+        return _line_axes(E.reshape(n, 3 * legs.shape[1], nb))
 
     def _rates_batch(self, pose, dv: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`rates` of every two-foot sample at the pose's q, each (n, nv)."""
@@ -1271,10 +1291,7 @@ class _Sway:
         task = np.zeros((n * batch.L, batch.r, 1))
         task[:, self.axis] = -1.0  # −J_base e_axis: the feet held
         s[:, batch.vidx] = np.linalg.solve(pose.J, task).reshape(n, batch.L, batch.n)
-        E = batch.base_block(pose, np.repeat(Q[:, :3], batch.L, axis=0))
-        E = E.reshape(n, batch.L, 3, nb)
-        legs = np.array([self.stance[i] for i in two.tolist()])
-        w = _line_axes(E[np.arange(n)[:, None], legs].reshape(n, 3 * legs.shape[1], nb))
+        w = self._axes(Q, pose)
         out = np.zeros((3, n))
         for k in range(n):
             M = pin.crba(model, data, Q[k])
