@@ -27,7 +27,9 @@ of the whole robot:
 * **Feet**: a stance foot stays where it touched down, ``S/2`` ahead of its hip; a swinging foot
   follows :class:`planners.swing.SwingTrajectory` (App. C's cubic, with a lift of height ΔH)
   from lift-off to the next touch-down. Feet are kept level (sole parallel to the floor).
-* **Joints** by inverse kinematics (Newton on each leg's own Jacobian, Pinocchio), and joint
+* **Joints** by inverse kinematics (Newton on each leg's own Jacobian; all samples of a walk at
+  once by :mod:`planners.leg_batch` where the leg chains allow, else sample by sample with
+  Pinocchio, the same iterates to ~1e-14), and joint
   velocities and accelerations by exact differential kinematics:
   ``J_leg q̇_leg = ṗ_foot − J_base v_base`` and
   ``J_leg q̈_leg = p̈_foot − J_base a_base − h(q, v)``, with the foot's classical acceleration
@@ -53,6 +55,11 @@ from numpy.typing import ArrayLike
 from scipy.linalg.lapack import dgesv as _dgesv
 
 from planners.gaits import Gait, GaitRecord, RollModel, gait_record, make_gait, walking_speed
+from planners.leg_batch import IK_MAX_ITER as _IK_MAX_ITER
+from planners.leg_batch import IK_TOL as _IK_TOL
+from planners.leg_batch import SINGULAR_TOL as _SINGULAR_TOL
+from planners.leg_batch import LegBatch
+from planners.leg_batch import cross as _cross
 from planners.swing import SwingTrajectory
 from quadruped_dyn.contact import ContactSettings, Violation
 from quadruped_dyn.exceptions import InvalidInput, UnreachableTarget
@@ -98,9 +105,6 @@ ROLL_MODES = ("pendulum", "none", "shift")
 _ROLLING = ("pendulum", "shift")  # the modes that plan the gait's roll or balance model
 SUPPORT_MODES = ("constant", "galerkin")
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-_IK_TOL = 1e-12  # [m, rad] Newton stops below this task error
-_IK_MAX_ITER = 50
-_SINGULAR_TOL = 1e-4  # relative smallest singular value of a leg Jacobian called singular
 # point feet: the roll models balanced by a base sway about two-foot support lines -> sway axis
 _LINE_BALANCE_AXIS = {
     RollModel.LATERAL_PENDULUM: 1,
@@ -513,6 +517,14 @@ class _LegIK:
         self._row_list = [self.rows[leg] for leg in legs]
         self._held: np.ndarray | None = None  # configuration whose Jacobians data holds
         self._jac: list[np.ndarray] = []  # LWA foot Jacobians (6, nv) at ``_held``
+        self._batch: LegBatch | None | bool = False  # False: not built yet
+
+    @property
+    def batch(self) -> LegBatch | None:
+        """The robot's :class:`~planners.leg_batch.LegBatch` (all samples at once), or None."""
+        if self._batch is False:
+            self._batch = LegBatch.build(self.robot)
+        return self._batch  # type: ignore[return-value]
 
     def _place(self, q: np.ndarray) -> None:
         """Joint placements, joint Jacobians and frame placements of q in ``self.data``."""
@@ -971,7 +983,7 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
         axis = _LINE_BALANCE_AXIS[record.roll_model]
         n_c = spec.samples_per_cycle
         one = slice(0, n_c)
-        y_bal = _balance_sway(
+        y_bal, q_bal = _balance_sway(
             robot,
             ik,
             base_p[one],
@@ -990,7 +1002,12 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
         base_p[:, axis] += np.tile(y_bal[0], reps)
         base_v[:, axis] += np.tile(y_bal[1], reps)
         base_a[:, axis] += np.tile(y_bal[2], reps)
-    q, v, a = _whole_body(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, q_stand)
+        # the sway's last IK solutions (every cycle alike: a level base, translated feet)
+        approx = None if q_bal is None else np.tile(q_bal, (reps, 1))
+    else:
+        approx = None
+    kin = (base_p, base_v, base_a, feet, feet_v, feet_a, t)
+    q, v, a = _whole_body(robot, ik, *kin, q_stand, approx=approx)
     return WalkPlan(
         spec=spec,
         gait=gait,
@@ -1030,19 +1047,57 @@ def _com_shift(robot, q_stand, base, feet, stance, t, V, spec) -> None:
         base[k][:, :2] += np.tile(shift[k], (spec.cycles, 1))
 
 
-def _whole_body(robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, q_guess):
-    """Joint angles, rates and accelerations of every sample (IK warm-started sample to sample)."""
+def _whole_body(
+    robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, q_guess, *, approx=None
+):
+    """Joint angles, rates and accelerations of every sample.
+
+    Each sample's IK starts from the previous sample's solution, the first from ``q_guess``
+    (shape (nq,)), or, for ``q_guess`` of shape (N, nq), sample i from ``q_guess[i]``. All
+    samples at once where the robot allows (:func:`_batch_solve`; ``approx``, shape (N, nq),
+    solutions to the IK tolerance if known), else sample by sample.
+    """
+    batch = ik.batch
+    if batch is not None:
+        q, pose = _batch_solve(batch, base_p, feet, t, q_guess, approx)
+        v = np.zeros((len(t), robot.nv))
+        a = np.zeros((len(t), robot.nv))
+        v[:, :3] = base_v
+        a[:, :3] = base_a
+        return (q, *batch.rates(pose, v, a, feet_v, feet_a))
     N = len(t)
     q = np.zeros((N, robot.nq))
     v = np.zeros((N, robot.nv))
     a = np.zeros((N, robot.nv))
-    guess = q_guess.copy()
     for i in range(N):
+        guess = q_guess[i] if q_guess.ndim == 2 else (q[i - 1] if i else q_guess)
         q[i], v[i], a[i] = _sample_kinematics(
             robot, ik, base_p[i], base_v[i], base_a[i], feet[i], feet_v[i], feet_a[i], t[i], guess
         )
-        guess = q[i]
     return q, v, a
+
+
+def _batch_solve(batch: LegBatch, base_p, feet, t, q_guess, approx=None):
+    """Leg IK of all samples at once, started where the sample-by-sample solve starts.
+
+    ``q_guess`` of shape (N, nq): sample i starts from ``q_guess[i]``. Of shape (nq,): the
+    sample-by-sample solve starts sample 0 from it and each next sample from its predecessor's
+    solution; a first batched pass from ``q_guess`` gives those solutions (to the IK tolerance),
+    and the second pass starts each sample from its predecessor's. Newton's final iterate is
+    insensitive to its start to first order, so the second pass reproduces the sequential
+    iterates, stopping rule included, to ~1e-14 (a single pass would differ by the stopping
+    tolerance, ~1e-11 rad in q and ~1e-10 in the accelerations). ``approx`` (N, nq), solutions
+    known to the IK tolerance, replaces the first pass.
+
+    Returns:
+        ``(q, pose)`` of :meth:`~planners.leg_batch.LegBatch.solve`.
+    """
+    q0 = np.array(np.broadcast_to(q_guess, (len(t), batch.robot.nq)))
+    q0[:, :3] = base_p  # the level base (_set_base): position, level orientation kept
+    if np.ndim(q_guess) == 1:
+        first = batch.solve(q0, feet, t, check=False)[0] if approx is None else approx
+        q0[1:, 3:] = first[:-1, 3:]
+    return batch.solve(q0, feet, t)
 
 
 def _sample_kinematics(robot, ik, p, pd, pdd, feet, feet_v, feet_a, t, guess):
@@ -1090,11 +1145,21 @@ def _line_axis(E_base: np.ndarray) -> np.ndarray:
     the axis is oriented along +x (then +y) and the moment is a smooth function of the state
     (Newton differentiates it).
     """
-    nb = E_base.shape[1]
-    w = np.linalg.svd(E_base)[2][-1]
-    rot = w[3:nb]  # rotation rates of the base (FreeFlyer: local angular velocity; paper: φ̇)
-    key = rot[0] + 1e-3 * rot[1] if rot.size > 1 else rot[0]
-    return w * (np.sign(key) or 1.0) / max(float(np.linalg.norm(rot)), 1e-12)
+    return _line_axes(E_base[None])[0]
+
+
+def _line_axes(E_base: np.ndarray) -> np.ndarray:
+    """:func:`_line_axis` of a stack of base blocks (K, m, nb), shape (K, nb)."""
+    return _orient_axes(np.linalg.svd(E_base)[2][:, -1])
+
+
+def _orient_axes(w: np.ndarray) -> np.ndarray:
+    """Null vectors w (K, nb) of base blocks scaled to a unit rotation, oriented along +x, +y."""
+    nb = w.shape[1]
+    rot = w[:, 3:nb]  # rotation rates of the base (FreeFlyer: local angular velocity; paper: φ̇)
+    key = rot[:, 0] + 1e-3 * rot[:, 1] if rot.shape[1] > 1 else rot[:, 0]
+    sign = np.where(key == 0.0, 1.0, np.sign(key))
+    return w * (sign / np.maximum(np.linalg.norm(rot, axis=1), 1e-12))[:, None]
 
 
 class _Sway:
@@ -1140,6 +1205,40 @@ class _Sway:
         _base_velocity(self.robot, v, a, pd, self.ba[i])
         return self.ik.rates(q, v, a, self.feet_v[i], self.feet_a[i])
 
+    def _moments(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, pose) -> np.ndarray:
+        """:meth:`moment` of every two-foot sample at q, v, a (each (n, ·)), pose of q [N·m]."""
+        nb, model, data = self.robot.n_base_v, self.ik.model, self.ik.data
+        w = self._axes(q, pose)
+        tau = np.array([pin.rnea(model, data, q[k], v[k], a[k])[:nb] for k in range(len(q))])
+        return np.einsum("ki,ki->k", w, tau)
+
+    def _axes(self, q: np.ndarray, pose) -> np.ndarray:
+        """:func:`_line_axis` of every two-foot sample at q (n, nq), pose of q, shape (n, nb).
+
+        For a free-flyer base in closed form: the base twist ``(v, ω)`` that keeps feet at
+        ``r₁, r₂`` (from the base) fixed is ``ω ∥ r₁ − r₂``, ``v = r₁ × ω`` (the null vector of
+        the 6 x 6 block, which the SVD gives otherwise).
+        """
+        batch, nb = self.ik.batch, self.robot.n_base_v
+        n = len(q)
+        legs = np.array([self.stance[i] for i in self.two.tolist()])  # (n, 2), leg order
+        pairs = np.arange(n)[:, None] * batch.L + legs
+        if batch.free_base:
+            d = pose.foot[pairs[:, 0]] - pose.foot[pairs[:, 1]]
+            r = pose.foot[pairs[:, 0]] - (q[:, :3] + batch.c0)
+            return _orient_axes(np.concatenate([_cross(r, d), d], axis=1))
+        E = batch.base_block(pose, np.repeat(q[:, :3], batch.L, axis=0))[pairs]
+        return _line_axes(E.reshape(n, 3 * legs.shape[1], nb))
+
+    def _rates_batch(self, pose, dv: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`rates` of every two-foot sample at the pose's q, each (n, nv)."""
+        two, nv = self.two, self.robot.nv
+        v, a = np.zeros((two.size, nv)), np.zeros((two.size, nv))
+        v[:, :3] = self.bv[two]
+        v[:, self.axis] += dv
+        a[:, :3] = self.ba[two]
+        return self.ik.batch.rates(pose, v, a, self.feet_v[two], self.feet_a[two])
+
     def residual(self, y: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Moments of the two-foot samples [N·m] at sway y (3, N), and the configurations.
 
@@ -1149,30 +1248,20 @@ class _Sway:
         for b, nom, k in zip((self.bp, self.bv, self.ba), self.nominal, range(3), strict=True):
             b[:] = nom
             b[:, self.axis] += y[k]
-        q = np.empty((len(self.t), self.robot.nq))
-        moments = {}
-        for i in range(len(self.t)):
-            q[i], v, a = _sample_kinematics(
-                self.robot,
-                self.ik,
-                self.bp[i],
-                self.bv[i],
-                self.ba[i],
-                self.feet[i],
-                self.feet_v[i],
-                self.feet_a[i],
-                self.t[i],
-                guess[i] if guess.ndim == 2 else (q[i - 1] if i else guess),
-            )
-            if len(self.stance[i]) == 2:
-                moments[i] = self.moment(i, q[i], v, a)
-        return np.array([moments[i] for i in self.two.tolist()]), q
+        batch, two = self.ik.batch, self.two
+        kin = (self.bp, self.bv, self.ba, self.feet, self.feet_v, self.feet_a, self.t)
+        q, v, a = _whole_body(self.robot, self.ik, *kin, guess)
+        if batch is not None:
+            return self._moments(q[two], v[two], a[two], batch.pose(q[two])), q
+        return np.array([self.moment(i, q[i], v[i], a[i]) for i in two.tolist()]), q
 
     def partials(self, q: np.ndarray) -> np.ndarray:
         """∂r/∂y, ∂r/∂ẏ, ∂r/∂ÿ of every two-foot sample at the last residual, shape (3, n)."""
         ik, nb, model = self.ik, self.robot.n_base_v, self.robot.model
-        out = np.zeros((3, self.two.size))
         h, hv = 1e-6, 1e-3
+        if ik.batch is not None:
+            return self._partials_batch(q, h, hv)
+        out = np.zeros((3, self.two.size))
         for n, i in enumerate(self.two.tolist()):
             qi = q[i]
             Js = ik._jacobians(qi)
@@ -1192,15 +1281,39 @@ class _Sway:
             out[0, n] = (vals[0] - vals[1]) / (2 * h)
         return out
 
+    def _partials_batch(self, q: np.ndarray, h: float, hv: float) -> np.ndarray:
+        """:meth:`partials` with the batched leg kinematics (the same differences)."""
+        batch, model, data = self.ik.batch, self.robot.model, self.ik.data
+        two, nb, n = self.two, self.robot.n_base_v, self.two.size
+        Q = q[two]
+        pose = batch.pose(Q)
+        s = np.zeros((n, model.nv))
+        s[:, self.axis] = 1.0  # the base's velocity along the sway (level base: world axes)
+        task = np.zeros((n * batch.L, batch.r, 1))
+        task[:, self.axis] = -1.0  # −J_base e_axis: the feet held
+        s[:, batch.vidx] = np.linalg.solve(pose.J, task).reshape(n, batch.L, batch.n)
+        w = self._axes(Q, pose)
+        out = np.zeros((3, n))
+        for k in range(n):
+            M = pin.crba(model, data, Q[k])
+            M = np.triu(M) + np.triu(M, 1).T
+            out[2, k] = w[k] @ (M[:nb] @ s[k])
+        vals = [self._moments(Q, *self._rates_batch(pose, d), pose) for d in (hv, -hv)]
+        out[1] = (vals[0] - vals[1]) / (2 * hv)
+        vals = []
+        for d in (h, -h):
+            Qd = np.array([pin.integrate(model, Q[k], d * s[k]) for k in range(n)])
+            pd = batch.pose(Qd)
+            vals.append(self._moments(Qd, *self._rates_batch(pd), pd))
+        out[0] = (vals[0] - vals[1]) / (2 * h)
+        return out
+
 
 def _balance_sway(
     robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, contact, q0, T, axis=1
 ):
     r"""Base sway that makes every two-point-foot support phase dynamically possible.
 
-    The sway is along world ``axis``: 1 (lateral, y) for the diagonal and lateral support lines of
-    trot and pace, 0 (fore-aft, x) for bound's lateral fore and hind support lines, the one
-    direction in which a translation of the body moves its centre of mass across that line.
     The sway is along world ``axis``: 1 (lateral, y) for the diagonal and lateral support lines of
     trot and pace, 0 (fore-aft, x) for bound's lateral fore and hind support lines, the one
     direction in which a translation of the body moves its centre of mass across that line.
@@ -1216,6 +1329,11 @@ def _balance_sway(
     step while each step shrinks the residual at least 100x (then the chord step converges as
     fast as Newton's from ~1e-3 of mg·l down; a slower step recomputes them). On the samples
     the balance then holds to round-off; the QP sees no ``dynamics`` violation.
+
+    Returns:
+        ``(y, q)``: the sway, its value, rate and acceleration at the samples, shape (3, N), and
+        the configurations of the last residual (at that sway), shape (N, nq), or None where no
+        sample has two feet down (no sway).
     """
     from scipy.interpolate import CubicSpline
 
@@ -1224,7 +1342,7 @@ def _balance_sway(
     two = sway.two
     y = np.zeros((3, N))
     if two.size == 0:
-        return y
+        return y, None
     knots = np.append(t, t[0] + T)
     eye = np.vstack([np.eye(N), np.eye(N)[:1]])
     spl = CubicSpline(knots, eye, bc_type="periodic")
@@ -1243,12 +1361,12 @@ def _balance_sway(
             J += dr[2][:, None] * D2[two]
         last = worst
         if two.size == N:
-            dy = np.linalg.solve(J, -r)
+            dy = _solve(J, -r)
         else:  # four-foot samples are free: the smoothest sway, least ∫ ÿ² over the cycle
             W = D2.T @ D2 + 1e-9 * np.trace(D2.T @ D2) / N * np.eye(N)
             kkt = np.block([[W, J.T], [J, np.zeros((two.size, two.size))]])
             rhs = np.concatenate([np.zeros(N), J @ y[0] - r])
-            dy = np.linalg.solve(kkt, rhs)[:N] - y[0]
+            dy = _solve(kkt, rhs)[:N] - y[0]
         y = y + np.vstack([dy, D1 @ dy, D2 @ dy])
         r, q = sway.residual(y, q)
     if np.max(np.abs(r)) > 1e-8 * scale:
@@ -1258,7 +1376,7 @@ def _balance_sway(
             f"no balancing sway found for the two-point-foot phases of {robot.name}: residual "
             f"moment {np.max(np.abs(r)):.3e} N·m after Newton's method"
         )
-    return y
+    return y, q
 
 
 def _urdf_meta(robot: Robot) -> str:
