@@ -363,12 +363,9 @@ def analytic_by_gait(stab: GaitStability, speed_par: RobotSpeedParameters) -> An
     J, l, U = speed_par.J, speed_par.l, speed_par.U_limit  # noqa: E741 (paper's symbols)
     pace_an = max_speed_analysis(U, J, l, stab.pace.T_max)
     Ts = np.linspace(1e-3, stab.trot_T_max_at_S0, 4001)
-    S_trot = np.array(
-        [
-            min(float(stride_limit_torque(U, J, l, T)), stab.max_stable_stride(TROT, T), 2 * l)
-            for T in Ts
-        ]
-    )
+    S_torque = np.asarray(stride_limit_torque(U, J, l, Ts))  # one call: 4001 checks were 0.3 s
+    S_stable = np.array([stab.max_stable_stride(TROT, float(T)) for T in Ts])
+    S_trot = np.minimum(np.minimum(S_torque, S_stable), 2 * l)
     V_trot = 2.0 * np.maximum(S_trot, 0.0) / Ts
     k = int(np.argmax(V_trot))
     return AnalyticMaxSpeed(
