@@ -61,6 +61,7 @@ __all__ = [
     "HIP_PITCH_ALONE",
     "LP_TOL",
     "SCREEN_MARGIN",
+    "TIE_RTOL",
     "GroupSizing",
     "JointSet",
     "OnDemand",
@@ -106,10 +107,13 @@ class GroupSizing:
         scale: Smallest uniform factor of the group's limits that makes every sample feasible [-]
             (``inf``: none does).
         sample: Index of the binding sample (where ``scale`` is attained; the first infeasible one
-            when ``scale`` is ``inf``).
+            when ``scale`` is ``inf``). Samples within :data:`TIE_RTOL` of the largest scale are
+            tied and the first is taken, ``scale`` being its own (a symmetric gait's legs bind
+            alike, half a period apart, and round-off alone told them apart).
         t: Its time [s].
         joint: The joint of the group with the largest ``|u_j| / ū_j`` at the binding sample's
-            optimum ("" when no sample has a finite scale).
+            optimum, the first of the group's order among those within :data:`TIE_RTOL` of it
+            ("" when no sample has a finite scale).
         limit: That joint's current limit ``ū_j`` [N·m] (NaN when no sample has a finite scale).
         needed: The torque it needs, ``scale · ū_j`` [N·m] (``inf`` when ``scale`` is).
         scales: Per-sample scales, shape (N,) (``inf`` where infeasible at every scale).
@@ -615,6 +619,10 @@ def size_actuators(
     return SizingResult(robot=robot.name, groups=sized, n_samples=N)
 
 
+TIE_RTOL = 1e-9
+"""Relative difference under which two samples' scales (or two joints' ``|u_j| / ū_j``) are a tie
+for the binding sample and joint of :class:`GroupSizing` (the LPs are solved to about 1e-10)."""
+
 PRUNE_MARGIN = 1e-6
 """Relative margin of the pruning bound of :func:`size_actuators` (the walk's torques satisfy its
 limits and contact rows to the QP's tolerance, not exactly)."""
@@ -696,11 +704,13 @@ def _group_sizing(
     joint, limit, finite_scale = "", math.nan, math.nan
     i = 0
     if finite.size:
-        i = int(finite[np.argmax(row[finite])])
+        top = float(np.max(row[finite]))
+        i = int(finite[np.flatnonzero(row[finite] >= top * (1.0 - TIE_RTOL))[0]])
         u = optima[i]
-        assert u is not None  # a finite scale has its optimum
+        assert u is not None  # a scale within the tie tolerance of the largest has its optimum
         idx = np.asarray(index)
-        j = int(idx[np.argmax(np.abs(u[idx]) / limits[idx])])
+        ratio = np.abs(u[idx]) / limits[idx]
+        j = int(idx[np.flatnonzero(ratio >= float(np.max(ratio)) * (1.0 - TIE_RTOL))[0]])
         joint, limit, finite_scale = joints[j], float(limits[j]), float(row[i])
     reason = ""
     if finite.size < N:

@@ -15,6 +15,7 @@ from quadruped_dyn.sizing import (
     ALL_JOINTS,
     HIP_PITCH_ALONE,
     LP_TOL,
+    TIE_RTOL,
     JointSet,
     default_groups,
     fast_scale,
@@ -209,8 +210,10 @@ def test_screened_and_pruned_sizing_equal_the_one_by_one_lps(collie2, walks, siz
         finite = np.isfinite(ref)
         np.testing.assert_array_equal(np.isfinite(g.scales), finite)
         np.testing.assert_allclose(g.scales[finite], ref[finite], rtol=1e-9, atol=LP_TOL)
-        i = int(np.flatnonzero(finite)[np.argmax(ref[finite])])
-        j = joints[idx[int(np.argmax(np.abs(optima[i][idx]) / limits[idx]))]]
+        top = ref[finite].max()  # the first within TIE_RTOL of the largest binds (ties)
+        i = int(np.flatnonzero(finite & (ref >= top * (1 - TIE_RTOL)))[0])
+        ratio = np.abs(optima[i][idx]) / limits[idx]
+        j = joints[idx[int(np.flatnonzero(ratio >= ratio.max() * (1 - TIE_RTOL))[0])]]
         for sized in (g, p):
             assert sized.finite_scale == pytest.approx(ref[i], rel=1e-12, abs=0)
             assert sized.joint == j
@@ -378,3 +381,26 @@ def test_the_walk_is_feasible_with_the_sized_hip_pitch_and_not_below(collie2, si
     weak = results[1 - 1e-5]
     assert not weak.feasible
     assert {f["joint"] for f in weak.failures if f["condition"] == "torque_limit"} <= set(hp.joints)
+
+
+def test_ties_of_the_binding_sample_and_joint_go_to_the_first():
+    """A symmetric gait's legs bind alike half a period apart: scales and torque ratios that
+    differ by round-off are a tie (TIE_RTOL), broken by order, so the reported sample and joint
+    do not depend on the last bits of the LPs (they flipped between runs of equal plans)."""
+    from quadruped_dyn.sizing import _group_sizing
+
+    joints = ("FR_hip_pitch", "HL_hip_pitch", "FR_knee_pitch")
+    limits = np.array([1.15, 1.15, 2.0])
+    t = np.array([0.0, 0.1, 0.2, 0.3])
+    g = JointSet("hip_pitch", joints[:2])
+    u = np.array([1.2, 1.2 * (1 + 1e-14), 0.5])  # the two hips tie by round-off
+    optima = [u, u, u, u]
+    row = np.array([0.9, 1.3, 1.3 * (1 + 1e-13), 1.0])
+    got = _group_sizing(g, row, optima, [0, 1], joints, limits, t)
+    assert (got.sample, got.t, got.joint) == (1, 0.1, "FR_hip_pitch")
+    assert got.scale == row[1] and got.needed == got.scale * 1.15  # the binding sample's own
+    # a real difference (beyond the tolerance) is not a tie
+    row2 = np.array([0.9, 1.3, 1.3 * (1 + 100 * TIE_RTOL), 1.0])
+    u2 = np.array([1.2, 1.2 * (1 + 100 * TIE_RTOL), 0.5])
+    got2 = _group_sizing(g, row2, [u2] * 4, [0, 1], joints, limits, t)
+    assert (got2.sample, got2.joint) == (2, "HL_hip_pitch")
