@@ -5,7 +5,8 @@ wall time, CPU time of the command and its worker processes (user + sys, from th
 children's resource usage), and the peak resident memory of the largest of them. With
 ``--phases`` a further run of each preset calls the same ``build_report`` in a child process
 that records when each of the report's sweeps and its figure drawing start and how long they
-take, so the serial parts (between and after the sweeps) can be read off.
+take (the explanation sweeps run at once), so the time outside all of them (imports, stability
+models, criteria, judging) can be read off.
 
 The machine is calibrated before and after (≥ 1 s busy loops, serial against one per worker,
 ``benchmarks/common.py``): on a shared machine the wall times mean something only beside it.
@@ -120,8 +121,12 @@ def run_phases(preset: str, workers: int) -> dict[str, Any]:
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
         subprocess.run(argv, check=True, capture_output=True, env=env)
         data = json.loads(dest.read_text())
-    timed = sum(p["seconds"] for p in data["phases"])
-    data["serial_s"] = data["total_s"] - timed  # imports, stability models, criteria, judging
+    covered, end = 0.0, 0.0  # the union of the phases' intervals (the report runs some at once)
+    for ph in sorted(data["phases"], key=lambda ph: ph["start_s"]):
+        a, b = ph["start_s"], ph["start_s"] + ph["seconds"]
+        covered += max(0.0, b - max(a, end))
+        end = max(end, b)
+    data["serial_s"] = data["total_s"] - covered  # imports, stability models, criteria, judging
     data["preset"] = preset
     return data
 

@@ -8,6 +8,8 @@ import math
 import multiprocessing
 import os
 import sys
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -16,6 +18,7 @@ from quadruped_dyn.analysis.sweep import (
     RESULTS_FILE,
     SORTED_FILE,
     check_walk_params,
+    concurrently,
     describe_failure,
     load_results,
     load_sweep,
@@ -167,6 +170,58 @@ def test_a_project_error_in_a_worker_reaches_the_sweep_as_itself(tmp_path):
             run_sweep(invalid, POINTS, directory=tmp_path / "a", workers=2, progress=False)
         res = run_sweep(cheap, POINTS, directory=tmp_path / "b", workers=2, progress=False)
     assert len(res.results) == len(POINTS)
+
+
+def slow(params: dict) -> dict:
+    time.sleep(params["s"])
+    return {"x": params["x"]}
+
+
+def test_concurrently_runs_independent_steps_in_threads(tmp_path):
+    """The report's explanation steps: each in a thread with parallel=True (their sweeps share
+    the pool), in this thread one after the other otherwise; the same results either way."""
+    seen = {}
+
+    def step(name):
+        def run():
+            seen[name] = threading.current_thread().name
+            res = run_sweep(cheap, POINTS, directory=tmp_path / name, workers=2, progress=False)
+            return res.results
+
+        return run
+
+    with shared_workers(2):
+        got = concurrently({"a": step("a"), "b": step("b")}, parallel=True)
+    assert list(got) == ["a", "b"] and json.dumps(got["a"]) == json.dumps(got["b"])
+    assert all(name.startswith("report-step") for name in seen.values())
+    seen.clear()
+    again = concurrently({"a": step("c"), "b": step("d")}, parallel=False)
+    assert set(seen.values()) == {threading.current_thread().name}
+    assert json.dumps(again) == json.dumps(got)
+
+
+def test_concurrently_raises_a_steps_error_and_cancels_the_queued_points(tmp_path):
+    """A step that fails ends the others: their queued points are cancelled (the running ones
+    finish and are kept), and the error is the failing step's, not a cancellation."""
+
+    def failing():
+        raise Boom("a step fails")
+
+    many = [{"x": float(i), "s": 0.2} for i in range(40)]  # 8 s of points for 2 workers
+    out = tmp_path / "slow"
+    with shared_workers(2):
+        with pytest.raises(Boom, match="a step fails"):
+            concurrently(
+                {
+                    "slow": lambda: run_sweep(slow, many, directory=out, workers=2, progress=False),
+                    "bad": failing,
+                },
+                parallel=True,
+            )
+    kept = load_results(out)
+    assert len(kept) < len(many)  # cancelled, not computed to the end
+    res = run_sweep(slow, many, directory=out, workers=2, progress=False)
+    assert res.n_cached == len(kept) and res.n_computed == len(many) - len(kept)
 
 
 def test_subset_then_full_sweep_and_a_torn_journal_line(tmp_path):

@@ -65,7 +65,13 @@ import threading
 import time
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import (
+    FIRST_COMPLETED,
+    CancelledError,
+    Future,
+    ProcessPoolExecutor,
+    wait,
+)
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -92,6 +98,7 @@ __all__ = [
     "JournalScan",
     "SweepResult",
     "cached_robot",
+    "concurrently",
     "check_walk_params",
     "describe_failure",
     "engine_fingerprint",
@@ -552,14 +559,15 @@ def run_sweep(
             pass
         elif scheduler is not None:
             run_on_cluster(func, missing, scheduler, journal, done, bar)
-        elif n_workers == 1 or len(missing) == 1:
+        elif n_workers == 1 or (len(missing) == 1 and not _sharing(n_workers)):
             for key, params in missing:
                 result = func(params)
                 journal.append(key, params, result)
                 done[key] = {"params": params, "result": result}
                 bar.update(1)
         else:
-            _run_pool(func, missing, min(n_workers, len(missing)), journal, done, bar)
+            pool = _shared[-1] if _sharing(n_workers) else None
+            _run_pool(func, missing, min(n_workers, len(missing)), journal, done, bar, pool)
     finally:
         bar.close()
         journal.close()
@@ -633,11 +641,23 @@ class _SharedPool:
         self.n_workers = n_workers
         self.preload = preload
         self.pool: ProcessPoolExecutor | None = None
+        self.closed = False
+        self.lock = threading.Lock()  # the report's steps start sweeps from several threads
 
     def get(self) -> ProcessPoolExecutor:
-        if self.pool is None:
-            self.pool = _new_pool(self.n_workers, self.preload)
-        return self.pool
+        with self.lock:
+            if self.closed:
+                raise CancelledError("the report's other steps were cancelled")
+            if self.pool is None:
+                self.pool = _new_pool(self.n_workers, self.preload)
+            return self.pool
+
+    def close(self) -> None:
+        """No new points from now on; the queued ones are cancelled, the running ones finish."""
+        with self.lock:
+            self.closed = True
+            if self.pool is not None:
+                self.pool.shutdown(wait=False, cancel_futures=True)
 
     def start(self) -> None:
         """Spawn every worker now (a process per task submitted while none is idle)."""
@@ -680,6 +700,56 @@ def shared_workers(workers: int | None = None, preload: Sequence[str] = ()) -> I
             shared.pool.shutdown(wait=True, cancel_futures=True)
 
 
+def concurrently(steps: dict[str, Callable[[], Any]], *, parallel: bool) -> dict[str, Any]:
+    """Run independent steps that each run sweeps, one thread each, and return their results.
+
+    Their sweeps' points then share the worker processes (those of a :func:`shared_workers`
+    block, or a Dask cluster) at once, instead of one sweep's last points leaving workers idle.
+    The steps must not share mutable state other than what the engine documents as safe to
+    share between threads (docs/threads.md). On an error or Ctrl-C in any step the points not
+    yet started are cancelled, the running ones finish, and the first error is raised. With
+    ``parallel`` False the steps run one after the other in this thread (the points are then
+    computed in this process, where threads would only take turns).
+
+    Args:
+        steps: Name -> a step without arguments.
+        parallel: Run the steps in threads.
+
+    Returns:
+        Name -> the step's result, in the order of ``steps``.
+    """
+    if not parallel or len(steps) < 2:
+        return {name: step() for name, step in steps.items()}
+
+    from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor
+
+    with ThreadPoolExecutor(len(steps), thread_name_prefix="report-step") as threads:
+        futures = {name: threads.submit(step) for name, step in steps.items()}
+        try:
+            finished, _ = wait(futures.values(), return_when=FIRST_EXCEPTION)
+            failed = [f for f in finished if f.exception() is not None]
+        except BaseException:  # Ctrl-C while waiting
+            _cancel_the_rest(futures.values())
+            raise
+        if failed:
+            _cancel_the_rest(futures.values())
+            raise failed[0].exception()  # type: ignore[misc]
+        return {name: fut.result() for name, fut in futures.items()}
+
+
+def _cancel_the_rest(futures: Iterable[Future[Any]]) -> None:
+    """Cancel the steps not started and the shared pool's queued points (the running finish)."""
+    for fut in futures:
+        fut.cancel()
+    if _shared:
+        _shared[-1].close()
+
+
+def _sharing(n_workers: int) -> bool:
+    """Whether a shared pool of more than one worker serves sweeps of ``n_workers``."""
+    return bool(_shared) and 1 < n_workers <= _shared[-1].n_workers
+
+
 def submit_shared(fn: Callable[..., Any], *args: Any) -> Future[Any] | None:
     """``fn(*args)`` in the pool of the innermost :func:`shared_workers` block, or None.
 
@@ -696,8 +766,7 @@ def submit_shared(fn: Callable[..., Any], *args: Any) -> Future[Any] | None:
     return _shared[-1].get().submit(fn, *args)
 
 
-def _run_pool(func, missing, n_workers, journal, done, bar) -> None:
-    shared = _shared[-1] if _shared and _shared[-1].n_workers >= n_workers else None
+def _run_pool(func, missing, n_workers, journal, done, bar, shared) -> None:
     pool = shared.get() if shared is not None else _new_pool(n_workers)
     pending = {}
     try:

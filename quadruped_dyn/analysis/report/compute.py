@@ -189,28 +189,42 @@ def _explanations(
     The paper mode (:mod:`.paper_mode`, ``out/paper_assumptions``), the actuator sizing of the
     key walks (:mod:`.sizing`, ``out/sizing``), the sensitivity of the conclusions
     (:mod:`.sensitivity`, ``out/sensitivity``) and the MuJoCo runs of the key walks
-    (:mod:`.simulation`, ``out/simulation``).
+    (:mod:`.simulation`, ``out/simulation``). Each needs only the assembled report, and each
+    sets fields of its own; with local worker processes the four run at once, one thread
+    each, so that their points fill the workers together
+    (:func:`~quadruped_dyn.analysis.sweep.concurrently`; the same results as one after the
+    other).
     """
     from quadruped_dyn.analysis.report.paper_mode import compute_paper_mode
     from quadruped_dyn.analysis.report.sensitivity import with_sensitivity
     from quadruped_dyn.analysis.report.sizing import compute_sizing
+    from quadruped_dyn.analysis.sweep import concurrently
 
-    paper = compute_paper_mode(
-        out, robot, report.settings, stab, workers=workers, scheduler=scheduler, progress=progress
+    w, sch, pr = workers, scheduler, progress
+    steps = {
+        "paper": lambda: compute_paper_mode(
+            out, robot, report.settings, stab, workers=w, scheduler=sch, progress=pr
+        ),
+        "sizing": lambda: compute_sizing(out, report, workers=w, scheduler=sch, progress=pr),
+        "sensitivity": lambda: with_sensitivity(
+            report, robot, report.settings, sweep.max_stride, out, w, sch, pr
+        ),
+        "simulation": lambda: simulation.run(
+            report, directory=out / "simulation", workers=w, scheduler=sch, progress=pr
+        ),
+    }
+    done = concurrently(steps, parallel=scheduler is None and _parallel(workers))
+    sens = done["sensitivity"]  # the report with the sensitivity's fields set
+    return replace(
+        sens, paper_mode=done["paper"], sizing=done["sizing"], simulation=done["simulation"]
     )
-    sizing = compute_sizing(out, report, workers=workers, scheduler=scheduler, progress=progress)
-    report = replace(report, paper_mode=paper, sizing=sizing)
-    report = with_sensitivity(
-        report, robot, report.settings, sweep.max_stride, out, workers, scheduler, progress
-    )
-    sim = simulation.run(
-        report,
-        directory=out / "simulation",
-        workers=workers,
-        scheduler=scheduler,
-        progress=progress,
-    )
-    return replace(report, simulation=sim)
+
+
+def _parallel(workers: int | None) -> bool:
+    """Whether the points run in worker processes (more than one local worker)."""
+    import os
+
+    return (os.cpu_count() or 1) > 1 if workers is None else workers > 1
 
 
 def assemble(
