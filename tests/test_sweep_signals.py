@@ -178,3 +178,46 @@ def test_parent_watch_fallback_exits_an_orphan(tmp_path):
             if _alive([p]):
                 p.kill()
         middle.kill()
+
+
+def test_ctrl_c_of_a_report_in_its_concurrent_steps_keeps_their_points(tmp_path):
+    """SIGINT while the report's explanation steps run at once (threads sharing the workers):
+    exit status 130 with one line, no process left behind, the finished points kept in the
+    steps' journals, and the rerun gives the uninterrupted report's report.json byte for byte."""
+    import psutil
+
+    def report(out):
+        cmd = [sys.executable, "-m", "quadruped_dyn.cli", "report", "--quick", "--gaits", "trot",
+               "--compare", "none", "--workers", "2", "--no-progress",
+               "--out", str(out)]  # fmt: skip
+        return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+    reference = report(tmp_path / "reference")
+    assert reference.wait(timeout=300) == 0, reference.stderr.read()
+    out = tmp_path / "interrupted"
+    proc = report(out)
+    children = []
+    try:
+        parent = psutil.Process(proc.pid)
+        journal = out / "sensitivity" / RESULTS_FILE
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and proc.poll() is None and _lines(journal.parent) < 1:
+            time.sleep(0.02)
+        assert proc.poll() is None and _lines(journal.parent) >= 1, "too late or never started"
+        children = parent.children(recursive=True)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=120) == 130
+        err = proc.stderr.read().strip().splitlines()
+        assert len(err) == 1 and "interrupted" in err[0], err
+        assert not _wait_dead(children, 30.0), "worker processes outlived the report"
+    finally:
+        for p in children:
+            if _alive([p]):
+                p.kill()
+        proc.kill()
+    kept = {d.name: len(load_results(d)) for d in out.iterdir() if (d / RESULTS_FILE).exists()}
+    assert kept.get("sensitivity", 0) >= 1 and not (out / "report.json").exists()
+    again = report(out)
+    assert again.wait(timeout=300) == 0, again.stderr.read()
+    ref = (tmp_path / "reference" / "report.json").read_bytes()
+    assert (out / "report.json").read_bytes() == ref

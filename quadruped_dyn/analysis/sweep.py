@@ -653,11 +653,13 @@ class _SharedPool:
             return self.pool
 
     def close(self) -> None:
-        """No new points from now on; the queued ones are cancelled, the running ones finish."""
+        """Take no new points: each sweep then cancels its queued ones (:func:`_run_pool`).
+
+        The running points finish and are kept; the block's end shuts the pool down.
+        (``shutdown(wait=False, cancel_futures=True)`` here left some futures pending forever.)
+        """
         with self.lock:
             self.closed = True
-            if self.pool is not None:
-                self.pool.shutdown(wait=False, cancel_futures=True)
 
     def start(self) -> None:
         """Spawn every worker now (a process per task submitted while none is idle)."""
@@ -700,6 +702,12 @@ def shared_workers(workers: int | None = None, preload: Sequence[str] = ()) -> I
             shared.pool.shutdown(wait=True, cancel_futures=True)
 
 
+WAKE_S = 0.2
+"""Seconds between the wake-ups of a thread waiting for points or steps. A signal (Ctrl-C) is
+delivered to any thread of the process, but Python handles it in the main thread only when that
+thread runs: one blocked in a wait without a timeout never saw it (the report went on)."""
+
+
 def concurrently(steps: dict[str, Callable[[], Any]], *, parallel: bool) -> dict[str, Any]:
     """Run independent steps that each run sweeps, one thread each, and return their results.
 
@@ -726,8 +734,12 @@ def concurrently(steps: dict[str, Callable[[], Any]], *, parallel: bool) -> dict
     with ThreadPoolExecutor(len(steps), thread_name_prefix="report-step") as threads:
         futures = {name: threads.submit(step) for name, step in steps.items()}
         try:
-            finished, _ = wait(futures.values(), return_when=FIRST_EXCEPTION)
-            failed = [f for f in finished if f.exception() is not None]
+            finished: set[Future[Any]] = set()
+            while len(finished) < len(futures):  # woken often: Ctrl-C reaches this thread
+                finished, _ = wait(futures.values(), WAKE_S, return_when=FIRST_EXCEPTION)
+                failed = [f for f in finished if f.exception() is not None]
+                if failed:
+                    break
         except BaseException:  # Ctrl-C while waiting
             _cancel_the_rest(futures.values())
             raise
@@ -766,13 +778,26 @@ def submit_shared(fn: Callable[..., Any], *args: Any) -> Future[Any] | None:
     return _shared[-1].get().submit(fn, *args)
 
 
+def _keep_running(pending, journal, done) -> None:
+    """Cancel the points not started; wait for the running ones and journal those that end."""
+    for fut in pending:
+        fut.cancel()
+    for fut, (key, params) in pending.items():
+        if not fut.cancelled() and fut.exception() is None:
+            journal.append(key, params, fut.result())
+            done[key] = {"params": params, "result": fut.result()}
+
+
 def _run_pool(func, missing, n_workers, journal, done, bar, shared) -> None:
     pool = shared.get() if shared is not None else _new_pool(n_workers)
     pending = {}
     try:
         pending = {pool.submit(func, params): (key, params) for key, params in missing}
         while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            finished, _ = wait(pending, WAKE_S, return_when=FIRST_COMPLETED)
+            if shared is not None and shared.closed:  # another step failed or Ctrl-C
+                _keep_running(pending, journal, done)
+                raise CancelledError("the report's other steps were cancelled")
             for fut in finished:
                 key, params = pending.pop(fut)
                 result = fut.result()  # re-raises a point's error: finished points are kept

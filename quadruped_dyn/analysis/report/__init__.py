@@ -82,7 +82,7 @@ from collections.abc import Sequence
 from concurrent.futures import Future
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from quadruped_dyn.analysis.report.compute import Computed, compute
 from quadruped_dyn.analysis.report.conclusions import CONCLUSIONS, explain_failures, judge
@@ -194,7 +194,7 @@ def build_report(
             compare=compare,
             on_assembled=start_figures,
         )
-        drawn = early[0].result() if early else None
+        drawn = _result(early[0]) if early else None
     report = _judged(computed)
     if drawn is None:
         files, captions = draw(out, report, computed.stability)
@@ -207,6 +207,19 @@ def build_report(
     report = replace(report, run=run)
     write_report(out, report)
     return report
+
+
+def _result(fut: Future[Any]) -> Any:
+    """A future's result, waited for in short steps (so that Ctrl-C reaches this thread)."""
+    from concurrent.futures import TimeoutError as Pending
+
+    from quadruped_dyn.analysis.sweep import WAKE_S
+
+    while True:
+        try:
+            return fut.result(timeout=WAKE_S)
+        except Pending:
+            continue
 
 
 def _judged(computed: Computed) -> Report:
