@@ -711,8 +711,10 @@ thread runs: one blocked in a wait without a timeout never saw it (the report we
 def concurrently(steps: dict[str, Callable[[], Any]], *, parallel: bool) -> dict[str, Any]:
     """Run independent steps that each run sweeps, one thread each, and return their results.
 
-    Their sweeps' points then share the worker processes (those of a :func:`shared_workers`
-    block, or a Dask cluster) at once, instead of one sweep's last points leaving workers idle.
+    Their sweeps' points then share the worker processes of a :func:`shared_workers` block at
+    once, instead of one sweep's last points leaving workers idle. (On a Dask cluster a failing
+    step would not cancel the others' points: the report runs its steps one after the other
+    there.)
     The steps must not share mutable state other than what the engine documents as safe to
     share between threads (docs/threads.md). On an error or Ctrl-C in any step the points not
     yet started are cancelled, the running ones finish, and the first error is raised. With
