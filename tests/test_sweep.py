@@ -141,8 +141,8 @@ def preloaded(params: dict) -> dict:
 def test_shared_workers_start_at_once_with_their_preloaded_modules(tmp_path):
     module = "xml.dom.minidom"  # imported by nothing a worker imports to compute `preloaded`
     point = {"module": module}
-    with shared_workers(2):
-        assert not multiprocessing.active_children()  # started by the first sweep
+    with shared_workers(1):
+        assert not multiprocessing.active_children()  # one worker: no pool
     with shared_workers(2, preload=[module]):
         assert len(multiprocessing.active_children()) == 2  # before any sweep
         res = run_sweep(preloaded, [point, {**point, "n": 1}], directory=tmp_path / "a",
@@ -191,7 +191,11 @@ def test_concurrently_runs_independent_steps_in_threads(tmp_path):
         return run
 
     with shared_workers(2):
+        workers = {p.pid for p in multiprocessing.active_children()}
         got = concurrently({"a": step("a"), "b": step("b")}, parallel=True)
+        time.sleep(0.5)  # the kernel's parent-death signal, were the step threads the parents
+        alive = {p.pid for p in multiprocessing.active_children()}
+        assert len(workers) == 2 and workers <= alive  # the ended threads killed no worker
     assert list(got) == ["a", "b"] and json.dumps(got["a"]) == json.dumps(got["b"])
     assert all(name.startswith("report-step") for name in seen.values())
     seen.clear()

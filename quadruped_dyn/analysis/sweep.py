@@ -632,9 +632,12 @@ def _new_pool(n_workers: int, preload: tuple[str, ...] = ()) -> ProcessPoolExecu
 
 
 class _SharedPool:
-    """The pool of :func:`shared_workers`.
+    """The pool of :func:`shared_workers`, its workers spawned by the thread entering the block.
 
-    Started at once when it has modules to preload, else by the first sweep that needs it.
+    That thread must be their parent: the kernel's parent-death signal (``PR_SET_PDEATHSIG``,
+    :func:`_worker_init`) follows the thread that spawned a process, so workers spawned from a
+    step thread of :func:`concurrently` were killed when that thread ended, one of them once
+    while holding the pool's queue lock, and the pool's shutdown then waited forever.
     """
 
     def __init__(self, n_workers: int, preload: tuple[str, ...]) -> None:
@@ -677,22 +680,23 @@ def shared_workers(workers: int | None = None, preload: Sequence[str] = ()) -> I
 
     Each :func:`run_sweep` otherwise starts its own pool and shuts it down at its end: a spawned
     worker imports the package and builds its robot again, about 1-2 s of wall time per sweep
-    on 2 cores, which the report, six sweeps in a row, paid six times. The shared pool is
-    started by the first sweep that needs it and shut down when the block ends (also on an
-    error or Ctrl-C: pending points are cancelled, the running ones finish, as in a sweep's
-    own pool). A sweep with another worker count, or on a Dask scheduler, is not affected.
+    on 2 cores, which the report, six sweeps in a row, paid six times. The shared pool's
+    workers are started when the block is entered (by this thread, their parent) and shut down
+    when it ends (also on an error or Ctrl-C: pending points are cancelled, the running ones
+    finish, as in a sweep's own pool). A sweep with another worker count, or on a Dask
+    scheduler, is not affected.
 
     Args:
-        workers: The worker count of the sweeps that share the pool (default one per core).
-        preload: Modules each worker imports first. When given (and ``workers`` > 1), the
-            workers are started at once, so they import while this process works on.
+        workers: The worker count of the sweeps that share the pool (default one per core;
+            with 1 there is no pool).
+        preload: Modules each worker imports first, while this process works on.
 
     Raises:
         InvalidInput: On a bad worker count.
     """
     shared = _SharedPool(_check_workers(workers), tuple(preload))
-    if shared.preload and shared.n_workers > 1:
-        shared.start()
+    if shared.n_workers > 1:
+        shared.start()  # here, in the thread that also ends the block (class docstring)
     _shared.append(shared)
     try:
         yield
