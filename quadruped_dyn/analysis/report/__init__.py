@@ -76,6 +76,7 @@ with slip and the Joule ratio (``"simulation"``).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from collections.abc import Sequence
@@ -184,7 +185,8 @@ def build_report(
         if scheduler is None and (fut := submit_shared(draw_assembled, out, assembled)):
             early.append(fut)  # drawn in a worker while the later sweeps run
 
-    with shared_workers(workers, preload=_WORKER_MODULES if scheduler is None else ()):
+    local = shared_workers(workers, preload=_WORKER_MODULES) if scheduler is None else None
+    with local or contextlib.nullcontext():  # on a Dask cluster no local worker is started
         computed = compute(
             out,
             settings or ReportSettings.default(),
