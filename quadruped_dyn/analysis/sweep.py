@@ -112,6 +112,7 @@ __all__ = [
     "run_sweep",
     "scan_journal",
     "shared_workers",
+    "shares_workers",
     "submit_shared",
     "walk_grid",
     "walk_params",
@@ -761,6 +762,18 @@ def _cancel_the_rest(futures: Iterable[Future[Any]]) -> None:
         fut.cancel()
     if _shared:
         _shared[-1].close()
+
+
+def shares_workers(workers: int | None) -> bool:
+    """Whether local sweeps of ``workers`` processes would run in a :func:`shared_workers` pool.
+
+    True inside such a block whose pool has more than one worker and at least ``workers``
+    (None: one per core).
+
+    Raises:
+        InvalidInput: On a bad worker count.
+    """
+    return _sharing(_check_workers(workers))
 
 
 def _sharing(n_workers: int) -> bool:

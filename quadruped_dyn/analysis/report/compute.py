@@ -190,7 +190,8 @@ def _explanations(
     key walks (:mod:`.sizing`, ``out/sizing``), the sensitivity of the conclusions
     (:mod:`.sensitivity`, ``out/sensitivity``) and the MuJoCo runs of the key walks
     (:mod:`.simulation`, ``out/simulation``). Each needs only the assembled report, and each
-    sets fields of its own; with local worker processes the four run at once, one thread
+    sets fields of its own; when their sweeps share a pool of local workers
+    (:func:`~quadruped_dyn.analysis.sweep.shares_workers`) the four run at once, one thread
     each, so that their points fill the workers together
     (:func:`~quadruped_dyn.analysis.sweep.concurrently`; the same results as one after the
     other).
@@ -198,7 +199,7 @@ def _explanations(
     from quadruped_dyn.analysis.report.paper_mode import compute_paper_mode
     from quadruped_dyn.analysis.report.sensitivity import with_sensitivity
     from quadruped_dyn.analysis.report.sizing import compute_sizing
-    from quadruped_dyn.analysis.sweep import concurrently
+    from quadruped_dyn.analysis.sweep import concurrently, shares_workers
 
     w, sch, pr = workers, scheduler, progress
     steps = {
@@ -213,18 +214,11 @@ def _explanations(
             report, directory=out / "simulation", workers=w, scheduler=sch, progress=pr
         ),
     }
-    done = concurrently(steps, parallel=scheduler is None and _parallel(workers))
+    done = concurrently(steps, parallel=scheduler is None and shares_workers(workers))
     sens = done["sensitivity"]  # the report with the sensitivity's fields set
     return replace(
         sens, paper_mode=done["paper"], sizing=done["sizing"], simulation=done["simulation"]
     )
-
-
-def _parallel(workers: int | None) -> bool:
-    """Whether the points run in worker processes (more than one local worker)."""
-    import os
-
-    return (os.cpu_count() or 1) > 1 if workers is None else workers > 1
 
 
 def assemble(
