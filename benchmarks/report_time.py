@@ -40,27 +40,57 @@ T0 = time.perf_counter()
 import quadruped_dyn.analysis.sweep as sweep
 import quadruped_dyn.analysis.report as report
 from quadruped_dyn.analysis.report import ReportSettings, build_report
+from quadruped_dyn.analysis.report.figures import draw_apart
+from quadruped_dyn.analysis.criteria.stability import StaticMarginLimit
 
+compute = sys.modules["quadruped_dyn.analysis.report.compute"]  # the package's name is a function
 phases = []
-run_sweep, draw = sweep.run_sweep, report.draw
 
-def timed_sweep(func, points, **kw):
+def record(name, t, computed=None):
+    phases.append({"phase": name, "start_s": t - T0, "seconds": time.perf_counter() - t,
+                   "computed": computed})
+
+def timed(name, func, points=lambda res: None):
+    def run(*args, **kw):
+        t = time.perf_counter()
+        res = func(*args, **kw)
+        record(kw.get("desc", name) if name == "sweep" else name, t, points(res))
+        return res
+    return run
+
+def timed_submit(func, *args):
     t = time.perf_counter()
-    res = run_sweep(func, points, **kw)
-    phases.append({"phase": kw.get("desc", "sweep"), "start_s": t - T0,
-                   "seconds": time.perf_counter() - t, "computed": res.n_computed})
+    fut = submit(func, *args)
+    if fut is not None and func is draw_apart:  # a figure job: from its submission to its end
+        label = "figures in a worker: " + ", ".join(args[2])
+        fut.add_done_callback(lambda _: record(label, t, len(args[2])))
+    return fut
+
+submit = sweep.submit_shared
+sweep.run_sweep = timed("sweep", sweep.run_sweep, lambda res: res.n_computed)
+sweep.submit_shared = timed_submit
+report.draw = timed("figures drawn in the report's process", report.draw)
+report._judged = timed("judging", report._judged)
+report.write_report = timed("writing report.json, report.md", report.write_report)
+margins = {"phase": "static margins (crawl stability; first call, total time)", "start_s": None,
+           "seconds": 0.0, "computed": 0, "accumulated": True}
+phases.append(margins)
+
+def timed_margin(self, stride):
+    t = time.perf_counter()
+    res = margin(self, stride)
+    if margins["start_s"] is None:
+        margins["start_s"] = t - T0
+    margins["seconds"] += time.perf_counter() - t
+    margins["computed"] += 1
     return res
 
-def timed_draw(*args, **kw):
-    t = time.perf_counter()
-    res = draw(*args, **kw)
-    phases.append({"phase": "figures", "start_s": t - T0, "seconds": time.perf_counter() - t,
-                   "computed": None})
-    return res
+margin = StaticMarginLimit.margin
+StaticMarginLimit.margin = timed_margin
+compute.assemble = timed("assembly of the criteria", compute.assemble)
 
 if __name__ == "__main__":
     preset, out, workers, dest = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4]
-    sweep.run_sweep, report.draw = timed_sweep, timed_draw
     settings = ReportSettings.quick() if preset == "quick" else ReportSettings.default()
     build_report(out, settings=settings, workers=workers, progress=False)
     total = time.perf_counter() - T0
@@ -121,8 +151,10 @@ def run_phases(preset: str, workers: int) -> dict[str, Any]:
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
         subprocess.run(argv, check=True, capture_output=True, env=env)
         data = json.loads(dest.read_text())
+    data["phases"] = sorted((ph for ph in data["phases"] if ph["start_s"] is not None),
+                            key=lambda ph: ph["start_s"])  # fmt: skip
     covered, end = 0.0, 0.0  # the union of the phases' intervals (the report runs some at once)
-    for ph in sorted(data["phases"], key=lambda ph: ph["start_s"]):
+    for ph in (ph for ph in data["phases"] if not ph.get("accumulated")):  # intervals only
         a, b = ph["start_s"], ph["start_s"] + ph["seconds"]
         covered += max(0.0, b - max(a, end))
         end = max(end, b)

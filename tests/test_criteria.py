@@ -367,7 +367,8 @@ def test_bisection_brackets_the_largest_feasible_stride():
     assert out.stride <= 0.1234 < out.upper
     assert out.upper - out.stride <= 1e-3
     assert out.limited_by == "dynamics" and out.failure.startswith("torque_limit")
-    assert out.evaluations == len(calls) == 2 + math.ceil(math.log2(0.6 / 1e-3))
+    assert out.evaluations == len(calls) == 1 + math.ceil(math.log2(0.6 / 1e-3))
+    assert 0.0 not in calls  # a feasible stride was found: 0 is not tried
 
 
 def test_bisection_limits_and_edge_cases():
@@ -377,8 +378,15 @@ def test_bisection_limits_and_edge_cases():
     assert (out.stride, out.limited_by) == (0.2, "stability")
     out = max_feasible_stride(threshold(0.1, []), s_max=0.6, tol=1e-3, s_stable=0.3)
     assert out.limited_by == "dynamics" and out.stride <= 0.1 < out.upper
-    out = max_feasible_stride(threshold(-1.0, []), s_max=0.6, tol=1e-3)
-    assert (out.stride, out.limited_by, out.evaluations) == (0.0, "dynamics", 2)
+    calls: list = []
+    out = max_feasible_stride(threshold(-1.0, calls), s_max=0.6, tol=1e-3)
+    assert (out.stride, out.upper, out.limited_by) == (0.0, 0.0, "dynamics")
+    assert calls[-1] == 0.0 and out.evaluations == len(calls) == 2 + math.ceil(math.log2(600))
+    assert out.failure == "torque_limit by 1"  # the failure at 0
+    calls = []
+    out = max_feasible_stride(threshold(1e-4, calls), s_max=0.6, tol=1e-3)  # below tol: 0 is
+    assert (out.stride, out.limited_by, calls[-1]) == (0.0, "dynamics", 0.0)  # tried, feasible
+    assert 0.0 < out.upper <= 1e-3 and out.failure.startswith("torque_limit")
     out = max_feasible_stride(threshold(1.0, []), s_max=0.6, tol=1e-3, s_stable=-1.0)
     assert (out.stride, out.limited_by, out.evaluations) == (0.0, "unstable", 0)
 

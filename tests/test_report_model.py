@@ -25,8 +25,9 @@ from quadruped_dyn.analysis.report.energy import EnergyGrid, GaitEnergy
 from quadruped_dyn.analysis.report.figures import (
     ASSEMBLED,
     FIGURES,
+    LATE,
     draw,
-    draw_assembled,
+    draw_apart,
     merge_drawn,
 )
 from quadruped_dyn.analysis.report.markdown import markdown
@@ -123,8 +124,9 @@ def test_draw_writes_the_same_bytes_again(golden, collie2, tmp_path):
 
 def test_figures_drawn_apart_in_a_worker_are_the_same(golden, collie2, tmp_path):
     """The report draws the assembled report's figures in a worker while its later sweeps run
-    (draw_assembled, its stability models rebuilt there), the sensitivity's at the end: the
-    same files, bytes, captions and order as one serial draw."""
+    and the sensitivity's in a worker when its step ends (draw_apart, the stability models
+    rebuilt there): the same files, bytes, captions and order as one serial draw; ASSEMBLED and
+    LATE are every figure."""
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
@@ -133,10 +135,11 @@ def test_figures_drawn_apart_in_a_worker_are_the_same(golden, collie2, tmp_path)
     whole.mkdir()
     apart.mkdir()
     want = draw(whole, report, stab)
+    assert sorted((*ASSEMBLED, *LATE)) == sorted(FIGURES)
     with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
-        early = pool.submit(draw_assembled, apart, report).result()
-    late = draw(apart, report, stab, [n for n in FIGURES if n not in ASSEMBLED])
-    got = merge_drawn(early, late)
+        late = pool.submit(draw_apart, apart, report, LATE).result()
+        early = pool.submit(draw_apart, apart, report, ASSEMBLED).result()
+    got = merge_drawn(late, early)
     assert got == want and list(got[0]) == list(want[0]) and list(got[1]) == list(want[1])
     assert set(early[0]) == set(ASSEMBLED) and set(late[0]) == {"sensitivity"}
     for name in want[0].values():

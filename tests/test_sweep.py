@@ -10,6 +10,7 @@ import os
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,7 +30,13 @@ from quadruped_dyn.analysis.sweep import (
     walk_params,
     walk_point,
 )
-from quadruped_dyn.exceptions import InvalidInput, InvalidURDF, UnknownGait, UnknownRobot
+from quadruped_dyn.exceptions import (
+    InvalidInput,
+    InvalidURDF,
+    QuadrupedDynWarning,
+    UnknownGait,
+    UnknownRobot,
+)
 
 
 def cheap(params: dict) -> dict:
@@ -153,6 +160,32 @@ def test_shared_workers_start_at_once_with_their_preloaded_modules(tmp_path):
     assert not any(r["loaded"] for r in res.results)
 
 
+def leaves_traces(params: dict) -> dict:
+    """Print without flushing and register an exit handler that writes a file."""
+    import atexit
+
+    print(f"unflushed {params['x']}", end="")
+    atexit.register(Path(params["file"]).write_text, "exit handler ran")
+    return {"pid": os.getpid()}
+
+
+def test_a_worker_skips_the_teardown_but_flushes_and_runs_the_points_exit_handlers(tmp_path, capfd):
+    """Workers end with os._exit (no teardown, which the pool's shutdown waited ~0.4 s for):
+    their exit status is 0, their unflushed output is written, and exit handlers that point code
+    registered (after the worker's own) still run."""
+    points = [{"x": float(i), "file": str(tmp_path / f"exit{i}")} for i in range(2)]
+    with shared_workers(2):
+        procs = multiprocessing.active_children()
+        res = run_sweep(leaves_traces, points, directory=tmp_path / "a", workers=2,
+                        progress=False)  # fmt: skip
+    assert len(res.results) == 2 and not multiprocessing.active_children()
+    assert [p.exitcode for p in procs] == [0, 0]
+    out = capfd.readouterr().out
+    for i in range(2):
+        assert f"unflushed {float(i)}" in out
+        assert (tmp_path / f"exit{i}").read_text() == "exit handler ran"
+
+
 def invalid(params: dict) -> dict:
     if params["x"] == 5:
         raise InvalidInput("x", "5; must not be 5")
@@ -235,7 +268,8 @@ def test_subset_then_full_sweep_and_a_torn_journal_line(tmp_path):
     with (work / RESULTS_FILE).open("a") as fh:  # a crash in the middle of a write
         fh.write('{"key": "abc", "params": {"x"')
     assert len(load_results(work)) == 3
-    full = run_sweep(cheap, POINTS, directory=work, workers=2, progress=False)
+    with pytest.warns(QuadrupedDynWarning, match="1 of 4 records dropped"):  # and recomputed
+        full = run_sweep(cheap, POINTS, directory=work, workers=2, progress=False)
     assert (full.n_cached, full.n_computed) == (3, 7)
     assert (work / SORTED_FILE).read_bytes() == (tmp_path / "ref" / SORTED_FILE).read_bytes()
     assert len(load_results(work)) == 10

@@ -27,8 +27,9 @@ function** ``func(params) -> dict`` (a picklable top-level function returning JS
   inherit the parent's threads or Pinocchio state; default one per core). Workers die with the
   sweep: on Linux the kernel kills them when their parent dies (``PR_SET_PDEATHSIG``), elsewhere
   a thread in each worker polls the parent's pid every :data:`PARENT_POLL_S` seconds, so a
-  ``kill -9`` of the sweep leaves no worker behind. Successive sweeps in a :func:`shared_workers`
-  block (the report's) share one pool. With ``scheduler`` the
+  ``kill -9`` of the sweep leaves no worker behind. A worker ends without the interpreter's
+  teardown, which the pool's shutdown would wait for (:func:`_exit_now`). Successive sweeps in
+  a :func:`shared_workers` block (the report's) share one pool. With ``scheduler`` the
   address of a Dask distributed scheduler (``tcp://host:8786``), the points run on that cluster
   (the workers need this package installed). A :mod:`tqdm` progress bar shows points done and the
   estimated time left.
@@ -51,6 +52,7 @@ recomputed, and a worker that finds the file changed refuses to compute the poin
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import ctypes
 import hashlib
@@ -606,6 +608,20 @@ def _watch_parent(parent: int) -> None:
     os._exit(1)
 
 
+def _exit_now() -> None:
+    """End a worker without the interpreter's teardown (an ``atexit`` handler, module docstring).
+
+    A worker that has left its task loop has sent every result (the pool's result queue writes
+    synchronously) and holds no file open, so freeing its modules one by one (about 0.4 s with
+    Pinocchio, MuJoCo and matplotlib loaded), which the pool's shutdown waits for, does nothing
+    of use. The standard streams are flushed first.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(0)
+
+
 def _worker_init(parent: int, preload: tuple[str, ...] = ()) -> None:
     """Initializer of a local worker: die with the sweep process ``parent`` (module docstring).
 
@@ -617,6 +633,7 @@ def _worker_init(parent: int, preload: tuple[str, ...] = ()) -> None:
         threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     if os.getppid() != parent:  # the parent died before the kernel was asked to watch it
         os._exit(1)
+    atexit.register(_exit_now)  # run first at the worker's exit: registered last
     for name in preload:
         importlib.import_module(name)
 

@@ -207,8 +207,11 @@ def max_feasible_stride(
     r"""Bisection on the stride for the largest one that ``is_feasible`` accepts.
 
     The search is on :math:`[0, \min(s_{max}, s_{stable})]`: strides beyond ``s_stable`` are
-    unstable (sec. 4). The top is tried first, then 0, then bisection to ``tol`` (module
-    docstring: feasibility is assumed monotone in the stride).
+    unstable (sec. 4). The top is tried first, then bisection to ``tol`` (module docstring:
+    feasibility is assumed monotone in the stride); stride 0 is tried only when no stride of the
+    bracket was found feasible (then the answer is 0 either way, ``"dynamics"`` with the failure
+    at 0 if 0 fails too). Before, 0 was tried second, one walk more on every bracket whose top
+    fails; a robot that cannot walk even at 0 now costs the whole bisection.
 
     Args:
         is_feasible: Stride [m] -> (feasible, failure description). Errors of the project
@@ -245,9 +248,6 @@ def max_feasible_stride(
     if ok:
         return MaxStrideResult(top, top, top_limit, evaluations, "")
     lo, hi, fail = 0.0, top, why
-    ok0, why0 = check(0.0)
-    if not ok0:
-        return MaxStrideResult(0.0, 0.0, "dynamics", evaluations, why0)
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
         ok, why = check(mid)
@@ -255,6 +255,10 @@ def max_feasible_stride(
             lo = mid
         else:
             hi, fail = mid, why
+    if lo == 0.0:
+        ok0, why0 = check(0.0)
+        if not ok0:
+            return MaxStrideResult(0.0, 0.0, "dynamics", evaluations, why0)
     return MaxStrideResult(lo, hi, "dynamics", evaluations, fail)
 
 

@@ -83,15 +83,17 @@ from collections.abc import Sequence
 from concurrent.futures import Future
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from quadruped_dyn.analysis.report.compute import Computed, compute
 from quadruped_dyn.analysis.report.conclusions import CONCLUSIONS, explain_failures, judge
 from quadruped_dyn.analysis.report.figures import (
     ASSEMBLED,
     FIGURES,
+    LATE,
+    WALK,
     draw,
-    draw_assembled,
+    draw_apart,
     merge_drawn,
 )
 from quadruped_dyn.analysis.report.markdown import markdown
@@ -107,9 +109,6 @@ from quadruped_dyn.analysis.report.settings import (
     scaled_settings,
 )
 from quadruped_dyn.fileio import atomic_write
-
-if TYPE_CHECKING:
-    from quadruped_dyn.analysis.criteria.stability import GaitStability
 
 __all__ = [
     "COLLIE2",
@@ -150,9 +149,10 @@ def build_report(
     """Compute the report and write ``out/report.md``, ``out/report.json`` and the figures.
 
     With local workers (``workers`` > 1, no scheduler) the report's sweeps share one pool of
-    processes (:func:`~quadruped_dyn.analysis.sweep.shared_workers`), and the figures of the
-    assembled report are drawn in it while the later sweeps run
-    (:func:`~.figures.draw_assembled`; the same bytes as drawn here, tested).
+    processes (:func:`~quadruped_dyn.analysis.sweep.shared_workers`), and the figures are drawn
+    in it while the later sweeps run: those of the assembled report as soon as it is assembled,
+    the sensitivity's as soon as its step ends (:func:`~.figures.draw_apart`; the same bytes as
+    drawn here, tested).
 
     Args:
         out: Output directory (created); the sweep cache is ``out/sweep`` (a rerun resumes it),
@@ -179,11 +179,21 @@ def build_report(
 
     t_start = time.perf_counter()
     out = Path(out)
-    early: list[Future[tuple[dict[str, str], dict[str, str]]]] = []
+    apart: list[Future[tuple[dict[str, str], dict[str, str]]]] = []
+    submitted: set[str] = set()
 
-    def start_figures(assembled: Report, stability: GaitStability) -> None:
-        if scheduler is None and (fut := submit_shared(draw_assembled, out, assembled)):
-            early.append(fut)  # drawn in a worker while the later sweeps run
+    def draw_in_worker(report: Report, names: tuple[str, ...]) -> None:
+        if scheduler is None and (fut := submit_shared(draw_apart, out, report, names)):
+            apart.append(fut)  # drawn in a worker while the later sweeps run
+            submitted.update(names)
+
+    def start_assembled(assembled: Report, _: object) -> None:
+        draw_in_worker(assembled, tuple(n for n in ASSEMBLED if n not in WALK))
+        draw_in_worker(assembled, WALK)  # a job of their own: both workers draw
+
+    def start_late(step: str, done: Report) -> None:
+        if step == "sensitivity":
+            draw_in_worker(done, LATE)
 
     local = shared_workers(workers, preload=_WORKER_MODULES) if scheduler is None else None
     with local or contextlib.nullcontext():  # on a Dask cluster no local worker is started
@@ -194,15 +204,15 @@ def build_report(
             scheduler=scheduler,
             progress=progress,
             compare=compare,
-            on_assembled=start_figures,
+            on_assembled=start_assembled,
+            on_explained=start_late,
         )
-        drawn = _result(early[0]) if early else None
-    report = _judged(computed)
-    if drawn is None:
-        files, captions = draw(out, report, computed.stability)
-    else:
-        late = [name for name in FIGURES if name not in ASSEMBLED]
-        files, captions = merge_drawn(drawn, draw(out, report, computed.stability, late))
+        report = _judged(computed)  # while the workers draw
+        drawn = [_result(fut) for fut in apart]
+    left = [name for name in FIGURES if name not in submitted]  # without a pool: all of them
+    if left:
+        drawn.append(draw(out, report, computed.stability, left))
+    files, captions = merge_drawn(*drawn)
     report = replace(report, figures=files, figure_captions=captions)
     sweep = computed.sweep
     run = RunFacts(time.perf_counter() - t_start, sweep.directory, sweep.cached, sweep.computed)

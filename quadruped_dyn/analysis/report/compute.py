@@ -92,6 +92,7 @@ def compute(
     progress: bool,
     compare: str | Sequence[str] | None,
     on_assembled: Callable[[Report, GaitStability], None] | None = None,
+    on_explained: Callable[[str, Report], None] | None = None,
 ) -> Computed:
     """Run the sweeps into ``out`` and evaluate the criteria.
 
@@ -109,6 +110,10 @@ def compute(
         compare: Robots of the comparison table (:func:`.points.compare_names`).
         on_assembled: Called with the assembled report (the sweep's criteria, before the
             explanations' sweeps) and the stability models; the report starts its figures so.
+        on_explained: Called as each explanation step ends, in the step's thread, with the
+            step's name (``"paper"``, ``"sizing"``, ``"sensitivity"``, ``"simulation"``) and
+            the report with the fields of that step set (those of the others not yet); the
+            report starts the figure of the sensitivity so.
 
     Raises:
         UnknownRobot: If the robot or a robot to compare is not registered.
@@ -147,7 +152,15 @@ def compute(
     if on_assembled is not None:
         on_assembled(report, stab)
     report = _explanations(
-        out, robot, report, stab, sweep, workers=workers, scheduler=scheduler, progress=progress
+        out,
+        robot,
+        report,
+        stab,
+        sweep,
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+        on_explained=on_explained,
     )
     hip_pitch = tuple(joints[1] for joints in robot.leg_joints.values())
     return Computed(report=report, stability=stab, hip_pitch_joints=hip_pitch, sweep=sweep)
@@ -183,6 +196,7 @@ def _explanations(
     workers: int | None,
     scheduler: str | None,
     progress: bool,
+    on_explained: Callable[[str, Report], None] | None = None,
 ) -> Report:
     """The report with what explains its conclusions, each from its own resumable sweep.
 
@@ -202,23 +216,48 @@ def _explanations(
     from quadruped_dyn.analysis.sweep import concurrently, shares_workers
 
     w, sch, pr = workers, scheduler, progress
-    steps = {
-        "paper": lambda: compute_paper_mode(
-            out, robot, report.settings, stab, workers=w, scheduler=sch, progress=pr
+    steps: dict[str, Callable[[], Report]] = {
+        "paper": lambda: replace(
+            report,
+            paper_mode=compute_paper_mode(
+                out, robot, report.settings, stab, workers=w, scheduler=sch, progress=pr
+            ),
         ),
-        "sizing": lambda: compute_sizing(out, report, workers=w, scheduler=sch, progress=pr),
+        "sizing": lambda: replace(
+            report, sizing=compute_sizing(out, report, workers=w, scheduler=sch, progress=pr)
+        ),
         "sensitivity": lambda: with_sensitivity(
             report, robot, report.settings, sweep.max_stride, out, w, sch, pr
         ),
-        "simulation": lambda: simulation.run(
-            report, directory=out / "simulation", workers=w, scheduler=sch, progress=pr
+        "simulation": lambda: replace(
+            report,
+            simulation=simulation.run(
+                report, directory=out / "simulation", workers=w, scheduler=sch, progress=pr
+            ),
         ),
     }
+    if on_explained is not None:
+        steps = {name: _announced(name, step, on_explained) for name, step in steps.items()}
     done = concurrently(steps, parallel=scheduler is None and shares_workers(workers))
-    sens = done["sensitivity"]  # the report with the sensitivity's fields set
     return replace(
-        sens, paper_mode=done["paper"], sizing=done["sizing"], simulation=done["simulation"]
+        done["sensitivity"],  # the report with the sensitivity's fields set
+        paper_mode=done["paper"].paper_mode,
+        sizing=done["sizing"].sizing,
+        simulation=done["simulation"].simulation,
     )
+
+
+def _announced(
+    name: str, step: Callable[[], Report], hook: Callable[[str, Report], None]
+) -> Callable[[], Report]:
+    """``step``, then ``hook(name, its result)``, in the same thread."""
+
+    def run() -> Report:
+        result = step()
+        hook(name, result)
+        return result
+
+    return run
 
 
 def assemble(

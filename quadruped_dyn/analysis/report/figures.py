@@ -49,7 +49,9 @@ __all__ = [
     "GAIT_COLORS",
     "ShowcaseWalk",
     "draw",
-    "draw_assembled",
+    "LATE",
+    "WALK",
+    "draw_apart",
     "merge_drawn",
     "showcase_walk",
 ]
@@ -125,7 +127,15 @@ ASSEMBLED = (
     "walk_contact",
 )
 """The figures drawn from the assembled report alone (all but the sensitivity's): the report
-draws them in a worker while its later sweeps run (:func:`draw_assembled`)."""
+draws them in a worker while its later sweeps run (:func:`draw_apart`)."""
+
+WALK = ("walk_torques", "walk_contact")
+"""The figures of the showcase walk (:func:`showcase_walk`, replanned for them): a worker's job
+of their own, about as long as the other six of :data:`ASSEMBLED` together."""
+
+LATE = ("sensitivity",)
+"""The figures that need an explanation step's result: the report draws each in a worker as
+soon as its step ends, while the other steps run (:func:`draw_apart`)."""
 
 _ORDER = (*ASSEMBLED[:5], "sensitivity", *ASSEMBLED[5:])
 """The order of report.json's ``figures`` (the report's own figures, then the walk's)."""
@@ -194,19 +204,23 @@ def draw(
     return files, captions
 
 
-def draw_assembled(out: Path, report: Report) -> tuple[dict[str, str], dict[str, str]]:
-    """:func:`draw` of the :data:`ASSEMBLED` figures, the stability models rebuilt here.
+def draw_apart(
+    out: Path, report: Report, names: Sequence[str]
+) -> tuple[dict[str, str], dict[str, str]]:
+    """:func:`draw` of some figures, the stability models rebuilt here.
 
     A top-level function of picklable arguments, for a worker process; the models are those of
     the report's compute step (:func:`~.compute.report_stability`, the same numbers).
 
     Args:
         out: The report directory.
-        report: The report as assembled (its sweep's criteria; no explanations needed).
+        report: The report with the figures' data: as assembled (its sweep's criteria) for
+            :data:`ASSEMBLED`, with the sensitivity's fields for :data:`LATE`.
+        names: The figures to draw.
     """
     from quadruped_dyn.analysis.report.compute import report_stability
 
-    return draw(out, report, report_stability(report.settings), ASSEMBLED)
+    return draw(out, report, report_stability(report.settings), names)
 
 
 def merge_drawn(
