@@ -18,7 +18,9 @@ the later steps evaluate (:class:`Computed`).
 
 from __future__ import annotations
 
+import contextlib
 import math
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -127,17 +129,20 @@ def compute(
     stab = report_stability(settings)
     alpha = {g: make_gait(g).duty_factor for g in settings.gaits}
     periods = sorted(float(T) for T in settings.periods)
-    sweep = points.run(
-        settings,
-        max_stable_stride={
-            (g, T): stab.max_stable_stride(g, T) for g in settings.gaits for T in periods
-        },
-        duty_factors=alpha,
-        directory=out / "sweep",
-        workers=workers,
-        scheduler=scheduler,
-        progress=progress,
-    )
+    tops = {(g, T): stab.max_stable_stride(g, T) for g in settings.gaits for T in periods}
+    judged = _judge_stability_meanwhile(stab, points.energy_strides(settings, alpha))
+    try:
+        sweep = points.run(
+            settings,
+            max_stable_stride=tops,
+            duty_factors=alpha,
+            directory=out / "sweep",
+            workers=workers,
+            scheduler=scheduler,
+            progress=progress,
+        )
+    finally:
+        judged.join()
     comparison = points.comparison(
         names,
         quick=settings.preset == "quick",
@@ -164,6 +169,34 @@ def compute(
     )
     hip_pitch = tuple(joints[1] for joints in robot.leg_joints.values())
     return Computed(report=report, stability=stab, hip_pitch_joints=hip_pitch, sweep=sweep)
+
+
+def _judge_stability_meanwhile(
+    stab: GaitStability, strides: dict[tuple[str, float, float], float]
+) -> threading.Thread:
+    """A started thread that judges the stability of the energy grid's walks (the models keep it).
+
+    The static margins of a crawl's grid (a planned walk each, ~30 ms) were computed by the
+    assembly after the report sweep, while the workers waited; this thread computes them while
+    the sweep runs (the report's process only waits for its points then), and the assembly
+    finds them kept (:class:`~quadruped_dyn.analysis.criteria.stability.StaticMarginLimit`,
+    which this thread alone uses until it is joined). Errors are left to the assembly, which
+    asks again.
+
+    Args:
+        stab: The stability models.
+        strides: (gait, T, V) -> stride [m] of the grid's walks (:func:`.points.energy_strides`).
+    """
+    from quadruped_dyn.exceptions import QuadrupedDynError
+
+    def judge_all() -> None:
+        for (g, T, _), S in strides.items():
+            with contextlib.suppress(QuadrupedDynError):
+                stab.is_stable(g, T, S)
+
+    thread = threading.Thread(target=judge_all, name="report-stability", daemon=True)
+    thread.start()
+    return thread
 
 
 def report_stability(settings: ReportSettings) -> GaitStability:

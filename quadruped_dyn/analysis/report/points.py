@@ -32,6 +32,7 @@ __all__ = [
     "compare_names",
     "compare_point",
     "comparison",
+    "energy_strides",
     "max_stride_points",
     "report_point",
     "report_walk",
@@ -234,6 +235,22 @@ def max_stride_points(
     }
 
 
+def energy_strides(
+    settings: ReportSettings, duty_factors: dict[str, float]
+) -> dict[tuple[str, float, float], float]:
+    r"""The energy grid's strides: (gait, T, :math:`V_G`) -> :math:`S = V_G\alpha T` [m].
+
+    Args:
+        settings: The report's settings (gaits, periods and speeds, taken in ascending order).
+        duty_factors: Gait -> :math:`\alpha` [-].
+    """
+    periods = sorted(float(T) for T in settings.periods)
+    speeds = sorted(float(V) for V in settings.speeds)
+    return {
+        (g, T, V): V * duty_factors[g] * T for g in settings.gaits for T in periods for V in speeds
+    }
+
+
 def run(
     settings: ReportSettings,
     *,
@@ -266,17 +283,12 @@ def run(
     from quadruped_dyn.analysis.sweep import point_key, run_sweep
 
     opts = walk_options or {}
-
-    periods = sorted(float(T) for T in settings.periods)
-    speeds = sorted(float(V) for V in settings.speeds)
     stride_points = max_stride_points(
         settings, settings.gaits, max_stable_stride, None, objective, opts
     )
     energy_points = {
-        (g, T, V): report_walk(settings, g, T, V * duty_factors[g] * T, None, objective, opts)
-        for g in settings.gaits
-        for T in periods
-        for V in speeds
+        key: report_walk(settings, key[0], key[1], S, None, objective, opts)
+        for key, S in energy_strides(settings, duty_factors).items()
     }
     sweep = run_sweep(
         report_point,
