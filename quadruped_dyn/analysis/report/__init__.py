@@ -91,7 +91,6 @@ from quadruped_dyn.analysis.report.figures import (
     ASSEMBLED,
     FIGURES,
     LATE,
-    WALK,
     draw,
     draw_apart,
     merge_drawn,
@@ -188,8 +187,9 @@ def build_report(
             submitted.update(names)
 
     def start_assembled(assembled: Report, _: object) -> None:
-        draw_in_worker(assembled, tuple(n for n in ASSEMBLED if n not in WALK))
-        draw_in_worker(assembled, WALK)  # a job of their own: both workers draw
+        # one job: a second would have the other worker import matplotlib too (~0.5 s), while
+        # the explanation steps' points keep both workers busy anyway
+        draw_in_worker(assembled, ASSEMBLED)
 
     def start_late(step: str, done: Report) -> None:
         if step == "sensitivity":

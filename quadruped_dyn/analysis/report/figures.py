@@ -50,7 +50,6 @@ __all__ = [
     "ShowcaseWalk",
     "draw",
     "LATE",
-    "WALK",
     "draw_apart",
     "merge_drawn",
     "showcase_walk",
@@ -128,10 +127,6 @@ ASSEMBLED = (
 )
 """The figures drawn from the assembled report alone (all but the sensitivity's): the report
 draws them in a worker while its later sweeps run (:func:`draw_apart`)."""
-
-WALK = ("walk_torques", "walk_contact")
-"""The figures of the showcase walk (:func:`showcase_walk`, replanned for them): a worker's job
-of their own, about as long as the other six of :data:`ASSEMBLED` together."""
 
 LATE = ("sensitivity",)
 """The figures that need an explanation step's result: the report draws each in a worker as
