@@ -21,9 +21,19 @@ at zero joint and base acceleration and zero base angular velocity is the recurs
     a_k = a_{k-1} + α_{k-1} × d_k + ω_{k-1} × (ω_{k-1} × d_k),\quad
     ω_k = ω_{k-1} + \dot q_k z_k
 
-(``d_k`` from joint k−1 to joint k, the foot the last link). ``tests/test_leg_batch.py`` checks
-all three against Pinocchio's ``forwardKinematics``/``getFrameJacobian``/
-``getFrameClassicalAcceleration`` and the rates against finite differences.
+(``d_k`` from joint k−1 to joint k, the foot the last link).
+
+``tests/test_leg_batch.py`` checks all three against Pinocchio's ``forwardKinematics``/
+``getFrameJacobian``/``getFrameClassicalAcceleration`` and the rates against finite differences.
+
+**Polished solves** (``polish=True``). Newton's method stops at the first iterate whose task
+error is below ``IK_TOL`` (1e-12 m), which keeps a trace of the start: up to ~1e-11 rad in q and
+~3e-10 in the accelerations between a leg solved from its standing pose and from the previous
+sample's solution. A polished solve takes one more step from that iterate, which leaves an
+error of ~C·e² + round-off (C of order 5 here): the root to round-off whatever the start. The
+balancing sway's residuals use it, so that each Newton pass of the sway can start wherever is
+cheapest (one pass, from the previous iterate's solution moved along the sway's tangent);
+a plan's own solve is unpolished (the sequential solve's iterates, as before).
 """
 
 from __future__ import annotations
@@ -259,7 +269,13 @@ class LegBatch:
 
     # ------------------------------------------------------------------ inverse kinematics
     def solve(
-        self, q0: np.ndarray, targets: np.ndarray, t: np.ndarray, *, check: bool = True
+        self,
+        q0: np.ndarray,
+        targets: np.ndarray,
+        t: np.ndarray,
+        *,
+        check: bool = True,
+        polish: bool = False,
     ) -> tuple[np.ndarray, _Pose]:
         """Leg joint angles of every sample putting each foot at its target with a level sole.
 
@@ -271,6 +287,8 @@ class LegBatch:
             targets: Foot positions [m], shape (M, L, 3).
             t: Sample times [s], shape (M,) (named in errors).
             check: Whether to raise for unreachable targets (else the iterates are returned).
+            polish: One more Newton step from the iterate below the tolerance (module
+                docstring, "polished solves"): the solution to round-off, whatever the start.
 
         Returns:
             The configurations (M, nq) and the pose of the solution (pairs sample-major).
@@ -290,6 +308,12 @@ class LegBatch:
             pose = self._pose(qleg[active], base[active], leg[active])
             err = self._error(pose, tg[active])
             keep = np.max(np.abs(err), axis=1) >= IK_TOL
+            if polish:  # every active pair steps, those below the tolerance for the last time
+                qleg[active] += self._steps(pose.J, err)
+                active = active[keep]
+                if not active.size:
+                    break
+                continue
             if not keep.any():
                 break
             active = active[keep]

@@ -25,8 +25,9 @@ from __future__ import annotations
 import threading
 import weakref
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import fields, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
@@ -36,7 +37,35 @@ from quadruped_dyn.robot import Robot
 if TYPE_CHECKING:
     from planners.wholebody import WalkPlan, WalkSpec
 
-__all__ = ["PLANS", "PlanCache"]
+T = TypeVar("T")
+
+__all__ = ["PLANS", "PlanCache", "per_robot"]
+
+_CONSTANTS: weakref.WeakKeyDictionary[Robot, dict[object, object]] = weakref.WeakKeyDictionary()
+_CONSTANTS_LOCK = threading.Lock()
+
+
+def per_robot(robot: Robot, key: object, make: Callable[[], T]) -> T:
+    """A constant of a robot the planners use on every call, computed once per robot object.
+
+    ``make()`` is called the first time ``(robot, key)`` is asked for and its value kept for as
+    long as the robot lives (a weak reference, as :class:`PlanCache`: the robot object itself,
+    never an equal one). A robot is immutable once built, so its standing pose, leg length and
+    batched leg kinematics are functions of the robot alone. An exception of ``make`` is raised
+    and nothing is kept. The caller must not change the value in place (copy what it hands on).
+
+    Args:
+        robot: The robot.
+        key: What is cached (hashable), e.g. ``("standing", 0.31)``.
+        make: Computes the value.
+    """
+    with _CONSTANTS_LOCK:
+        found = _CONSTANTS.setdefault(robot, {})
+        if key in found:
+            return found[key]  # type: ignore[return-value]
+    value = make()  # outside the lock; two threads may compute one constant: the same value
+    with _CONSTANTS_LOCK:
+        return _CONSTANTS.setdefault(robot, {}).setdefault(key, value)  # type: ignore[return-value]
 
 
 def _copy(plan: WalkPlan) -> WalkPlan:

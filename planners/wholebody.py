@@ -60,6 +60,7 @@ from planners.leg_batch import IK_TOL as _IK_TOL
 from planners.leg_batch import SINGULAR_TOL as _SINGULAR_TOL
 from planners.leg_batch import LegBatch
 from planners.leg_batch import cross as _cross
+from planners.plan_cache import per_robot
 from planners.swing import SwingTrajectory
 from quadruped_dyn.contact import ContactSettings, Violation
 from quadruped_dyn.exceptions import InvalidInput, UnreachableTarget
@@ -365,8 +366,14 @@ def leg_length(robot: Robot, leg: str | None = None) -> float:
     offsets along the axis do not count. For a leg that is straight at its zero angles
     (Collie-2, Solo-12's sagittal chain, the Unitree robots) it is the zero-pose distance; for
     ANYmal, whose shank is tilted at zero, it is the longer stretched length.
+    Computed once per robot and leg (:func:`planners.plan_cache.per_robot`).
     """
     leg = leg or robot.legs[0]
+    return per_robot(robot, ("leg_length", leg), lambda: _leg_length(robot, leg))
+
+
+def _leg_length(robot: Robot, leg: str) -> float:
+    """:func:`leg_length`, computed."""
     model = robot.model
     data = model.createData()
     q = robot.neutral()
@@ -388,8 +395,14 @@ def _nominal_offsets(robot: Robot) -> tuple[np.ndarray, float]:
 
     x and z are the hip pitch joint's, y is the foot frame's at neutral (a leg whose foot is
     offset sideways from its hip pitch joint, e.g. Solo-12, keeps that offset instead of being
-    rolled under the joint). Also returns the hip pitch joints' mean z.
+    rolled under the joint). Also returns the hip pitch joints' mean z. Computed once per robot.
     """
+    hips, hip_z = per_robot(robot, "nominal_offsets", lambda: _nominal_offsets_of(robot))
+    return hips.copy(), hip_z
+
+
+def _nominal_offsets_of(robot: Robot) -> tuple[np.ndarray, float]:
+    """:func:`_nominal_offsets`, computed."""
     model = robot.model
     data = model.createData()
     q = robot.neutral()
@@ -521,9 +534,15 @@ class _LegIK:
 
     @property
     def batch(self) -> LegBatch | None:
-        """The robot's :class:`~planners.leg_batch.LegBatch` (all samples at once), or None."""
+        """The robot's :class:`~planners.leg_batch.LegBatch` (all samples at once), or None.
+
+        Built once per robot (:func:`planners.plan_cache.per_robot`); the batch is read-only.
+        """
         if self._batch is False:
-            self._batch = LegBatch.build(self.robot)
+            build = LegBatch.build  # the key names the builder (a test may switch it off)
+            robot = self.robot
+            key = ("leg_batch", getattr(build, "__func__", build))
+            self._batch = per_robot(robot, key, lambda: build(robot))
         return self._batch  # type: ignore[return-value]
 
     def _place(self, q: np.ndarray) -> None:
@@ -564,13 +583,18 @@ class _LegIK:
             dq *= 0.3 / step
         return dq
 
-    def solve(self, q: np.ndarray, targets: np.ndarray, t: float) -> np.ndarray:
+    def solve(
+        self, q: np.ndarray, targets: np.ndarray, t: float, *, polish: bool = False
+    ) -> np.ndarray:
         """Leg joint angles putting each foot at its target (world) with a level sole.
 
         Args:
             q: Initial guess with the base pose set, shape (nq,).
             targets: Foot positions in the world frame [m], shape (L, 3), robot leg order.
             t: Sample time [s] (named in errors).
+            polish: One more Newton step per leg from its first iterate below the tolerance:
+                the root to round-off whatever the start (:mod:`planners.leg_batch`,
+                "polished solves").
 
         Returns:
             The configuration, shape (nq,).
@@ -581,19 +605,26 @@ class _LegIK:
         q = q.copy()
         tg = np.asarray(targets, dtype=float).tolist()
         L = len(self.fids)
+        done = [False] * L  # polished: the leg took its step from below the tolerance
         for _ in range(_IK_MAX_ITER):
             self._place(q)
             worst = 0.0
             for i in range(L):
+                if done[i]:
+                    continue
                 err = self._task_error(i, tg[i])
                 e = max(map(abs, err.tolist()))
                 worst = max(worst, e)
                 if e < _IK_TOL:
-                    continue
+                    if not polish:
+                        continue
+                    done[i] = True
                 q[self._qs[i]] += self._leg_step(i, err)
             if worst < _IK_TOL:
                 break
         else:
+            self._place(q)
+        if polish:
             self._place(q)
         self._check(q, targets, t)
         return q
@@ -714,7 +745,8 @@ def standing_configuration(robot: Robot, *, height: float | None = None) -> np.n
             reach, so the default is the same fraction of every robot's stretched leg).
 
     Returns:
-        Configuration, shape (nq,).
+        Configuration, shape (nq,) (a new array; solved once per robot and height,
+        :func:`planners.plan_cache.per_robot`).
 
     Raises:
         InvalidInput: A robot the planners cannot walk (:func:`check_walkable`), or a height
@@ -729,6 +761,11 @@ def standing_configuration(robot: Robot, *, height: float | None = None) -> np.n
         if height is None
         else real_in_range("height", height, 0.0, 10 * reach, low_open=True, high_open=False)
     )
+    return per_robot(robot, ("standing", h), lambda: _standing(robot, h, hips, hip_z)).copy()
+
+
+def _standing(robot: Robot, h: float, hips: np.ndarray, hip_z: float) -> np.ndarray:
+    """:func:`standing_configuration` at hip height h [m], solved."""
     base_p = np.array([0.0, 0.0, h - hip_z])
     q = _knee_seed(robot, robot.neutral())
     _set_base(robot, q, base_p)
@@ -824,6 +861,11 @@ def check_walkable(robot: Robot) -> None:
     Raises:
         InvalidInput: What does not fit, naming the leg and its joints.
     """
+    per_robot(robot, "walkable", lambda: _check_walkable(robot) or True)  # only a pass is kept
+
+
+def _check_walkable(robot: Robot) -> None:
+    """:func:`check_walkable`, checked."""
     if len(robot.legs) != 4:
         raise InvalidInput(
             "robot",
@@ -1048,18 +1090,31 @@ def _com_shift(robot, q_stand, base, feet, stance, t, V, spec) -> None:
 
 
 def _whole_body(
-    robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, q_guess, *, approx=None
+    robot,
+    ik,
+    base_p,
+    base_v,
+    base_a,
+    feet,
+    feet_v,
+    feet_a,
+    t,
+    q_guess,
+    *,
+    approx=None,
+    polish=False,
 ):
     """Joint angles, rates and accelerations of every sample.
 
     Each sample's IK starts from the previous sample's solution, the first from ``q_guess``
     (shape (nq,)), or, for ``q_guess`` of shape (N, nq), sample i from ``q_guess[i]``. All
     samples at once where the robot allows (:func:`_batch_solve`; ``approx``, shape (N, nq),
-    solutions to the IK tolerance if known), else sample by sample.
+    solutions to the IK tolerance if known), else sample by sample. ``polish``: polished leg
+    IK solves (:mod:`planners.leg_batch`; the solutions to round-off, whatever the start).
     """
     batch = ik.batch
     if batch is not None:
-        q, pose = _batch_solve(batch, base_p, feet, t, q_guess, approx)
+        q, pose = _batch_solve(batch, base_p, feet, t, q_guess, approx, polish)
         v = np.zeros((len(t), robot.nv))
         a = np.zeros((len(t), robot.nv))
         v[:, :3] = base_v
@@ -1072,12 +1127,16 @@ def _whole_body(
     for i in range(N):
         guess = q_guess[i] if q_guess.ndim == 2 else (q[i - 1] if i else q_guess)
         q[i], v[i], a[i] = _sample_kinematics(
-            robot, ik, base_p[i], base_v[i], base_a[i], feet[i], feet_v[i], feet_a[i], t[i], guess
+            robot,
+            ik,
+            *(x[i] for x in (base_p, base_v, base_a, feet, feet_v, feet_a, t)),
+            guess,
+            polish,
         )
     return q, v, a
 
 
-def _batch_solve(batch: LegBatch, base_p, feet, t, q_guess, approx=None):
+def _batch_solve(batch: LegBatch, base_p, feet, t, q_guess, approx=None, polish=False):
     """Leg IK of all samples at once, started where the sample-by-sample solve starts.
 
     ``q_guess`` of shape (N, nq): sample i starts from ``q_guess[i]``. Of shape (nq,): the
@@ -1087,23 +1146,28 @@ def _batch_solve(batch: LegBatch, base_p, feet, t, q_guess, approx=None):
     insensitive to its start to first order, so the second pass reproduces the sequential
     iterates, stopping rule included, to ~1e-14 (a single pass would differ by the stopping
     tolerance, ~1e-11 rad in q and ~1e-10 in the accelerations). ``approx`` (N, nq), solutions
-    known to the IK tolerance, replaces the first pass.
+    known to the IK tolerance, replaces the first pass. ``polish``: a polished solve
+    (:mod:`planners.leg_batch`), the same solutions to round-off from any start, so one pass
+    from ``approx`` if given, else from ``q_guess``.
 
     Returns:
         ``(q, pose)`` of :meth:`~planners.leg_batch.LegBatch.solve`.
     """
-    q0 = np.array(np.broadcast_to(q_guess, (len(t), batch.robot.nq)))
+    start = q_guess if approx is None or not polish else approx
+    q0 = np.array(np.broadcast_to(start, (len(t), batch.robot.nq)))
     q0[:, :3] = base_p  # the level base (_set_base): position, level orientation kept
+    if polish:
+        return batch.solve(q0, feet, t, polish=True)
     if np.ndim(q_guess) == 1:
         first = batch.solve(q0, feet, t, check=False)[0] if approx is None else approx
         q0[1:, 3:] = first[:-1, 3:]
     return batch.solve(q0, feet, t)
 
 
-def _sample_kinematics(robot, ik, p, pd, pdd, feet, feet_v, feet_a, t, guess):
+def _sample_kinematics(robot, ik, p, pd, pdd, feet, feet_v, feet_a, t, guess, polish=False):
     qi = guess.copy()
     _set_base(robot, qi, p)
-    qi = ik.solve(qi, feet, float(t))
+    qi = ik.solve(qi, feet, float(t), polish=polish)
     vi = np.zeros(robot.nv)
     ai = np.zeros(robot.nv)
     _base_velocity(robot, vi, ai, pd, pdd)
