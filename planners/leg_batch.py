@@ -228,6 +228,51 @@ class LegBatch:
     # ------------------------------------------------------------------ forward kinematics
     def _pose(self, qleg: np.ndarray, base: np.ndarray, leg: np.ndarray) -> _Pose:
         """Chains of the pairs: joint angles (K, n), base positions (K, 3), leg indices (K,)."""
+        if None in self._plain:
+            return self._pose_general(qleg, base, leg)
+        return self._pose_plain(qleg, base, leg)
+
+    def _pose_plain(self, qleg: np.ndarray, base: np.ndarray, leg: np.ndarray) -> _Pose:
+        """:meth:`_pose` of chains whose joints all have identity placements and shared axes.
+
+        The frame's world columns are kept as (3, K) arrays, so that each joint rotates two of
+        them with four products on contiguous rows (the same products and sums as
+        :meth:`_pose_general`'s, bitwise equal results, ~30 % fewer numpy calls and copies).
+        """
+        K, n = qleg.shape
+        tp = self.tp[leg]
+        cos, sin = np.cos(qleg.T), np.sin(qleg.T)  # (n, K)
+        cols = list(np.eye(3)[:, :, None])  # R0 = I (checked in build): column j is e_j
+        t = (base + self.c0 + tp[:, 0]).T  # (3, K)
+        P = np.empty((n, 3, K))
+        Z = np.empty((n, 3, K))
+        for k in range(n):
+            if k:
+                tk = tp[:, k].T
+                t = t + (cols[0] * tk[0] + cols[1] * tk[1] + cols[2] * tk[2])
+            i = self._plain[k]
+            j, m = (i + 1) % 3, (i + 2) % 3
+            c, s = cos[k], sin[k]
+            Z[k] = cols[i]
+            cj, cm = cols[j], cols[m]
+            cols[j] = c * cj + s * cm
+            cols[m] = c * cm - s * cj
+            P[k] = t
+        tf = self.tf[leg].T
+        foot = t + (cols[0] * tf[0] + cols[1] * tf[1] + cols[2] * tf[2])
+        Rf = np.stack(cols, axis=-1).transpose(1, 0, 2) @ self.Rf[leg]
+        d = foot - P  # (n, 3, K)
+        Jt = np.empty((self.r, n, K))  # foot Jacobian columns z_k × (p_f − p_k), then z_k's x, y
+        Jt[0] = Z[:, 1] * d[:, 2] - Z[:, 2] * d[:, 1]
+        Jt[1] = Z[:, 2] * d[:, 0] - Z[:, 0] * d[:, 2]
+        Jt[2] = Z[:, 0] * d[:, 1] - Z[:, 1] * d[:, 0]
+        if self.r == 5:
+            Jt[3:] = Z[:, :2].transpose(1, 0, 2)
+        J = np.ascontiguousarray(Jt.transpose(2, 0, 1))
+        return _Pose(P.transpose(2, 0, 1), Z.transpose(2, 0, 1), foot.T, Rf, J)
+
+    def _pose_general(self, qleg: np.ndarray, base: np.ndarray, leg: np.ndarray) -> _Pose:
+        """:meth:`_pose` of any chain of RX/RY/RZ joints (placement rotations, mixed axes)."""
         K, n = qleg.shape
         R = np.broadcast_to(self.R0, (K, 3, 3))
         t = base + self.c0

@@ -1049,7 +1049,10 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
     else:
         approx = None
     kin = (base_p, base_v, base_a, feet, feet_v, feet_a, t)
-    q, v, a = _whole_body(robot, ik, *kin, q_stand, approx=approx)
+    if approx is None:
+        q, v, a = _whole_body(robot, ik, *kin, q_stand)
+    else:  # polished, as the sway's residuals: from its solutions, one Newton step each
+        q, v, a = _whole_body(robot, ik, *kin, approx, polish=True)
     return WalkPlan(
         spec=spec,
         gait=gait,
@@ -1253,6 +1256,7 @@ class _Sway:
         self.feet, self.feet_v, self.feet_a = feet
         self.two = np.flatnonzero(contact.sum(axis=1) == 2)
         self.stance = [np.flatnonzero(c) for c in contact]
+        self.tangent: np.ndarray | None = None  # ∂q/∂y (n, nv) of the last batched partials
 
     def moment(self, i: int, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> float:
         """:func:`line_moment` of sample i's stance at (q, v, a) [N·m]."""
@@ -1306,18 +1310,36 @@ class _Sway:
     def residual(self, y: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Moments of the two-foot samples [N·m] at sway y (3, N), and the configurations.
 
-        Each sample's IK starts from ``guess[i]`` (the previous Newton iterate's solution), or
-        for a guess of shape (nq,) the first sample from it and each next from its predecessor.
+        Each sample's IK starts from ``guess[i]`` (e.g. :meth:`predict`), or for a guess of
+        shape (nq,) from it; the solves are polished (:mod:`planners.leg_batch`), so the
+        moments do not depend on the start but to round-off.
         """
         for b, nom, k in zip((self.bp, self.bv, self.ba), self.nominal, range(3), strict=True):
             b[:] = nom
             b[:, self.axis] += y[k]
         batch, two = self.ik.batch, self.two
         kin = (self.bp, self.bv, self.ba, self.feet, self.feet_v, self.feet_a, self.t)
-        q, v, a = _whole_body(self.robot, self.ik, *kin, guess)
+        q, v, a = _whole_body(self.robot, self.ik, *kin, guess, polish=True)
         if batch is not None:
             return self._moments(q[two], v[two], a[two], batch.pose(q[two])), q
         return np.array([self.moment(i, q[i], v[i], a[i]) for i in two.tolist()]), q
+
+    def predict(self, q: np.ndarray, dy: np.ndarray) -> np.ndarray:
+        """Start of the next residual's IK: q (N, nq) moved by the sway step dy (N,) [m].
+
+        Along the tangent ``s = ∂q/∂y`` of the last :meth:`partials` on the two-foot samples
+        (the others keep q): the IK then starts O(dy²) from its solution instead of O(dy).
+        Only with the batched kinematics (else q).
+        """
+        s = self.tangent
+        if s is None:
+            return q
+        batch, two = self.ik.batch, self.two
+        out = q.copy()
+        out[two, self.axis] += dy[two]  # the base (a level base: q's first three are p)
+        leg = s[:, batch.vidx] * dy[two, None, None]
+        out[two[:, None, None], batch.qidx[None]] += leg
+        return out
 
     def partials(self, q: np.ndarray) -> np.ndarray:
         """∂r/∂y, ∂r/∂ẏ, ∂r/∂ÿ of every two-foot sample at the last residual, shape (3, n)."""
@@ -1356,6 +1378,7 @@ class _Sway:
         task = np.zeros((n * batch.L, batch.r, 1))
         task[:, self.axis] = -1.0  # −J_base e_axis: the feet held
         s[:, batch.vidx] = np.linalg.solve(pose.J, task).reshape(n, batch.L, batch.n)
+        self.tangent = s
         w = self._axes(Q, pose)
         out = np.zeros((3, n))
         for k in range(n):
@@ -1432,7 +1455,7 @@ def _balance_sway(
             rhs = np.concatenate([np.zeros(N), J @ y[0] - r])
             dy = _solve(kkt, rhs)[:N] - y[0]
         y = y + np.vstack([dy, D1 @ dy, D2 @ dy])
-        r, q = sway.residual(y, q)
+        r, q = sway.residual(y, sway.predict(q, dy))
     if np.max(np.abs(r)) > 1e-8 * scale:
         from quadruped_dyn.exceptions import QuadrupedDynError
 
