@@ -45,6 +45,7 @@ which condition on which leg fails by how much.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -530,7 +531,6 @@ class _LegIK:
         self._row_list = [self.rows[leg] for leg in legs]
         self._held: np.ndarray | None = None  # configuration whose Jacobians data holds
         self._jac: list[np.ndarray] = []  # LWA foot Jacobians (6, nv) at ``_held``
-        self._batch: LegBatch | None | bool = False  # False: not built yet
 
     @property
     def batch(self) -> LegBatch | None:
@@ -538,12 +538,11 @@ class _LegIK:
 
         Built once per robot (:func:`planners.plan_cache.per_robot`); the batch is read-only.
         """
-        if self._batch is False:
-            build = LegBatch.build  # the key names the builder (a test may switch it off)
-            robot = self.robot
-            key = ("leg_batch", getattr(build, "__func__", build))
-            self._batch = per_robot(robot, key, lambda: build(robot))
-        return self._batch  # type: ignore[return-value]
+        build = LegBatch.build  # the key names the builder (a test may switch it off)
+        robot = self.robot
+        return per_robot(
+            robot, ("leg_batch", getattr(build, "__func__", build)), lambda: build(robot)
+        )
 
     def _place(self, q: np.ndarray) -> None:
         """Joint placements, joint Jacobians and frame placements of q in ``self.data``."""
@@ -1015,7 +1014,8 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
         and record.roll_model is RollModel.TRIANGLE_SWAY
     ):
         _com_shift(robot, q_stand, (base_p, base_v, base_a), feet, phase.stance, t, V, spec)
-    ik = _LegIK(robot)
+    # one per robot and thread (its pin.Data is scratch space; a thread reuses its own)
+    ik = per_robot(robot, ("leg_ik", threading.get_ident()), lambda: _LegIK(robot))
     balance = (
         spec.roll in _ROLLING
         and robot.contact_model == "point"
@@ -1257,6 +1257,7 @@ class _Sway:
         self.two = np.flatnonzero(contact.sum(axis=1) == 2)
         self.stance = [np.flatnonzero(c) for c in contact]
         self.tangent: np.ndarray | None = None  # ∂q/∂y (n, nv) of the last batched partials
+        self._pose: tuple | None = None  # (q, pose of q's two-foot samples), last residual
 
     def moment(self, i: int, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> float:
         """:func:`line_moment` of sample i's stance at (q, v, a) [N·m]."""
@@ -1321,7 +1322,8 @@ class _Sway:
         kin = (self.bp, self.bv, self.ba, self.feet, self.feet_v, self.feet_a, self.t)
         q, v, a = _whole_body(self.robot, self.ik, *kin, guess, polish=True)
         if batch is not None:
-            return self._moments(q[two], v[two], a[two], batch.pose(q[two])), q
+            self._pose = (q, batch.pose(q[two]))
+            return self._moments(q[two], v[two], a[two], self._pose[1]), q
         return np.array([self.moment(i, q[i], v[i], a[i]) for i in two.tolist()]), q
 
     def predict(self, q: np.ndarray, dy: np.ndarray) -> np.ndarray:
@@ -1367,12 +1369,28 @@ class _Sway:
             out[0, n] = (vals[0] - vals[1]) / (2 * h)
         return out
 
+    def _along(self, Q: np.ndarray, ds: np.ndarray) -> np.ndarray:
+        """``pin.integrate(q_k, ds_k)`` of every row: Q (n, nq) moved by ds (n, nv).
+
+        For a free flyer and a ds without base rotation (the sway's tangent) a sum: the level
+        quaternion is unchanged and the translation and revolute joint angles add (the values
+        of ``pin.integrate``, checked in ``tests/test_wholebody.py``); else ``pin.integrate``.
+        """
+        model, batch = self.robot.model, self.ik.batch
+        if self.robot.base != "free_flyer" or np.any(ds[:, 3:6]):
+            return np.array([pin.integrate(model, Q[k], ds[k]) for k in range(len(Q))])
+        out = Q.copy()
+        out[:, :3] += ds[:, :3]
+        out[:, batch.qidx] += ds[:, batch.vidx]
+        return out
+
     def _partials_batch(self, q: np.ndarray, h: float, hv: float) -> np.ndarray:
         """:meth:`partials` with the batched leg kinematics (the same differences)."""
         batch, model, data = self.ik.batch, self.robot.model, self.ik.data
         two, nb, n = self.two, self.robot.n_base_v, self.two.size
         Q = q[two]
-        pose = batch.pose(Q)
+        pose = self._pose if self._pose is not None and self._pose[0] is q else None
+        pose = batch.pose(Q) if pose is None else pose[1]
         s = np.zeros((n, model.nv))
         s[:, self.axis] = 1.0  # the base's velocity along the sway (level base: world axes)
         task = np.zeros((n * batch.L, batch.r, 1))
@@ -1381,15 +1399,17 @@ class _Sway:
         self.tangent = s
         w = self._axes(Q, pose)
         out = np.zeros((3, n))
+        rows = np.empty((n, nb, model.nv))  # the base rows of M (crba: its upper triangle)
         for k in range(n):
-            M = pin.crba(model, data, Q[k])
-            M = np.triu(M) + np.triu(M, 1).T
-            out[2, k] = w[k] @ (M[:nb] @ s[k])
+            rows[k] = pin.crba(model, data, Q[k])[:nb]
+        B = rows[:, :, :nb]
+        rows[:, :, :nb] = np.triu(B) + np.swapaxes(np.triu(B, 1), 1, 2)
+        out[2] = np.einsum("ki,kij,kj->k", w, rows, s)
         vals = [self._moments(Q, *self._rates_batch(pose, d), pose) for d in (hv, -hv)]
         out[1] = (vals[0] - vals[1]) / (2 * hv)
         vals = []
         for d in (h, -h):
-            Qd = np.array([pin.integrate(model, Q[k], d * s[k]) for k in range(n)])
+            Qd = self._along(Q, d * s)
             pd = batch.pose(Qd)
             vals.append(self._moments(Qd, *self._rates_batch(pd), pd))
         out[0] = (vals[0] - vals[1]) / (2 * h)
