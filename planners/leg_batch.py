@@ -251,6 +251,7 @@ class LegBatch:
                 tk = tp[:, k].T
                 t = t + (cols[0] * tk[0] + cols[1] * tk[1] + cols[2] * tk[2])
             i = self._plain[k]
+            assert i is not None  # _pose sends only plain chains here
             j, m = (i + 1) % 3, (i + 2) % 3
             c, s = cos[k], sin[k]
             Z[k] = cols[i]

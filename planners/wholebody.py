@@ -860,11 +860,11 @@ def check_walkable(robot: Robot) -> None:
     Raises:
         InvalidInput: What does not fit, naming the leg and its joints.
     """
-    per_robot(robot, "walkable", lambda: _check_walkable(robot) or True)  # only a pass is kept
+    per_robot(robot, "walkable", lambda: _check_walkable(robot))  # only a pass is kept
 
 
-def _check_walkable(robot: Robot) -> None:
-    """:func:`check_walkable`, checked."""
+def _check_walkable(robot: Robot) -> bool:
+    """:func:`check_walkable`, checked: True, or the error."""
     if len(robot.legs) != 4:
         raise InvalidInput(
             "robot",
@@ -891,6 +891,7 @@ def _check_walkable(robot: Robot) -> None:
                     f"joint {name} of leg {leg} turns about {np.round(axis, 3).tolist()} at the "
                     "neutral pose; the hip pitch and knee axes must be lateral (world y)",
                 )
+    return True
 
 
 def _galerkin_height(robot, gait, spec, q_stand, h_hip, t) -> np.ndarray:
@@ -1129,10 +1130,11 @@ def _whole_body(
     a = np.zeros((N, robot.nv))
     for i in range(N):
         guess = q_guess[i] if q_guess.ndim == 2 else (q[i - 1] if i else q_guess)
+        kin = (base_p[i], base_v[i], base_a[i], feet[i], feet_v[i], feet_a[i], t[i])
         q[i], v[i], a[i] = _sample_kinematics(
             robot,
             ik,
-            *(x[i] for x in (base_p, base_v, base_a, feet, feet_v, feet_a, t)),
+            *kin,
             guess,
             polish,
         )

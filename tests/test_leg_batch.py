@@ -147,6 +147,58 @@ def test_batched_plan_equals_the_per_sample_plan(request, monkeypatch, name, gai
         np.testing.assert_allclose(getattr(fast, key), getattr(slow, key), rtol=0, atol=1e-10)
 
 
+@pytest.mark.parametrize("name", ["collie2", "solo12", "go2", "anymal_b"])
+def test_plain_chain_kinematics_equal_the_general_chain_product_bitwise(name):
+    """The column form for joints with identity placements and shared axes gives exactly the
+    general chain product's pose, Jacobian and foot frame (the general path, in turn, is the
+    one the Pinocchio test above checks on Collie-2 and Solo-12 through :meth:`_pose`)."""
+    from quadruped_dyn import get_robot
+
+    robot = get_robot(name)
+    batch = LegBatch.build(robot)
+    assert None not in batch._plain
+    rng = np.random.default_rng(3)
+    K = 8 * batch.L
+    qleg = rng.uniform(-2.0, 2.0, (K, batch.n))
+    base = rng.uniform(-1.0, 1.0, (K, 3))
+    leg = rng.integers(0, batch.L, K)
+    plain, general = batch._pose_plain(qleg, base, leg), batch._pose_general(qleg, base, leg)
+    for key in ("p", "z", "foot", "Rf", "J"):
+        np.testing.assert_array_equal(getattr(plain, key), getattr(general, key), err_msg=key)
+
+
+@pytest.mark.parametrize("name", ["collie2", "solo12"])
+def test_polished_solves_do_not_depend_on_the_start(request, name):
+    """A polished leg IK solve (one Newton step more from below the tolerance) gives the same
+    angles from the standing pose, from each sample's predecessor and from a perturbed start
+    (1e-14 rad), batched and sample by sample alike; the unpolished solve differs from it by
+    its stopping trace only (< 1e-10 rad)."""
+    from planners.wholebody import _LegIK, _set_base
+
+    robot = request.getfixturevalue(name)
+    plan = plan_walk(
+        robot, WalkSpec(gait="trot", period=0.8, stride=0.06, samples_per_cycle=16, cycles=1)
+    )
+    batch = LegBatch.build(robot)
+    stand = standing_configuration(robot)
+    rng = np.random.default_rng(5)
+    starts = [np.tile(stand, (16, 1)), np.roll(plan.q, 1, axis=0), plan.q.copy()]
+    starts[2][:, batch.qidx.ravel()] += rng.normal(0.0, 0.05, (16, batch.qidx.size))
+    sols = []
+    for q0 in starts:
+        q0[:, :3] = plan.q[:, :3]
+        sols.append(batch.solve(q0, plan.feet, plan.t, polish=True)[0])
+    for sol in sols[1:]:
+        np.testing.assert_allclose(sol, sols[0], rtol=0, atol=1e-14)
+    ik = _LegIK(robot)
+    for i in range(16):
+        q0 = stand.copy()
+        _set_base(robot, q0, plan.q[i, :3])
+        seq = ik.solve(q0, plan.feet[i], float(plan.t[i]), polish=True)
+        np.testing.assert_allclose(seq, sols[0][i], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(plan.q, sols[0], rtol=0, atol=1e-10)
+
+
 def test_unreachable_target_named_as_the_per_sample_path_names_it(collie2, monkeypatch):
     """An unreachable stride fails at the same sample and leg, for the same reason, batched or
     not."""

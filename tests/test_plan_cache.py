@@ -146,3 +146,32 @@ def test_one_cache_serves_several_threads(collie2):
         _assert_same_plan(plan, plan_walk(collie2, _spec(S)))
     assert cache.hits + cache.misses == len(strides) and len(cache) <= 2
     assert cache.nbytes == len(cache) * _nbytes(plans[0])  # the books agree with what is kept
+
+
+def test_per_robot_constants_are_kept_per_robot_object_and_handed_out_as_copies(collie2):
+    """per_robot computes a constant once per robot object (an equal robot is another key), a
+    failed computation keeps nothing, and the standing pose is a fresh array on every call."""
+    import gc
+    import weakref
+
+    from planners.plan_cache import _CONSTANTS, per_robot
+    from planners.wholebody import _nominal_offsets, _standing, standing_configuration
+
+    calls = []
+    assert per_robot(collie2, ("test", 1), lambda: calls.append(1) or 7) == 7
+    assert per_robot(collie2, ("test", 1), lambda: calls.append(1) or 8) == 7
+    assert calls == [1]
+    with pytest.raises(ZeroDivisionError):
+        per_robot(collie2, ("test", 2), lambda: 1 / 0)
+    assert ("test", 2) not in _CONSTANTS[collie2]
+    other = Robot.collie2()
+    assert per_robot(other, ("test", 1), lambda: 9) == 9
+    ref = weakref.ref(other)
+    del other
+    gc.collect()
+    assert ref() is None and all(r is not None for r in _CONSTANTS.keys())
+    q = standing_configuration(collie2)
+    q[:] = np.nan  # the caller's array: the kept pose is untouched
+    hips, hip_z = _nominal_offsets(collie2)
+    fresh = _standing(collie2, 0.85 * leg_length(collie2), hips, hip_z)
+    np.testing.assert_array_equal(standing_configuration(collie2), fresh)

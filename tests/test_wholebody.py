@@ -301,3 +301,34 @@ def test_balance_sway_partials_match_finite_differences_of_the_full_plan(solo12)
             fd = (vals[0] - vals[1]) / (2 * h)
             # y: truncation h² r''' and round-off eps |terms| / h, both < 1e-8 of the partial
             assert dr[c, n] == pytest.approx(fd, rel=1e-7, abs=1e-9 * scale)
+
+
+def test_balance_sway_tangent_moves_and_predicts_the_configurations(solo12):
+    """The sway's move along its tangent is pin.integrate's (exactly, a level free flyer), and
+    the predicted start of the next residual is O(dy²) from the solved configurations (24 dy²
+    rad measured, at 1e-6 and 1e-3 m of sway; the unpredicted start is dy·|s|, ~4 dy)."""
+    from planners.wholebody import _LegIK, _Sway
+
+    plan = plan_walk(
+        solo12, WalkSpec(gait="trot", period=0.5, stride=0.05, samples_per_cycle=16, cycles=1)
+    )
+    N = len(plan.t)
+    base = (plan.q[:, :3].copy(), plan.v[:, :3].copy(), plan.a[:, :3].copy())
+    zero = np.zeros((N, len(solo12.legs), 3))
+    sway = _Sway(solo12, _LegIK(solo12), base, (plan.feet, zero, zero), plan.t, plan.contact)
+    y = np.zeros((3, N))
+    r, q = sway.residual(y, plan.q)
+    sway.partials(q)
+    s = sway.tangent
+    ds = 1e-6 * s
+    ref = np.array([pin.integrate(solo12.model, q[i], ds[k]) for k, i in enumerate(sway.two)])
+    np.testing.assert_array_equal(sway._along(q[sway.two], ds), ref)
+    for dy in (1e-6, 1e-3):
+        step = np.full(N, dy)
+        moved = y.copy()
+        moved[0] += step
+        guess = sway.predict(q, step)
+        _, solved = sway.residual(moved, guess)
+        off = np.max(np.abs(guess - solved))
+        plain = np.max(np.abs(q[:, 7:] - solved[:, 7:]))
+        assert off < 30.0 * dy**2 and off < 1e-2 * plain
