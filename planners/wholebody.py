@@ -44,6 +44,7 @@ which condition on which leg fails by how much.
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 from collections.abc import Callable, Sequence
@@ -1418,6 +1419,28 @@ class _Sway:
         return out
 
 
+@functools.lru_cache(maxsize=8)
+def _spline_derivatives(t_bytes: bytes, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Derivative matrices (N, N) of the periodic cubic spline through the samples.
+
+    ``ẏ = D1 y``, ``ÿ = D2 y`` at the sample times t (float64 bytes) for period T [s]. Kept per
+    (t, T) (read-only arrays; 8 samplings, 20 MB at most at 400 samples): the plans of a sweep
+    with one sampling share them (scipy's spline of the N x N identity took ~3 ms, a tenth of
+    a point-foot trot's plan).
+    """
+    from scipy.interpolate import CubicSpline
+
+    t = np.frombuffer(t_bytes, dtype=float)
+    N = len(t)
+    knots = np.append(t, t[0] + T)
+    eye = np.vstack([np.eye(N), np.eye(N)[:1]])
+    spl = CubicSpline(knots, eye, bc_type="periodic")
+    D1, D2 = spl.derivative(1)(t), spl.derivative(2)(t)
+    D1.setflags(write=False)
+    D2.setflags(write=False)
+    return D1, D2
+
+
 def _balance_sway(
     robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, contact, q0, T, axis=1
 ):
@@ -1444,19 +1467,13 @@ def _balance_sway(
         the configurations of the last residual (at that sway), shape (N, nq), or None where no
         sample has two feet down (no sway).
     """
-    from scipy.interpolate import CubicSpline
-
     N = len(t)
     sway = _Sway(robot, ik, (base_p, base_v, base_a), (feet, feet_v, feet_a), t, contact, axis)
     two = sway.two
     y = np.zeros((3, N))
     if two.size == 0:
         return y, None
-    knots = np.append(t, t[0] + T)
-    eye = np.vstack([np.eye(N), np.eye(N)[:1]])
-    spl = CubicSpline(knots, eye, bc_type="periodic")
-    D1 = spl.derivative(1)(t)
-    D2 = spl.derivative(2)(t)
+    D1, D2 = _spline_derivatives(t.tobytes(), float(T))
     scale = robot.mass * 9.81 * leg_length(robot)
     r, q = sway.residual(y, q0)
     J, last = None, math.inf
