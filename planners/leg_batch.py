@@ -101,10 +101,17 @@ class _Pose:
             shape (K, r, n).
     """
 
-    __slots__ = ("J", "Rf", "foot", "p", "z")
+    __slots__ = ("J", "_Rf", "foot", "p", "z")
 
     def __init__(self, p, z, foot, Rf, J):
-        self.p, self.z, self.foot, self.Rf, self.J = p, z, foot, Rf, J
+        self.p, self.z, self.foot, self._Rf, self.J = p, z, foot, Rf, J
+
+    @property
+    def Rf(self) -> np.ndarray:
+        """Foot frame rotations (K, 3, 3), formed on first use (point feet's IK needs none)."""
+        if callable(self._Rf):
+            self._Rf = self._Rf()
+        return self._Rf
 
 
 class LegBatch:
@@ -261,7 +268,11 @@ class LegBatch:
             P[k] = t
         tf = self.tf[leg].T
         foot = t + (cols[0] * tf[0] + cols[1] * tf[1] + cols[2] * tf[2])
-        Rf = np.stack(cols, axis=-1).transpose(1, 0, 2) @ self.Rf[leg]
+        Rf_leg = self.Rf[leg]
+
+        def Rf() -> np.ndarray:
+            return np.stack(cols, axis=-1).transpose(1, 0, 2) @ Rf_leg
+
         d = foot - P  # (n, 3, K)
         Jt = np.empty((self.r, n, K))  # foot Jacobian columns z_k × (p_f − p_k), then z_k's x, y
         Jt[0] = Z[:, 1] * d[:, 2] - Z[:, 2] * d[:, 1]
