@@ -1027,7 +1027,7 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
         axis = _LINE_BALANCE_AXIS[record.roll_model]
         n_c = spec.samples_per_cycle
         one = slice(0, n_c)
-        y_bal, q_bal = _balance_sway(
+        y_bal, at_sway = _balance_sway(
             robot,
             ik,
             base_p[one],
@@ -1046,14 +1046,16 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
         base_p[:, axis] += np.tile(y_bal[0], reps)
         base_v[:, axis] += np.tile(y_bal[1], reps)
         base_a[:, axis] += np.tile(y_bal[2], reps)
-        # the sway's last IK solutions (every cycle alike: a level base, translated feet)
-        approx = None if q_bal is None else np.tile(q_bal, (reps, 1))
     else:
-        approx = None
+        at_sway = None
     kin = (base_p, base_v, base_a, feet, feet_v, feet_a, t)
-    if approx is None:
+    if at_sway is None:
         q, v, a = _whole_body(robot, ik, *kin, q_stand)
-    else:  # polished, as the sway's residuals: from its solutions, one Newton step each
+    elif spec.cycles == 1:  # the sway's last residual was planned at exactly these arrays
+        q, v, a = at_sway
+    else:  # polished, as the sway's residuals: from its solutions (every cycle alike: a level
+        # base, translated feet), one Newton step each
+        approx = np.tile(at_sway[0], (spec.cycles, 1))
         q, v, a = _whole_body(robot, ik, *kin, approx, polish=True)
     return WalkPlan(
         spec=spec,
@@ -1260,6 +1262,7 @@ class _Sway:
         self.two = np.flatnonzero(contact.sum(axis=1) == 2)
         self.stance = [np.flatnonzero(c) for c in contact]
         self.tangent: np.ndarray | None = None  # ∂q/∂y (n, nv) of the last batched partials
+        self.last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # q, v, a (N, ·)
         self._pose: tuple | None = None  # (q, pose of q's two-foot samples), last residual
 
     def moment(self, i: int, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> float:
@@ -1324,6 +1327,7 @@ class _Sway:
         batch, two = self.ik.batch, self.two
         kin = (self.bp, self.bv, self.ba, self.feet, self.feet_v, self.feet_a, self.t)
         q, v, a = _whole_body(self.robot, self.ik, *kin, guess, polish=True)
+        self.last = (q, v, a)
         if batch is not None:
             self._pose = (q, batch.pose(q[two]))
             return self._moments(q[two], v[two], a[two], self._pose[1]), q
@@ -1463,9 +1467,10 @@ def _balance_sway(
     the balance then holds to round-off; the QP sees no ``dynamics`` violation.
 
     Returns:
-        ``(y, q)``: the sway, its value, rate and acceleration at the samples, shape (3, N), and
-        the configurations of the last residual (at that sway), shape (N, nq), or None where no
-        sample has two feet down (no sway).
+        ``(y, (q, v, a))``: the sway, its value, rate and acceleration at the samples, shape
+        (3, N), and the whole-body motion of the last residual (at that sway: base arrays plus
+        y, polished leg IK), shapes (N, nq), (N, nv), (N, nv); None where no sample has two feet
+        down (no sway).
     """
     N = len(t)
     sway = _Sway(robot, ik, (base_p, base_v, base_a), (feet, feet_v, feet_a), t, contact, axis)
@@ -1502,7 +1507,7 @@ def _balance_sway(
             f"no balancing sway found for the two-point-foot phases of {robot.name}: residual "
             f"moment {np.max(np.abs(r)):.3e} N·m after Newton's method"
         )
-    return y, q
+    return y, sway.last
 
 
 def _urdf_meta(robot: Robot) -> str:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -210,3 +212,16 @@ def test_unreachable_target_named_as_the_per_sample_path_names_it(collie2, monke
         plan_walk(collie2, spec)
     assert (fast.value.leg, fast.value.time) == (slow.value.leg, slow.value.time)
     assert fast.value.reason.split("(")[0] == slow.value.reason.split("(")[0]
+
+
+@pytest.mark.parametrize("gait", ["trot", "pace"])
+def test_a_balanced_cycle_is_the_sway_s_last_residual(solo12, gait):
+    """A one-cycle plan of a balanced gait is the sway's last residual (polished IK at the
+    plan's own base and feet); it equals the first cycle of a two-cycle plan, which takes one
+    more polished Newton step from it, to round-off (1e-13 in q, v, a)."""
+    spec = WalkSpec(gait=gait, period=0.8, stride=0.06, samples_per_cycle=20, cycles=1)
+    one = plan_walk(solo12, spec)
+    two = plan_walk(solo12, dataclasses.replace(spec, cycles=2))
+    assert np.ptp(one.q[:, 1]) > 1e-3  # the sway is there
+    for key in ("q", "v", "a"):
+        np.testing.assert_allclose(getattr(two, key)[:20], getattr(one, key), rtol=0, atol=1e-13)
