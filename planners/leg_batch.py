@@ -21,9 +21,19 @@ at zero joint and base acceleration and zero base angular velocity is the recurs
     a_k = a_{k-1} + α_{k-1} × d_k + ω_{k-1} × (ω_{k-1} × d_k),\quad
     ω_k = ω_{k-1} + \dot q_k z_k
 
-(``d_k`` from joint k−1 to joint k, the foot the last link). ``tests/test_leg_batch.py`` checks
-all three against Pinocchio's ``forwardKinematics``/``getFrameJacobian``/
-``getFrameClassicalAcceleration`` and the rates against finite differences.
+(``d_k`` from joint k−1 to joint k, the foot the last link).
+
+``tests/test_leg_batch.py`` checks all three against Pinocchio's ``forwardKinematics``/
+``getFrameJacobian``/``getFrameClassicalAcceleration`` and the rates against finite differences.
+
+**Polished solves** (``polish=True``). Newton's method stops at the first iterate whose task
+error is below ``IK_TOL`` (1e-12 m), which keeps a trace of the start: up to ~1e-11 rad in q and
+~3e-10 in the accelerations between a leg solved from its standing pose and from the previous
+sample's solution. A polished solve takes one more step from that iterate, which leaves an
+error of ~C·e² + round-off (C of order 5 here): the root to round-off whatever the start. The
+balancing sway's residuals use it, so that each Newton pass of the sway can start wherever is
+cheapest (one pass, from the previous iterate's solution moved along the sway's tangent);
+a plan's own solve is unpolished (the sequential solve's iterates, as before).
 """
 
 from __future__ import annotations
@@ -91,10 +101,17 @@ class _Pose:
             shape (K, r, n).
     """
 
-    __slots__ = ("J", "Rf", "foot", "p", "z")
+    __slots__ = ("J", "_Rf", "foot", "p", "z")
 
     def __init__(self, p, z, foot, Rf, J):
-        self.p, self.z, self.foot, self.Rf, self.J = p, z, foot, Rf, J
+        self.p, self.z, self.foot, self._Rf, self.J = p, z, foot, Rf, J
+
+    @property
+    def Rf(self) -> np.ndarray:
+        """Foot frame rotations (K, 3, 3), formed on first use (point feet's IK needs none)."""
+        if callable(self._Rf):
+            self._Rf = self._Rf()
+        return self._Rf
 
 
 class LegBatch:
@@ -218,6 +235,56 @@ class LegBatch:
     # ------------------------------------------------------------------ forward kinematics
     def _pose(self, qleg: np.ndarray, base: np.ndarray, leg: np.ndarray) -> _Pose:
         """Chains of the pairs: joint angles (K, n), base positions (K, 3), leg indices (K,)."""
+        if None in self._plain:
+            return self._pose_general(qleg, base, leg)
+        return self._pose_plain(qleg, base, leg)
+
+    def _pose_plain(self, qleg: np.ndarray, base: np.ndarray, leg: np.ndarray) -> _Pose:
+        """:meth:`_pose` of chains whose joints all have identity placements and shared axes.
+
+        The frame's world columns are kept as (3, K) arrays, so that each joint rotates two of
+        them with four products on contiguous rows (the same products and sums as
+        :meth:`_pose_general`'s, bitwise equal results, ~30 % fewer numpy calls and copies).
+        """
+        K, n = qleg.shape
+        tp = self.tp[leg]
+        cos, sin = np.cos(qleg.T), np.sin(qleg.T)  # (n, K)
+        cols = list(np.eye(3)[:, :, None])  # R0 = I (checked in build): column j is e_j
+        t = (base + self.c0 + tp[:, 0]).T  # (3, K)
+        P = np.empty((n, 3, K))
+        Z = np.empty((n, 3, K))
+        for k in range(n):
+            if k:
+                tk = tp[:, k].T
+                t = t + (cols[0] * tk[0] + cols[1] * tk[1] + cols[2] * tk[2])
+            i = self._plain[k]
+            assert i is not None  # _pose sends only plain chains here
+            j, m = (i + 1) % 3, (i + 2) % 3
+            c, s = cos[k], sin[k]
+            Z[k] = cols[i]
+            cj, cm = cols[j], cols[m]
+            cols[j] = c * cj + s * cm
+            cols[m] = c * cm - s * cj
+            P[k] = t
+        tf = self.tf[leg].T
+        foot = t + (cols[0] * tf[0] + cols[1] * tf[1] + cols[2] * tf[2])
+        Rf_leg = self.Rf[leg]
+
+        def Rf() -> np.ndarray:
+            return np.stack(cols, axis=-1).transpose(1, 0, 2) @ Rf_leg
+
+        d = foot - P  # (n, 3, K)
+        Jt = np.empty((self.r, n, K))  # foot Jacobian columns z_k × (p_f − p_k), then z_k's x, y
+        Jt[0] = Z[:, 1] * d[:, 2] - Z[:, 2] * d[:, 1]
+        Jt[1] = Z[:, 2] * d[:, 0] - Z[:, 0] * d[:, 2]
+        Jt[2] = Z[:, 0] * d[:, 1] - Z[:, 1] * d[:, 0]
+        if self.r == 5:
+            Jt[3:] = Z[:, :2].transpose(1, 0, 2)
+        J = np.ascontiguousarray(Jt.transpose(2, 0, 1))
+        return _Pose(P.transpose(2, 0, 1), Z.transpose(2, 0, 1), foot.T, Rf, J)
+
+    def _pose_general(self, qleg: np.ndarray, base: np.ndarray, leg: np.ndarray) -> _Pose:
+        """:meth:`_pose` of any chain of RX/RY/RZ joints (placement rotations, mixed axes)."""
         K, n = qleg.shape
         R = np.broadcast_to(self.R0, (K, 3, 3))
         t = base + self.c0
@@ -259,7 +326,13 @@ class LegBatch:
 
     # ------------------------------------------------------------------ inverse kinematics
     def solve(
-        self, q0: np.ndarray, targets: np.ndarray, t: np.ndarray, *, check: bool = True
+        self,
+        q0: np.ndarray,
+        targets: np.ndarray,
+        t: np.ndarray,
+        *,
+        check: bool = True,
+        polish: bool = False,
     ) -> tuple[np.ndarray, _Pose]:
         """Leg joint angles of every sample putting each foot at its target with a level sole.
 
@@ -271,6 +344,8 @@ class LegBatch:
             targets: Foot positions [m], shape (M, L, 3).
             t: Sample times [s], shape (M,) (named in errors).
             check: Whether to raise for unreachable targets (else the iterates are returned).
+            polish: One more Newton step from the iterate below the tolerance (module
+                docstring, "polished solves"): the solution to round-off, whatever the start.
 
         Returns:
             The configurations (M, nq) and the pose of the solution (pairs sample-major).
@@ -290,6 +365,12 @@ class LegBatch:
             pose = self._pose(qleg[active], base[active], leg[active])
             err = self._error(pose, tg[active])
             keep = np.max(np.abs(err), axis=1) >= IK_TOL
+            if polish:  # every active pair steps, those below the tolerance for the last time
+                qleg[active] += self._steps(pose.J, err)
+                active = active[keep]
+                if not active.size:
+                    break
+                continue
             if not keep.any():
                 break
             active = active[keep]

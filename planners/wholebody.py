@@ -44,7 +44,9 @@ which condition on which leg fails by how much.
 
 from __future__ import annotations
 
+import functools
 import math
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -60,6 +62,7 @@ from planners.leg_batch import IK_TOL as _IK_TOL
 from planners.leg_batch import SINGULAR_TOL as _SINGULAR_TOL
 from planners.leg_batch import LegBatch
 from planners.leg_batch import cross as _cross
+from planners.plan_cache import per_robot
 from planners.swing import SwingTrajectory
 from quadruped_dyn.contact import ContactSettings, Violation
 from quadruped_dyn.exceptions import InvalidInput, UnreachableTarget
@@ -365,8 +368,14 @@ def leg_length(robot: Robot, leg: str | None = None) -> float:
     offsets along the axis do not count. For a leg that is straight at its zero angles
     (Collie-2, Solo-12's sagittal chain, the Unitree robots) it is the zero-pose distance; for
     ANYmal, whose shank is tilted at zero, it is the longer stretched length.
+    Computed once per robot and leg (:func:`planners.plan_cache.per_robot`).
     """
     leg = leg or robot.legs[0]
+    return per_robot(robot, ("leg_length", leg), lambda: _leg_length(robot, leg))
+
+
+def _leg_length(robot: Robot, leg: str) -> float:
+    """:func:`leg_length`, computed."""
     model = robot.model
     data = model.createData()
     q = robot.neutral()
@@ -388,8 +397,14 @@ def _nominal_offsets(robot: Robot) -> tuple[np.ndarray, float]:
 
     x and z are the hip pitch joint's, y is the foot frame's at neutral (a leg whose foot is
     offset sideways from its hip pitch joint, e.g. Solo-12, keeps that offset instead of being
-    rolled under the joint). Also returns the hip pitch joints' mean z.
+    rolled under the joint). Also returns the hip pitch joints' mean z. Computed once per robot.
     """
+    hips, hip_z = per_robot(robot, "nominal_offsets", lambda: _nominal_offsets_of(robot))
+    return hips.copy(), hip_z
+
+
+def _nominal_offsets_of(robot: Robot) -> tuple[np.ndarray, float]:
+    """:func:`_nominal_offsets`, computed."""
     model = robot.model
     data = model.createData()
     q = robot.neutral()
@@ -517,14 +532,18 @@ class _LegIK:
         self._row_list = [self.rows[leg] for leg in legs]
         self._held: np.ndarray | None = None  # configuration whose Jacobians data holds
         self._jac: list[np.ndarray] = []  # LWA foot Jacobians (6, nv) at ``_held``
-        self._batch: LegBatch | None | bool = False  # False: not built yet
 
     @property
     def batch(self) -> LegBatch | None:
-        """The robot's :class:`~planners.leg_batch.LegBatch` (all samples at once), or None."""
-        if self._batch is False:
-            self._batch = LegBatch.build(self.robot)
-        return self._batch  # type: ignore[return-value]
+        """The robot's :class:`~planners.leg_batch.LegBatch` (all samples at once), or None.
+
+        Built once per robot (:func:`planners.plan_cache.per_robot`); the batch is read-only.
+        """
+        build = LegBatch.build  # the key names the builder (a test may switch it off)
+        robot = self.robot
+        return per_robot(
+            robot, ("leg_batch", getattr(build, "__func__", build)), lambda: build(robot)
+        )
 
     def _place(self, q: np.ndarray) -> None:
         """Joint placements, joint Jacobians and frame placements of q in ``self.data``."""
@@ -564,13 +583,18 @@ class _LegIK:
             dq *= 0.3 / step
         return dq
 
-    def solve(self, q: np.ndarray, targets: np.ndarray, t: float) -> np.ndarray:
+    def solve(
+        self, q: np.ndarray, targets: np.ndarray, t: float, *, polish: bool = False
+    ) -> np.ndarray:
         """Leg joint angles putting each foot at its target (world) with a level sole.
 
         Args:
             q: Initial guess with the base pose set, shape (nq,).
             targets: Foot positions in the world frame [m], shape (L, 3), robot leg order.
             t: Sample time [s] (named in errors).
+            polish: One more Newton step per leg from its first iterate below the tolerance:
+                the root to round-off whatever the start (:mod:`planners.leg_batch`,
+                "polished solves").
 
         Returns:
             The configuration, shape (nq,).
@@ -581,19 +605,26 @@ class _LegIK:
         q = q.copy()
         tg = np.asarray(targets, dtype=float).tolist()
         L = len(self.fids)
+        done = [False] * L  # polished: the leg took its step from below the tolerance
         for _ in range(_IK_MAX_ITER):
             self._place(q)
             worst = 0.0
             for i in range(L):
+                if done[i]:
+                    continue
                 err = self._task_error(i, tg[i])
                 e = max(map(abs, err.tolist()))
                 worst = max(worst, e)
                 if e < _IK_TOL:
-                    continue
+                    if not polish:
+                        continue
+                    done[i] = True
                 q[self._qs[i]] += self._leg_step(i, err)
             if worst < _IK_TOL:
                 break
         else:
+            self._place(q)
+        if polish:
             self._place(q)
         self._check(q, targets, t)
         return q
@@ -714,7 +745,8 @@ def standing_configuration(robot: Robot, *, height: float | None = None) -> np.n
             reach, so the default is the same fraction of every robot's stretched leg).
 
     Returns:
-        Configuration, shape (nq,).
+        Configuration, shape (nq,) (a new array; solved once per robot and height,
+        :func:`planners.plan_cache.per_robot`).
 
     Raises:
         InvalidInput: A robot the planners cannot walk (:func:`check_walkable`), or a height
@@ -729,6 +761,11 @@ def standing_configuration(robot: Robot, *, height: float | None = None) -> np.n
         if height is None
         else real_in_range("height", height, 0.0, 10 * reach, low_open=True, high_open=False)
     )
+    return per_robot(robot, ("standing", h), lambda: _standing(robot, h, hips, hip_z)).copy()
+
+
+def _standing(robot: Robot, h: float, hips: np.ndarray, hip_z: float) -> np.ndarray:
+    """:func:`standing_configuration` at hip height h [m], solved."""
     base_p = np.array([0.0, 0.0, h - hip_z])
     q = _knee_seed(robot, robot.neutral())
     _set_base(robot, q, base_p)
@@ -824,6 +861,11 @@ def check_walkable(robot: Robot) -> None:
     Raises:
         InvalidInput: What does not fit, naming the leg and its joints.
     """
+    per_robot(robot, "walkable", lambda: _check_walkable(robot))  # only a pass is kept
+
+
+def _check_walkable(robot: Robot) -> bool:
+    """:func:`check_walkable`, checked: True, or the error."""
     if len(robot.legs) != 4:
         raise InvalidInput(
             "robot",
@@ -850,6 +892,7 @@ def check_walkable(robot: Robot) -> None:
                     f"joint {name} of leg {leg} turns about {np.round(axis, 3).tolist()} at the "
                     "neutral pose; the hip pitch and knee axes must be lateral (world y)",
                 )
+    return True
 
 
 def _galerkin_height(robot, gait, spec, q_stand, h_hip, t) -> np.ndarray:
@@ -973,7 +1016,8 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
         and record.roll_model is RollModel.TRIANGLE_SWAY
     ):
         _com_shift(robot, q_stand, (base_p, base_v, base_a), feet, phase.stance, t, V, spec)
-    ik = _LegIK(robot)
+    # one per robot and thread (its pin.Data is scratch space; a thread reuses its own)
+    ik = per_robot(robot, ("leg_ik", threading.get_ident()), lambda: _LegIK(robot))
     balance = (
         spec.roll in _ROLLING
         and robot.contact_model == "point"
@@ -983,7 +1027,7 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
         axis = _LINE_BALANCE_AXIS[record.roll_model]
         n_c = spec.samples_per_cycle
         one = slice(0, n_c)
-        y_bal, q_bal = _balance_sway(
+        y_bal, at_sway = _balance_sway(
             robot,
             ik,
             base_p[one],
@@ -1002,12 +1046,17 @@ def plan_walk(robot: Robot, spec: WalkSpec) -> WalkPlan:
         base_p[:, axis] += np.tile(y_bal[0], reps)
         base_v[:, axis] += np.tile(y_bal[1], reps)
         base_a[:, axis] += np.tile(y_bal[2], reps)
-        # the sway's last IK solutions (every cycle alike: a level base, translated feet)
-        approx = None if q_bal is None else np.tile(q_bal, (reps, 1))
     else:
-        approx = None
+        at_sway = None
     kin = (base_p, base_v, base_a, feet, feet_v, feet_a, t)
-    q, v, a = _whole_body(robot, ik, *kin, q_stand, approx=approx)
+    if at_sway is None:
+        q, v, a = _whole_body(robot, ik, *kin, q_stand)
+    elif spec.cycles == 1:  # the sway's last residual was planned at exactly these arrays
+        q, v, a = at_sway
+    else:  # polished, as the sway's residuals: from its solutions (every cycle alike: a level
+        # base, translated feet), one Newton step each
+        approx = np.tile(at_sway[0], (spec.cycles, 1))
+        q, v, a = _whole_body(robot, ik, *kin, approx, polish=True)
     return WalkPlan(
         spec=spec,
         gait=gait,
@@ -1048,18 +1097,31 @@ def _com_shift(robot, q_stand, base, feet, stance, t, V, spec) -> None:
 
 
 def _whole_body(
-    robot, ik, base_p, base_v, base_a, feet, feet_v, feet_a, t, q_guess, *, approx=None
+    robot,
+    ik,
+    base_p,
+    base_v,
+    base_a,
+    feet,
+    feet_v,
+    feet_a,
+    t,
+    q_guess,
+    *,
+    approx=None,
+    polish=False,
 ):
     """Joint angles, rates and accelerations of every sample.
 
     Each sample's IK starts from the previous sample's solution, the first from ``q_guess``
     (shape (nq,)), or, for ``q_guess`` of shape (N, nq), sample i from ``q_guess[i]``. All
     samples at once where the robot allows (:func:`_batch_solve`; ``approx``, shape (N, nq),
-    solutions to the IK tolerance if known), else sample by sample.
+    solutions to the IK tolerance if known), else sample by sample. ``polish``: polished leg
+    IK solves (:mod:`planners.leg_batch`; the solutions to round-off, whatever the start).
     """
     batch = ik.batch
     if batch is not None:
-        q, pose = _batch_solve(batch, base_p, feet, t, q_guess, approx)
+        q, pose = _batch_solve(batch, base_p, feet, t, q_guess, approx, polish)
         v = np.zeros((len(t), robot.nv))
         a = np.zeros((len(t), robot.nv))
         v[:, :3] = base_v
@@ -1071,13 +1133,18 @@ def _whole_body(
     a = np.zeros((N, robot.nv))
     for i in range(N):
         guess = q_guess[i] if q_guess.ndim == 2 else (q[i - 1] if i else q_guess)
+        kin = (base_p[i], base_v[i], base_a[i], feet[i], feet_v[i], feet_a[i], t[i])
         q[i], v[i], a[i] = _sample_kinematics(
-            robot, ik, base_p[i], base_v[i], base_a[i], feet[i], feet_v[i], feet_a[i], t[i], guess
+            robot,
+            ik,
+            *kin,
+            guess,
+            polish,
         )
     return q, v, a
 
 
-def _batch_solve(batch: LegBatch, base_p, feet, t, q_guess, approx=None):
+def _batch_solve(batch: LegBatch, base_p, feet, t, q_guess, approx=None, polish=False):
     """Leg IK of all samples at once, started where the sample-by-sample solve starts.
 
     ``q_guess`` of shape (N, nq): sample i starts from ``q_guess[i]``. Of shape (nq,): the
@@ -1087,23 +1154,28 @@ def _batch_solve(batch: LegBatch, base_p, feet, t, q_guess, approx=None):
     insensitive to its start to first order, so the second pass reproduces the sequential
     iterates, stopping rule included, to ~1e-14 (a single pass would differ by the stopping
     tolerance, ~1e-11 rad in q and ~1e-10 in the accelerations). ``approx`` (N, nq), solutions
-    known to the IK tolerance, replaces the first pass.
+    known to the IK tolerance, replaces the first pass. ``polish``: a polished solve
+    (:mod:`planners.leg_batch`), the same solutions to round-off from any start, so one pass
+    from ``approx`` if given, else from ``q_guess``.
 
     Returns:
         ``(q, pose)`` of :meth:`~planners.leg_batch.LegBatch.solve`.
     """
-    q0 = np.array(np.broadcast_to(q_guess, (len(t), batch.robot.nq)))
+    start = q_guess if approx is None or not polish else approx
+    q0 = np.array(np.broadcast_to(start, (len(t), batch.robot.nq)))
     q0[:, :3] = base_p  # the level base (_set_base): position, level orientation kept
+    if polish:
+        return batch.solve(q0, feet, t, polish=True)
     if np.ndim(q_guess) == 1:
         first = batch.solve(q0, feet, t, check=False)[0] if approx is None else approx
         q0[1:, 3:] = first[:-1, 3:]
     return batch.solve(q0, feet, t)
 
 
-def _sample_kinematics(robot, ik, p, pd, pdd, feet, feet_v, feet_a, t, guess):
+def _sample_kinematics(robot, ik, p, pd, pdd, feet, feet_v, feet_a, t, guess, polish=False):
     qi = guess.copy()
     _set_base(robot, qi, p)
-    qi = ik.solve(qi, feet, float(t))
+    qi = ik.solve(qi, feet, float(t), polish=polish)
     vi = np.zeros(robot.nv)
     ai = np.zeros(robot.nv)
     _base_velocity(robot, vi, ai, pd, pdd)
@@ -1189,6 +1261,9 @@ class _Sway:
         self.feet, self.feet_v, self.feet_a = feet
         self.two = np.flatnonzero(contact.sum(axis=1) == 2)
         self.stance = [np.flatnonzero(c) for c in contact]
+        self.tangent: np.ndarray | None = None  # ∂q/∂y (n, nv) of the last batched partials
+        self.last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # q, v, a (N, ·)
+        self._pose: tuple | None = None  # (q, pose of q's two-foot samples), last residual
 
     def moment(self, i: int, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> float:
         """:func:`line_moment` of sample i's stance at (q, v, a) [N·m]."""
@@ -1242,18 +1317,38 @@ class _Sway:
     def residual(self, y: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Moments of the two-foot samples [N·m] at sway y (3, N), and the configurations.
 
-        Each sample's IK starts from ``guess[i]`` (the previous Newton iterate's solution), or
-        for a guess of shape (nq,) the first sample from it and each next from its predecessor.
+        Each sample's IK starts from ``guess[i]`` (e.g. :meth:`predict`), or for a guess of
+        shape (nq,) from it; the solves are polished (:mod:`planners.leg_batch`), so the
+        moments do not depend on the start but to round-off.
         """
         for b, nom, k in zip((self.bp, self.bv, self.ba), self.nominal, range(3), strict=True):
             b[:] = nom
             b[:, self.axis] += y[k]
         batch, two = self.ik.batch, self.two
         kin = (self.bp, self.bv, self.ba, self.feet, self.feet_v, self.feet_a, self.t)
-        q, v, a = _whole_body(self.robot, self.ik, *kin, guess)
+        q, v, a = _whole_body(self.robot, self.ik, *kin, guess, polish=True)
+        self.last = (q, v, a)
         if batch is not None:
-            return self._moments(q[two], v[two], a[two], batch.pose(q[two])), q
+            self._pose = (q, batch.pose(q[two]))
+            return self._moments(q[two], v[two], a[two], self._pose[1]), q
         return np.array([self.moment(i, q[i], v[i], a[i]) for i in two.tolist()]), q
+
+    def predict(self, q: np.ndarray, dy: np.ndarray) -> np.ndarray:
+        """Start of the next residual's IK: q (N, nq) moved by the sway step dy (N,) [m].
+
+        Along the tangent ``s = ∂q/∂y`` of the last :meth:`partials` on the two-foot samples
+        (the others keep q): the IK then starts O(dy²) from its solution instead of O(dy).
+        Only with the batched kinematics (else q).
+        """
+        s = self.tangent
+        if s is None:
+            return q
+        batch, two = self.ik.batch, self.two
+        out = q.copy()
+        out[two, self.axis] += dy[two]  # the base (a level base: q's first three are p)
+        leg = s[:, batch.vidx] * dy[two, None, None]
+        out[two[:, None, None], batch.qidx[None]] += leg
+        return out
 
     def partials(self, q: np.ndarray) -> np.ndarray:
         """∂r/∂y, ∂r/∂ẏ, ∂r/∂ÿ of every two-foot sample at the last residual, shape (3, n)."""
@@ -1281,32 +1376,73 @@ class _Sway:
             out[0, n] = (vals[0] - vals[1]) / (2 * h)
         return out
 
+    def _along(self, Q: np.ndarray, ds: np.ndarray) -> np.ndarray:
+        """``pin.integrate(q_k, ds_k)`` of every row: Q (n, nq) moved by ds (n, nv).
+
+        For a free flyer and a ds without base rotation (the sway's tangent) a sum: the level
+        quaternion is unchanged and the translation and revolute joint angles add (the values
+        of ``pin.integrate``, checked in ``tests/test_wholebody.py``); else ``pin.integrate``.
+        """
+        model, batch = self.robot.model, self.ik.batch
+        if self.robot.base != "free_flyer" or np.any(ds[:, 3:6]):
+            return np.array([pin.integrate(model, Q[k], ds[k]) for k in range(len(Q))])
+        out = Q.copy()
+        out[:, :3] += ds[:, :3]
+        out[:, batch.qidx] += ds[:, batch.vidx]
+        return out
+
     def _partials_batch(self, q: np.ndarray, h: float, hv: float) -> np.ndarray:
         """:meth:`partials` with the batched leg kinematics (the same differences)."""
         batch, model, data = self.ik.batch, self.robot.model, self.ik.data
         two, nb, n = self.two, self.robot.n_base_v, self.two.size
         Q = q[two]
-        pose = batch.pose(Q)
+        pose = self._pose if self._pose is not None and self._pose[0] is q else None
+        pose = batch.pose(Q) if pose is None else pose[1]
         s = np.zeros((n, model.nv))
         s[:, self.axis] = 1.0  # the base's velocity along the sway (level base: world axes)
         task = np.zeros((n * batch.L, batch.r, 1))
         task[:, self.axis] = -1.0  # −J_base e_axis: the feet held
         s[:, batch.vidx] = np.linalg.solve(pose.J, task).reshape(n, batch.L, batch.n)
+        self.tangent = s
         w = self._axes(Q, pose)
         out = np.zeros((3, n))
+        rows = np.empty((n, nb, model.nv))  # the base rows of M (crba: its upper triangle)
         for k in range(n):
-            M = pin.crba(model, data, Q[k])
-            M = np.triu(M) + np.triu(M, 1).T
-            out[2, k] = w[k] @ (M[:nb] @ s[k])
+            rows[k] = pin.crba(model, data, Q[k])[:nb]
+        B = rows[:, :, :nb]
+        rows[:, :, :nb] = np.triu(B) + np.swapaxes(np.triu(B, 1), 1, 2)
+        out[2] = np.einsum("ki,kij,kj->k", w, rows, s)
         vals = [self._moments(Q, *self._rates_batch(pose, d), pose) for d in (hv, -hv)]
         out[1] = (vals[0] - vals[1]) / (2 * hv)
         vals = []
         for d in (h, -h):
-            Qd = np.array([pin.integrate(model, Q[k], d * s[k]) for k in range(n)])
+            Qd = self._along(Q, d * s)
             pd = batch.pose(Qd)
             vals.append(self._moments(Qd, *self._rates_batch(pd), pd))
         out[0] = (vals[0] - vals[1]) / (2 * h)
         return out
+
+
+@functools.lru_cache(maxsize=8)
+def _spline_derivatives(t_bytes: bytes, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Derivative matrices (N, N) of the periodic cubic spline through the samples.
+
+    ``ẏ = D1 y``, ``ÿ = D2 y`` at the sample times t (float64 bytes) for period T [s]. Kept per
+    (t, T) (read-only arrays; 8 samplings, 20 MB at most at 400 samples): the plans of a sweep
+    with one sampling share them (scipy's spline of the N x N identity took ~3 ms, a tenth of
+    a point-foot trot's plan).
+    """
+    from scipy.interpolate import CubicSpline
+
+    t = np.frombuffer(t_bytes, dtype=float)
+    N = len(t)
+    knots = np.append(t, t[0] + T)
+    eye = np.vstack([np.eye(N), np.eye(N)[:1]])
+    spl = CubicSpline(knots, eye, bc_type="periodic")
+    D1, D2 = spl.derivative(1)(t), spl.derivative(2)(t)
+    D1.setflags(write=False)
+    D2.setflags(write=False)
+    return D1, D2
 
 
 def _balance_sway(
@@ -1331,23 +1467,18 @@ def _balance_sway(
     the balance then holds to round-off; the QP sees no ``dynamics`` violation.
 
     Returns:
-        ``(y, q)``: the sway, its value, rate and acceleration at the samples, shape (3, N), and
-        the configurations of the last residual (at that sway), shape (N, nq), or None where no
-        sample has two feet down (no sway).
+        ``(y, (q, v, a))``: the sway, its value, rate and acceleration at the samples, shape
+        (3, N), and the whole-body motion of the last residual (at that sway: base arrays plus
+        y, polished leg IK), shapes (N, nq), (N, nv), (N, nv); None where no sample has two feet
+        down (no sway).
     """
-    from scipy.interpolate import CubicSpline
-
     N = len(t)
     sway = _Sway(robot, ik, (base_p, base_v, base_a), (feet, feet_v, feet_a), t, contact, axis)
     two = sway.two
     y = np.zeros((3, N))
     if two.size == 0:
         return y, None
-    knots = np.append(t, t[0] + T)
-    eye = np.vstack([np.eye(N), np.eye(N)[:1]])
-    spl = CubicSpline(knots, eye, bc_type="periodic")
-    D1 = spl.derivative(1)(t)
-    D2 = spl.derivative(2)(t)
+    D1, D2 = _spline_derivatives(t.tobytes(), float(T))
     scale = robot.mass * 9.81 * leg_length(robot)
     r, q = sway.residual(y, q0)
     J, last = None, math.inf
@@ -1368,7 +1499,7 @@ def _balance_sway(
             rhs = np.concatenate([np.zeros(N), J @ y[0] - r])
             dy = _solve(kkt, rhs)[:N] - y[0]
         y = y + np.vstack([dy, D1 @ dy, D2 @ dy])
-        r, q = sway.residual(y, q)
+        r, q = sway.residual(y, sway.predict(q, dy))
     if np.max(np.abs(r)) > 1e-8 * scale:
         from quadruped_dyn.exceptions import QuadrupedDynError
 
@@ -1376,7 +1507,7 @@ def _balance_sway(
             f"no balancing sway found for the two-point-foot phases of {robot.name}: residual "
             f"moment {np.max(np.abs(r)):.3e} N·m after Newton's method"
         )
-    return y, q
+    return y, sway.last
 
 
 def _urdf_meta(robot: Robot) -> str:
