@@ -130,7 +130,7 @@ def compute(
     alpha = {g: make_gait(g).duty_factor for g in settings.gaits}
     periods = sorted(float(T) for T in settings.periods)
     tops = {(g, T): stab.max_stable_stride(g, T) for g in settings.gaits for T in periods}
-    judged = _judge_stability_meanwhile(stab, points.energy_strides(settings, alpha))
+    finish_judging = _judge_stability_meanwhile(stab, points.energy_strides(settings, alpha))
     try:
         sweep = points.run(
             settings,
@@ -142,7 +142,7 @@ def compute(
             progress=progress,
         )
     finally:
-        judged.join()
+        finish_judging()
     comparison = points.comparison(
         names,
         quick=settings.preset == "quick",
@@ -173,15 +173,16 @@ def compute(
 
 def _judge_stability_meanwhile(
     stab: GaitStability, strides: dict[tuple[str, float, float], float]
-) -> threading.Thread:
-    """A started thread that judges the stability of the energy grid's walks (the models keep it).
+) -> Callable[[], None]:
+    """Judge the stability of the energy grid's walks in a thread; returns its stop-and-join.
 
     The static margins of a crawl's grid (a planned walk each, ~30 ms) were computed by the
     assembly after the report sweep, while the workers waited; this thread computes them while
     the sweep runs (the report's process only waits for its points then), and the assembly
     finds them kept (:class:`~quadruped_dyn.analysis.criteria.stability.StaticMarginLimit`,
-    which this thread alone uses until it is joined). Errors are left to the assembly, which
-    asks again.
+    which this thread alone uses until it is joined). Stopped (after the margin at hand) when
+    the sweep ends or is interrupted; the assembly computes whatever is left. Errors are left to
+    the assembly, which asks again.
 
     Args:
         stab: The stability models.
@@ -189,14 +190,23 @@ def _judge_stability_meanwhile(
     """
     from quadruped_dyn.exceptions import QuadrupedDynError
 
+    stop = threading.Event()
+
     def judge_all() -> None:
         for (g, T, _), S in strides.items():
+            if stop.is_set():
+                return
             with contextlib.suppress(QuadrupedDynError):
                 stab.is_stable(g, T, S)
 
     thread = threading.Thread(target=judge_all, name="report-stability", daemon=True)
     thread.start()
-    return thread
+
+    def finish() -> None:
+        stop.set()
+        thread.join()
+
+    return finish
 
 
 def report_stability(settings: ReportSettings) -> GaitStability:
