@@ -247,55 +247,121 @@ def _solve_stack(K: FloatArray, rhs: FloatArray) -> tuple[FloatArray, BoolArray]
     return np.concatenate([x0, x1]), np.concatenate([s0, s1])
 
 
-def _kkt_solve(
-    H: FloatArray,
-    g: FloatArray,
-    Aeq: FloatArray,
-    beq: FloatArray,
-    D: FloatArray,
-    e: FloatArray,
-    active: BoolArray,
-    eq_pad: BoolArray | None,
-) -> tuple[FloatArray, FloatArray, BoolArray]:
-    r"""The KKT systems of B equality-constrained QPs with active rows, solved together.
+def _inv_stack(K: FloatArray) -> tuple[FloatArray, BoolArray]:
+    """Inverses of a stack K (B, n, n): ``(K⁻¹, singular)``; NaN for exactly singular members.
 
-    ``[H Aeqᵀ D_Sᵀ; Aeq 0 0; D_S 0 0] [x; λ; z_S] = [−g; beq; e_S]`` with S the rows of
-    ``active`` (B, R) (padded to the largest set, the padding pinned by a unit diagonal), and the
-    absent equality rows ``eq_pad`` (B, nb) likewise.
-
-    Returns:
-        ``(x, z, bad)``: shapes (B, m), (B, R) (the multipliers of the active rows, 0 elsewhere)
-        and (B,) bool (singular KKT matrix or a non-finite solution).
+    One batched LAPACK call; a stack with an exactly singular member (numpy then raises for
+    the whole stack) is halved as in :func:`_solve_stack`.
     """
-    B, m = g.shape
-    nb = Aeq.shape[1]
-    smax = int(active.sum(axis=1).max(initial=0))
-    order = np.argsort(~active, axis=1, kind="stable")[:, :smax]
-    valid = np.take_along_axis(active, order, axis=1)
-    Ds = np.take_along_axis(D, order[..., None], axis=1) * valid[..., None]
-    es = np.where(valid, np.take_along_axis(e, order, axis=1), 0.0)
-    n_kkt = m + nb + smax
-    K = np.zeros((B, n_kkt, n_kkt))
-    K[:, :m, :m] = H
-    K[:, :m, m : m + nb] = Aeq.transpose(0, 2, 1)
-    K[:, m : m + nb, :m] = Aeq
-    K[:, :m, m + nb :] = Ds.transpose(0, 2, 1)
-    K[:, m + nb :, :m] = Ds
-    pad = np.flatnonzero(~valid.reshape(-1))
-    if pad.size:
-        bi, j = np.divmod(pad, smax)
-        K[bi, m + nb + j, m + nb + j] = 1.0
-    if eq_pad is not None:
-        _pad_equalities(K, eq_pad, m)
-    rhs = np.concatenate([-g, beq, es], axis=1)
-    sol, bad = _solve_stack(K, rhs)
-    bad |= ~np.all(np.isfinite(sol), axis=1)
-    z = np.zeros(active.shape)
-    np.put_along_axis(z, order, np.where(valid, sol[:, m + nb :], 0.0), axis=1)
-    # a nearly singular K solves without error but not accurately: check the residual
-    res = np.einsum("bij,bj->bi", K, sol) - rhs
-    bad |= ~(np.max(np.abs(res), axis=1) <= _KKT_RESIDUAL * (1.0 + np.max(np.abs(rhs), axis=1)))
-    return sol[:, :m], z, bad
+    try:
+        return np.linalg.inv(K), np.zeros(len(K), dtype=bool)
+    except np.linalg.LinAlgError:
+        if len(K) == 1:
+            return np.full_like(K, np.nan), np.ones(1, dtype=bool)
+    h = len(K) // 2
+    k0, s0 = _inv_stack(K[:h])
+    k1, s1 = _inv_stack(K[h:])
+    return np.concatenate([k0, k1]), np.concatenate([s0, s1])
+
+
+@dataclass(eq=False)
+class _EqualityKKT:
+    r"""B equality-constrained QPs ``min ½ xᵀHx + gᵀx s.t. Aeq x = beq``, with their KKT inverse.
+
+    The KKT matrix ``K₀ = [H Aeqᵀ; Aeq 0]`` (absent equality rows ``eq_pad`` pinned by a unit
+    diagonal) is inverted once per problem; with the blocks ``P = (K₀⁻¹)ₓₓ`` (m, m) and
+    ``M = (K₀⁻¹)_λₓ`` (nb, m) and the equality-constrained solution ``(x₀, λ₀)``, the KKT system
+    of an active set S of rows ``D_S x = e_S``
+
+    .. math::
+        [H\ A_{eq}^T\ D_S^T;\ A_{eq}\ 0\ 0;\ D_S\ 0\ 0] [x; λ; z_S] = [−g; b_{eq}; e_S]
+
+    is, by block elimination, ``(D_S P D_Sᵀ) z_S = D_S x₀ − e_S``, ``x = x₀ − P D_Sᵀ z_S``,
+    ``λ = λ₀ − M D_Sᵀ z_S``: an |S| × |S| solve (≤ 7 rows on the crawls) instead of one of size
+    m + nb + |S| (22–28 on Collie-2) every round. The same solution: every answer is checked
+    by the residual of the full KKT system (:meth:`solve`).
+    """
+
+    H: FloatArray  # (B, m, m)
+    g: FloatArray  # (B, m)
+    Aeq: FloatArray  # (B, nb, m)
+    beq: FloatArray  # (B, nb)
+    P: FloatArray  # (B, m, m)
+    M: FloatArray  # (B, nb, m)
+    x0: FloatArray  # (B, m)
+    lam0: FloatArray  # (B, nb)
+    singular: BoolArray  # (B,): K₀ exactly singular
+
+    @classmethod
+    def build(
+        cls,
+        H: FloatArray,
+        g: FloatArray,
+        Aeq: FloatArray,
+        beq: FloatArray,
+        eq_pad: BoolArray | None,
+    ) -> _EqualityKKT:
+        """Invert the B matrices ``K₀`` and solve for ``(x₀, λ₀)``."""
+        B, m = g.shape
+        nb = Aeq.shape[1]
+        K = np.zeros((B, m + nb, m + nb))
+        K[:, :m, :m] = H
+        K[:, :m, m:] = Aeq.transpose(0, 2, 1)
+        K[:, m:, :m] = Aeq
+        if eq_pad is not None:
+            _pad_equalities(K, eq_pad, m)
+        Kinv, singular = _inv_stack(K)
+        sol = np.einsum("bij,bj->bi", Kinv, np.concatenate([-g, beq], axis=1))
+        return cls(
+            H, g, Aeq, beq, Kinv[:, :m, :m], Kinv[:, m:, :m], sol[:, :m], sol[:, m:], singular
+        )
+
+    def solve(
+        self, t: IntArray, D: FloatArray, e: FloatArray, active: BoolArray
+    ) -> tuple[FloatArray, FloatArray, BoolArray]:
+        """The KKT systems of the problems ``t`` with the active rows ``active`` (T, R) of D, e.
+
+        ``D`` (T, R, m), ``e`` (T, R): the rows of the problems ``t``. Returns ``(x, z, bad)``:
+        shapes (T, m), (T, R) (the multipliers of the active rows, 0 elsewhere) and (T,) bool
+        (singular KKT matrix, a non-finite solution, or a residual of the full KKT system above
+        ``_KKT_RESIDUAL`` relative: a nearly singular system solves without error but not
+        accurately).
+        """
+        T = len(t)
+        smax = int(active.sum(axis=1).max(initial=0))
+        order = np.argsort(~active, axis=1, kind="stable")[:, :smax]
+        rows = np.arange(T)[:, None]
+        valid = active[rows, order]
+        Ds = D[rows, order] * valid[..., None]  # (T, s, m)
+        es = np.where(valid, e[rows, order], 0.0)
+        P, x0 = self.P[t], self.x0[t]
+        PDt = P @ Ds.transpose(0, 2, 1)  # (T, m, s)
+        S = Ds @ PDt
+        bi, j = np.nonzero(~valid)
+        S[bi, j, j] = 1.0
+        r = np.einsum("bsm,bm->bs", Ds, x0) - es
+        zs, bad = _solve_stack(S, r)
+        x = x0 - np.einsum("bms,bs->bm", PDt, zs)
+        DtZ = np.einsum("bsm,bs->bm", Ds, zs)
+        lam = self.lam0[t] - np.einsum("bnm,bm->bn", self.M[t], DtZ)
+        H, g, Aeq, beq = self.H[t], self.g[t], self.Aeq[t], self.beq[t]
+        res = np.concatenate(
+            [
+                np.einsum("bij,bj->bi", H, x) + g + np.einsum("bnm,bn->bm", Aeq, lam) + DtZ,
+                np.einsum("bnm,bm->bn", Aeq, x) - beq,
+                np.einsum("bsm,bm->bs", Ds, x) - es,
+            ],
+            axis=1,
+        )
+        scale = 1.0 + np.maximum(
+            np.max(np.abs(np.concatenate([g, beq], axis=1)), axis=1),
+            np.max(np.abs(es), axis=1, initial=0.0),
+        )
+        bad |= self.singular[t] | ~np.all(np.isfinite(x), axis=1)
+        bad |= ~(np.max(np.abs(res), axis=1) <= _KKT_RESIDUAL * scale)
+        z = np.zeros(active.shape)
+        z[rows, order] = np.where(valid, zs, 0.0)
+        return x, z, bad
 
 
 def _active_set_batch(
@@ -340,6 +406,7 @@ def _active_set_batch(
     nb = Aeq.shape[1]
     R = D.shape[1]
     x = x0.copy()
+    kkt = _EqualityKKT.build(H, g, Aeq, beq, eq_pad)
     z = np.zeros((B, R))
     active = np.zeros((B, R), dtype=bool)
     done = np.zeros(B, dtype=bool)
@@ -383,10 +450,7 @@ def _active_set_batch(
             t = t[~cycled]
             if t.size == 0:
                 continue
-        xt, z[t], bad = _kkt_solve(
-            H[t], g[t], Aeq[t], beq[t], D[t], e[t], active[t],
-            None if eq_pad is None else eq_pad[t],
-        )  # fmt: skip
+        xt, z[t], bad = kkt.solve(t, D[t], e[t], active[t])
         failed[t[bad]] = True
         x[t] = xt
     return x, done & ~failed, rounds
@@ -516,27 +580,38 @@ def _closed_form(p: _GroupProblem) -> np.ndarray:
     return np.where(p.ok[:, None], f, 0.0)
 
 
-def _enforce_inequalities(
-    p: _GroupProblem,
-    f: np.ndarray,
-    Gf: np.ndarray,
-    cf: np.ndarray,
-    bounds: tuple[np.ndarray, np.ndarray],
-    solver: TorqueSolver,
-    slack_tol: float,
-    n_it: np.ndarray,
-    infos: list[dict[str, Any]],
-) -> None:
-    """Make f (Ng, m) satisfy the contact rows ``Gf f ≤ cf`` and the torque bounds, in place.
+@dataclass(eq=False)
+class _GroupSolve:
+    """One stance set's problem on its way through :func:`solve_wrench_batch`.
 
-    Samples whose closed form already does are kept; the others go to the batched active set.
-    What it does not settle goes to the elastic QP in wrench coordinates
-    (:func:`_diagnose_infeasible`), which decides as the reference diagnosis does: a total
-    slack above ``slack_tol`` makes the sample infeasible (its elastic f is kept, a diagnosis,
-    ``info["qp_infeasible"]``). The rest go to the solver's QP one by one; where that fails
-    ``ok`` is set False and the reference path decides. ``n_it`` and ``infos`` are updated for
-    the samples solved here.
+    ``f`` (Ng, m) the current constraint forces (closed form, then the QP's), ``n_it`` (Ng,)
+    and ``infos`` the per-sample iteration counts and details; with the inequalities enforced,
+    their rows ``l_in ≤ C f ≤ u_in`` (C (Ng, R, m); ``±1e20``: no bound) and ``need`` (indices
+    into the group) the samples whose closed form violates them.
     """
+
+    p: _GroupProblem
+    legs_idx: tuple[int, ...]
+    ub: np.ndarray  # (k,) the stance set's torque upper bounds
+    f: np.ndarray
+    n_it: np.ndarray
+    infos: list[dict[str, Any]]
+    C: np.ndarray | None = None
+    l_in: np.ndarray | None = None
+    u_in: np.ndarray | None = None
+    need: np.ndarray | None = None
+
+
+def _inequality_rows(
+    gs: _GroupSolve, Gf: np.ndarray, cf: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]
+) -> None:
+    """The rows ``l_in ≤ C f ≤ u_in`` of one stance set and the samples that violate them.
+
+    The contact rows ``Gf f ≤ cf`` (the same for every sample of the set) and the torque bounds
+    ``lb ≤ τ_a − E_aᵀ f ≤ ub``; ``gs.need``: the samples still handled here (``ok``) whose
+    closed form is outside a row by more than 1e-12 relative.
+    """
+    p, f = gs.p, gs.f
     ng, tau_a = len(p.idx), p.tau_a
     lb, ub = bounds
     C = np.concatenate([np.broadcast_to(Gf, (ng, *Gf.shape)), -p.Ea.transpose(0, 2, 1)], 1)
@@ -552,25 +627,77 @@ def _enforce_inequalities(
     inside = np.all(Cf <= u_in + margin, axis=1) & np.all(
         Cf >= l_in - 1e-12 * (1.0 + np.abs(l_in)), axis=1
     )
-    need = np.flatnonzero(p.ok & ~inside)
-    EbT = p.B.transpose(0, 2, 1)
-    if need.size:
-        # one-sided rows D f ≤ e: upper bounds, then lower bounds (inf: never binds)
-        D = np.concatenate([C[need], -C[need]], axis=1)
-        e = np.concatenate([u_in[need], -l_in[need]], axis=1)
-        e = np.where(np.abs(e) >= _INF, np.inf, e)
-        qp = (p.H[need], p.g[need], EbT[need], p.beta[need], D, e, f[need])
-        x_as, done, rounds = _active_set_batch(
-            *qp, tol=solver.kkt_tol, max_rounds=ACTIVE_SET_ROUNDS, eq_pad=p.eq_pad[need]
+    gs.C, gs.l_in, gs.u_in = C, l_in, u_in
+    gs.need = np.flatnonzero(p.ok & ~inside)
+
+
+def _active_set_groups(groups: list[_GroupSolve], solver: TorqueSolver) -> None:
+    """The batched active set of the samples ``need`` of every stance set, one batch per shape.
+
+    Stance sets with the same numbers of constraint forces m, base rows and inequality rows
+    (the crawl's four three-leg sets, the trot's two pairs) go into one
+    :func:`_active_set_batch`: a round costs about the same for 3 problems as for 300 (numpy
+    call overhead, not LAPACK), so one batch of the walk's four crawl sets runs a quarter of
+    the rounds' calls of four batches. Each problem's rounds are its own (active set, KKT
+    solve, verification), so the result is that of solving each set alone. The samples
+    settled here get their f, rounds and ``"active_set"`` status; ``need`` keeps the others.
+    """
+    by_shape: dict[tuple[int, ...], list[_GroupSolve]] = {}
+    for gs in groups:
+        assert gs.need is not None and gs.C is not None
+        if gs.need.size:
+            by_shape.setdefault((gs.p.m, gs.p.B.shape[2], gs.C.shape[1]), []).append(gs)
+    for members in by_shape.values():
+        parts = []
+        for gs in members:
+            p, nd = gs.p, gs.need
+            assert nd is not None and gs.C is not None and gs.l_in is not None
+            assert gs.u_in is not None
+            C, lo, hi = gs.C[nd], gs.l_in[nd], gs.u_in[nd]
+            # one-sided rows D f ≤ e: upper bounds, then lower bounds (inf: never binds)
+            e = np.concatenate([hi, -lo], axis=1)
+            parts.append(
+                (
+                    p.H[nd], p.g[nd], p.B[nd].transpose(0, 2, 1), p.beta[nd],
+                    np.concatenate([C, -C], axis=1), np.where(np.abs(e) >= _INF, np.inf, e),
+                    gs.f[nd], p.eq_pad[nd],
+                )
+            )  # fmt: skip
+        H, g, Aeq, beq, D, e, x0, eq_pad = (
+            np.concatenate(arrs) if len(arrs) > 1 else arrs[0] for arrs in zip(*parts, strict=True)
         )
-        f[need[done]] = x_as[done]
-        n_it[need[done]] = rounds[done]
-        for s in need[done].tolist():
-            infos[s] = {"path": "trajectory", "status": "active_set"}
-        need = need[~done]
+        x_as, done, rounds = _active_set_batch(
+            H, g, Aeq, beq, D, e, x0, tol=solver.kkt_tol, max_rounds=ACTIVE_SET_ROUNDS,
+            eq_pad=eq_pad,
+        )  # fmt: skip
+        start = 0
+        for gs in members:
+            nd = gs.need
+            assert nd is not None
+            sl = slice(start, start + nd.size)
+            start += nd.size
+            ok = done[sl]
+            gs.f[nd[ok]] = x_as[sl][ok]
+            gs.n_it[nd[ok]] = rounds[sl][ok]
+            for s in nd[ok].tolist():
+                gs.infos[s] = {"path": "trajectory", "status": "active_set"}
+            gs.need = nd[~ok]
+
+
+def _finish_inequalities(gs: _GroupSolve, solver: TorqueSolver, slack_tol: float) -> None:
+    """The samples the active set did not settle: the elastic QP, then the solver's QP.
+
+    The elastic QP in wrench coordinates (:func:`_diagnose_infeasible`) decides as the
+    reference diagnosis does: a total slack above ``slack_tol`` makes the sample infeasible
+    (its elastic f is kept, a diagnosis, ``info["qp_infeasible"]``). The rest go to the
+    solver's QP one by one; where that fails ``ok`` is set False and the reference path decides.
+    """
+    p, need, C, l_in, u_in = gs.p, gs.need, gs.C, gs.l_in, gs.u_in
+    assert need is not None and C is not None and l_in is not None and u_in is not None
+    if need.size:
         tols = (solver.kkt_tol, slack_tol)
-        need = _diagnose_infeasible(p, f, C, l_in, u_in, need, tols, n_it, infos)
-    failed = _solver_qps(p, f, C, l_in, u_in, need, solver, n_it, infos)
+        need = _diagnose_infeasible(p, gs.f, C, l_in, u_in, need, tols, gs.n_it, gs.infos)
+    failed = _solver_qps(p, gs.f, C, l_in, u_in, need, solver, gs.n_it, gs.infos)
     p.ok[failed] = False  # the reference path decides (its diagnosis retries a feasible QP)
 
 
@@ -816,6 +943,7 @@ def solve_wrench_batch(
     groups, inverse = stance_groups(terms.contact)
     group_stance = [tuple(robot.legs[j] for j in grp) for grp in groups]
     out = WrenchBatchResult._empty(N, L, k, [group_stance[j] for j in inverse.tolist()])
+    solves: list[_GroupSolve] = []
     for gi, legs_idx in enumerate(groups):
         idx = np.flatnonzero(inverse == gi)
         lb, ub = torque_bounds(robot, settings, group_stance[gi])
@@ -824,22 +952,28 @@ def solve_wrench_batch(
             out.reroute[idx] = True
             continue
         p = _group_problem(terms, idx, legs_idx, comps, act, base, weights)
-        f = _closed_form(p)
-        n_it = np.zeros(len(idx), dtype=int)
         infos: list[dict[str, Any]] = [{"path": "trajectory", "status": "closed_form"} for _ in idx]
+        gs = _GroupSolve(p, legs_idx, ub, _closed_form(p), np.zeros(len(idx), dtype=int), infos)
         if enforce:
             rows = contact_rows(group_stance[gi], terms.contact_model)
             Gf, cf, _ = contact_inequalities(rows, settings, sole)
-            _enforce_inequalities(p, f, Gf, cf, (lb, ub), solver, settings.tol, n_it, infos)
+            _inequality_rows(gs, Gf, cf, (lb, ub))
         else:
             for inf in infos:
                 inf["rank"] = n - m
+        solves.append(gs)
+    if enforce:
+        _active_set_groups(solves, solver)
+        for gs in solves:
+            _finish_inequalities(gs, solver, settings.tol)
+    for gs in solves:
+        p, f, legs_idx, ng = gs.p, gs.f, gs.legs_idx, len(gs.p.idx)
         u = p.tau_a - np.einsum("smk,sm->sk", p.Ea, f)
         eom_g = _eom_residual(p, f, u, solver.dynamics_tol)
-        wr = np.zeros((len(idx), L, 6))
-        wr_stance = np.zeros((len(idx), len(legs_idx), 6))
-        wr_stance[:, :, list(comps)] = f.reshape(len(idx), len(legs_idx), nc)
+        wr = np.zeros((ng, L, 6))
+        wr_stance = np.zeros((ng, len(legs_idx), 6))
+        wr_stance[:, :, list(comps)] = f.reshape(ng, len(legs_idx), nc)
         wr[:, list(legs_idx)] = wr_stance
-        viols, _ = _violations(robot, legs_idx, wr, u, settings, sole, moments, ub)
-        out._store(p, u, f, wr, eom_g, n_it, viols, infos)
+        viols, _ = _violations(robot, legs_idx, wr, u, settings, sole, moments, gs.ub)
+        out._store(p, u, f, wr, eom_g, gs.n_it, viols, gs.infos)
     return out
