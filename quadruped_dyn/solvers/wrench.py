@@ -226,42 +226,40 @@ def _violations(
     return out, flagged
 
 
+def _singular(K: FloatArray) -> BoolArray:
+    """Which matrices of a stack K (B, n, n) are exactly singular, shape (B,).
+
+    LAPACK's LU (``slogdet``, no error for singular members) has a zero pivot exactly where
+    ``solve`` and ``inv`` raise; NaN or infinite entries count as singular too.
+    """
+    sign, logdet = np.linalg.slogdet(K)
+    out: BoolArray = (sign == 0) | ~np.isfinite(logdet)
+    return out
+
+
 def _solve_stack(K: FloatArray, rhs: FloatArray) -> tuple[FloatArray, BoolArray]:
-    """``K x = rhs`` for a stack K (B, n, n), rhs (B, n): ``(x, singular)``, (B, n) and (B,).
+    """``K x = rhs`` for a stack K (B, n, n), rhs (B, n) or (B, n, r): ``(x, singular)``.
 
     One batched LAPACK solve; when a matrix of the stack is exactly singular (numpy then raises
-    for the whole stack) the stack is halved and each half solved the same way, so the regular
-    matrices still go by a few batched calls (not B single ones: the crawls' active sets hit
-    such matrices on most rounds) and get the same LAPACK solve, bit for bit. Singular
-    matrices get x = NaN.
+    for the whole stack) the singular members are found by one batched LU (:func:`_singular`)
+    and replaced by the identity, so the regular matrices still go by one batched call and get
+    the same LAPACK solve, bit for bit (the crawls' active sets hit such matrices on most
+    rounds; the halving of the stack this replaces took 5–10 calls per singular member).
+    Singular matrices get x = NaN.
     """
+    vector = rhs.ndim == 2
+    b = rhs[..., None] if vector else rhs
     try:
-        x: FloatArray = np.linalg.solve(K, rhs[..., None])[..., 0].astype(float, copy=False)
-        return x, np.zeros(len(K), dtype=bool)
+        x: FloatArray = np.linalg.solve(K, b)
     except np.linalg.LinAlgError:
-        if len(K) == 1:
-            return np.full_like(rhs, np.nan), np.ones(1, dtype=bool)
-    h = len(K) // 2
-    x0, s0 = _solve_stack(K[:h], rhs[:h])
-    x1, s1 = _solve_stack(K[h:], rhs[h:])
-    return np.concatenate([x0, x1]), np.concatenate([s0, s1])
-
-
-def _inv_stack(K: FloatArray) -> tuple[FloatArray, BoolArray]:
-    """Inverses of a stack K (B, n, n): ``(K⁻¹, singular)``; NaN for exactly singular members.
-
-    One batched LAPACK call; a stack with an exactly singular member (numpy then raises for
-    the whole stack) is halved as in :func:`_solve_stack`.
-    """
-    try:
-        return np.linalg.inv(K), np.zeros(len(K), dtype=bool)
-    except np.linalg.LinAlgError:
-        if len(K) == 1:
-            return np.full_like(K, np.nan), np.ones(1, dtype=bool)
-    h = len(K) // 2
-    k0, s0 = _inv_stack(K[:h])
-    k1, s1 = _inv_stack(K[h:])
-    return np.concatenate([k0, k1]), np.concatenate([s0, s1])
+        singular = _singular(K)
+        K = K.copy()
+        K[singular] = np.eye(K.shape[1])
+        x = np.linalg.solve(K, b)
+        x[singular] = np.nan
+    else:
+        singular = np.zeros(len(K), dtype=bool)
+    return (x[..., 0] if vector else x), singular
 
 
 @dataclass(eq=False)
@@ -269,9 +267,9 @@ class _EqualityKKT:
     r"""B equality-constrained QPs ``min ½ xᵀHx + gᵀx s.t. Aeq x = beq``, with their KKT inverse.
 
     The KKT matrix ``K₀ = [H Aeqᵀ; Aeq 0]`` (absent equality rows ``eq_pad`` pinned by a unit
-    diagonal) is inverted once per problem; with the blocks ``P = (K₀⁻¹)ₓₓ`` (m, m) and
-    ``M = (K₀⁻¹)_λₓ`` (nb, m) and the equality-constrained solution ``(x₀, λ₀)``, the KKT system
-    of an active set S of rows ``D_S x = e_S``
+    diagonal) is factorised once per problem (the first m columns of its inverse); with the
+    blocks ``P = (K₀⁻¹)ₓₓ`` (m, m) and ``M = (K₀⁻¹)_λₓ`` (nb, m) and the equality-constrained
+    solution ``(x₀, λ₀)``, the KKT system of an active set S of rows ``D_S x = e_S``
 
     .. math::
         [H\ A_{eq}^T\ D_S^T;\ A_{eq}\ 0\ 0;\ D_S\ 0\ 0] [x; λ; z_S] = [−g; b_{eq}; e_S]
@@ -310,11 +308,13 @@ class _EqualityKKT:
         K[:, m:, :m] = Aeq
         if eq_pad is not None:
             _pad_equalities(K, eq_pad, m)
-        Kinv, singular = _inv_stack(K)
-        sol = np.einsum("bij,bj->bi", Kinv, np.concatenate([-g, beq], axis=1))
-        return cls(
-            H, g, Aeq, beq, Kinv[:, :m, :m], Kinv[:, m:, :m], sol[:, :m], sol[:, m:], singular
-        )
+        # the first m columns of K₀⁻¹ and the solution: one solve with m + 1 right-hand sides
+        rhs = np.zeros((B, m + nb, m + 1))
+        rhs[:, :m, :m] = np.eye(m)
+        rhs[:, :m, m] = -g
+        rhs[:, m:, m] = beq
+        X, singular = _solve_stack(K, rhs)
+        return cls(H, g, Aeq, beq, X[:, :m, :m], X[:, m:, :m], X[:, :m, m], X[:, m:, m], singular)
 
     def solve(
         self, t: IntArray, D: FloatArray, e: FloatArray, active: BoolArray
@@ -648,19 +648,26 @@ def _active_set_groups(groups: list[_GroupSolve], solver: TorqueSolver) -> None:
         if gs.need.size:
             by_shape.setdefault((gs.p.m, gs.p.B.shape[2], gs.C.shape[1]), []).append(gs)
     for members in by_shape.values():
+        # one-sided rows D f ≤ e: the upper bounds, then the lower bounds, each only where some
+        # sample of the batch has one (a row with e = +inf in every problem never binds)
+        hi = np.zeros(members[0].C.shape[1], dtype=bool)  # type: ignore[union-attr]
+        lo = hi.copy()
+        for gs in members:
+            assert gs.u_in is not None and gs.l_in is not None
+            hi |= np.any(gs.u_in[gs.need] < _INF, axis=0)
+            lo |= np.any(gs.l_in[gs.need] > -_INF, axis=0)
         parts = []
         for gs in members:
             p, nd = gs.p, gs.need
             assert nd is not None and gs.C is not None and gs.l_in is not None
             assert gs.u_in is not None
-            C, lo, hi = gs.C[nd], gs.l_in[nd], gs.u_in[nd]
-            # one-sided rows D f ≤ e: upper bounds, then lower bounds (inf: never binds)
-            e = np.concatenate([hi, -lo], axis=1)
+            C = gs.C[nd]
+            e = np.concatenate([gs.u_in[nd][:, hi], -gs.l_in[nd][:, lo]], axis=1)
             parts.append(
                 (
                     p.H[nd], p.g[nd], p.B[nd].transpose(0, 2, 1), p.beta[nd],
-                    np.concatenate([C, -C], axis=1), np.where(np.abs(e) >= _INF, np.inf, e),
-                    gs.f[nd], p.eq_pad[nd],
+                    np.concatenate([C[:, hi], -C[:, lo]], axis=1),
+                    np.where(np.abs(e) >= _INF, np.inf, e), gs.f[nd], p.eq_pad[nd],
                 )
             )  # fmt: skip
         H, g, Aeq, beq, D, e, x0, eq_pad = (
