@@ -54,7 +54,7 @@ diagnosis.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -250,12 +250,12 @@ def _solve_stack(K: FloatArray, rhs: FloatArray) -> tuple[FloatArray, BoolArray]
     vector = rhs.ndim == 2
     b = rhs[..., None] if vector else rhs
     try:
-        x: FloatArray = np.linalg.solve(K, b)
+        x: FloatArray = np.linalg.solve(K, b).astype(float, copy=False)
     except np.linalg.LinAlgError:
         singular = _singular(K)
         K = K.copy()
         K[singular] = np.eye(K.shape[1])
-        x = np.linalg.solve(K, b)
+        x = np.linalg.solve(K, b).astype(float, copy=False)
         x[singular] = np.nan
     else:
         singular = np.zeros(len(K), dtype=bool)
@@ -321,7 +321,7 @@ class _EqualityKKT:
     ) -> tuple[FloatArray, FloatArray, BoolArray]:
         """The KKT systems of the problems ``t`` with the active rows ``active`` (T, R) of D, e.
 
-        ``D`` (T, R, m), ``e`` (T, R): the rows of the problems ``t``. Returns ``(x, z, bad)``:
+        ``D`` (B, R, m), ``e`` (B, R): the rows of every problem. Returns ``(x, z, bad)``:
         shapes (T, m), (T, R) (the multipliers of the active rows, 0 elsewhere) and (T,) bool
         (singular KKT matrix, a non-finite solution, or a residual of the full KKT system above
         ``_KKT_RESIDUAL`` relative: a nearly singular system solves without error but not
@@ -332,9 +332,14 @@ class _EqualityKKT:
         order = np.argsort(~active, axis=1, kind="stable")[:, :smax]
         rows = np.arange(T)[:, None]
         valid = active[rows, order]
-        Ds = D[rows, order] * valid[..., None]  # (T, s, m)
-        es = np.where(valid, e[rows, order], 0.0)
-        P, x0 = self.P[t], self.x0[t]
+        Ds = D[t[:, None], order] * valid[..., None]  # (T, s, m)
+        es = np.where(valid, e[t[:, None], order], 0.0)
+        full = T == len(self.x0)  # every problem (the first round): no gathers
+
+        def sub(arr: Any) -> Any:
+            return arr if full else arr[t]
+
+        P, x0 = sub(self.P), sub(self.x0)
         PDt = P @ Ds.transpose(0, 2, 1)  # (T, m, s)
         S = Ds @ PDt
         bi, j = np.nonzero(~valid)
@@ -343,8 +348,8 @@ class _EqualityKKT:
         zs, bad = _solve_stack(S, r)
         x = x0 - np.einsum("bms,bs->bm", PDt, zs)
         DtZ = np.einsum("bsm,bs->bm", Ds, zs)
-        lam = self.lam0[t] - np.einsum("bnm,bm->bn", self.M[t], DtZ)
-        H, g, Aeq, beq = self.H[t], self.g[t], self.Aeq[t], self.beq[t]
+        lam = sub(self.lam0) - np.einsum("bnm,bm->bn", sub(self.M), DtZ)
+        H, g, Aeq, beq = sub(self.H), sub(self.g), sub(self.Aeq), sub(self.beq)
         res = np.concatenate(
             [
                 np.einsum("bij,bj->bi", H, x) + g + np.einsum("bnm,bn->bm", Aeq, lam) + DtZ,
@@ -357,7 +362,7 @@ class _EqualityKKT:
             np.max(np.abs(np.concatenate([g, beq], axis=1)), axis=1),
             np.max(np.abs(es), axis=1, initial=0.0),
         )
-        bad |= self.singular[t] | ~np.all(np.isfinite(x), axis=1)
+        bad |= sub(self.singular) | ~np.all(np.isfinite(x), axis=1)
         bad |= ~(np.max(np.abs(res), axis=1) <= _KKT_RESIDUAL * scale)
         z = np.zeros(active.shape)
         z[rows, order] = np.where(valid, zs, 0.0)
@@ -413,7 +418,10 @@ def _active_set_batch(
     failed = np.zeros(B, dtype=bool)
     rounds = np.zeros(B, dtype=int)
     scale_e = 1.0 + np.abs(np.where(np.isfinite(e), e, 0.0))
-    seen = [active.copy()]  # the active sets of the rounds so far, (B, R) each
+    # the active sets of the rounds so far, packed to bytes (the empty set first): a row per
+    # round, compared with the new sets in one call per round
+    seen = np.zeros((max_rounds + 2, B, (R + 7) // 8), dtype=np.uint8)
+    n_seen = 1
     for _ in range(max_rounds + 1):
         todo = np.flatnonzero(~done & ~failed)
         if todo.size == 0:
@@ -442,15 +450,15 @@ def _active_set_batch(
             failed[t] = True  # more active rows than the KKT can hold: give up
             continue
         if _DETECT_CYCLES:
-            cycled = np.zeros(t.size, dtype=bool)
-            for earlier in seen:
-                cycled |= np.all(earlier[t] == active[t], axis=1)
-            seen.append(active.copy())
+            packed = np.packbits(active[t], axis=1)
+            cycled = np.any(np.all(seen[:n_seen, t] == packed, axis=2), axis=0)
+            seen[n_seen, t] = packed
+            n_seen += 1
             failed[t[cycled]] = True
             t = t[~cycled]
             if t.size == 0:
                 continue
-        xt, z[t], bad = kkt.solve(t, D[t], e[t], active[t])
+        xt, z[t], bad = kkt.solve(t, D, e, active[t])
         failed[t[bad]] = True
         x[t] = xt
     return x, done & ~failed, rounds
@@ -596,10 +604,10 @@ class _GroupSolve:
     f: np.ndarray
     n_it: np.ndarray
     infos: list[dict[str, Any]]
-    C: np.ndarray | None = None
-    l_in: np.ndarray | None = None
-    u_in: np.ndarray | None = None
-    need: np.ndarray | None = None
+    C: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
+    l_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    u_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    need: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
 
 def _inequality_rows(
@@ -644,23 +652,16 @@ def _active_set_groups(groups: list[_GroupSolve], solver: TorqueSolver) -> None:
     """
     by_shape: dict[tuple[int, ...], list[_GroupSolve]] = {}
     for gs in groups:
-        assert gs.need is not None and gs.C is not None
         if gs.need.size:
             by_shape.setdefault((gs.p.m, gs.p.B.shape[2], gs.C.shape[1]), []).append(gs)
     for members in by_shape.values():
         # one-sided rows D f ≤ e: the upper bounds, then the lower bounds, each only where some
         # sample of the batch has one (a row with e = +inf in every problem never binds)
-        hi = np.zeros(members[0].C.shape[1], dtype=bool)  # type: ignore[union-attr]
-        lo = hi.copy()
-        for gs in members:
-            assert gs.u_in is not None and gs.l_in is not None
-            hi |= np.any(gs.u_in[gs.need] < _INF, axis=0)
-            lo |= np.any(gs.l_in[gs.need] > -_INF, axis=0)
+        hi = np.any(np.concatenate([gs.u_in[gs.need] < _INF for gs in members]), axis=0)
+        lo = np.any(np.concatenate([gs.l_in[gs.need] > -_INF for gs in members]), axis=0)
         parts = []
         for gs in members:
             p, nd = gs.p, gs.need
-            assert nd is not None and gs.C is not None and gs.l_in is not None
-            assert gs.u_in is not None
             C = gs.C[nd]
             e = np.concatenate([gs.u_in[nd][:, hi], -gs.l_in[nd][:, lo]], axis=1)
             parts.append(
@@ -680,7 +681,6 @@ def _active_set_groups(groups: list[_GroupSolve], solver: TorqueSolver) -> None:
         start = 0
         for gs in members:
             nd = gs.need
-            assert nd is not None
             sl = slice(start, start + nd.size)
             start += nd.size
             ok = done[sl]
@@ -700,7 +700,6 @@ def _finish_inequalities(gs: _GroupSolve, solver: TorqueSolver, slack_tol: float
     solver's QP one by one; where that fails ``ok`` is set False and the reference path decides.
     """
     p, need, C, l_in, u_in = gs.p, gs.need, gs.C, gs.l_in, gs.u_in
-    assert need is not None and C is not None and l_in is not None and u_in is not None
     if need.size:
         tols = (solver.kkt_tol, slack_tol)
         need = _diagnose_infeasible(p, gs.f, C, l_in, u_in, need, tols, gs.n_it, gs.infos)
