@@ -54,6 +54,7 @@ diagnosis.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -181,7 +182,7 @@ class WrenchBatchResult:
 
 def _violations(
     robot: Robot,
-    legs_idx: tuple[int, ...],
+    legs_idx: tuple[int, ...] | IntArray,
     wrench: FloatArray,
     u: FloatArray,
     settings: ContactSettings,
@@ -194,11 +195,15 @@ def _violations(
     The contact conditions are ``contact_excess``, the same function ``contact_violations``
     applies to one sample (same conditions, tolerances and order), followed by the torque limits
     in ``finish_solution`` (``|u| ≤ ub``, the stance set's upper bounds of
-    :func:`~quadruped_dyn.solvers.base.torque_bounds`; None: the robot's limits). Returns the
-    per-sample tuples and the flag array.
+    :func:`~quadruped_dyn.solvers.base.torque_bounds`, shape (k,) or per sample (Ng, k); None:
+    the robot's limits). ``legs_idx``: the stance legs, one tuple for every sample or per sample
+    (Ng, ls). Returns the per-sample tuples and the flag array.
     """
     tol = settings.tol
-    checks = contact_excess(wrench[:, list(legs_idx)], settings, sole, moments)  # (Ng, ls) each
+    legs = np.asarray(legs_idx, dtype=int)
+    if legs.ndim == 1:
+        legs = np.broadcast_to(legs, (len(u), legs.size))
+    checks = contact_excess(wrench[np.arange(len(u))[:, None], legs], settings, sole, moments)
     viol = np.stack([val for _, val in checks], axis=-1) > tol  # (Ng, ls, nchecks)
     any_contact = np.any(viol, axis=(1, 2))
     if settings.torque_limits:
@@ -212,7 +217,7 @@ def _violations(
     out: list[tuple[Violation, ...]] = [()] * len(u)
     for s in np.flatnonzero(flagged):
         vs = []
-        for j, leg_i in enumerate(legs_idx):
+        for j, leg_i in enumerate(legs[s].tolist()):
             leg = robot.legs[leg_i]
             for c, (name, val) in enumerate(checks):
                 if viol[s, j, c]:
@@ -483,6 +488,8 @@ class _GroupProblem:
     """
 
     idx: np.ndarray  # (Ng,) sample indices
+    legs: np.ndarray  # (Ng, ls) each sample's stance legs (indices into robot.legs)
+    sid: np.ndarray  # (Ng,) each sample's stance set (index into the walk's distinct sets)
     m: int
     tau: np.ndarray  # (Ng, n)
     tau_a: np.ndarray  # (Ng, k)
@@ -500,18 +507,24 @@ class _GroupProblem:
 def _group_problem(
     terms: TrajectoryTerms,
     idx: np.ndarray,
-    legs_idx: tuple[int, ...],
+    legs: np.ndarray,
+    sid: np.ndarray,
     comps: tuple[int, ...],
     act: np.ndarray,
     base: np.ndarray,
     weights: np.ndarray,
 ) -> _GroupProblem:
-    """The blocks of one stance set's samples, screened for consistency and rank."""
-    m = len(comps) * len(legs_idx)
+    """The blocks of the samples ``idx``, screened for consistency and rank.
+
+    ``legs`` (Ng, ls): each sample's stance legs (the same number for all), ``sid`` (Ng,) its
+    stance set.
+    """
+    m = len(comps) * legs.shape[1]
     n = terms.J.shape[-1]
-    Ji = terms.J[idx][:, list(legs_idx)][:, :, list(comps)]  # (Ng, ls, nc, n)
+    at = (idx[:, None], legs)
+    Ji = terms.J[at][:, :, list(comps)]  # (Ng, ls, nc, n)
     E = Ji.reshape(len(idx), m, n)
-    Ea_dd = terms.acc[idx][:, list(legs_idx)][:, :, list(comps)].reshape(len(idx), m)
+    Ea_dd = terms.acc[at][:, :, list(comps)].reshape(len(idx), m)
     ok = np.max(np.abs(Ea_dd), axis=1) <= CONSISTENCY_TOL
     # cheap rank screen: eigenvalues of E Eᵀ (m × m)
     EEt = E @ E.transpose(0, 2, 1)
@@ -526,7 +539,7 @@ def _group_problem(
     EaW = Ea * weights
     H = 2.0 * EaW @ Ea.transpose(0, 2, 1)  # (Ng, m, m)
     g = -2.0 * np.einsum("smk,sk->sm", EaW, tau_a)
-    return _GroupProblem(idx, m, tau, tau_a, tau_b, Ea, Eb, H, g, ok, B, beta, eq_pad)
+    return _GroupProblem(idx, legs, sid, m, tau, tau_a, tau_b, Ea, Eb, H, g, ok, B, beta, eq_pad)
 
 
 def _base_rows(
@@ -590,7 +603,7 @@ def _closed_form(p: _GroupProblem) -> np.ndarray:
 
 @dataclass(eq=False)
 class _GroupSolve:
-    """One stance set's problem on its way through :func:`solve_wrench_batch`.
+    """The problem of a group of stance sets' samples on its way through the batch.
 
     ``f`` (Ng, m) the current constraint forces (closed form, then the QP's), ``n_it`` (Ng,)
     and ``infos`` the per-sample iteration counts and details; with the inequalities enforced,
@@ -599,8 +612,7 @@ class _GroupSolve:
     """
 
     p: _GroupProblem
-    legs_idx: tuple[int, ...]
-    ub: np.ndarray  # (k,) the stance set's torque upper bounds
+    ub: np.ndarray  # (Ng, k) each sample's torque upper bounds (its stance set's)
     f: np.ndarray
     n_it: np.ndarray
     infos: list[dict[str, Any]]
@@ -613,11 +625,11 @@ class _GroupSolve:
 def _inequality_rows(
     gs: _GroupSolve, Gf: np.ndarray, cf: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]
 ) -> None:
-    """The rows ``l_in ≤ C f ≤ u_in`` of one stance set and the samples that violate them.
+    """The rows ``l_in ≤ C f ≤ u_in`` of a group's samples and the samples that violate them.
 
-    The contact rows ``Gf f ≤ cf`` (the same for every sample of the set) and the torque bounds
-    ``lb ≤ τ_a − E_aᵀ f ≤ ub``; ``gs.need``: the samples still handled here (``ok``) whose
-    closed form is outside a row by more than 1e-12 relative.
+    The contact rows ``Gf f ≤ cf`` (the same for every sample of the group) and the torque
+    bounds ``lb ≤ τ_a − E_aᵀ f ≤ ub`` (lb, ub (Ng, k)); ``gs.need``: the samples still handled
+    here (``ok``) whose closed form is outside a row by more than 1e-12 relative.
     """
     p, f = gs.p, gs.f
     ng, tau_a = len(p.idx), p.tau_a
@@ -728,13 +740,16 @@ def _diagnose_infeasible(
     """
     kkt_tol, slack_tol = tols
     rest = []
-    work = np.zeros(C.shape[1], dtype=bool)  # the last sample's working set (same rows)
+    # the working set of the stance set's last infeasible sample (same rows, same legs)
+    work: dict[int, np.ndarray] = {}
+    empty = np.zeros(C.shape[1], dtype=bool)
     for s in need.tolist():
-        el = _elastic_qp(p, s, C[s], l_in[s], u_in[s], f[s], kkt_tol, work)
+        sid = int(p.sid[s])
+        el = _elastic_qp(p, s, C[s], l_in[s], u_in[s], f[s], kkt_tol, work.get(sid, empty))
         if el is None or el[1] <= slack_tol:
             rest.append(s)
             continue
-        work = el[3]
+        work[sid] = el[3]
         f[s] = el[0]
         n_it[s] += el[2]
         infos[s] = {
@@ -763,14 +778,16 @@ def _solver_qps(
     A failed sample's ``infos`` entry holds the solver's report (``path`` "trajectory").
     """
     EbT = p.B.transpose(0, 2, 1)
-    workspaces: dict[int, WrenchQP] = {}  # by the number of base rows imposed (the rank)
+    # by stance set and the number of base rows imposed (the rank)
+    workspaces: dict[tuple[int, int], WrenchQP] = {}
     failed: list[int] = []
     for s in need:
         rows = ~p.eq_pad[s]
         n_eq = int(rows.sum())
-        if n_eq not in workspaces:
-            workspaces[n_eq] = solver.wrench_qp(p.m, n_eq, C.shape[1])
-        res = workspaces[n_eq].solve(
+        key = (int(p.sid[s]), n_eq)
+        if key not in workspaces:
+            workspaces[key] = solver.wrench_qp(p.m, n_eq, C.shape[1])
+        res = workspaces[key].solve(
             p.H[s], p.g[s], EbT[s][rows], p.beta[s][rows], C[s], l_in[s], u_in[s]
         )
         n_it[s] = res.iterations
@@ -908,6 +925,61 @@ def _eom_residual(
     return out
 
 
+@functools.lru_cache(maxsize=256)
+def _contact_rows_of(
+    stance: tuple[str, ...],
+    contact_model: str,
+    settings: ContactSettings,
+    sole: tuple[float, float] | None,
+) -> tuple[FloatArray, FloatArray]:
+    """The contact rows ``G_f f ≤ c_f`` of a stance set (:func:`contact_inequalities`), kept.
+
+    Read-only arrays, shared by every call with the same arguments (a walk has 2–8 stance sets,
+    each built anew per call before: ~0.15 ms each).
+    """
+    Gf, cf, _ = contact_inequalities(contact_rows(stance, contact_model), settings, sole)
+    Gf.setflags(write=False)
+    cf.setflags(write=False)
+    return Gf, cf
+
+
+def _merged_stance_sets(
+    groups: list[tuple[str, ...]],
+    contact_model: str,
+    settings: ContactSettings,
+    sole: tuple[float, float] | None,
+    enforce: bool,
+) -> list[list[int]]:
+    """The walk's stance sets (indices into ``groups``, their legs) solved together, by group.
+
+    Stance sets with the same number of legs have constraint forces of the same size and, the
+    rows of :func:`contact_inequalities` depending only on each row's place in the stance set,
+    the same contact rows ``G_f f ≤ c_f``: they are solved as one batch (each sample with its
+    own legs, torque bounds and KKT systems), so every numpy call of the closed form, the rank
+    screens, the active set and the checks serves all of them (a crawl's four three-leg sets:
+    one call instead of four). Sets whose contact rows differ anyway stay apart.
+    """
+    by_size: dict[int, list[int]] = {}
+    for gi, legs_idx in enumerate(groups):
+        by_size.setdefault(len(legs_idx), []).append(gi)
+    out: list[list[int]] = []
+    for ls, gis in by_size.items():
+        if ls == 0 or not enforce:
+            out.append(gis)
+            continue
+        rows: list[tuple[tuple[FloatArray, FloatArray], list[int]]] = []
+        for gi in gis:
+            Gc = _contact_rows_of(groups[gi], contact_model, settings, sole)
+            for known, members in rows:
+                if all(np.array_equal(a, b) for a, b in zip(known, Gc, strict=True)):
+                    members.append(gi)
+                    break
+            else:
+                rows.append((Gc, [gi]))
+        out.extend(members for _, members in rows)
+    return out
+
+
 def solve_wrench_batch(
     robot: Robot,
     terms: TrajectoryTerms,
@@ -945,41 +1017,60 @@ def solve_wrench_batch(
     act = robot.actuated_v_idx
     base = np.setdiff1d(np.arange(n), act)
     sole = settings.sole if settings.sole is not None else robot.sole
-    moments = 3 in comps
     groups, inverse = stance_groups(terms.contact)
     group_stance = [tuple(robot.legs[j] for j in grp) for grp in groups]
     out = WrenchBatchResult._empty(N, L, k, [group_stance[j] for j in inverse.tolist()])
     solves: list[_GroupSolve] = []
-    for gi, legs_idx in enumerate(groups):
-        idx = np.flatnonzero(inverse == gi)
-        lb, ub = torque_bounds(robot, settings, group_stance[gi])
-        m = nc * len(legs_idx)
-        if m == 0:  # flight: the reference path (no contact rows at all)
+    for gis in _merged_stance_sets(group_stance, terms.contact_model, settings, sole, enforce):
+        idx = np.flatnonzero(np.isin(inverse, gis))
+        sid = inverse[idx]
+        ls = len(groups[gis[0]])
+        if ls == 0:  # flight: the reference path (no contact rows at all)
             out.reroute[idx] = True
             continue
-        p = _group_problem(terms, idx, legs_idx, comps, act, base, weights)
+        # per stance set, then per sample: the legs and the torque bounds
+        legs_of, lb_of, ub_of = np.zeros((len(groups), ls), dtype=int), {}, {}
+        for g in gis:
+            legs_of[g] = groups[g]
+            lb_of[g], ub_of[g] = torque_bounds(robot, settings, group_stance[g])
+        legs = legs_of[sid]
+        lb = np.array([lb_of[g] for g in sid.tolist()]).reshape(len(idx), k)
+        ub = np.array([ub_of[g] for g in sid.tolist()]).reshape(len(idx), k)
+        p = _group_problem(terms, idx, legs, sid, comps, act, base, weights)
         infos: list[dict[str, Any]] = [{"path": "trajectory", "status": "closed_form"} for _ in idx]
-        gs = _GroupSolve(p, legs_idx, ub, _closed_form(p), np.zeros(len(idx), dtype=int), infos)
+        gs = _GroupSolve(p, ub, _closed_form(p), np.zeros(len(idx), dtype=int), infos)
         if enforce:
-            rows = contact_rows(group_stance[gi], terms.contact_model)
-            Gf, cf, _ = contact_inequalities(rows, settings, sole)
+            Gf, cf = _contact_rows_of(group_stance[gis[0]], terms.contact_model, settings, sole)
             _inequality_rows(gs, Gf, cf, (lb, ub))
         else:
             for inf in infos:
-                inf["rank"] = n - m
+                inf["rank"] = n - nc * ls
         solves.append(gs)
     if enforce:
         _active_set_groups(solves, solver)
         for gs in solves:
             _finish_inequalities(gs, solver, settings.tol)
     for gs in solves:
-        p, f, legs_idx, ng = gs.p, gs.f, gs.legs_idx, len(gs.p.idx)
-        u = p.tau_a - np.einsum("smk,sm->sk", p.Ea, f)
-        eom_g = _eom_residual(p, f, u, solver.dynamics_tol)
-        wr = np.zeros((ng, L, 6))
-        wr_stance = np.zeros((ng, len(legs_idx), 6))
-        wr_stance[:, :, list(comps)] = f.reshape(ng, len(legs_idx), nc)
-        wr[:, list(legs_idx)] = wr_stance
-        viols, _ = _violations(robot, legs_idx, wr, u, settings, sole, moments, gs.ub)
-        out._store(p, u, f, wr, eom_g, gs.n_it, viols, gs.infos)
+        _finish_group(out, gs, robot, comps, settings, sole, solver.dynamics_tol)
     return out
+
+
+def _finish_group(
+    out: WrenchBatchResult,
+    gs: _GroupSolve,
+    robot: Robot,
+    comps: tuple[int, ...],
+    settings: ContactSettings,
+    sole: tuple[float, float] | None,
+    dynamics_tol: float,
+) -> None:
+    """A group's torques ``u = τ_a − E_aᵀ f``, residuals, wrenches and violations, into ``out``."""
+    p, f, ng, ls, nc = gs.p, gs.f, len(gs.p.idx), gs.p.legs.shape[1], len(comps)
+    u = p.tau_a - np.einsum("smk,sm->sk", p.Ea, f)
+    eom_g = _eom_residual(p, f, u, dynamics_tol)
+    wr = np.zeros((ng, len(robot.legs), 6))
+    wr_stance = np.zeros((ng, ls, 6))
+    wr_stance[:, :, list(comps)] = f.reshape(ng, ls, nc)
+    wr[np.arange(ng)[:, None], p.legs] = wr_stance
+    viols, _ = _violations(robot, p.legs, wr, u, settings, sole, 3 in comps, gs.ub)
+    out._store(p, u, f, wr, eom_g, gs.n_it, viols, gs.infos)
