@@ -333,10 +333,15 @@ class _EqualityKKT:
         accurately).
         """
         T = len(t)
-        smax = int(active.sum(axis=1).max(initial=0))
-        order = np.argsort(~active, axis=1, kind="stable")[:, :smax]
-        rows = np.arange(T)[:, None]
-        valid = active[rows, order]
+        # the active rows of each problem in increasing order, padded to the largest count
+        # (padding: row 0 with valid False, its row of D zeroed and its diagonal pinned)
+        count = active.sum(axis=1)
+        smax = int(count.max(initial=0))
+        pi, pc = np.nonzero(active)
+        slot = np.arange(pi.size) - np.repeat(np.cumsum(count) - count, count)
+        order = np.zeros((T, smax), dtype=int)
+        order[pi, slot] = pc
+        valid = np.arange(smax) < count[:, None]
         Ds = D[t[:, None], order] * valid[..., None]  # (T, s, m)
         es = np.where(valid, e[t[:, None], order], 0.0)
         full = T == len(self.x0)  # every problem (the first round): no gathers
@@ -370,7 +375,7 @@ class _EqualityKKT:
         bad |= sub(self.singular) | ~np.all(np.isfinite(x), axis=1)
         bad |= ~(np.max(np.abs(res), axis=1) <= _KKT_RESIDUAL * scale)
         z = np.zeros(active.shape)
-        z[rows, order] = np.where(valid, zs, 0.0)
+        z[pi, pc] = zs[pi, slot]
         return x, z, bad
 
 
@@ -415,6 +420,7 @@ def _active_set_batch(
     B, m = x0.shape
     nb = Aeq.shape[1]
     R = D.shape[1]
+    D = np.ascontiguousarray(D)  # gathered and multiplied every round
     x = x0.copy()
     kkt = _EqualityKKT.build(H, g, Aeq, beq, eq_pad)
     z = np.zeros((B, R))
@@ -432,7 +438,10 @@ def _active_set_batch(
         if todo.size == 0:
             break
         xs, zs, acts = x[todo], z[todo], active[todo]
-        viol = (np.einsum("brm,bm->br", D[todo], xs) - e[todo]) / scale_e[todo]
+        if todo.size == B:  # every problem (the first rounds): no gathers
+            viol = (np.einsum("brm,bm->br", D, xs) - e) / scale_e
+        else:
+            viol = (np.einsum("brm,bm->br", D[todo], xs) - e[todo]) / scale_e[todo]
         viol = np.where(acts, -np.inf, viol)
         zmin_tol = -tol * (1.0 + np.max(np.abs(zs), axis=1, initial=0.0))
         z_masked = np.where(acts, zs, np.inf)
