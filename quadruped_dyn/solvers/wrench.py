@@ -643,7 +643,9 @@ def _inequality_rows(
     p, f = gs.p, gs.f
     ng, tau_a = len(p.idx), p.tau_a
     lb, ub = bounds
-    C = np.concatenate([np.broadcast_to(Gf, (ng, *Gf.shape)), -p.Ea.transpose(0, 2, 1)], 1)
+    C = np.empty((ng, Gf.shape[0] + tau_a.shape[1], p.m))  # C-contiguous: gathered per round
+    C[:, : Gf.shape[0]] = Gf
+    C[:, Gf.shape[0] :] = -p.Ea.transpose(0, 2, 1)
     finite = np.isfinite(lb)
     l_in = np.concatenate(
         [np.full((ng, Gf.shape[0]), -_INF), np.where(finite, lb - tau_a, -_INF)], 1
@@ -680,15 +682,20 @@ def _active_set_groups(groups: list[_GroupSolve], solver: TorqueSolver) -> None:
         # sample of the batch has one (a row with e = +inf in every problem never binds)
         hi = np.any(np.concatenate([gs.u_in[gs.need] < _INF for gs in members]), axis=0)
         lo = np.any(np.concatenate([gs.l_in[gs.need] > -_INF for gs in members]), axis=0)
+        rows = np.concatenate([np.flatnonzero(hi), np.flatnonzero(lo)])
+        rows_e = np.concatenate([np.flatnonzero(hi), hi.size + np.flatnonzero(lo)])
+        sign = np.where(np.arange(rows.size) < np.count_nonzero(hi), 1.0, -1.0)
         parts = []
         for gs in members:
             p, nd = gs.p, gs.need
-            C = gs.C[nd]
-            e = np.concatenate([gs.u_in[nd][:, hi], -gs.l_in[nd][:, lo]], axis=1)
+            # integer takes: a boolean mask on the middle axis is ~20x slower (7 ms per call of
+            # a 400-sample crawl) and leaves D non-contiguous
+            C = np.take(gs.C[nd], rows, axis=1) * sign[:, None]
+            e = np.take(np.concatenate([gs.u_in[nd], -gs.l_in[nd]], axis=1), rows_e, axis=1)
             parts.append(
                 (
                     p.H[nd], p.g[nd], p.B[nd].transpose(0, 2, 1), p.beta[nd],
-                    np.concatenate([C[:, hi], -C[:, lo]], axis=1),
+                    C,
                     np.where(np.abs(e) >= _INF, np.inf, e), gs.f[nd], p.eq_pad[nd],
                 )
             )  # fmt: skip
