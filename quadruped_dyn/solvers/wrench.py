@@ -23,7 +23,11 @@ samples of a stance set at once; when it already satisfies every inequality it *
 optimum (a strictly convex QP whose unconstrained-by-inequalities minimiser is feasible), and the
 QP is skipped. The other samples go to a batched primal active-set iteration whose result is
 accepted only when the KKT conditions are verified (so it is the QP optimum, found by whatever
-path).
+path). The stance sets with the same number of legs (whose contact rows are the same) are one
+batch, each sample with its own legs and torque bounds, so a round's numpy calls serve the whole
+walk (a crawl's four three-leg sets at once); each round's KKT systems are solved by block
+elimination on the equality-constrained KKT matrix, factorised once per sample, i.e. as
+``|S| × |S|`` systems of the active rows S, and checked by the residual of the full KKT system.
 
 **Rank-deficient base rows** (two point feet: nothing acts about the line through them, so
 ``E_b`` has rank nb − 1; one point foot: m = 3 < nb) stay on this path: the base rows are reduced
