@@ -79,6 +79,7 @@ from quadruped_dyn.typing import BoolArray, FloatArray, IntArray
 __all__ = [
     "ACTIVE_SET_ROUNDS",
     "CONSISTENCY_TOL",
+    "MERGE_MAX_SAMPLES",
     "RANK_CUT",
     "WrenchBatchResult",
     "solve_wrench_batch",
@@ -110,6 +111,13 @@ _INF = 1e20
 #: Largest relative residual of a KKT solve (:func:`_kkt_solve`) taken as exact; a nearly
 #: singular KKT matrix gives residuals of order 1 (seen: 0.6 N on a Go2 crawl sample).
 _KKT_RESIDUAL = 1e-9
+
+#: Most samples of one batch made of several stance sets (:func:`_merged_stance_sets`,
+#: :func:`_active_set_groups`): merging serves a round's numpy calls to more samples, up to here;
+#: beyond, the stacks (~0.8 kB per sample and inequality row) only cost memory (a 20 000-sample
+#: crawl in one batch: twice the peak of one batch per stance set) and leave the cache. A stance
+#: set larger than this stays one batch, as without merging.
+MERGE_MAX_SAMPLES = 1024
 
 #: Give up a problem of the batched active set as soon as its active set repeats
 #: (:func:`_active_set_batch`); False only to check that it changes no result (tests).
@@ -673,9 +681,11 @@ def _active_set_groups(groups: list[_GroupSolve], solver: TorqueSolver) -> None:
     (the crawl's four three-leg sets, the trot's two pairs) go into one
     :func:`_active_set_batch`: a round costs about the same for 3 problems as for 300 (numpy
     call overhead, not LAPACK), so one batch of the walk's four crawl sets runs a quarter of
-    the rounds' calls of four batches. Each problem's rounds are its own (active set, KKT
-    solve, verification), so the result is that of solving each set alone. The samples
-    settled here get their f, rounds and ``"active_set"`` status; ``need`` keeps the others.
+    the rounds' calls of four batches (the groups of one wave of :func:`solve_wrench_batch`, at
+    most :data:`MERGE_MAX_SAMPLES` samples unless one stance set has more). Each problem's
+    rounds are its own (active set, KKT solve, verification), so the result is that
+    of solving each set alone. The samples settled here get their f, rounds and
+    ``"active_set"`` status; ``need`` keeps the others.
     """
     by_shape: dict[tuple[int, ...], list[_GroupSolve]] = {}
     for gs in groups:
@@ -945,6 +955,22 @@ def _eom_residual(
     return out
 
 
+def _chunks(sizes: list[int], cap: int) -> list[list[int]]:
+    """Consecutive runs of indices into ``sizes``, each adding up to at most ``cap``.
+
+    An item larger than ``cap`` makes a run of its own.
+    """
+    out: list[list[int]] = [[]]
+    total = 0
+    for i, n in enumerate(sizes):
+        if out[-1] and total + n > cap:
+            out.append([])
+            total = 0
+        out[-1].append(i)
+        total += n
+    return out if out[-1] else []
+
+
 @functools.lru_cache(maxsize=256)
 def _contact_rows_of(
     stance: tuple[str, ...],
@@ -969,6 +995,7 @@ def _merged_stance_sets(
     settings: ContactSettings,
     sole: tuple[float, float] | None,
     enforce: bool,
+    counts: IntArray,
 ) -> list[list[int]]:
     """The walk's stance sets (indices into ``groups``, their legs) solved together, by group.
 
@@ -977,7 +1004,8 @@ def _merged_stance_sets(
     the same contact rows ``G_f f ≤ c_f``: they are solved as one batch (each sample with its
     own legs, torque bounds and KKT systems), so every numpy call of the closed form, the rank
     screens, the active set and the checks serves all of them (a crawl's four three-leg sets:
-    one call instead of four). Sets whose contact rows differ anyway stay apart.
+    one call instead of four), up to :data:`MERGE_MAX_SAMPLES` samples per group (``counts``:
+    the samples of each set). Sets whose contact rows differ anyway stay apart.
     """
     by_size: dict[int, list[int]] = {}
     for gi, legs_idx in enumerate(groups):
@@ -996,7 +1024,9 @@ def _merged_stance_sets(
                     break
             else:
                 rows.append((Gc, [gi]))
-        out.extend(members for _, members in rows)
+        for _, members in rows:
+            sizes = [int(counts[gi]) for gi in members]
+            out.extend([members[i] for i in run] for run in _chunks(sizes, MERGE_MAX_SAMPLES))
     return out
 
 
@@ -1031,48 +1061,81 @@ def solve_wrench_batch(
         InvalidInput: A sole-based contact model without sole half-lengths.
     """
     N, L = terms.contact.shape
-    k, n = robot.k, robot.nv
+    k = robot.k
     comps = CONTACT_COMPONENTS[terms.contact_model]
-    nc = len(comps)
-    act = robot.actuated_v_idx
-    base = np.setdiff1d(np.arange(n), act)
     sole = settings.sole if settings.sole is not None else robot.sole
     groups, inverse = stance_groups(terms.contact)
     group_stance = [tuple(robot.legs[j] for j in grp) for grp in groups]
     out = WrenchBatchResult._empty(N, L, k, [group_stance[j] for j in inverse.tolist()])
-    solves: list[_GroupSolve] = []
-    for gis in _merged_stance_sets(group_stance, terms.contact_model, settings, sole, enforce):
-        idx = np.flatnonzero(np.isin(inverse, gis))
-        sid = inverse[idx]
-        ls = len(groups[gis[0]])
-        if ls == 0:  # flight: the reference path (no contact rows at all)
-            out.reroute[idx] = True
-            continue
-        # per stance set, then per sample: the legs and the torque bounds
-        legs_of, lb_of, ub_of = np.zeros((len(groups), ls), dtype=int), {}, {}
-        for g in gis:
-            legs_of[g] = groups[g]
-            lb_of[g], ub_of[g] = torque_bounds(robot, settings, group_stance[g])
-        legs = legs_of[sid]
-        lb = np.array([lb_of[g] for g in sid.tolist()]).reshape(len(idx), k)
-        ub = np.array([ub_of[g] for g in sid.tolist()]).reshape(len(idx), k)
-        p = _group_problem(terms, idx, legs, sid, comps, act, base, weights)
-        infos: list[dict[str, Any]] = [{"path": "trajectory", "status": "closed_form"} for _ in idx]
-        gs = _GroupSolve(p, ub, _closed_form(p), np.zeros(len(idx), dtype=int), infos)
+    counts = np.bincount(inverse, minlength=len(groups))
+    merged = _merged_stance_sets(group_stance, terms.contact_model, settings, sole, enforce, counts)
+    ctx = _BatchContext(robot, terms, settings, sole, weights, groups, group_stance, inverse)
+    # waves of groups of at most MERGE_MAX_SAMPLES samples, each solved and stored before the
+    # next is built (the memory of one wave, as of one stance set before the merging)
+    sizes = [int(counts[gis].sum()) for gis in merged]
+    for wave in _chunks(sizes, MERGE_MAX_SAMPLES):
+        solves = []
+        for w in wave:
+            gs = _setup_group(ctx, merged[w], enforce)
+            if gs is None:  # flight: the reference path (no contact rows at all)
+                out.reroute[np.isin(inverse, merged[w])] = True
+            else:
+                solves.append(gs)
         if enforce:
-            Gf, cf = _contact_rows_of(group_stance[gis[0]], terms.contact_model, settings, sole)
-            _inequality_rows(gs, Gf, cf, (lb, ub))
-        else:
-            for inf in infos:
-                inf["rank"] = n - nc * ls
-        solves.append(gs)
-    if enforce:
-        _active_set_groups(solves, solver)
+            _active_set_groups(solves, solver)
+            for gs in solves:
+                _finish_inequalities(gs, solver, settings.tol)
         for gs in solves:
-            _finish_inequalities(gs, solver, settings.tol)
-    for gs in solves:
-        _finish_group(out, gs, robot, comps, settings, sole, solver.dynamics_tol)
+            _finish_group(out, gs, robot, comps, settings, sole, solver.dynamics_tol)
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class _BatchContext:
+    """What every group of one :func:`solve_wrench_batch` call shares."""
+
+    robot: Robot
+    terms: TrajectoryTerms
+    settings: ContactSettings
+    sole: tuple[float, float] | None
+    weights: FloatArray
+    groups: list[tuple[int, ...]]  # the distinct stance sets (leg indices)
+    group_stance: list[tuple[str, ...]]  # the same, leg names
+    inverse: IntArray  # (N,) each sample's stance set
+
+
+def _setup_group(ctx: _BatchContext, gis: list[int], enforce: bool) -> _GroupSolve | None:
+    """The group of the stance sets ``gis``: its blocks, closed form and (``enforce``) rows.
+
+    None for flight (no stance leg): the caller reroutes those samples.
+    """
+    robot, groups, inverse = ctx.robot, ctx.groups, ctx.inverse
+    comps = CONTACT_COMPONENTS[ctx.terms.contact_model]
+    idx = np.flatnonzero(np.isin(inverse, gis))
+    sid = inverse[idx]
+    ls, k = len(groups[gis[0]]), robot.k
+    if ls == 0:
+        return None
+    # per stance set, then per sample: the legs and the torque bounds
+    legs_of, lb_of, ub_of = np.zeros((len(groups), ls), dtype=int), {}, {}
+    for g in gis:
+        legs_of[g] = groups[g]
+        lb_of[g], ub_of[g] = torque_bounds(robot, ctx.settings, ctx.group_stance[g])
+    lb = np.array([lb_of[g] for g in sid.tolist()]).reshape(len(idx), k)
+    ub = np.array([ub_of[g] for g in sid.tolist()]).reshape(len(idx), k)
+    act = robot.actuated_v_idx
+    base = np.setdiff1d(np.arange(robot.nv), act)
+    p = _group_problem(ctx.terms, idx, legs_of[sid], sid, comps, act, base, ctx.weights)
+    infos: list[dict[str, Any]] = [{"path": "trajectory", "status": "closed_form"} for _ in idx]
+    gs = _GroupSolve(p, ub, _closed_form(p), np.zeros(len(idx), dtype=int), infos)
+    if enforce:
+        stance = ctx.group_stance[gis[0]]
+        Gf, cf = _contact_rows_of(stance, ctx.terms.contact_model, ctx.settings, ctx.sole)
+        _inequality_rows(gs, Gf, cf, (lb, ub))
+    else:
+        for inf in infos:
+            inf["rank"] = robot.nv - len(comps) * ls
+    return gs
 
 
 def _finish_group(
