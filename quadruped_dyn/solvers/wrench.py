@@ -23,7 +23,11 @@ samples of a stance set at once; when it already satisfies every inequality it *
 optimum (a strictly convex QP whose unconstrained-by-inequalities minimiser is feasible), and the
 QP is skipped. The other samples go to a batched primal active-set iteration whose result is
 accepted only when the KKT conditions are verified (so it is the QP optimum, found by whatever
-path).
+path). The stance sets with the same number of legs (whose contact rows are the same) are one
+batch, each sample with its own legs and torque bounds, so a round's numpy calls serve the whole
+walk (a crawl's four three-leg sets at once); each round's KKT systems are solved by block
+elimination on the equality-constrained KKT matrix, factorised once per sample, i.e. as
+``|S| × |S|`` systems of the active rows S, and checked by the residual of the full KKT system.
 
 **Rank-deficient base rows** (two point feet: nothing acts about the line through them, so
 ``E_b`` has rank nb − 1; one point foot: m = 3 < nb) stay on this path: the base rows are reduced
@@ -54,7 +58,8 @@ diagnosis.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -74,6 +79,7 @@ from quadruped_dyn.typing import BoolArray, FloatArray, IntArray
 __all__ = [
     "ACTIVE_SET_ROUNDS",
     "CONSISTENCY_TOL",
+    "MERGE_MAX_SAMPLES",
     "RANK_CUT",
     "WrenchBatchResult",
     "solve_wrench_batch",
@@ -105,6 +111,13 @@ _INF = 1e20
 #: Largest relative residual of a KKT solve (:func:`_kkt_solve`) taken as exact; a nearly
 #: singular KKT matrix gives residuals of order 1 (seen: 0.6 N on a Go2 crawl sample).
 _KKT_RESIDUAL = 1e-9
+
+#: Most samples of one batch made of several stance sets (:func:`_merged_stance_sets`,
+#: :func:`_active_set_groups`): merging serves a round's numpy calls to more samples, up to here;
+#: beyond, the stacks (~0.8 kB per sample and inequality row) only cost memory (a 20 000-sample
+#: crawl in one batch: twice the peak of one batch per stance set) and leave the cache. A stance
+#: set larger than this stays one batch, as without merging.
+MERGE_MAX_SAMPLES = 1024
 
 #: Give up a problem of the batched active set as soon as its active set repeats
 #: (:func:`_active_set_batch`); False only to check that it changes no result (tests).
@@ -181,7 +194,7 @@ class WrenchBatchResult:
 
 def _violations(
     robot: Robot,
-    legs_idx: tuple[int, ...],
+    legs_idx: tuple[int, ...] | IntArray,
     wrench: FloatArray,
     u: FloatArray,
     settings: ContactSettings,
@@ -194,11 +207,15 @@ def _violations(
     The contact conditions are ``contact_excess``, the same function ``contact_violations``
     applies to one sample (same conditions, tolerances and order), followed by the torque limits
     in ``finish_solution`` (``|u| ≤ ub``, the stance set's upper bounds of
-    :func:`~quadruped_dyn.solvers.base.torque_bounds`; None: the robot's limits). Returns the
-    per-sample tuples and the flag array.
+    :func:`~quadruped_dyn.solvers.base.torque_bounds`, shape (k,) or per sample (Ng, k); None:
+    the robot's limits). ``legs_idx``: the stance legs, one tuple for every sample or per sample
+    (Ng, ls). Returns the per-sample tuples and the flag array.
     """
     tol = settings.tol
-    checks = contact_excess(wrench[:, list(legs_idx)], settings, sole, moments)  # (Ng, ls) each
+    legs = np.asarray(legs_idx, dtype=int)
+    if legs.ndim == 1:
+        legs = np.broadcast_to(legs, (len(u), legs.size))
+    checks = contact_excess(wrench[np.arange(len(u))[:, None], legs], settings, sole, moments)
     viol = np.stack([val for _, val in checks], axis=-1) > tol  # (Ng, ls, nchecks)
     any_contact = np.any(viol, axis=(1, 2))
     if settings.torque_limits:
@@ -212,7 +229,7 @@ def _violations(
     out: list[tuple[Violation, ...]] = [()] * len(u)
     for s in np.flatnonzero(flagged):
         vs = []
-        for j, leg_i in enumerate(legs_idx):
+        for j, leg_i in enumerate(legs[s].tolist()):
             leg = robot.legs[leg_i]
             for c, (name, val) in enumerate(checks):
                 if viol[s, j, c]:
@@ -226,76 +243,152 @@ def _violations(
     return out, flagged
 
 
+def _singular(K: FloatArray) -> BoolArray:
+    """Which matrices of a stack K (B, n, n) are exactly singular, shape (B,).
+
+    LAPACK's LU (``slogdet``, no error for singular members) has a zero pivot exactly where
+    ``solve`` and ``inv`` raise; NaN or infinite entries count as singular too.
+    """
+    sign, logdet = np.linalg.slogdet(K)
+    out: BoolArray = (sign == 0) | ~np.isfinite(logdet)
+    return out
+
+
 def _solve_stack(K: FloatArray, rhs: FloatArray) -> tuple[FloatArray, BoolArray]:
-    """``K x = rhs`` for a stack K (B, n, n), rhs (B, n): ``(x, singular)``, (B, n) and (B,).
+    """``K x = rhs`` for a stack K (B, n, n), rhs (B, n) or (B, n, r): ``(x, singular)``.
 
     One batched LAPACK solve; when a matrix of the stack is exactly singular (numpy then raises
-    for the whole stack) the stack is halved and each half solved the same way, so the regular
-    matrices still go by a few batched calls (not B single ones: the crawls' active sets hit
-    such matrices on most rounds) and get the same LAPACK solve, bit for bit. Singular
-    matrices get x = NaN.
+    for the whole stack) the singular members are found by one batched LU (:func:`_singular`)
+    and replaced by the identity, so the regular matrices still go by one batched call and get
+    the same LAPACK solve, bit for bit (the crawls' active sets hit such matrices on most
+    rounds; the halving of the stack this replaces took 5–10 calls per singular member).
+    Singular matrices get x = NaN.
     """
+    vector = rhs.ndim == 2
+    b = rhs[..., None] if vector else rhs
     try:
-        x: FloatArray = np.linalg.solve(K, rhs[..., None])[..., 0].astype(float, copy=False)
-        return x, np.zeros(len(K), dtype=bool)
+        x: FloatArray = np.linalg.solve(K, b).astype(float, copy=False)
     except np.linalg.LinAlgError:
-        if len(K) == 1:
-            return np.full_like(rhs, np.nan), np.ones(1, dtype=bool)
-    h = len(K) // 2
-    x0, s0 = _solve_stack(K[:h], rhs[:h])
-    x1, s1 = _solve_stack(K[h:], rhs[h:])
-    return np.concatenate([x0, x1]), np.concatenate([s0, s1])
+        singular = _singular(K)
+        K = K.copy()
+        K[singular] = np.eye(K.shape[1])
+        x = np.linalg.solve(K, b).astype(float, copy=False)
+        x[singular] = np.nan
+    else:
+        singular = np.zeros(len(K), dtype=bool)
+    return (x[..., 0] if vector else x), singular
 
 
-def _kkt_solve(
-    H: FloatArray,
-    g: FloatArray,
-    Aeq: FloatArray,
-    beq: FloatArray,
-    D: FloatArray,
-    e: FloatArray,
-    active: BoolArray,
-    eq_pad: BoolArray | None,
-) -> tuple[FloatArray, FloatArray, BoolArray]:
-    r"""The KKT systems of B equality-constrained QPs with active rows, solved together.
+@dataclass(eq=False)
+class _EqualityKKT:
+    r"""B equality-constrained QPs ``min ½ xᵀHx + gᵀx s.t. Aeq x = beq``, with their KKT inverse.
 
-    ``[H Aeqᵀ D_Sᵀ; Aeq 0 0; D_S 0 0] [x; λ; z_S] = [−g; beq; e_S]`` with S the rows of
-    ``active`` (B, R) (padded to the largest set, the padding pinned by a unit diagonal), and the
-    absent equality rows ``eq_pad`` (B, nb) likewise.
+    The KKT matrix ``K₀ = [H Aeqᵀ; Aeq 0]`` (absent equality rows ``eq_pad`` pinned by a unit
+    diagonal) is factorised once per problem (the first m columns of its inverse); with the
+    blocks ``P = (K₀⁻¹)ₓₓ`` (m, m) and ``M = (K₀⁻¹)_λₓ`` (nb, m) and the equality-constrained
+    solution ``(x₀, λ₀)``, the KKT system of an active set S of rows ``D_S x = e_S``
 
-    Returns:
-        ``(x, z, bad)``: shapes (B, m), (B, R) (the multipliers of the active rows, 0 elsewhere)
-        and (B,) bool (singular KKT matrix or a non-finite solution).
+    .. math::
+        [H\ A_{eq}^T\ D_S^T;\ A_{eq}\ 0\ 0;\ D_S\ 0\ 0] [x; λ; z_S] = [−g; b_{eq}; e_S]
+
+    is, by block elimination, ``(D_S P D_Sᵀ) z_S = D_S x₀ − e_S``, ``x = x₀ − P D_Sᵀ z_S``,
+    ``λ = λ₀ − M D_Sᵀ z_S``: an |S| × |S| solve (≤ 7 rows on the crawls) instead of one of size
+    m + nb + |S| (22–28 on Collie-2) every round. The same solution: every answer is checked
+    by the residual of the full KKT system (:meth:`solve`).
     """
-    B, m = g.shape
-    nb = Aeq.shape[1]
-    smax = int(active.sum(axis=1).max(initial=0))
-    order = np.argsort(~active, axis=1, kind="stable")[:, :smax]
-    valid = np.take_along_axis(active, order, axis=1)
-    Ds = np.take_along_axis(D, order[..., None], axis=1) * valid[..., None]
-    es = np.where(valid, np.take_along_axis(e, order, axis=1), 0.0)
-    n_kkt = m + nb + smax
-    K = np.zeros((B, n_kkt, n_kkt))
-    K[:, :m, :m] = H
-    K[:, :m, m : m + nb] = Aeq.transpose(0, 2, 1)
-    K[:, m : m + nb, :m] = Aeq
-    K[:, :m, m + nb :] = Ds.transpose(0, 2, 1)
-    K[:, m + nb :, :m] = Ds
-    pad = np.flatnonzero(~valid.reshape(-1))
-    if pad.size:
-        bi, j = np.divmod(pad, smax)
-        K[bi, m + nb + j, m + nb + j] = 1.0
-    if eq_pad is not None:
-        _pad_equalities(K, eq_pad, m)
-    rhs = np.concatenate([-g, beq, es], axis=1)
-    sol, bad = _solve_stack(K, rhs)
-    bad |= ~np.all(np.isfinite(sol), axis=1)
-    z = np.zeros(active.shape)
-    np.put_along_axis(z, order, np.where(valid, sol[:, m + nb :], 0.0), axis=1)
-    # a nearly singular K solves without error but not accurately: check the residual
-    res = np.einsum("bij,bj->bi", K, sol) - rhs
-    bad |= ~(np.max(np.abs(res), axis=1) <= _KKT_RESIDUAL * (1.0 + np.max(np.abs(rhs), axis=1)))
-    return sol[:, :m], z, bad
+
+    H: FloatArray  # (B, m, m)
+    g: FloatArray  # (B, m)
+    Aeq: FloatArray  # (B, nb, m)
+    beq: FloatArray  # (B, nb)
+    P: FloatArray  # (B, m, m)
+    M: FloatArray  # (B, nb, m)
+    x0: FloatArray  # (B, m)
+    lam0: FloatArray  # (B, nb)
+    singular: BoolArray  # (B,): K₀ exactly singular
+
+    @classmethod
+    def build(
+        cls,
+        H: FloatArray,
+        g: FloatArray,
+        Aeq: FloatArray,
+        beq: FloatArray,
+        eq_pad: BoolArray | None,
+    ) -> _EqualityKKT:
+        """Invert the B matrices ``K₀`` and solve for ``(x₀, λ₀)``."""
+        B, m = g.shape
+        nb = Aeq.shape[1]
+        K = np.zeros((B, m + nb, m + nb))
+        K[:, :m, :m] = H
+        K[:, :m, m:] = Aeq.transpose(0, 2, 1)
+        K[:, m:, :m] = Aeq
+        if eq_pad is not None:
+            _pad_equalities(K, eq_pad, m)
+        # the first m columns of K₀⁻¹ and the solution: one solve with m + 1 right-hand sides
+        rhs = np.zeros((B, m + nb, m + 1))
+        rhs[:, :m, :m] = np.eye(m)
+        rhs[:, :m, m] = -g
+        rhs[:, m:, m] = beq
+        X, singular = _solve_stack(K, rhs)
+        return cls(H, g, Aeq, beq, X[:, :m, :m], X[:, m:, :m], X[:, :m, m], X[:, m:, m], singular)
+
+    def solve(
+        self, t: IntArray, D: FloatArray, e: FloatArray, active: BoolArray
+    ) -> tuple[FloatArray, FloatArray, BoolArray]:
+        """The KKT systems of the problems ``t`` with the active rows ``active`` (T, R) of D, e.
+
+        ``D`` (B, R, m), ``e`` (B, R): the rows of every problem. Returns ``(x, z, bad)``:
+        shapes (T, m), (T, R) (the multipliers of the active rows, 0 elsewhere) and (T,) bool
+        (singular KKT matrix, a non-finite solution, or a residual of the full KKT system above
+        ``_KKT_RESIDUAL`` relative: a nearly singular system solves without error but not
+        accurately).
+        """
+        T = len(t)
+        # the active rows of each problem in increasing order, padded to the largest count
+        # (padding: row 0 with valid False, its row of D zeroed and its diagonal pinned)
+        count = active.sum(axis=1)
+        smax = int(count.max(initial=0))
+        pi, pc = np.nonzero(active)
+        slot = np.arange(pi.size) - np.repeat(np.cumsum(count) - count, count)
+        order = np.zeros((T, smax), dtype=int)
+        order[pi, slot] = pc
+        valid = np.arange(smax) < count[:, None]
+        Ds = D[t[:, None], order] * valid[..., None]  # (T, s, m)
+        es = np.where(valid, e[t[:, None], order], 0.0)
+        full = T == len(self.x0)  # every problem (the first round): no gathers
+
+        def sub(arr: Any) -> Any:
+            return arr if full else arr[t]
+
+        P, x0 = sub(self.P), sub(self.x0)
+        PDt = P @ Ds.transpose(0, 2, 1)  # (T, m, s)
+        S = Ds @ PDt
+        bi, j = np.nonzero(~valid)
+        S[bi, j, j] = 1.0
+        r = np.einsum("bsm,bm->bs", Ds, x0) - es
+        zs, bad = _solve_stack(S, r)
+        x = x0 - np.einsum("bms,bs->bm", PDt, zs)
+        DtZ = np.einsum("bsm,bs->bm", Ds, zs)
+        lam = sub(self.lam0) - np.einsum("bnm,bm->bn", sub(self.M), DtZ)
+        H, g, Aeq, beq = sub(self.H), sub(self.g), sub(self.Aeq), sub(self.beq)
+        res = np.concatenate(
+            [
+                np.einsum("bij,bj->bi", H, x) + g + np.einsum("bnm,bn->bm", Aeq, lam) + DtZ,
+                np.einsum("bnm,bm->bn", Aeq, x) - beq,
+                np.einsum("bsm,bm->bs", Ds, x) - es,
+            ],
+            axis=1,
+        )
+        scale = 1.0 + np.maximum(
+            np.max(np.abs(np.concatenate([g, beq], axis=1)), axis=1),
+            np.max(np.abs(es), axis=1, initial=0.0),
+        )
+        bad |= sub(self.singular) | ~np.all(np.isfinite(x), axis=1)
+        bad |= ~(np.max(np.abs(res), axis=1) <= _KKT_RESIDUAL * scale)
+        z = np.zeros(active.shape)
+        z[pi, pc] = zs[pi, slot]
+        return x, z, bad
 
 
 def _active_set_batch(
@@ -339,20 +432,28 @@ def _active_set_batch(
     B, m = x0.shape
     nb = Aeq.shape[1]
     R = D.shape[1]
+    D = np.ascontiguousarray(D)  # gathered and multiplied every round
     x = x0.copy()
+    kkt = _EqualityKKT.build(H, g, Aeq, beq, eq_pad)
     z = np.zeros((B, R))
     active = np.zeros((B, R), dtype=bool)
     done = np.zeros(B, dtype=bool)
     failed = np.zeros(B, dtype=bool)
     rounds = np.zeros(B, dtype=int)
     scale_e = 1.0 + np.abs(np.where(np.isfinite(e), e, 0.0))
-    seen = [active.copy()]  # the active sets of the rounds so far, (B, R) each
+    # the active sets of the rounds so far, packed to bytes (the empty set first): a row per
+    # round, compared with the new sets in one call per round
+    seen = np.zeros((max_rounds + 2, B, (R + 7) // 8), dtype=np.uint8)
+    n_seen = 1
     for _ in range(max_rounds + 1):
         todo = np.flatnonzero(~done & ~failed)
         if todo.size == 0:
             break
         xs, zs, acts = x[todo], z[todo], active[todo]
-        viol = (np.einsum("brm,bm->br", D[todo], xs) - e[todo]) / scale_e[todo]
+        if todo.size == B:  # every problem (the first rounds): no gathers
+            viol = (np.einsum("brm,bm->br", D, xs) - e) / scale_e
+        else:
+            viol = (np.einsum("brm,bm->br", D[todo], xs) - e[todo]) / scale_e[todo]
         viol = np.where(acts, -np.inf, viol)
         zmin_tol = -tol * (1.0 + np.max(np.abs(zs), axis=1, initial=0.0))
         z_masked = np.where(acts, zs, np.inf)
@@ -375,18 +476,15 @@ def _active_set_batch(
             failed[t] = True  # more active rows than the KKT can hold: give up
             continue
         if _DETECT_CYCLES:
-            cycled = np.zeros(t.size, dtype=bool)
-            for earlier in seen:
-                cycled |= np.all(earlier[t] == active[t], axis=1)
-            seen.append(active.copy())
+            packed = np.packbits(active[t], axis=1)
+            cycled = np.any(np.all(seen[:n_seen, t] == packed, axis=2), axis=0)
+            seen[n_seen, t] = packed
+            n_seen += 1
             failed[t[cycled]] = True
             t = t[~cycled]
             if t.size == 0:
                 continue
-        xt, z[t], bad = _kkt_solve(
-            H[t], g[t], Aeq[t], beq[t], D[t], e[t], active[t],
-            None if eq_pad is None else eq_pad[t],
-        )  # fmt: skip
+        xt, z[t], bad = kkt.solve(t, D, e, active[t])
         failed[t[bad]] = True
         x[t] = xt
     return x, done & ~failed, rounds
@@ -411,6 +509,8 @@ class _GroupProblem:
     """
 
     idx: np.ndarray  # (Ng,) sample indices
+    legs: np.ndarray  # (Ng, ls) each sample's stance legs (indices into robot.legs)
+    sid: np.ndarray  # (Ng,) each sample's stance set (index into the walk's distinct sets)
     m: int
     tau: np.ndarray  # (Ng, n)
     tau_a: np.ndarray  # (Ng, k)
@@ -428,18 +528,24 @@ class _GroupProblem:
 def _group_problem(
     terms: TrajectoryTerms,
     idx: np.ndarray,
-    legs_idx: tuple[int, ...],
+    legs: np.ndarray,
+    sid: np.ndarray,
     comps: tuple[int, ...],
     act: np.ndarray,
     base: np.ndarray,
     weights: np.ndarray,
 ) -> _GroupProblem:
-    """The blocks of one stance set's samples, screened for consistency and rank."""
-    m = len(comps) * len(legs_idx)
+    """The blocks of the samples ``idx``, screened for consistency and rank.
+
+    ``legs`` (Ng, ls): each sample's stance legs (the same number for all), ``sid`` (Ng,) its
+    stance set.
+    """
+    m = len(comps) * legs.shape[1]
     n = terms.J.shape[-1]
-    Ji = terms.J[idx][:, list(legs_idx)][:, :, list(comps)]  # (Ng, ls, nc, n)
+    at = (idx[:, None], legs)
+    Ji = terms.J[at][:, :, list(comps)]  # (Ng, ls, nc, n)
     E = Ji.reshape(len(idx), m, n)
-    Ea_dd = terms.acc[idx][:, list(legs_idx)][:, :, list(comps)].reshape(len(idx), m)
+    Ea_dd = terms.acc[at][:, :, list(comps)].reshape(len(idx), m)
     ok = np.max(np.abs(Ea_dd), axis=1) <= CONSISTENCY_TOL
     # cheap rank screen: eigenvalues of E Eᵀ (m × m)
     EEt = E @ E.transpose(0, 2, 1)
@@ -454,7 +560,7 @@ def _group_problem(
     EaW = Ea * weights
     H = 2.0 * EaW @ Ea.transpose(0, 2, 1)  # (Ng, m, m)
     g = -2.0 * np.einsum("smk,sk->sm", EaW, tau_a)
-    return _GroupProblem(idx, m, tau, tau_a, tau_b, Ea, Eb, H, g, ok, B, beta, eq_pad)
+    return _GroupProblem(idx, legs, sid, m, tau, tau_a, tau_b, Ea, Eb, H, g, ok, B, beta, eq_pad)
 
 
 def _base_rows(
@@ -516,30 +622,42 @@ def _closed_form(p: _GroupProblem) -> np.ndarray:
     return np.where(p.ok[:, None], f, 0.0)
 
 
-def _enforce_inequalities(
-    p: _GroupProblem,
-    f: np.ndarray,
-    Gf: np.ndarray,
-    cf: np.ndarray,
-    bounds: tuple[np.ndarray, np.ndarray],
-    solver: TorqueSolver,
-    slack_tol: float,
-    n_it: np.ndarray,
-    infos: list[dict[str, Any]],
-) -> None:
-    """Make f (Ng, m) satisfy the contact rows ``Gf f ≤ cf`` and the torque bounds, in place.
+@dataclass(eq=False)
+class _GroupSolve:
+    """The problem of a group of stance sets' samples on its way through the batch.
 
-    Samples whose closed form already does are kept; the others go to the batched active set.
-    What it does not settle goes to the elastic QP in wrench coordinates
-    (:func:`_diagnose_infeasible`), which decides as the reference diagnosis does: a total
-    slack above ``slack_tol`` makes the sample infeasible (its elastic f is kept, a diagnosis,
-    ``info["qp_infeasible"]``). The rest go to the solver's QP one by one; where that fails
-    ``ok`` is set False and the reference path decides. ``n_it`` and ``infos`` are updated for
-    the samples solved here.
+    ``f`` (Ng, m) the current constraint forces (closed form, then the QP's), ``n_it`` (Ng,)
+    and ``infos`` the per-sample iteration counts and details; with the inequalities enforced,
+    their rows ``l_in ≤ C f ≤ u_in`` (C (Ng, R, m); ``±1e20``: no bound) and ``need`` (indices
+    into the group) the samples whose closed form violates them.
     """
+
+    p: _GroupProblem
+    ub: np.ndarray  # (Ng, k) each sample's torque upper bounds (its stance set's)
+    f: np.ndarray
+    n_it: np.ndarray
+    infos: list[dict[str, Any]]
+    C: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
+    l_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    u_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    need: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+
+def _inequality_rows(
+    gs: _GroupSolve, Gf: np.ndarray, cf: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]
+) -> None:
+    """The rows ``l_in ≤ C f ≤ u_in`` of a group's samples and the samples that violate them.
+
+    The contact rows ``Gf f ≤ cf`` (the same for every sample of the group) and the torque
+    bounds ``lb ≤ τ_a − E_aᵀ f ≤ ub`` (lb, ub (Ng, k)); ``gs.need``: the samples still handled
+    here (``ok``) whose closed form is outside a row by more than 1e-12 relative.
+    """
+    p, f = gs.p, gs.f
     ng, tau_a = len(p.idx), p.tau_a
     lb, ub = bounds
-    C = np.concatenate([np.broadcast_to(Gf, (ng, *Gf.shape)), -p.Ea.transpose(0, 2, 1)], 1)
+    C = np.empty((ng, Gf.shape[0] + tau_a.shape[1], p.m))  # C-contiguous: gathered per round
+    C[:, : Gf.shape[0]] = Gf
+    C[:, Gf.shape[0] :] = -p.Ea.transpose(0, 2, 1)
     finite = np.isfinite(lb)
     l_in = np.concatenate(
         [np.full((ng, Gf.shape[0]), -_INF), np.where(finite, lb - tau_a, -_INF)], 1
@@ -552,25 +670,82 @@ def _enforce_inequalities(
     inside = np.all(Cf <= u_in + margin, axis=1) & np.all(
         Cf >= l_in - 1e-12 * (1.0 + np.abs(l_in)), axis=1
     )
-    need = np.flatnonzero(p.ok & ~inside)
-    EbT = p.B.transpose(0, 2, 1)
-    if need.size:
-        # one-sided rows D f ≤ e: upper bounds, then lower bounds (inf: never binds)
-        D = np.concatenate([C[need], -C[need]], axis=1)
-        e = np.concatenate([u_in[need], -l_in[need]], axis=1)
-        e = np.where(np.abs(e) >= _INF, np.inf, e)
-        qp = (p.H[need], p.g[need], EbT[need], p.beta[need], D, e, f[need])
-        x_as, done, rounds = _active_set_batch(
-            *qp, tol=solver.kkt_tol, max_rounds=ACTIVE_SET_ROUNDS, eq_pad=p.eq_pad[need]
+    gs.C, gs.l_in, gs.u_in = C, l_in, u_in
+    gs.need = np.flatnonzero(p.ok & ~inside)
+
+
+def _active_set_groups(groups: list[_GroupSolve], solver: TorqueSolver) -> None:
+    """The batched active set of the samples ``need`` of every stance set, one batch per shape.
+
+    Stance sets with the same numbers of constraint forces m, base rows and inequality rows
+    (the crawl's four three-leg sets, the trot's two pairs) go into one
+    :func:`_active_set_batch`: a round costs about the same for 3 problems as for 300 (numpy
+    call overhead, not LAPACK), so one batch of the walk's four crawl sets runs a quarter of
+    the rounds' calls of four batches (the groups of one wave of :func:`solve_wrench_batch`, at
+    most :data:`MERGE_MAX_SAMPLES` samples unless one stance set has more). Each problem's
+    rounds are its own (active set, KKT solve, verification), so the result is that
+    of solving each set alone. The samples settled here get their f, rounds and
+    ``"active_set"`` status; ``need`` keeps the others.
+    """
+    by_shape: dict[tuple[int, ...], list[_GroupSolve]] = {}
+    for gs in groups:
+        if gs.need.size:
+            by_shape.setdefault((gs.p.m, gs.p.B.shape[2], gs.C.shape[1]), []).append(gs)
+    for members in by_shape.values():
+        # one-sided rows D f ≤ e: the upper bounds, then the lower bounds, each only where some
+        # sample of the batch has one (a row with e = +inf in every problem never binds)
+        hi = np.any(np.concatenate([gs.u_in[gs.need] < _INF for gs in members]), axis=0)
+        lo = np.any(np.concatenate([gs.l_in[gs.need] > -_INF for gs in members]), axis=0)
+        rows = np.concatenate([np.flatnonzero(hi), np.flatnonzero(lo)])
+        rows_e = np.concatenate([np.flatnonzero(hi), hi.size + np.flatnonzero(lo)])
+        sign = np.where(np.arange(rows.size) < np.count_nonzero(hi), 1.0, -1.0)
+        parts = []
+        for gs in members:
+            p, nd = gs.p, gs.need
+            # integer takes: a boolean mask on the middle axis is ~20x slower (7 ms per call of
+            # a 400-sample crawl) and leaves D non-contiguous
+            C = np.take(gs.C[nd], rows, axis=1) * sign[:, None]
+            e = np.take(np.concatenate([gs.u_in[nd], -gs.l_in[nd]], axis=1), rows_e, axis=1)
+            parts.append(
+                (
+                    p.H[nd], p.g[nd], p.B[nd].transpose(0, 2, 1), p.beta[nd],
+                    C,
+                    np.where(np.abs(e) >= _INF, np.inf, e), gs.f[nd], p.eq_pad[nd],
+                )
+            )  # fmt: skip
+        H, g, Aeq, beq, D, e, x0, eq_pad = (
+            np.concatenate(arrs) if len(arrs) > 1 else arrs[0] for arrs in zip(*parts, strict=True)
         )
-        f[need[done]] = x_as[done]
-        n_it[need[done]] = rounds[done]
-        for s in need[done].tolist():
-            infos[s] = {"path": "trajectory", "status": "active_set"}
-        need = need[~done]
+        x_as, done, rounds = _active_set_batch(
+            H, g, Aeq, beq, D, e, x0, tol=solver.kkt_tol, max_rounds=ACTIVE_SET_ROUNDS,
+            eq_pad=eq_pad,
+        )  # fmt: skip
+        start = 0
+        for gs in members:
+            nd = gs.need
+            sl = slice(start, start + nd.size)
+            start += nd.size
+            ok = done[sl]
+            gs.f[nd[ok]] = x_as[sl][ok]
+            gs.n_it[nd[ok]] = rounds[sl][ok]
+            for s in nd[ok].tolist():
+                gs.infos[s] = {"path": "trajectory", "status": "active_set"}
+            gs.need = nd[~ok]
+
+
+def _finish_inequalities(gs: _GroupSolve, solver: TorqueSolver, slack_tol: float) -> None:
+    """The samples the active set did not settle: the elastic QP, then the solver's QP.
+
+    The elastic QP in wrench coordinates (:func:`_diagnose_infeasible`) decides as the
+    reference diagnosis does: a total slack above ``slack_tol`` makes the sample infeasible
+    (its elastic f is kept, a diagnosis, ``info["qp_infeasible"]``). The rest go to the
+    solver's QP one by one; where that fails ``ok`` is set False and the reference path decides.
+    """
+    p, need, C, l_in, u_in = gs.p, gs.need, gs.C, gs.l_in, gs.u_in
+    if need.size:
         tols = (solver.kkt_tol, slack_tol)
-        need = _diagnose_infeasible(p, f, C, l_in, u_in, need, tols, n_it, infos)
-    failed = _solver_qps(p, f, C, l_in, u_in, need, solver, n_it, infos)
+        need = _diagnose_infeasible(p, gs.f, C, l_in, u_in, need, tols, gs.n_it, gs.infos)
+    failed = _solver_qps(p, gs.f, C, l_in, u_in, need, solver, gs.n_it, gs.infos)
     p.ok[failed] = False  # the reference path decides (its diagnosis retries a feasible QP)
 
 
@@ -595,13 +770,16 @@ def _diagnose_infeasible(
     """
     kkt_tol, slack_tol = tols
     rest = []
-    work = np.zeros(C.shape[1], dtype=bool)  # the last sample's working set (same rows)
+    # the working set of the stance set's last infeasible sample (same rows, same legs)
+    work: dict[int, np.ndarray] = {}
+    empty = np.zeros(C.shape[1], dtype=bool)
     for s in need.tolist():
-        el = _elastic_qp(p, s, C[s], l_in[s], u_in[s], f[s], kkt_tol, work)
+        sid = int(p.sid[s])
+        el = _elastic_qp(p, s, C[s], l_in[s], u_in[s], f[s], kkt_tol, work.get(sid, empty))
         if el is None or el[1] <= slack_tol:
             rest.append(s)
             continue
-        work = el[3]
+        work[sid] = el[3]
         f[s] = el[0]
         n_it[s] += el[2]
         infos[s] = {
@@ -630,14 +808,16 @@ def _solver_qps(
     A failed sample's ``infos`` entry holds the solver's report (``path`` "trajectory").
     """
     EbT = p.B.transpose(0, 2, 1)
-    workspaces: dict[int, WrenchQP] = {}  # by the number of base rows imposed (the rank)
+    # by stance set and the number of base rows imposed (the rank)
+    workspaces: dict[tuple[int, int], WrenchQP] = {}
     failed: list[int] = []
     for s in need:
         rows = ~p.eq_pad[s]
         n_eq = int(rows.sum())
-        if n_eq not in workspaces:
-            workspaces[n_eq] = solver.wrench_qp(p.m, n_eq, C.shape[1])
-        res = workspaces[n_eq].solve(
+        key = (int(p.sid[s]), n_eq)
+        if key not in workspaces:
+            workspaces[key] = solver.wrench_qp(p.m, n_eq, C.shape[1])
+        res = workspaces[key].solve(
             p.H[s], p.g[s], EbT[s][rows], p.beta[s][rows], C[s], l_in[s], u_in[s]
         )
         n_it[s] = res.iterations
@@ -775,6 +955,81 @@ def _eom_residual(
     return out
 
 
+def _chunks(sizes: list[int], cap: int) -> list[list[int]]:
+    """Consecutive runs of indices into ``sizes``, each adding up to at most ``cap``.
+
+    An item larger than ``cap`` makes a run of its own.
+    """
+    out: list[list[int]] = [[]]
+    total = 0
+    for i, n in enumerate(sizes):
+        if out[-1] and total + n > cap:
+            out.append([])
+            total = 0
+        out[-1].append(i)
+        total += n
+    return out if out[-1] else []
+
+
+@functools.lru_cache(maxsize=256)
+def _contact_rows_of(
+    stance: tuple[str, ...],
+    contact_model: str,
+    settings: ContactSettings,
+    sole: tuple[float, float] | None,
+) -> tuple[FloatArray, FloatArray]:
+    """The contact rows ``G_f f ≤ c_f`` of a stance set (:func:`contact_inequalities`), kept.
+
+    Read-only arrays, shared by every call with the same arguments (a walk has 2–8 stance sets,
+    each built anew per call before: ~0.15 ms each).
+    """
+    Gf, cf, _ = contact_inequalities(contact_rows(stance, contact_model), settings, sole)
+    Gf.setflags(write=False)
+    cf.setflags(write=False)
+    return Gf, cf
+
+
+def _merged_stance_sets(
+    groups: list[tuple[str, ...]],
+    contact_model: str,
+    settings: ContactSettings,
+    sole: tuple[float, float] | None,
+    enforce: bool,
+    counts: IntArray,
+) -> list[list[int]]:
+    """The walk's stance sets (indices into ``groups``, their legs) solved together, by group.
+
+    Stance sets with the same number of legs have constraint forces of the same size and, the
+    rows of :func:`contact_inequalities` depending only on each row's place in the stance set,
+    the same contact rows ``G_f f ≤ c_f``: they are solved as one batch (each sample with its
+    own legs, torque bounds and KKT systems), so every numpy call of the closed form, the rank
+    screens, the active set and the checks serves all of them (a crawl's four three-leg sets:
+    one call instead of four), up to :data:`MERGE_MAX_SAMPLES` samples per group (``counts``:
+    the samples of each set). Sets whose contact rows differ anyway stay apart.
+    """
+    by_size: dict[int, list[int]] = {}
+    for gi, legs_idx in enumerate(groups):
+        by_size.setdefault(len(legs_idx), []).append(gi)
+    out: list[list[int]] = []
+    for ls, gis in by_size.items():
+        if ls == 0 or not enforce:
+            out.append(gis)
+            continue
+        rows: list[tuple[tuple[FloatArray, FloatArray], list[int]]] = []
+        for gi in gis:
+            Gc = _contact_rows_of(groups[gi], contact_model, settings, sole)
+            for known, members in rows:
+                if all(np.array_equal(a, b) for a, b in zip(known, Gc, strict=True)):
+                    members.append(gi)
+                    break
+            else:
+                rows.append((Gc, [gi]))
+        for _, members in rows:
+            sizes = [int(counts[gi]) for gi in members]
+            out.extend([members[i] for i in run] for run in _chunks(sizes, MERGE_MAX_SAMPLES))
+    return out
+
+
 def solve_wrench_batch(
     robot: Robot,
     terms: TrajectoryTerms,
@@ -806,40 +1061,99 @@ def solve_wrench_batch(
         InvalidInput: A sole-based contact model without sole half-lengths.
     """
     N, L = terms.contact.shape
-    k, n = robot.k, robot.nv
+    k = robot.k
     comps = CONTACT_COMPONENTS[terms.contact_model]
-    nc = len(comps)
-    act = robot.actuated_v_idx
-    base = np.setdiff1d(np.arange(n), act)
     sole = settings.sole if settings.sole is not None else robot.sole
-    moments = 3 in comps
     groups, inverse = stance_groups(terms.contact)
     group_stance = [tuple(robot.legs[j] for j in grp) for grp in groups]
     out = WrenchBatchResult._empty(N, L, k, [group_stance[j] for j in inverse.tolist()])
-    for gi, legs_idx in enumerate(groups):
-        idx = np.flatnonzero(inverse == gi)
-        lb, ub = torque_bounds(robot, settings, group_stance[gi])
-        m = nc * len(legs_idx)
-        if m == 0:  # flight: the reference path (no contact rows at all)
-            out.reroute[idx] = True
-            continue
-        p = _group_problem(terms, idx, legs_idx, comps, act, base, weights)
-        f = _closed_form(p)
-        n_it = np.zeros(len(idx), dtype=int)
-        infos: list[dict[str, Any]] = [{"path": "trajectory", "status": "closed_form"} for _ in idx]
+    counts = np.bincount(inverse, minlength=len(groups))
+    merged = _merged_stance_sets(group_stance, terms.contact_model, settings, sole, enforce, counts)
+    ctx = _BatchContext(robot, terms, settings, sole, weights, groups, group_stance, inverse)
+    # waves of groups of at most MERGE_MAX_SAMPLES samples, each solved and stored before the
+    # next is built (the memory of one wave, as of one stance set before the merging)
+    sizes = [int(counts[gis].sum()) for gis in merged]
+    for wave in _chunks(sizes, MERGE_MAX_SAMPLES):
+        solves = []
+        for w in wave:
+            gs = _setup_group(ctx, merged[w], enforce)
+            if gs is None:  # flight: the reference path (no contact rows at all)
+                out.reroute[np.isin(inverse, merged[w])] = True
+            else:
+                solves.append(gs)
         if enforce:
-            rows = contact_rows(group_stance[gi], terms.contact_model)
-            Gf, cf, _ = contact_inequalities(rows, settings, sole)
-            _enforce_inequalities(p, f, Gf, cf, (lb, ub), solver, settings.tol, n_it, infos)
-        else:
-            for inf in infos:
-                inf["rank"] = n - m
-        u = p.tau_a - np.einsum("smk,sm->sk", p.Ea, f)
-        eom_g = _eom_residual(p, f, u, solver.dynamics_tol)
-        wr = np.zeros((len(idx), L, 6))
-        wr_stance = np.zeros((len(idx), len(legs_idx), 6))
-        wr_stance[:, :, list(comps)] = f.reshape(len(idx), len(legs_idx), nc)
-        wr[:, list(legs_idx)] = wr_stance
-        viols, _ = _violations(robot, legs_idx, wr, u, settings, sole, moments, ub)
-        out._store(p, u, f, wr, eom_g, n_it, viols, infos)
+            _active_set_groups(solves, solver)
+            for gs in solves:
+                _finish_inequalities(gs, solver, settings.tol)
+        for gs in solves:
+            _finish_group(out, gs, robot, comps, settings, sole, solver.dynamics_tol)
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class _BatchContext:
+    """What every group of one :func:`solve_wrench_batch` call shares."""
+
+    robot: Robot
+    terms: TrajectoryTerms
+    settings: ContactSettings
+    sole: tuple[float, float] | None
+    weights: FloatArray
+    groups: list[tuple[int, ...]]  # the distinct stance sets (leg indices)
+    group_stance: list[tuple[str, ...]]  # the same, leg names
+    inverse: IntArray  # (N,) each sample's stance set
+
+
+def _setup_group(ctx: _BatchContext, gis: list[int], enforce: bool) -> _GroupSolve | None:
+    """The group of the stance sets ``gis``: its blocks, closed form and (``enforce``) rows.
+
+    None for flight (no stance leg): the caller reroutes those samples.
+    """
+    robot, groups, inverse = ctx.robot, ctx.groups, ctx.inverse
+    comps = CONTACT_COMPONENTS[ctx.terms.contact_model]
+    idx = np.flatnonzero(np.isin(inverse, gis))
+    sid = inverse[idx]
+    ls, k = len(groups[gis[0]]), robot.k
+    if ls == 0:
+        return None
+    # per stance set, then per sample: the legs and the torque bounds
+    legs_of, lb_of, ub_of = np.zeros((len(groups), ls), dtype=int), {}, {}
+    for g in gis:
+        legs_of[g] = groups[g]
+        lb_of[g], ub_of[g] = torque_bounds(robot, ctx.settings, ctx.group_stance[g])
+    lb = np.array([lb_of[g] for g in sid.tolist()]).reshape(len(idx), k)
+    ub = np.array([ub_of[g] for g in sid.tolist()]).reshape(len(idx), k)
+    act = robot.actuated_v_idx
+    base = np.setdiff1d(np.arange(robot.nv), act)
+    p = _group_problem(ctx.terms, idx, legs_of[sid], sid, comps, act, base, ctx.weights)
+    infos: list[dict[str, Any]] = [{"path": "trajectory", "status": "closed_form"} for _ in idx]
+    gs = _GroupSolve(p, ub, _closed_form(p), np.zeros(len(idx), dtype=int), infos)
+    if enforce:
+        stance = ctx.group_stance[gis[0]]
+        Gf, cf = _contact_rows_of(stance, ctx.terms.contact_model, ctx.settings, ctx.sole)
+        _inequality_rows(gs, Gf, cf, (lb, ub))
+    else:
+        for inf in infos:
+            inf["rank"] = robot.nv - len(comps) * ls
+    return gs
+
+
+def _finish_group(
+    out: WrenchBatchResult,
+    gs: _GroupSolve,
+    robot: Robot,
+    comps: tuple[int, ...],
+    settings: ContactSettings,
+    sole: tuple[float, float] | None,
+    dynamics_tol: float,
+) -> None:
+    """A group's torques ``u = τ_a − E_aᵀ f``, residuals, wrenches and violations, into ``out``."""
+    p, f, ng, ls, nc = gs.p, gs.f, len(gs.p.idx), gs.p.legs.shape[1], len(comps)
+    u = p.tau_a - np.einsum("smk,sm->sk", p.Ea, f)
+    eom_g = _eom_residual(p, f, u, dynamics_tol)
+    wr = np.zeros((ng, len(robot.legs), 6))
+    wr_stance = np.zeros((ng, ls, 6))
+    wr_stance[:, :, list(comps)] = f.reshape(ng, ls, nc)
+    wr[np.arange(ng)[:, None], p.legs] = wr_stance
+    viols, _ = _violations(robot, p.legs, wr, u, settings, sole, 3 in comps, gs.ub)
+    out._store(p, u, f, wr, eom_g, gs.n_it, viols, gs.infos)
