@@ -174,27 +174,11 @@ def build_report(
         InvalidInput: On bad settings.
         UnknownRobot: If the robot, or a robot to compare, is not registered.
     """
-    from quadruped_dyn.analysis.sweep import shared_workers, submit_shared
+    from quadruped_dyn.analysis.sweep import shared_workers
 
     t_start = time.perf_counter()
     out = Path(out)
-    apart: list[Future[tuple[dict[str, str], dict[str, str]]]] = []
-    submitted: set[str] = set()
-
-    def draw_in_worker(report: Report, names: tuple[str, ...]) -> None:
-        if scheduler is None and (fut := submit_shared(draw_apart, out, report, names)):
-            apart.append(fut)  # drawn in a worker while the later sweeps run
-            submitted.update(names)
-
-    def start_assembled(assembled: Report, _: object) -> None:
-        # one job: a second would have the other worker import matplotlib too (~0.5 s), while
-        # the explanation steps' points keep both workers busy anyway
-        draw_in_worker(assembled, ASSEMBLED)
-
-    def start_late(step: str, done: Report) -> None:
-        if step == "sensitivity":
-            draw_in_worker(done, LATE)
-
+    jobs = _FigureJobs(out, local=scheduler is None)
     local = shared_workers(workers, preload=_WORKER_MODULES) if scheduler is None else None
     with local or contextlib.nullcontext():  # on a Dask cluster no local worker is started
         computed = compute(
@@ -204,12 +188,12 @@ def build_report(
             scheduler=scheduler,
             progress=progress,
             compare=compare,
-            on_assembled=start_assembled,
-            on_explained=start_late,
+            on_assembled=jobs.start_assembled,
+            on_explained=jobs.start_late,
         )
         report = _judged(computed)  # while the workers draw
-        drawn = [_result(fut) for fut in apart]
-    left = [name for name in FIGURES if name not in submitted]  # without a pool: all of them
+        drawn = jobs.results()
+    left = [name for name in FIGURES if name not in jobs.submitted]  # without a pool: all
     if left:
         drawn.append(draw(out, report, computed.stability, left))
     files, captions = merge_drawn(*drawn)
@@ -219,6 +203,43 @@ def build_report(
     report = replace(report, run=run)
     write_report(out, report)
     return report
+
+
+class _FigureJobs:
+    """The report's figures drawn in its shared workers (:func:`~.figures.draw_apart`).
+
+    The eight figures of the assembled report go as one job as soon as it is assembled (a
+    second job would have the other worker import matplotlib too, ~0.5 s, while the
+    explanation steps' points keep both workers busy anyway), the sensitivity's as soon as its
+    step ends. Without a shared pool (one worker, a Dask cluster) nothing is submitted and the
+    report draws every figure itself at the end.
+    """
+
+    def __init__(self, out: Path, *, local: bool) -> None:
+        self.out = out
+        self.local = local
+        self.futures: list[Future[tuple[dict[str, str], dict[str, str]]]] = []
+        self.submitted: set[str] = set()  # the figures drawn in a worker
+
+    def _submit(self, report: Report, names: tuple[str, ...]) -> None:
+        from quadruped_dyn.analysis.sweep import submit_shared
+
+        if self.local and (fut := submit_shared(draw_apart, self.out, report, names)):
+            self.futures.append(fut)
+            self.submitted.update(names)
+
+    def start_assembled(self, assembled: Report, _: object) -> None:
+        """``on_assembled`` of :func:`~.compute.compute`."""
+        self._submit(assembled, ASSEMBLED)
+
+    def start_late(self, step: str, done: Report) -> None:
+        """``on_explained`` of :func:`~.compute.compute` (called from the steps' threads)."""
+        if step == "sensitivity":
+            self._submit(done, LATE)
+
+    def results(self) -> list[tuple[dict[str, str], dict[str, str]]]:
+        """Files and captions of every job, waited for (each a :func:`~.figures.draw` result)."""
+        return [_result(fut) for fut in self.futures]
 
 
 def _result(fut: Future[Any]) -> Any:

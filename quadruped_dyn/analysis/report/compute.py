@@ -128,21 +128,7 @@ def compute(
     out.mkdir(parents=True, exist_ok=True)
     stab = report_stability(settings)
     alpha = {g: make_gait(g).duty_factor for g in settings.gaits}
-    periods = sorted(float(T) for T in settings.periods)
-    tops = {(g, T): stab.max_stable_stride(g, T) for g in settings.gaits for T in periods}
-    finish_judging = _judge_stability_meanwhile(stab, points.energy_strides(settings, alpha))
-    try:
-        sweep = points.run(
-            settings,
-            max_stable_stride=tops,
-            duty_factors=alpha,
-            directory=out / "sweep",
-            workers=workers,
-            scheduler=scheduler,
-            progress=progress,
-        )
-    finally:
-        finish_judging()
+    sweep = _report_sweep(out, settings, stab, alpha, workers, scheduler, progress)
     comparison = points.comparison(
         names,
         quick=settings.preset == "quick",
@@ -169,6 +155,38 @@ def compute(
     )
     hip_pitch = tuple(joints[1] for joints in robot.leg_joints.values())
     return Computed(report=report, stability=stab, hip_pitch_joints=hip_pitch, sweep=sweep)
+
+
+def _report_sweep(
+    out: Path,
+    settings: ReportSettings,
+    stab: GaitStability,
+    alpha: dict[str, float],
+    workers: int | None,
+    scheduler: str | None,
+    progress: bool,
+) -> points.ReportSweep:
+    """The report sweep in ``out/sweep``, the grid's stability judged meanwhile.
+
+    The bisections' tops are the largest stable strides (the crawl's static-margin scan runs
+    here, before the sweep); the energy grid's stability is judged in a thread while the sweep
+    runs (:func:`_judge_stability_meanwhile`).
+    """
+    periods = sorted(float(T) for T in settings.periods)
+    tops = {(g, T): stab.max_stable_stride(g, T) for g in settings.gaits for T in periods}
+    finish_judging = _judge_stability_meanwhile(stab, points.energy_strides(settings, alpha))
+    try:
+        return points.run(
+            settings,
+            max_stable_stride=tops,
+            duty_factors=alpha,
+            directory=out / "sweep",
+            workers=workers,
+            scheduler=scheduler,
+            progress=progress,
+        )
+    finally:
+        finish_judging()
 
 
 def _judge_stability_meanwhile(
