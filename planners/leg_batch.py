@@ -507,3 +507,123 @@ class LegBatch:
         d = pose.foot - pose.p[:, n - 1]
         acc = acc + cross(alpha, d) + cross(w, cross(w, d))
         return np.concatenate([acc, alpha], axis=1)
+
+    # ------------------------------------------------- derivatives along a configuration motion
+    def pose_tangent(self, pose: _Pose, dq: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Rates of the pose's joint origins, axes and feet as q moves along dq (no base turn).
+
+        The chain's first-order motion: with ``Ω_k = Σ_{j<k} dq_j z_j`` the angular rate of
+        joint k's parent link, ``δz_k = Ω_k × z_k``, ``δp_k = δp_{k−1} + Ω_k × (p_k − p_{k−1})``
+        (``δp_0`` the base's translation) and ``δp_f = δp_{n−1} + Ω_n × (p_f − p_{n−1})``.
+
+        Args:
+            pose: The pose of M samples (pairs sample-major).
+            dq: The motion in the tangent space, shape (M, nv): base translation (world, level
+                base) and leg joint rates; base rotation rates must be zero.
+
+        Returns:
+            ``(δp, δz, δp_f)`` per unit of dq, shapes (K, n, 3), (K, n, 3), (K, 3), K = M L.
+        """
+        M, L, n = dq.shape[0], self.L, self.n
+        dleg = dq[:, self.vidx].reshape(M * L, n)
+        dp = np.empty_like(pose.p)
+        dz = np.empty_like(pose.z)
+        om = np.zeros((M * L, 3))
+        prev = np.repeat(dq[:, :3], L, axis=0)
+        for k in range(n):
+            dz[:, k] = cross(om, pose.z[:, k])
+            if k:
+                prev = prev + cross(om, pose.p[:, k] - pose.p[:, k - 1])
+            dp[:, k] = prev
+            om = om + dleg[:, k, None] * pose.z[:, k]
+        dfoot = prev + cross(om, pose.foot - pose.p[:, n - 1])
+        return dp, dz, dfoot
+
+    def _jacobian_tangent_times(self, pose: _Pose, tangent: tuple, x: np.ndarray) -> np.ndarray:
+        """``δJ x`` (K, r): the task Jacobian's rate along a pose tangent times leg rates x (K, n).
+
+        Columns ``z_k × (p_f − p_k)`` (position) and ``z_k``'s x, y (sole tilt, 5 rows).
+        """
+        dp, dz, dfoot = tangent
+        col = cross(dz, pose.foot[:, None] - pose.p) + cross(pose.z, dfoot[:, None] - dp)
+        out = np.einsum("kn,kni->ki", x, col)
+        if self.r == 5:
+            out = np.concatenate([out, np.einsum("kn,kni->ki", x, dz[:, :, :2])], axis=1)
+        return out
+
+    def _drift_tangent(
+        self, pose: _Pose, tangent: tuple | None, qd: np.ndarray, dqd: np.ndarray
+    ) -> np.ndarray:
+        """Rate (K, 6) of :meth:`_drift` as the pose moves along ``tangent`` (None: fixed) and
+        the leg rates qd (K, n) by dqd (K, n): the recursion's forward-mode derivative."""
+        K, n = qd.shape
+        w, alpha, acc = np.zeros((K, 3)), np.zeros((K, 3)), np.zeros((K, 3))
+        dw, dalpha, dacc = np.zeros((K, 3)), np.zeros((K, 3)), np.zeros((K, 3))
+        if tangent is None:
+            dp = dz = np.zeros_like(pose.p)
+            dfoot = np.zeros_like(pose.foot)
+        else:
+            dp, dz, dfoot = tangent
+
+        def link(d, dd):
+            wd = cross(w, d)
+            da = cross(dalpha, d) + cross(alpha, dd) + cross(dw, wd)
+            da = da + cross(w, cross(dw, d) + cross(w, dd))
+            return acc + cross(alpha, d) + cross(w, wd), dacc + da
+
+        for k in range(n):
+            wz = qd[:, k, None] * pose.z[:, k]
+            dwz = dqd[:, k, None] * pose.z[:, k] + qd[:, k, None] * dz[:, k]
+            if k:
+                acc, dacc = link(pose.p[:, k] - pose.p[:, k - 1], dp[:, k] - dp[:, k - 1])
+                alpha, dalpha = alpha + cross(w, wz), dalpha + cross(dw, wz) + cross(w, dwz)
+            w, dw = w + wz, dw + dwz
+        acc, dacc = link(pose.foot - pose.p[:, n - 1], dfoot - dp[:, n - 1])
+        return np.concatenate([dacc, dalpha], axis=1)
+
+    def rates_tangent(
+        self,
+        pose: _Pose,
+        v: np.ndarray,
+        a: np.ndarray,
+        dq: np.ndarray | None,
+        dv_base: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray, tuple | None]:
+        r"""Rates of :meth:`rates`' leg velocities and accelerations (the feet's fixed).
+
+        Differentiates ``J q̇ = ṗ_f − ṗ_b`` and ``J q̈ + h(q, q̇) = p̈_f − p̈_b`` (implicit
+        function theorem): ``J δq̇ = −δJ q̇ − δṗ_b`` and ``J δq̈ = −δJ q̈ − δh``, with ``δh``
+        from :meth:`_drift_tangent` (``h`` depends on the pose and on q̇, not on the base's
+        translational velocity).
+
+        Args:
+            pose: The pose of M samples.
+            v: Their velocities (M, nv) and a: accelerations (M, nv), as :meth:`rates` gives.
+            dq: Configuration motion (M, nv) (:meth:`pose_tangent`), or None (none).
+            dv_base: Base translational velocity change (M, 3) [m/s], or None (none).
+
+        Returns:
+            ``(δv, δa, tangent)``: δv (M, nv) with the base part dv_base, δa (M, nv) with a
+            zero base part, and the pose tangent (None without dq).
+        """
+        M, L, n, r = v.shape[0], self.L, self.n, self.r
+        K = M * L
+        qd = v[:, self.vidx].reshape(K, n)
+        qdd = a[:, self.vidx].reshape(K, n)
+        tangent = None if dq is None else self.pose_tangent(pose, dq)
+        rhs = np.zeros((K, r))
+        if dv_base is not None:
+            rhs[:, :3] = -np.repeat(dv_base, L, axis=0)
+        if tangent is not None:
+            rhs -= self._jacobian_tangent_times(pose, tangent, qd)
+        dqd = np.linalg.solve(pose.J, rhs[..., None])[..., 0]
+        rhs = -self._drift_tangent(pose, tangent, qd, dqd)[:, :r]
+        if tangent is not None:
+            rhs -= self._jacobian_tangent_times(pose, tangent, qdd)
+        dqdd = np.linalg.solve(pose.J, rhs[..., None])[..., 0]
+        dv, da = np.zeros_like(v), np.zeros_like(a)
+        if dv_base is not None:
+            dv[:, :3] = dv_base
+        dv[:, self.vidx] = dqd.reshape(M, L, n)
+        da[:, self.vidx] = dqdd.reshape(M, L, n)
+        return dv, da, tangent

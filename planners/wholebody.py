@@ -1227,11 +1227,16 @@ def _line_axes(E_base: np.ndarray) -> np.ndarray:
 
 def _orient_axes(w: np.ndarray) -> np.ndarray:
     """Null vectors w (K, nb) of base blocks scaled to a unit rotation, oriented along +x, +y."""
+    return w * _axis_scale(w)[:, None]
+
+
+def _axis_scale(w: np.ndarray) -> np.ndarray:
+    """The factor (K,) of :func:`_orient_axes`: the sign over the rotation part's length."""
     nb = w.shape[1]
     rot = w[:, 3:nb]  # rotation rates of the base (FreeFlyer: local angular velocity; paper: φ̇)
     key = rot[:, 0] + 1e-3 * rot[:, 1] if rot.shape[1] > 1 else rot[:, 0]
     sign = np.where(key == 0.0, 1.0, np.sign(key))
-    return w * (sign / np.maximum(np.linalg.norm(rot, axis=1), 1e-12))[:, None]
+    return sign / np.maximum(np.linalg.norm(rot, axis=1), 1e-12)
 
 
 class _Sway:
@@ -1242,13 +1247,17 @@ class _Sway:
     feet held on their paths (implicit function theorem on the leg IK:
     ``s_leg = −J_leg⁻¹ J_base e_y``, which is also ``∂v/∂ẏ`` and ``∂a/∂ÿ``):
 
-    * ``∂r/∂ÿ = wᵀ (M s)_base``, analytic (r is affine in a);
-    * ``∂r/∂ẏ``: r is a quadratic polynomial of ẏ at fixed q (velocity product terms of the
-      dynamics and of the feet's acceleration drift), so the central difference of step 1e-3 m/s
-      is its derivative to round-off;
-    * ``∂r/∂y``: the central difference of step 1e-6 m along ``s`` (q ± h s, rates recomputed),
-      the same step and accuracy as the full re-planned differences it replaces, without the
-      leg IK solves (moving along the tangent keeps the central difference second order).
+    * ``∂r/∂ÿ = wᵀ (M s)_base`` (r is affine in a);
+    * ``∂r/∂ẏ = wᵀ (∂τ/∂v s + M δa_ẏ)_base``, ``δa_ẏ`` the leg accelerations' rate through the
+      feet's acceleration drift;
+    * ``∂r/∂y = δwᵀ τ_base + wᵀ (∂τ/∂q s + ∂τ/∂v δv + M δa)_base``: the rates ``δv, δa`` of the
+      leg rates along s (:meth:`~planners.leg_batch.LegBatch.rates_tangent`), ``δw`` of the line
+      axis, the dynamics' partials from Pinocchio's ``computeRNEADerivatives``.
+
+    All three analytic with the batched leg kinematics (:meth:`_partials_batch`). The
+    per-sample path (robots the batch does not reproduce) keeps central differences: of step
+    1e-3 m/s in ẏ (r is a quadratic polynomial of ẏ at fixed q, so exact to round-off) and of
+    step 1e-6 m along s in y (q ± h s, rates recomputed, no leg IK solves).
 
     The moments are those of :func:`line_moment`, computed from the leg IK's own kinematics
     (``rnea`` for ``A ẍ − g`` and the foot Jacobians already at hand).
@@ -1353,9 +1362,9 @@ class _Sway:
     def partials(self, q: np.ndarray) -> np.ndarray:
         """∂r/∂y, ∂r/∂ẏ, ∂r/∂ÿ of every two-foot sample at the last residual, shape (3, n)."""
         ik, nb, model = self.ik, self.robot.n_base_v, self.robot.model
-        h, hv = 1e-6, 1e-3
         if ik.batch is not None:
-            return self._partials_batch(q, h, hv)
+            return self._partials_batch(q)
+        h, hv = 1e-6, 1e-3
         out = np.zeros((3, self.two.size))
         for n, i in enumerate(self.two.tolist()):
             qi = q[i]
@@ -1376,51 +1385,86 @@ class _Sway:
             out[0, n] = (vals[0] - vals[1]) / (2 * h)
         return out
 
-    def _along(self, Q: np.ndarray, ds: np.ndarray) -> np.ndarray:
-        """``pin.integrate(q_k, ds_k)`` of every row: Q (n, nq) moved by ds (n, nv).
+    def _partials_batch(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`partials` with the batched leg kinematics, every partial analytic.
 
-        For a free flyer and a ds without base rotation (the sway's tangent) a sum: the level
-        quaternion is unchanged and the translation and revolute joint angles add (the values
-        of ``pin.integrate``, checked in ``tests/test_wholebody.py``); else ``pin.integrate``.
+        Per sample ``r = wᵀ τ_b`` with ``τ = rnea(q, v, a)``; along the tangent s (feet held)
+        the rates move by ``δv, δa`` (:meth:`~planners.leg_batch.LegBatch.rates_tangent`) and
+        the line axis by ``δw`` (:meth:`_axes_tangent`), so ``∂r/∂y = δwᵀ τ_b + wᵀ (∂τ/∂q s +
+        ∂τ/∂v δv + M δa)_b``; ``∂r/∂ẏ = wᵀ (∂τ/∂v s + M δa_ẏ)_b`` (ẏ moves v by s and a by
+        ``δa_ẏ``, the feet's drift); ``∂r/∂ÿ = wᵀ (M s)_b``. The dynamics' partials are
+        Pinocchio's ``computeRNEADerivatives`` (its ∂τ/∂q in the tangent space, as s).
         """
-        model, batch = self.robot.model, self.ik.batch
-        if self.robot.base != "free_flyer" or np.any(ds[:, 3:6]):
-            return np.array([pin.integrate(model, Q[k], ds[k]) for k in range(len(Q))])
-        out = Q.copy()
-        out[:, :3] += ds[:, :3]
-        out[:, batch.qidx] += ds[:, batch.vidx]
-        return out
-
-    def _partials_batch(self, q: np.ndarray, h: float, hv: float) -> np.ndarray:
-        """:meth:`partials` with the batched leg kinematics (the same differences)."""
         batch, model, data = self.ik.batch, self.robot.model, self.ik.data
         two, nb, n = self.two, self.robot.n_base_v, self.two.size
         Q = q[two]
         pose = self._pose if self._pose is not None and self._pose[0] is q else None
         pose = batch.pose(Q) if pose is None else pose[1]
+        if self.last is not None and self.last[0] is q:
+            V, A = self.last[1][two], self.last[2][two]
+        else:
+            V, A = self._rates_batch(pose)
         s = np.zeros((n, model.nv))
         s[:, self.axis] = 1.0  # the base's velocity along the sway (level base: world axes)
         task = np.zeros((n * batch.L, batch.r, 1))
         task[:, self.axis] = -1.0  # −J_base e_axis: the feet held
         s[:, batch.vidx] = np.linalg.solve(pose.J, task).reshape(n, batch.L, batch.n)
         self.tangent = s
+        dv_y, da_y, tangent = batch.rates_tangent(pose, V, A, s, None)
+        e = np.zeros((n, 3))
+        e[:, self.axis] = 1.0
+        da_yd = batch.rates_tangent(pose, V, A, None, e)[1]
         w = self._axes(Q, pose)
-        out = np.zeros((3, n))
-        rows = np.empty((n, nb, model.nv))  # the base rows of M (crba: its upper triangle)
+        dw = self._axes_tangent(Q, pose, s[:, :3], tangent[2])
+        tau = np.empty((n, nb))
+        d_q, d_v, d_a = (np.empty((n, nb, model.nv)) for _ in range(3))
         for k in range(n):
-            rows[k] = pin.crba(model, data, Q[k])[:nb]
-        B = rows[:, :, :nb]
-        rows[:, :, :nb] = np.triu(B) + np.swapaxes(np.triu(B, 1), 1, 2)
-        out[2] = np.einsum("ki,kij,kj->k", w, rows, s)
-        vals = [self._moments(Q, *self._rates_batch(pose, d), pose) for d in (hv, -hv)]
-        out[1] = (vals[0] - vals[1]) / (2 * hv)
-        vals = []
-        for d in (h, -h):
-            Qd = self._along(Q, d * s)
-            pd = batch.pose(Qd)
-            vals.append(self._moments(Qd, *self._rates_batch(pd), pd))
-        out[0] = (vals[0] - vals[1]) / (2 * h)
+            parts = pin.computeRNEADerivatives(model, data, Q[k], V[k], A[k])
+            tau[k] = data.tau[:nb]
+            for out_k, part in zip((d_q, d_v, d_a), parts, strict=True):
+                out_k[k] = part[:nb]  # copied: Pinocchio's arrays are overwritten by the next call
+
+        def wt(P: np.ndarray, x: np.ndarray) -> np.ndarray:
+            return np.einsum("ki,kij,kj->k", w, P, x)
+
+        out = np.zeros((3, n))
+        out[0] = np.einsum("ki,ki->k", dw, tau) + wt(d_q, s) + wt(d_v, dv_y) + wt(d_a, da_y)
+        out[1] = wt(d_v, s) + wt(d_a, da_yd)
+        out[2] = wt(d_a, s)
         return out
+
+    def _axes_tangent(
+        self, q: np.ndarray, pose, dbase: np.ndarray, dfoot: np.ndarray
+    ) -> np.ndarray:
+        """Rate (n, nb) of :meth:`_axes` as the bases move by dbase (n, 3), feet by dfoot (n L, 3).
+
+        Free-flyer base: of the closed form ``(r₁ × d, d)`` scaled by ``1/|d|`` (the sign is
+        constant near the sample). Otherwise the null vector's rate ``u = −E⁺ δE w`` (``E w =
+        0`` differentiated), less its component along w that keeps the rotation part of unit
+        length: ``δw = u − w (w_rotᵀ u_rot)``.
+        """
+        batch, nb = self.ik.batch, self.robot.n_base_v
+        n = len(q)
+        legs = np.array([self.stance[i] for i in self.two.tolist()])
+        pairs = np.arange(n)[:, None] * batch.L + legs
+        dr = dfoot - np.repeat(dbase, batch.L, axis=0)  # rate of each foot from the base
+        if batch.free_base:
+            d = pose.foot[pairs[:, 0]] - pose.foot[pairs[:, 1]]
+            r = pose.foot[pairs[:, 0]] - (q[:, :3] + batch.c0)
+            dd = dfoot[pairs[:, 0]] - dfoot[pairs[:, 1]]
+            raw = np.concatenate([_cross(r, d), d], axis=1)
+            draw = np.concatenate([_cross(dr[pairs[:, 0]], d) + _cross(r, dd), dd], axis=1)
+            f = _axis_scale(raw)
+            df = -f * np.einsum("ki,ki->k", d, dd) / np.einsum("ki,ki->k", d, d)
+            return draw * f[:, None] + raw * df[:, None]
+        E = batch.base_block(pose, np.repeat(q[:, :3], batch.L, axis=0))[pairs]
+        E = E.reshape(n, 3 * legs.shape[1], nb)
+        # base_block's column c is u_c + w_c × r: its rate w_c × δr
+        dE = np.swapaxes(_cross(batch.w[None], dr[:, None, :]), 1, 2)[pairs]
+        dE = dE.reshape(n, 3 * legs.shape[1], nb)
+        w = _line_axes(E)
+        u = -np.einsum("kij,kj->ki", np.linalg.pinv(E), np.einsum("kij,kj->ki", dE, w))
+        return u - w * np.einsum("ki,ki->k", w[:, 3:nb], u[:, 3:nb])[:, None]
 
 
 @functools.lru_cache(maxsize=8)
