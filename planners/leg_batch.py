@@ -554,8 +554,11 @@ class LegBatch:
     def _drift_tangent(
         self, pose: _Pose, tangent: tuple | None, qd: np.ndarray, dqd: np.ndarray
     ) -> np.ndarray:
-        """Rate (K, 6) of :meth:`_drift` as the pose moves along ``tangent`` (None: fixed) and
-        the leg rates qd (K, n) by dqd (K, n): the recursion's forward-mode derivative."""
+        """Rate (K, 6) of :meth:`_drift`: the recursion's forward-mode derivative.
+
+        The pose moves along ``tangent`` (:meth:`pose_tangent`; None: fixed), the leg rates
+        qd (K, n) by dqd (K, n).
+        """
         K, n = qd.shape
         w, alpha, acc = np.zeros((K, 3)), np.zeros((K, 3)), np.zeros((K, 3))
         dw, dalpha, dacc = np.zeros((K, 3)), np.zeros((K, 3)), np.zeros((K, 3))
@@ -598,7 +601,8 @@ class LegBatch:
 
         Args:
             pose: The pose of M samples.
-            v: Their velocities (M, nv) and a: accelerations (M, nv), as :meth:`rates` gives.
+            v: Their velocities, shape (M, nv), as :meth:`rates` gives.
+            a: Their accelerations, shape (M, nv), likewise.
             dq: Configuration motion (M, nv) (:meth:`pose_tangent`), or None (none).
             dv_base: Base translational velocity change (M, 3) [m/s], or None (none).
 
