@@ -508,126 +508,159 @@ class LegBatch:
         acc = acc + cross(alpha, d) + cross(w, cross(w, d))
         return np.concatenate([acc, alpha], axis=1)
 
-    # ------------------------------------------------- derivatives along a configuration motion
-    def pose_tangent(self, pose: _Pose, dq: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Rates of the pose's joint origins, axes and feet as q moves along dq (no base turn).
+    # --------------------------------------------------------- derivatives with the feet held
+    def held_feet_tangents(
+        self, pose: _Pose, v: np.ndarray, a: np.ndarray, base: np.ndarray
+    ) -> tuple[np.ndarray, ...]:
+        r"""The motion moving the base with every foot held, and the leg rates' rates along it.
 
-        The chain's first-order motion: with ``Ω_k = Σ_{j<k} dq_j z_j`` the angular rate of
-        joint k's parent link, ``δz_k = Ω_k × z_k``, ``δp_k = δp_{k−1} + Ω_k × (p_k − p_{k−1})``
-        (``δp_0`` the base's translation) and ``δp_f = δp_{n−1} + Ω_n × (p_f − p_{n−1})``.
+        ``s``: base translation ``base`` and leg joints ``s_leg = −J⁻¹ base`` (``J s_leg +
+        base = 0``: every foot, and a level sole, stays put to first order). Differentiating
+        :meth:`rates`' ``J q̇ = ṗ_f − ṗ_b`` and ``J q̈ + h(q, q̇) = p̈_f − p̈_b`` (implicit function
+        theorem, feet's rates and the base's acceleration fixed):
 
-        Args:
-            pose: The pose of M samples (pairs sample-major).
-            dq: The motion in the tangent space, shape (M, nv): base translation (world, level
-                base) and leg joint rates; base rotation rates must be zero.
-
-        Returns:
-            ``(δp, δz, δp_f)`` per unit of dq, shapes (K, n, 3), (K, n, 3), (K, 3), K = M L.
-        """
-        M, L, n = dq.shape[0], self.L, self.n
-        dleg = dq[:, self.vidx].reshape(M * L, n)
-        dp = np.empty_like(pose.p)
-        dz = np.empty_like(pose.z)
-        om = np.zeros((M * L, 3))
-        prev = np.repeat(dq[:, :3], L, axis=0)
-        for k in range(n):
-            dz[:, k] = cross(om, pose.z[:, k])
-            if k:
-                prev = prev + cross(om, pose.p[:, k] - pose.p[:, k - 1])
-            dp[:, k] = prev
-            om = om + dleg[:, k, None] * pose.z[:, k]
-        dfoot = prev + cross(om, pose.foot - pose.p[:, n - 1])
-        return dp, dz, dfoot
-
-    def _jacobian_tangent_times(self, pose: _Pose, tangent: tuple, x: np.ndarray) -> np.ndarray:
-        """``δJ x`` (K, r): the task Jacobian's rate along a pose tangent times leg rates x (K, n).
-
-        Columns ``z_k × (p_f − p_k)`` (position) and ``z_k``'s x, y (sole tilt, 5 rows).
-        """
-        dp, dz, dfoot = tangent
-        col = cross(dz, pose.foot[:, None] - pose.p) + cross(pose.z, dfoot[:, None] - dp)
-        out = np.einsum("kn,kni->ki", x, col)
-        if self.r == 5:
-            out = np.concatenate([out, np.einsum("kn,kni->ki", x, dz[:, :, :2])], axis=1)
-        return out
-
-    def _drift_tangent(
-        self, pose: _Pose, tangent: tuple | None, qd: np.ndarray, dqd: np.ndarray
-    ) -> np.ndarray:
-        """Rate (K, 6) of :meth:`_drift`: the recursion's forward-mode derivative.
-
-        The pose moves along ``tangent`` (:meth:`pose_tangent`; None: fixed), the leg rates
-        qd (K, n) by dqd (K, n).
-        """
-        K, n = qd.shape
-        w, alpha, acc = np.zeros((K, 3)), np.zeros((K, 3)), np.zeros((K, 3))
-        dw, dalpha, dacc = np.zeros((K, 3)), np.zeros((K, 3)), np.zeros((K, 3))
-        if tangent is None:
-            dp = dz = np.zeros_like(pose.p)
-            dfoot = np.zeros_like(pose.foot)
-        else:
-            dp, dz, dfoot = tangent
-
-        def link(d, dd):
-            wd = cross(w, d)
-            da = cross(dalpha, d) + cross(alpha, dd) + cross(dw, wd)
-            da = da + cross(w, cross(dw, d) + cross(w, dd))
-            return acc + cross(alpha, d) + cross(w, wd), dacc + da
-
-        for k in range(n):
-            wz = qd[:, k, None] * pose.z[:, k]
-            dwz = dqd[:, k, None] * pose.z[:, k] + qd[:, k, None] * dz[:, k]
-            if k:
-                acc, dacc = link(pose.p[:, k] - pose.p[:, k - 1], dp[:, k] - dp[:, k - 1])
-                alpha, dalpha = alpha + cross(w, wz), dalpha + cross(dw, wz) + cross(w, dwz)
-            w, dw = w + wz, dw + dwz
-        acc, dacc = link(pose.foot - pose.p[:, n - 1], dfoot - dp[:, n - 1])
-        return np.concatenate([dacc, dalpha], axis=1)
-
-    def rates_tangent(
-        self,
-        pose: _Pose,
-        v: np.ndarray,
-        a: np.ndarray,
-        dq: np.ndarray | None,
-        dv_base: np.ndarray | None,
-    ) -> tuple[np.ndarray, np.ndarray, tuple | None]:
-        r"""Rates of :meth:`rates`' leg velocities and accelerations (the feet's fixed).
-
-        Differentiates ``J q̇ = ṗ_f − ṗ_b`` and ``J q̈ + h(q, q̇) = p̈_f − p̈_b`` (implicit
-        function theorem): ``J δq̇ = −δJ q̇ − δṗ_b`` and ``J δq̈ = −δJ q̈ − δh``, with ``δh``
-        from :meth:`_drift_tangent` (``h`` depends on the pose and on q̇, not on the base's
-        translational velocity).
+        * q moved along s: ``J δq̇ = −δJ q̇`` and ``J δq̈ = −δJ q̈ − δh`` (``δJ``, ``δh`` the
+          Jacobian's and the drift's rates along s: :meth:`_tangent_chain`,
+          :meth:`_drift_tangent`);
+        * the base velocity moved by ``base``: ``δq̇ = s_leg`` (the same system) and
+          ``J δq̈ = −δh`` with q fixed (``h`` does not depend on the base's translational
+          velocity).
 
         Args:
-            pose: The pose of M samples.
+            pose: The pose of M samples (pairs sample-major), level bases.
             v: Their velocities, shape (M, nv), as :meth:`rates` gives.
             a: Their accelerations, shape (M, nv), likewise.
-            dq: Configuration motion (M, nv) (:meth:`pose_tangent`), or None (none).
-            dv_base: Base translational velocity change (M, 3) [m/s], or None (none).
+            base: The base translation [m] per sample (world), shape (M, 3).
 
         Returns:
-            ``(δv, δa, tangent)``: δv (M, nv) with the base part dv_base, δa (M, nv) with a
-            zero base part, and the pose tangent (None without dq).
+            ``(s, δv, δa, δa_v, δp_f)``: s (M, nv) per unit of motion; along it the rates
+            δv, δa (M, nv, zero base parts); δa_v (M, nv), the accelerations' rate per unit
+            velocity change s; δp_f (M L, 3), the feet's rate (zero to round-off).
         """
         M, L, n, r = v.shape[0], self.L, self.n, self.r
         K = M * L
-        qd = v[:, self.vidx].reshape(K, n)
-        qdd = a[:, self.vidx].reshape(K, n)
-        tangent = None if dq is None else self.pose_tangent(pose, dq)
-        rhs = np.zeros((K, r))
-        if dv_base is not None:
-            rhs[:, :3] = -np.repeat(dv_base, L, axis=0)
-        if tangent is not None:
-            rhs -= self._jacobian_tangent_times(pose, tangent, qd)
-        dqd = np.linalg.solve(pose.J, rhs[..., None])[..., 0]
-        rhs = -self._drift_tangent(pose, tangent, qd, dqd)[:, :r]
-        if tangent is not None:
-            rhs -= self._jacobian_tangent_times(pose, tangent, qdd)
-        dqdd = np.linalg.solve(pose.J, rhs[..., None])[..., 0]
-        dv, da = np.zeros_like(v), np.zeros_like(a)
-        if dv_base is not None:
-            dv[:, :3] = dv_base
-        dv[:, self.vidx] = dqd.reshape(M, L, n)
-        da[:, self.vidx] = dqdd.reshape(M, L, n)
-        return dv, da, tangent
+        Ji = _inverse_rows(pose.J)  # (n, r, K): J⁻¹'s entries as rows over the pairs
+        b = np.repeat(base, L, axis=0).T  # (3, K)
+        s_leg = -(Ji[:, :3] * b).sum(axis=1)  # (n, K)
+        P, Z, F = pose.p.transpose(1, 2, 0), pose.z.transpose(1, 2, 0), pose.foot.T
+        dP, dZ, dF, C = self._tangent_chain(P, Z, F, b, s_leg)
+        qd = v[:, self.vidx].reshape(K, n).T
+        qdd = a[:, self.vidx].reshape(K, n).T
+
+        def apply(rhs: np.ndarray) -> np.ndarray:  # J⁻¹ rhs, rhs (r, K)
+            return (Ji * rhs).sum(axis=1)
+
+        def times_dJ(x: np.ndarray) -> np.ndarray:  # δJ x (r, K) for leg rates x (n, K)
+            out = (C * x[:, None]).sum(axis=0)
+            if r == 5:
+                out = np.concatenate([out, (dZ[:, :2] * x[:, None]).sum(axis=0)])
+            return out
+
+        dqd = apply(-times_dJ(qd))
+        zero = np.zeros_like
+        both = (  # q moved (pose tangent, δq̇), then the velocity moved (pose fixed, s_leg)
+            np.concatenate([P, P], axis=-1),
+            np.concatenate([Z, Z], axis=-1),
+            np.concatenate([F, F], axis=-1),
+            np.concatenate([dP, zero(dP)], axis=-1),
+            np.concatenate([dZ, zero(dZ)], axis=-1),
+            np.concatenate([dF, zero(dF)], axis=-1),
+            np.concatenate([qd, qd], axis=-1),
+            np.concatenate([dqd, s_leg], axis=-1),
+        )
+        dh = self._drift_tangent(*both)[:r]
+        dqdd = apply(-dh[:, :K] - times_dJ(qdd))
+        dqdd_v = apply(-dh[:, K:])
+        out = [np.zeros_like(v) for _ in range(4)]
+        out[0][:, :3] = base
+        for o, x in zip(out, (s_leg, dqd, dqdd, dqdd_v), strict=True):
+            o[:, self.vidx] = x.T.reshape(M, L, n)
+        return (*out, dF.T)
+
+    @staticmethod
+    def _tangent_chain(P, Z, F, b, s_leg) -> tuple[np.ndarray, ...]:
+        """Rates of joint origins, axes and feet along s, and the Jacobian columns' rates.
+
+        Rows layout: P, Z (n, 3, K), F (3, K), b (3, K) the base's translation, s_leg (n, K).
+        With ``Ω_k = Σ_{j<k} s_j z_j`` the rate of turn of joint k's parent link (the base does
+        not turn): ``δz_k = Ω_k × z_k``, ``δp_k = δp_{k−1} + Ω_k × (p_k − p_{k−1})`` (``δp_0 =
+        b``), ``δp_f = δp_{n−1} + Ω_n × (p_f − p_{n−1})``, and the position rows' columns
+        ``δ(z_k × (p_f − p_k)) = δz_k × (p_f − p_k) + z_k × (δp_f − δp_k)``.
+
+        Returns:
+            ``(δP, δZ, δF, δC)``, shapes (n, 3, K), (n, 3, K), (3, K), (n, 3, K).
+        """
+        n = P.shape[0]
+        dP, dZ = np.empty_like(P), np.empty_like(Z)
+        om = np.zeros_like(F)
+        prev = b
+        for k in range(n):
+            dZ[k] = _cross_rows(om, Z[k])
+            if k:
+                prev = prev + _cross_rows(om, P[k] - P[k - 1])
+            dP[k] = prev
+            om = om + s_leg[k] * Z[k]
+        dF = prev + _cross_rows(om, F - P[n - 1])
+        dC = _cross_rows(dZ, F - P) + _cross_rows(Z, dF - dP)
+        return dP, dZ, dF, dC
+
+    @staticmethod
+    def _drift_tangent(P, Z, F, dP, dZ, dF, qd, dqd) -> np.ndarray:
+        """Rate (6, K) of :meth:`_drift` (linear, angular): its recursion in forward mode.
+
+        Rows layout as :meth:`_tangent_chain`: the pose P, Z, F and its rates dP, dZ, dF, the
+        leg rates qd (n, K) and their rate dqd (n, K).
+        """
+        n = P.shape[0]
+        w, alpha, acc = (np.zeros_like(F) for _ in range(3))
+        dw, dalpha, dacc = (np.zeros_like(F) for _ in range(3))
+        for k in range(n + 1):
+            if k:  # the link from joint k − 1 to joint k (the foot for k = n)
+                d = (F if k == n else P[k]) - P[k - 1]
+                dd = (dF if k == n else dP[k]) - dP[k - 1]
+                wd = _cross_rows(w, d)
+                dacc = (
+                    dacc
+                    + _cross_rows(dalpha, d)
+                    + _cross_rows(alpha, dd)
+                    + _cross_rows(dw, wd)
+                    + _cross_rows(w, _cross_rows(dw, d) + _cross_rows(w, dd))
+                )
+                acc = acc + _cross_rows(alpha, d) + _cross_rows(w, wd)
+            if k == n:
+                break
+            wz = qd[k] * Z[k]
+            dwz = dqd[k] * Z[k] + qd[k] * dZ[k]
+            if k:
+                dalpha = dalpha + _cross_rows(dw, wz) + _cross_rows(w, dwz)
+                alpha = alpha + _cross_rows(w, wz)
+            w, dw = w + wz, dw + dwz
+        return np.concatenate([dacc, dalpha])
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products of 3-vectors stored as rows: a, b (..., 3, K), shape (..., 3, K)."""
+    a0, a1, a2 = a[..., 0, :], a[..., 1, :], a[..., 2, :]
+    b0, b1, b2 = b[..., 0, :], b[..., 1, :], b[..., 2, :]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-2)
+
+
+def _inverse_rows(J: np.ndarray) -> np.ndarray:
+    """Inverses of square task Jacobians J (K, n, n) as rows, shape (n, n, K).
+
+    3 x 3: the adjugate over the determinant (entries as rows over the K pairs, a fraction of
+    ``np.linalg.inv``'s cost; the legs are checked non-singular, so this is J⁻¹ to round-off
+    times the condition number); else ``np.linalg.inv``.
+    """
+    if J.shape[1:] != (3, 3):
+        return np.linalg.inv(J).transpose(1, 2, 0)
+    (a, b, c), (d, e, f), (g, h, i) = J.transpose(1, 2, 0)
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+    adj = np.array(
+        (
+            (A, c * h - b * i, b * f - c * e),
+            (B, a * i - c * g, c * d - a * f),
+            (C, b * g - a * h, a * e - b * d),
+        )
+    )
+    return adj / (a * A + b * B + c * C)

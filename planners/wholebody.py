@@ -1250,9 +1250,9 @@ class _Sway:
     * ``∂r/∂ÿ = wᵀ (M s)_base`` (r is affine in a);
     * ``∂r/∂ẏ = wᵀ (∂τ/∂v s + M δa_ẏ)_base``, ``δa_ẏ`` the leg accelerations' rate through the
       feet's acceleration drift;
-    * ``∂r/∂y = δwᵀ τ_base + wᵀ (∂τ/∂q s + ∂τ/∂v δv + M δa)_base``: the rates ``δv, δa`` of the
-      leg rates along s (:meth:`~planners.leg_batch.LegBatch.rates_tangent`), ``δw`` of the line
-      axis, the dynamics' partials from Pinocchio's ``computeRNEADerivatives``.
+    * ``∂r/∂y = δwᵀ τ_base + wᵀ (∂τ/∂q s + ∂τ/∂v δv + M δa)_base``: ``δv, δa`` the rates of
+      the leg rates along s (:meth:`~planners.leg_batch.LegBatch.held_feet_tangents`), ``δw``
+      of the line axis, the dynamics' partials from Pinocchio's ``computeRNEADerivatives``.
 
     All three analytic with the batched leg kinematics (:meth:`_partials_batch`). The
     per-sample path (robots the batch does not reproduce) keeps central differences: of step
@@ -1389,7 +1389,7 @@ class _Sway:
         """:meth:`partials` with the batched leg kinematics, every partial analytic.
 
         Per sample ``r = wᵀ τ_b`` with ``τ = rnea(q, v, a)``; along the tangent s (feet held)
-        the rates move by ``δv, δa`` (:meth:`~planners.leg_batch.LegBatch.rates_tangent`) and
+        the rates move by ``δv, δa`` (:meth:`~planners.leg_batch.LegBatch.held_feet_tangents`) and
         the line axis by ``δw`` (:meth:`_axes_tangent`), so ``∂r/∂y = δwᵀ τ_b + wᵀ (∂τ/∂q s +
         ∂τ/∂v δv + M δa)_b``; ``∂r/∂ẏ = wᵀ (∂τ/∂v s + M δa_ẏ)_b`` (ẏ moves v by s and a by
         ``δa_ẏ``, the feet's drift); ``∂r/∂ÿ = wᵀ (M s)_b``. The dynamics' partials are
@@ -1404,25 +1404,17 @@ class _Sway:
             V, A = self.last[1][two], self.last[2][two]
         else:
             V, A = self._rates_batch(pose)
-        s = np.zeros((n, model.nv))
-        s[:, self.axis] = 1.0  # the base's velocity along the sway (level base: world axes)
-        task = np.zeros((n * batch.L, batch.r, 1))
-        task[:, self.axis] = -1.0  # −J_base e_axis: the feet held
-        s[:, batch.vidx] = np.linalg.solve(pose.J, task).reshape(n, batch.L, batch.n)
-        self.tangent = s
-        dv_y, da_y, tangent = batch.rates_tangent(pose, V, A, s, None)
         e = np.zeros((n, 3))
-        e[:, self.axis] = 1.0
-        da_yd = batch.rates_tangent(pose, V, A, None, e)[1]
+        e[:, self.axis] = 1.0  # the base's motion along the sway (level base: world axes)
+        s, dv_y, da_y, da_yd, dfoot = batch.held_feet_tangents(pose, V, A, e)
+        self.tangent = s
         w = self._axes(Q, pose)
-        dw = self._axes_tangent(Q, pose, s[:, :3], tangent[2])
+        dw = self._axes_tangent(Q, pose, e, dfoot)
         tau = np.empty((n, nb))
         d_q, d_v, d_a = (np.empty((n, nb, model.nv)) for _ in range(3))
-        for k in range(n):
-            parts = pin.computeRNEADerivatives(model, data, Q[k], V[k], A[k])
-            tau[k] = data.tau[:nb]
-            for out_k, part in zip((d_q, d_v, d_a), parts, strict=True):
-                out_k[k] = part[:nb]  # copied: Pinocchio's arrays are overwritten by the next call
+        for k in range(n):  # copied: Pinocchio's arrays are overwritten by the next call
+            dq_k, dv_k, da_k = pin.computeRNEADerivatives(model, data, Q[k], V[k], A[k])
+            tau[k], d_q[k], d_v[k], d_a[k] = data.tau[:nb], dq_k[:nb], dv_k[:nb], da_k[:nb]
 
         def wt(P: np.ndarray, x: np.ndarray) -> np.ndarray:
             return np.einsum("ki,kij,kj->k", w, P, x)

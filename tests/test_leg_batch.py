@@ -104,6 +104,64 @@ def test_rates_move_the_feet_as_asked(request, name):
         np.testing.assert_allclose(fd_a, foot_a[i], rtol=0, atol=1e-6)
 
 
+@pytest.mark.parametrize("name", ["collie2", "solo12"])
+def test_held_feet_tangents_equal_central_differences_of_the_rates(request, name):
+    """The motion moving the base with every foot held (the feet's rate 0 to 1e-13 m per m),
+    and the rates of :meth:`LegBatch.rates` along it (feet velocities and accelerations
+    fixed), against central differences of the rates. In q the difference's error is ~h² times
+    a third derivative (a second-order method): at h = 1e-3 and 5e-4 the errors' ratio is 4 to
+    1 % (an error in the analytic rate would show as a floor, ratio 1), and at h = 1e-6 the
+    difference (then round-off, ~eps |v| / h) agrees to 1e-8 of the rates' scale. As a velocity
+    change: the rates are affine in the base velocity and the accelerations quadratic, so that
+    central difference is exact to round-off (1e-10)."""
+    robot = request.getfixturevalue(name)
+    batch = LegBatch.build(robot)
+    rng = np.random.default_rng(3)
+    q, v, a = _random_states(robot, batch, rng)
+    m, L = len(q), batch.L
+    foot_v, foot_a = rng.normal(0.0, 0.5, (m, L, 3)), rng.normal(0.0, 3.0, (m, L, 3))
+    base_v, base_a = v[:, :3].copy(), a[:, :3].copy()
+
+    def rates(qq, dvb=0.0):
+        vv, aa = np.zeros_like(v), np.zeros_like(a)
+        vv[:, :3], aa[:, :3] = base_v + dvb, base_a
+        return batch.rates(batch.pose(qq), vv, aa, foot_v, foot_a)
+
+    v0, a0 = rates(q)
+    base = rng.normal(0.0, 1.0, (m, 3))
+    pose = batch.pose(q)
+    s, dv, da, da_v, dfoot = batch.held_feet_tangents(pose, v0, a0, base)
+    np.testing.assert_allclose(dfoot, 0.0, rtol=0, atol=1e-13)
+    np.testing.assert_array_equal(s[:, :3], base)
+    s_leg = s[:, batch.vidx].reshape(m * L, batch.n)
+    np.testing.assert_allclose(
+        np.einsum("kij,kj->ki", pose.J, s_leg)[:, :3],
+        -np.repeat(base, L, axis=0),
+        rtol=0,
+        atol=1e-13,
+    )
+
+    def moved(h):  # the configuration moved by h s: base translation and joint angles add
+        out = q.copy()
+        out[:, :3] += h * s[:, :3]
+        out[:, batch.qidx.ravel()] += h * s[:, batch.vidx.ravel()]
+        return out
+
+    def fd_error(h):
+        (vp, ap), (vm, am) = rates(moved(h)), rates(moved(-h))
+        ev = np.max(np.abs((vp - vm) / (2 * h) - dv)) / np.max(np.abs(dv))
+        ea = np.max(np.abs((ap - am) / (2 * h) - da)) / np.max(np.abs(da))
+        return ev, ea
+
+    coarse, fine, tiny = fd_error(1e-3), fd_error(5e-4), fd_error(1e-6)
+    for c, f in zip(coarse, fine, strict=True):
+        assert c / f == pytest.approx(4.0, rel=0.01)
+    assert max(tiny) < 1e-8
+    (vp, ap), (vm, am) = rates(q, 1e-2 * base), rates(q, -1e-2 * base)
+    np.testing.assert_allclose((vp - vm) / 2e-2, s, rtol=0, atol=1e-10 * np.max(np.abs(s)))
+    np.testing.assert_allclose((ap - am) / 2e-2, da_v, rtol=0, atol=1e-10 * np.max(np.abs(da_v)))
+
+
 def _fd_rates(robot, q, v, a, h):
     """Central differences of the feet along q(t) = q + t v + t² a / 2, Richardson-extrapolated
     from steps h and h / 2 (truncation ~h⁴): the velocity (round-off ~eps / h) and the

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -252,9 +254,9 @@ def test_record_fields_choose_the_roll_and_balance_motion(collie2, solo12):
 
 
 def test_balance_sway_partials_match_finite_differences_of_the_full_plan(solo12):
-    """The balancing sway's Newton partials (analytic in ÿ, exact quadratic in ẏ, along the IK
-    tangent in y) equal central differences of the full per-sample plan (leg IK re-solved,
-    rates, then the reference line_moment from compute_terms), at an unbalanced sway."""
+    """The balancing sway's Newton partials (analytic in y, ẏ and ÿ) equal central differences
+    of the full per-sample plan (leg IK re-solved, rates, then the reference line_moment from
+    compute_terms), at an unbalanced sway."""
     from planners.wholebody import _LegIK, _sample_kinematics, _Sway, leg_length, line_moment
 
     plan = plan_walk(
@@ -303,6 +305,74 @@ def test_balance_sway_partials_match_finite_differences_of_the_full_plan(solo12)
             assert dr[c, n] == pytest.approx(fd, rel=1e-7, abs=1e-9 * scale)
 
 
+def _unbalanced_sway(robot, samples=24):
+    """A _Sway of one point-foot trot cycle (the plan's own feet, rates and accelerations) at
+    an unbalanced sway of 4 mm (leg-length scaled), its last residual's configurations."""
+    from planners.wholebody import _LegIK, _Sway, leg_length
+
+    scale = leg_length(robot) / 0.3
+    T = 0.8 * np.sqrt(scale)
+    spec = WalkSpec(gait="trot", period=T, stride=0.1 * scale, samples_per_cycle=samples)
+    plan = plan_walk(robot, dataclasses.replace(spec, roll="none", swing_height=0.03 * scale))
+    model, data = robot.model, robot.model.createData()
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    N, L = len(plan.t), len(robot.legs)
+    feet_v, feet_a = np.zeros((N, L, 3)), np.zeros((N, L, 3))
+    for i in range(N):
+        pin.forwardKinematics(model, data, plan.q[i], plan.v[i], plan.a[i])
+        pin.updateFramePlacements(model, data)
+        for j, f in enumerate(robot.foot_frame_ids):
+            feet_v[i, j] = pin.getFrameVelocity(model, data, f, lwa).linear
+            feet_a[i, j] = pin.getFrameClassicalAcceleration(model, data, f, lwa).linear
+    base = (plan.q[:, :3].copy(), plan.v[:, :3].copy(), plan.a[:, :3].copy())
+    sway = _Sway(robot, _LegIK(robot), base, (plan.feet, feet_v, feet_a), plan.t, plan.contact)
+    om = 2 * np.pi / T
+    y = (
+        0.004
+        * scale
+        * np.vstack([np.sin(om * plan.t), om * np.cos(om * plan.t), -(om**2) * np.sin(om * plan.t)])
+    )
+    return sway, sway.residual(y, plan.q)[1]
+
+
+@pytest.mark.parametrize("name", ["solo12", "collie2_point"])
+def test_balance_sway_partials_are_the_derivatives_of_the_batched_residual(request, name):
+    """The analytic partials of the batched sway (rnea derivatives, leg-rate and line-axis
+    tangents) against central differences of the same residual: in y along the tangent s
+    (q ± h s by pin.integrate, rates and moments recomputed), whose error is ~h² times a third
+    derivative: at h = 1e-3 and 5e-4 m the errors' ratio is 4 to 1 % (an error in the analytic
+    partial would show as a floor, ratio 1), and at h = 1e-6 m (round-off ~eps |τ| / h left)
+    they agree to 1e-9 of the partials' scale; in ẏ (r quadratic in ẏ: the difference exact to
+    round-off) to 1e-10. solo12: a free flyer's closed-form line axis; Collie-2 on point
+    contacts: the paper base's SVD null vector and five-row (level sole) leg tasks."""
+    if name == "collie2_point":
+        from quadruped_dyn.robot import Robot
+
+        robot = Robot.collie2(base="paper", contact_model="point")
+    else:
+        robot = request.getfixturevalue(name)
+    sway, q = _unbalanced_sway(robot)
+    dr = sway.partials(q)
+    batch, two, s = sway.ik.batch, sway.two, sway.tangent
+    assert batch is not None and s is not None and two.size > 10
+    Q = q[two]
+
+    def fd(h, dv=0.0):
+        vals = []
+        for sgn in (1.0, -1.0):
+            Qd = np.array([pin.integrate(robot.model, Q[k], sgn * h * s[k]) for k in range(len(Q))])
+            pose = batch.pose(Qd)
+            vals.append(sway._moments(Qd, *sway._rates_batch(pose, sgn * dv), pose))
+        return (vals[0] - vals[1]) / (2 * (h or dv))
+
+    def err(h):
+        return np.max(np.abs(fd(h) - dr[0])) / np.max(np.abs(dr[0]))
+
+    assert err(1e-3) / err(5e-4) == pytest.approx(4.0, rel=0.01)
+    assert err(1e-6) < 1e-9
+    np.testing.assert_allclose(fd(0.0, 1e-3), dr[1], rtol=0, atol=1e-10 * np.max(np.abs(dr[1])))
+
+
 def test_balance_sway_tangent_moves_and_predicts_the_configurations(solo12):
     """The sway's move along its tangent is pin.integrate's (exactly, a level free flyer), and
     the predicted start of the next residual is O(dy²) from the solved configurations (24 dy²
@@ -320,9 +390,9 @@ def test_balance_sway_tangent_moves_and_predicts_the_configurations(solo12):
     r, q = sway.residual(y, plan.q)
     sway.partials(q)
     s = sway.tangent
-    ds = 1e-6 * s
-    ref = np.array([pin.integrate(solo12.model, q[i], ds[k]) for k, i in enumerate(sway.two)])
-    np.testing.assert_array_equal(sway._along(q[sway.two], ds), ref)
+    step = np.full(N, 1e-6)
+    ref = np.array([pin.integrate(solo12.model, q[i], 1e-6 * s[k]) for k, i in enumerate(sway.two)])
+    np.testing.assert_array_equal(sway.predict(q, step)[sway.two], ref)
     for dy in (1e-6, 1e-3):
         step = np.full(N, dy)
         moved = y.copy()
