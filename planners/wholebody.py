@@ -108,6 +108,7 @@ ROLL_MODES = ("pendulum", "none", "shift")
 _ROLLING = ("pendulum", "shift")  # the modes that plan the gait's roll or balance model
 SUPPORT_MODES = ("constant", "galerkin")
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_LOCAL = pin.ReferenceFrame.LOCAL
 # point feet: the roll models balanced by a base sway about two-foot support lines -> sway axis
 _LINE_BALANCE_AXIS = {
     RollModel.LATERAL_PENDULUM: 1,
@@ -1254,10 +1255,9 @@ class _Sway:
       the leg rates along s (:meth:`~planners.leg_batch.LegBatch.held_feet_tangents`), ``δw``
       of the line axis, the dynamics' partials from Pinocchio's ``computeRNEADerivatives``.
 
-    All three analytic with the batched leg kinematics (:meth:`_partials_batch`). The
-    per-sample path (robots the batch does not reproduce) keeps central differences: of step
-    1e-3 m/s in ẏ (r is a quadratic polynomial of ẏ at fixed q, so exact to round-off) and of
-    step 1e-6 m along s in y (q ± h s, rates recomputed, no leg IK solves).
+    All three analytic, batched (:meth:`_partials_batch`: the chain's own forward-mode
+    kinematics) or one sample at a time for robots the batch does not reproduce
+    (:meth:`_partials_sample`: Pinocchio's kinematics derivatives); the two agree to round-off.
 
     The moments are those of :func:`line_moment`, computed from the leg IK's own kinematics
     (``rnea`` for ``A ẍ − g`` and the foot Jacobians already at hand).
@@ -1361,29 +1361,83 @@ class _Sway:
 
     def partials(self, q: np.ndarray) -> np.ndarray:
         """∂r/∂y, ∂r/∂ẏ, ∂r/∂ÿ of every two-foot sample at the last residual, shape (3, n)."""
-        ik, nb, model = self.ik, self.robot.n_base_v, self.robot.model
-        if ik.batch is not None:
+        if self.ik.batch is not None:
             return self._partials_batch(q)
-        h, hv = 1e-6, 1e-3
-        out = np.zeros((3, self.two.size))
-        for n, i in enumerate(self.two.tolist()):
-            qi = q[i]
-            Js = ik._jacobians(qi)
-            s = np.zeros(model.nv)
-            s[self.axis] = 1.0  # the base's velocity along the sway (level base: world axes)
-            ik._leg_solve(Js, s, s, [np.zeros(len(r)) for r in ik._row_list])
-            w = _line_axis(np.vstack([Js[j][:3, :nb] for j in self.stance[i]]))
-            M = pin.crba(model, ik.data, qi)
-            M = np.triu(M) + np.triu(M, 1).T
-            out[2, n] = w @ (M[:nb] @ s)
-            vals = [self.moment(i, qi, *self.rates(i, qi, d)) for d in (hv, -hv)]
-            out[1, n] = (vals[0] - vals[1]) / (2 * hv)
-            vals = []
-            for d in (h, -h):
-                qd = pin.integrate(model, qi, d * s)
-                vals.append(self.moment(i, qd, *self.rates(i, qd)))
-            out[0, n] = (vals[0] - vals[1]) / (2 * h)
-        return out
+        return np.array([self._partials_sample(i, q[i]) for i in self.two.tolist()]).T
+
+    def _partials_sample(self, i: int, qi: np.ndarray) -> tuple[float, float, float]:
+        """:meth:`partials` of sample i at qi, one sample at a time with Pinocchio's derivatives.
+
+        The formulas of :meth:`_partials_batch` from independent kinematics: the rates of the
+        leg rates along s from Pinocchio's Jacobian time variation and forward-kinematics
+        derivatives (:meth:`_sample_tangents`), the line axis' rate from its null vector's.
+        """
+        ik, nb, model, data = self.ik, self.robot.n_base_v, self.robot.model, self.ik.data
+        Js = ik._jacobians(qi)
+        s = np.zeros(model.nv)
+        s[self.axis] = 1.0  # the base's motion along the sway (level base: world axes)
+        ik._leg_solve(Js, s, s, [np.zeros(len(r)) for r in ik._row_list])
+        E = np.vstack([Js[j][:3, :nb] for j in self.stance[i]])
+        v, a = self.rates(i, qi)
+        dv, da, da_v, dJ = self._sample_tangents(qi, v, a, s)
+        dE = np.vstack([dJ[j][:3, :nb] for j in self.stance[i]])
+        w = _line_axes(E[None])[0]
+        dw = _null_axis_rates(E[None], dE[None], w[None])[0]
+        d_q, d_v, d_a = (p[:nb] for p in pin.computeRNEADerivatives(model, data, qi, v, a))
+        tau = data.tau[:nb]
+        r_y = dw @ tau + w @ (d_q @ s + d_v @ dv + d_a @ da)
+        return float(r_y), float(w @ (d_v @ s + d_a @ da_v)), float(w @ (d_a @ s))
+
+    def _sample_tangents(self, qi, v, a, s) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
+        """Rates of one sample's leg rates along s (feet held), from Pinocchio's derivatives.
+
+        What :meth:`~planners.leg_batch.LegBatch.held_feet_tangents` computes batched:
+        ``J δv = −J̇(q, s) v`` (the Jacobian's rate along s is its time variation at velocity
+        s); ``J δa = −(∂A/∂q s + ∂A/∂v δv)`` for the feet's LWA classical accelerations A, from
+        the LOCAL frame derivatives of ``getFrameAccelerationDerivatives`` (A = R (a + ω × v)
+        locally, and R turns at the frame's world rate ``ω_s = J_ω s`` along s); ``J δa_v =
+        −∂A/∂v s`` for the velocity change s.
+
+        Returns:
+            ``(δv, δa, δa_v, J̇)``: δv, δa, δa_v (nv,) with zero base parts; J̇ the feet's LWA
+            Jacobian rates along s, (6, nv) each, robot leg order.
+        """
+        ik, model, data = self.ik, self.robot.model, self.ik.data
+        Js = ik._jacobians(qi)
+        rows, zero = ik._row_list, np.zeros(model.nv)
+        pin.computeJointJacobiansTimeVariation(model, data, qi, s)
+        pin.updateFramePlacements(model, data)
+        dJ = [pin.getFrameJacobianTimeVariation(model, data, f, _LWA).copy() for f in ik.fids]
+        dv = np.zeros(model.nv)
+        ik._leg_solve(Js, dv, zero, [-(dJ[k] @ v)[r] for k, r in enumerate(rows)])
+        pin.forwardKinematics(model, data, qi, v, a)
+        pin.updateFramePlacements(model, data)
+        acc = [pin.getFrameClassicalAcceleration(model, data, f, _LWA).vector for f in ik.fids]
+        pin.computeForwardKinematicsDerivatives(model, data, qi, v, a)
+        task_y, task_v = [], []
+        for k, f in enumerate(ik.fids):
+            vdq, adq, adv, ada = (
+                x.copy() for x in pin.getFrameAccelerationDerivatives(model, data, f, _LOCAL)
+            )
+            R = data.oMf[f].rotation
+            vl = ada @ v  # the frame's LOCAL twist (linear, angular)
+
+            def rate(dq, dvel, vdq=vdq, adq=adq, adv=adv, ada=ada, vl=vl):
+                dtw = vdq @ dq + ada @ dvel  # the LOCAL twist's rate
+                dac = adq @ dq + adv @ dvel  # the LOCAL spatial acceleration's rate
+                lin = dac[:3] + np.cross(dtw[3:], vl[:3]) + np.cross(vl[3:], dtw[:3])
+                return np.concatenate([lin, dac[3:]])
+
+            turn = Js[k][3:] @ s  # the frame's world rate of turn along s
+            moved = np.concatenate([R @ x for x in np.split(rate(s, dv), 2)])
+            moved += np.concatenate([np.cross(turn, acc[k][:3]), np.cross(turn, acc[k][3:])])
+            task_y.append(-moved[rows[k]])
+            faster = rate(zero, s)
+            task_v.append(-np.concatenate([R @ faster[:3], R @ faster[3:]])[rows[k]])
+        da, da_v = np.zeros(model.nv), np.zeros(model.nv)
+        ik._leg_solve(Js, da, zero, task_y)
+        ik._leg_solve(Js, da_v, zero, task_v)
+        return dv, da, da_v, dJ
 
     def _partials_batch(self, q: np.ndarray) -> np.ndarray:
         """:meth:`partials` with the batched leg kinematics, every partial analytic.
@@ -1431,9 +1485,7 @@ class _Sway:
         """Rate (n, nb) of :meth:`_axes` as the bases move by dbase (n, 3), feet by dfoot (n L, 3).
 
         Free-flyer base: of the closed form ``(r₁ × d, d)`` scaled by ``1/|d|`` (the sign is
-        constant near the sample). Otherwise the null vector's rate ``u = −E⁺ δE w`` (``E w =
-        0`` differentiated), less its component along w that keeps the rotation part of unit
-        length: ``δw = u − w (w_rotᵀ u_rot)``.
+        constant near the sample); otherwise :func:`_null_axis_rates`.
         """
         batch, nb = self.ik.batch, self.robot.n_base_v
         n = len(q)
@@ -1454,9 +1506,18 @@ class _Sway:
         # base_block's column c is u_c + w_c × r: its rate w_c × δr
         dE = np.swapaxes(_cross(batch.w[None], dr[:, None, :]), 1, 2)[pairs]
         dE = dE.reshape(n, 3 * legs.shape[1], nb)
-        w = _line_axes(E)
-        u = -np.einsum("kij,kj->ki", np.linalg.pinv(E), np.einsum("kij,kj->ki", dE, w))
-        return u - w * np.einsum("ki,ki->k", w[:, 3:nb], u[:, 3:nb])[:, None]
+        return _null_axis_rates(E, dE, _line_axes(E))
+
+
+def _null_axis_rates(E: np.ndarray, dE: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Rates (K, nb) of the line axes w (K, nb) (:func:`_line_axes` of E) as E moves by dE.
+
+    ``E w = 0`` differentiated: the null vector's rate ``u = −E⁺ δE w``, less its component
+    along w that keeps the rotation part of unit length: ``δw = u − w (w_rotᵀ u_rot)``.
+    """
+    nb = w.shape[1]
+    u = -np.einsum("kij,kj->ki", np.linalg.pinv(E), np.einsum("kij,kj->ki", dE, w))
+    return u - w * np.einsum("ki,ki->k", w[:, 3:nb], u[:, 3:nb])[:, None]
 
 
 @functools.lru_cache(maxsize=8)

@@ -305,6 +305,16 @@ def test_balance_sway_partials_match_finite_differences_of_the_full_plan(solo12)
             assert dr[c, n] == pytest.approx(fd, rel=1e-7, abs=1e-9 * scale)
 
 
+def _robot(request, name):
+    """A test robot by fixture name, or Collie-2 on point contacts (paper base) for
+    ``collie2_point``."""
+    if name != "collie2_point":
+        return request.getfixturevalue(name)
+    from quadruped_dyn.robot import Robot
+
+    return Robot.collie2(base="paper", contact_model="point")
+
+
 def _unbalanced_sway(robot, samples=24):
     """A _Sway of one point-foot trot cycle (the plan's own feet, rates and accelerations) at
     an unbalanced sway of 4 mm (leg-length scaled), its last residual's configurations."""
@@ -345,12 +355,7 @@ def test_balance_sway_partials_are_the_derivatives_of_the_batched_residual(reque
     they agree to 1e-9 of the partials' scale; in ẏ (r quadratic in ẏ: the difference exact to
     round-off) to 1e-10. solo12: a free flyer's closed-form line axis; Collie-2 on point
     contacts: the paper base's SVD null vector and five-row (level sole) leg tasks."""
-    if name == "collie2_point":
-        from quadruped_dyn.robot import Robot
-
-        robot = Robot.collie2(base="paper", contact_model="point")
-    else:
-        robot = request.getfixturevalue(name)
+    robot = _robot(request, name)
     sway, q = _unbalanced_sway(robot)
     dr = sway.partials(q)
     batch, two, s = sway.ik.batch, sway.two, sway.tangent
@@ -371,6 +376,27 @@ def test_balance_sway_partials_are_the_derivatives_of_the_batched_residual(reque
     assert err(1e-3) / err(5e-4) == pytest.approx(4.0, rel=0.01)
     assert err(1e-6) < 1e-9
     np.testing.assert_allclose(fd(0.0, 1e-3), dr[1], rtol=0, atol=1e-10 * np.max(np.abs(dr[1])))
+
+
+@pytest.mark.parametrize("name", ["solo12", "collie2_point"])
+def test_balance_sway_partials_per_sample_equal_the_batched(request, monkeypatch, name):
+    """The per-sample partials (Pinocchio's Jacobian time variation and forward-kinematics
+    derivatives, the line axis' null-vector rate) equal the batched ones (the chain's own
+    forward-mode kinematics, the closed-form axis for a free flyer) at the same unbalanced sway:
+    two independent computations of the same derivatives, to 1e-12 of each partial's scale
+    (round-off: 6e-15 measured)."""
+    from planners import leg_batch
+
+    robot = _robot(request, name)
+    batched, q = _unbalanced_sway(robot)
+    dr = batched.partials(q)
+    monkeypatch.setattr(leg_batch.LegBatch, "build", classmethod(lambda cls, robot: None))
+    single, q1 = _unbalanced_sway(robot)
+    assert single.ik.batch is None
+    np.testing.assert_allclose(q1, q, rtol=0, atol=1e-12)
+    dr1 = single.partials(q1)
+    for k in range(3):
+        np.testing.assert_allclose(dr1[k], dr[k], rtol=0, atol=1e-12 * np.max(np.abs(dr[k])))
 
 
 def test_balance_sway_tangent_moves_and_predicts_the_configurations(solo12):
