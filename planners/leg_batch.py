@@ -26,6 +26,10 @@ at zero joint and base acceleration and zero base angular velocity is the recurs
 ``tests/test_leg_batch.py`` checks all three against Pinocchio's ``forwardKinematics``/
 ``getFrameJacobian``/``getFrameClassicalAcceleration`` and the rates against finite differences.
 
+:meth:`LegBatch.held_feet_tangents` differentiates the rates along the motion that moves the
+base with every foot held (the balancing sway's partials in :mod:`planners.wholebody`): the same
+recursions in forward mode, on (3, K) rows, tested against central differences of the rates.
+
 **Polished solves** (``polish=True``). Newton's method stops at the first iterate whose task
 error is below ``IK_TOL`` (1e-12 m), which keeps a trace of the start: up to ~1e-11 rad in q and
 ~3e-10 in the accelerations between a leg solved from its standing pose and from the previous

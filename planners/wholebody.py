@@ -16,14 +16,14 @@ of the whole robot:
   on that line for every stride (both diagonal feet are displaced by ±S/2), so the planned roll is
   zero and the pendulum only sets the stability limit (:class:`planners.pendulum.TrotPendulum`). For
   **point feet** (no ankle moment at all) the pendulum condition is imposed exactly on the full
-  dynamics: a lateral base sway, solved by Newton's method as a periodic spline, makes the moment
-  about every two-foot support line vanish (:func:`line_moment`), which is the inverted pendulum of
-  sec. 3.2 with no ankle actuator, swing-leg reactions included. Bound's lateral fore and hind
-  support lines get the same condition from a **fore-aft** sway (its pitch pendulum, kept upright
-  by moving the body over the support line; on soles it is not planned). The crawl moves level at
-  constant speed; with ``roll="shift"`` and point feet its body shifts into each support triangle
-  (:mod:`planners.shift`). ``roll="none"`` holds the body on the straight line (the walk of
-  sec. 3.2 that the paper shows unrealisable).
+  dynamics: a lateral base sway, solved by Newton's method (analytic partials) as a periodic
+  spline, makes the moment about every two-foot support line vanish (:func:`line_moment`), which
+  is the inverted pendulum of sec. 3.2 with no ankle actuator, swing-leg reactions included.
+  Bound's lateral fore and hind support lines get the same condition from a **fore-aft** sway (its
+  pitch pendulum, kept upright by moving the body over the support line; on soles it is not
+  planned). The crawl moves level at constant speed; with ``roll="shift"`` and point feet its
+  body shifts into each support triangle (:mod:`planners.shift`). ``roll="none"`` holds the body
+  on the straight line (the walk of sec. 3.2 that the paper shows unrealisable).
 * **Feet**: a stance foot stays where it touched down, ``S/2`` ahead of its hip; a swinging foot
   follows :class:`planners.swing.SwingTrajectory` (App. C's cubic, with a lift of height ΔH)
   from lift-off to the next touch-down. Feet are kept level (sole parallel to the floor).
