@@ -16,14 +16,14 @@ of the whole robot:
   on that line for every stride (both diagonal feet are displaced by ±S/2), so the planned roll is
   zero and the pendulum only sets the stability limit (:class:`planners.pendulum.TrotPendulum`). For
   **point feet** (no ankle moment at all) the pendulum condition is imposed exactly on the full
-  dynamics: a lateral base sway, solved by Newton's method as a periodic spline, makes the moment
-  about every two-foot support line vanish (:func:`line_moment`), which is the inverted pendulum of
-  sec. 3.2 with no ankle actuator, swing-leg reactions included. Bound's lateral fore and hind
-  support lines get the same condition from a **fore-aft** sway (its pitch pendulum, kept upright
-  by moving the body over the support line; on soles it is not planned). The crawl moves level at
-  constant speed; with ``roll="shift"`` and point feet its body shifts into each support triangle
-  (:mod:`planners.shift`). ``roll="none"`` holds the body on the straight line (the walk of
-  sec. 3.2 that the paper shows unrealisable).
+  dynamics: a lateral base sway, solved by Newton's method (analytic partials) as a periodic
+  spline, makes the moment about every two-foot support line vanish (:func:`line_moment`), which
+  is the inverted pendulum of sec. 3.2 with no ankle actuator, swing-leg reactions included.
+  Bound's lateral fore and hind support lines get the same condition from a **fore-aft** sway (its
+  pitch pendulum, kept upright by moving the body over the support line; on soles it is not
+  planned). The crawl moves level at constant speed; with ``roll="shift"`` and point feet its
+  body shifts into each support triangle (:mod:`planners.shift`). ``roll="none"`` holds the body
+  on the straight line (the walk of sec. 3.2 that the paper shows unrealisable).
 * **Feet**: a stance foot stays where it touched down, ``S/2`` ahead of its hip; a swinging foot
   follows :class:`planners.swing.SwingTrajectory` (App. C's cubic, with a lift of height ΔH)
   from lift-off to the next touch-down. Feet are kept level (sole parallel to the floor).
@@ -108,6 +108,7 @@ ROLL_MODES = ("pendulum", "none", "shift")
 _ROLLING = ("pendulum", "shift")  # the modes that plan the gait's roll or balance model
 SUPPORT_MODES = ("constant", "galerkin")
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_LOCAL = pin.ReferenceFrame.LOCAL
 # point feet: the roll models balanced by a base sway about two-foot support lines -> sway axis
 _LINE_BALANCE_AXIS = {
     RollModel.LATERAL_PENDULUM: 1,
@@ -1227,11 +1228,16 @@ def _line_axes(E_base: np.ndarray) -> np.ndarray:
 
 def _orient_axes(w: np.ndarray) -> np.ndarray:
     """Null vectors w (K, nb) of base blocks scaled to a unit rotation, oriented along +x, +y."""
+    return w * _axis_scale(w)[:, None]
+
+
+def _axis_scale(w: np.ndarray) -> np.ndarray:
+    """The factor (K,) of :func:`_orient_axes`: the sign over the rotation part's length."""
     nb = w.shape[1]
     rot = w[:, 3:nb]  # rotation rates of the base (FreeFlyer: local angular velocity; paper: φ̇)
     key = rot[:, 0] + 1e-3 * rot[:, 1] if rot.shape[1] > 1 else rot[:, 0]
     sign = np.where(key == 0.0, 1.0, np.sign(key))
-    return w * (sign / np.maximum(np.linalg.norm(rot, axis=1), 1e-12))[:, None]
+    return sign / np.maximum(np.linalg.norm(rot, axis=1), 1e-12)
 
 
 class _Sway:
@@ -1242,13 +1248,16 @@ class _Sway:
     feet held on their paths (implicit function theorem on the leg IK:
     ``s_leg = −J_leg⁻¹ J_base e_y``, which is also ``∂v/∂ẏ`` and ``∂a/∂ÿ``):
 
-    * ``∂r/∂ÿ = wᵀ (M s)_base``, analytic (r is affine in a);
-    * ``∂r/∂ẏ``: r is a quadratic polynomial of ẏ at fixed q (velocity product terms of the
-      dynamics and of the feet's acceleration drift), so the central difference of step 1e-3 m/s
-      is its derivative to round-off;
-    * ``∂r/∂y``: the central difference of step 1e-6 m along ``s`` (q ± h s, rates recomputed),
-      the same step and accuracy as the full re-planned differences it replaces, without the
-      leg IK solves (moving along the tangent keeps the central difference second order).
+    * ``∂r/∂ÿ = wᵀ (M s)_base`` (r is affine in a);
+    * ``∂r/∂ẏ = wᵀ (∂τ/∂v s + M δa_ẏ)_base``, ``δa_ẏ`` the leg accelerations' rate through the
+      feet's acceleration drift;
+    * ``∂r/∂y = δwᵀ τ_base + wᵀ (∂τ/∂q s + ∂τ/∂v δv + M δa)_base``: ``δv, δa`` the rates of
+      the leg rates along s (:meth:`~planners.leg_batch.LegBatch.held_feet_tangents`), ``δw``
+      of the line axis, the dynamics' partials from Pinocchio's ``computeRNEADerivatives``.
+
+    All three analytic, batched (:meth:`_partials_batch`: the chain's own forward-mode
+    kinematics) or one sample at a time for robots the batch does not reproduce
+    (:meth:`_partials_sample`: Pinocchio's kinematics derivatives); the two agree to round-off.
 
     The moments are those of :func:`line_moment`, computed from the leg IK's own kinematics
     (``rnea`` for ``A ẍ − g`` and the foot Jacobians already at hand).
@@ -1352,75 +1361,163 @@ class _Sway:
 
     def partials(self, q: np.ndarray) -> np.ndarray:
         """∂r/∂y, ∂r/∂ẏ, ∂r/∂ÿ of every two-foot sample at the last residual, shape (3, n)."""
-        ik, nb, model = self.ik, self.robot.n_base_v, self.robot.model
-        h, hv = 1e-6, 1e-3
-        if ik.batch is not None:
-            return self._partials_batch(q, h, hv)
-        out = np.zeros((3, self.two.size))
-        for n, i in enumerate(self.two.tolist()):
-            qi = q[i]
-            Js = ik._jacobians(qi)
-            s = np.zeros(model.nv)
-            s[self.axis] = 1.0  # the base's velocity along the sway (level base: world axes)
-            ik._leg_solve(Js, s, s, [np.zeros(len(r)) for r in ik._row_list])
-            w = _line_axis(np.vstack([Js[j][:3, :nb] for j in self.stance[i]]))
-            M = pin.crba(model, ik.data, qi)
-            M = np.triu(M) + np.triu(M, 1).T
-            out[2, n] = w @ (M[:nb] @ s)
-            vals = [self.moment(i, qi, *self.rates(i, qi, d)) for d in (hv, -hv)]
-            out[1, n] = (vals[0] - vals[1]) / (2 * hv)
-            vals = []
-            for d in (h, -h):
-                qd = pin.integrate(model, qi, d * s)
-                vals.append(self.moment(i, qd, *self.rates(i, qd)))
-            out[0, n] = (vals[0] - vals[1]) / (2 * h)
-        return out
+        if self.ik.batch is not None:
+            return self._partials_batch(q)
+        return np.array([self._partials_sample(i, q[i]) for i in self.two.tolist()]).T
 
-    def _along(self, Q: np.ndarray, ds: np.ndarray) -> np.ndarray:
-        """``pin.integrate(q_k, ds_k)`` of every row: Q (n, nq) moved by ds (n, nv).
+    def _partials_sample(self, i: int, qi: np.ndarray) -> tuple[float, float, float]:
+        """:meth:`partials` of sample i at qi, one sample at a time with Pinocchio's derivatives.
 
-        For a free flyer and a ds without base rotation (the sway's tangent) a sum: the level
-        quaternion is unchanged and the translation and revolute joint angles add (the values
-        of ``pin.integrate``, checked in ``tests/test_wholebody.py``); else ``pin.integrate``.
+        The formulas of :meth:`_partials_batch` from independent kinematics: the rates of the
+        leg rates along s from Pinocchio's Jacobian time variation and forward-kinematics
+        derivatives (:meth:`_sample_tangents`), the line axis' rate from its null vector's.
         """
-        model, batch = self.robot.model, self.ik.batch
-        if self.robot.base != "free_flyer" or np.any(ds[:, 3:6]):
-            return np.array([pin.integrate(model, Q[k], ds[k]) for k in range(len(Q))])
-        out = Q.copy()
-        out[:, :3] += ds[:, :3]
-        out[:, batch.qidx] += ds[:, batch.vidx]
-        return out
+        ik, nb, model, data = self.ik, self.robot.n_base_v, self.robot.model, self.ik.data
+        Js = ik._jacobians(qi)
+        s = np.zeros(model.nv)
+        s[self.axis] = 1.0  # the base's motion along the sway (level base: world axes)
+        ik._leg_solve(Js, s, s, [np.zeros(len(r)) for r in ik._row_list])
+        E = np.vstack([Js[j][:3, :nb] for j in self.stance[i]])
+        v, a = self.rates(i, qi)
+        dv, da, da_v, dJ = self._sample_tangents(qi, v, a, s)
+        dE = np.vstack([dJ[j][:3, :nb] for j in self.stance[i]])
+        w = _line_axes(E[None])[0]
+        dw = _null_axis_rates(E[None], dE[None], w[None])[0]
+        d_q, d_v, d_a = (p[:nb] for p in pin.computeRNEADerivatives(model, data, qi, v, a))
+        tau = data.tau[:nb]
+        r_y = dw @ tau + w @ (d_q @ s + d_v @ dv + d_a @ da)
+        return float(r_y), float(w @ (d_v @ s + d_a @ da_v)), float(w @ (d_a @ s))
 
-    def _partials_batch(self, q: np.ndarray, h: float, hv: float) -> np.ndarray:
-        """:meth:`partials` with the batched leg kinematics (the same differences)."""
+    def _sample_tangents(self, qi, v, a, s) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
+        """Rates of one sample's leg rates along s (feet held), from Pinocchio's derivatives.
+
+        What :meth:`~planners.leg_batch.LegBatch.held_feet_tangents` computes batched:
+        ``J δv = −J̇(q, s) v`` (the Jacobian's rate along s is its time variation at velocity
+        s); ``J δa = −(∂A/∂q s + ∂A/∂v δv)`` for the feet's LWA classical accelerations A, from
+        the LOCAL frame derivatives of ``getFrameAccelerationDerivatives`` (A = R (a + ω × v)
+        locally, and R turns at the frame's world rate ``ω_s = J_ω s`` along s); ``J δa_v =
+        −∂A/∂v s`` for the velocity change s.
+
+        Returns:
+            ``(δv, δa, δa_v, J̇)``: δv, δa, δa_v (nv,) with zero base parts; J̇ the feet's LWA
+            Jacobian rates along s, (6, nv) each, robot leg order.
+        """
+        ik, model, data = self.ik, self.robot.model, self.ik.data
+        Js = ik._jacobians(qi)
+        rows, zero = ik._row_list, np.zeros(model.nv)
+        pin.computeJointJacobiansTimeVariation(model, data, qi, s)
+        pin.updateFramePlacements(model, data)
+        dJ = [pin.getFrameJacobianTimeVariation(model, data, f, _LWA).copy() for f in ik.fids]
+        dv = np.zeros(model.nv)
+        ik._leg_solve(Js, dv, zero, [-(dJ[k] @ v)[r] for k, r in enumerate(rows)])
+        pin.forwardKinematics(model, data, qi, v, a)
+        pin.updateFramePlacements(model, data)
+        acc = [pin.getFrameClassicalAcceleration(model, data, f, _LWA).vector for f in ik.fids]
+        pin.computeForwardKinematicsDerivatives(model, data, qi, v, a)
+        task_y, task_v = [], []
+        for k, f in enumerate(ik.fids):
+            vdq, adq, adv, ada = (
+                x.copy() for x in pin.getFrameAccelerationDerivatives(model, data, f, _LOCAL)
+            )
+            R = data.oMf[f].rotation
+            vl = ada @ v  # the frame's LOCAL twist (linear, angular)
+
+            def rate(dq, dvel, vdq=vdq, adq=adq, adv=adv, ada=ada, vl=vl):
+                dtw = vdq @ dq + ada @ dvel  # the LOCAL twist's rate
+                dac = adq @ dq + adv @ dvel  # the LOCAL spatial acceleration's rate
+                lin = dac[:3] + np.cross(dtw[3:], vl[:3]) + np.cross(vl[3:], dtw[:3])
+                return np.concatenate([lin, dac[3:]])
+
+            turn = Js[k][3:] @ s  # the frame's world rate of turn along s
+            moved = np.concatenate([R @ x for x in np.split(rate(s, dv), 2)])
+            moved += np.concatenate([np.cross(turn, acc[k][:3]), np.cross(turn, acc[k][3:])])
+            task_y.append(-moved[rows[k]])
+            faster = rate(zero, s)
+            task_v.append(-np.concatenate([R @ faster[:3], R @ faster[3:]])[rows[k]])
+        da, da_v = np.zeros(model.nv), np.zeros(model.nv)
+        ik._leg_solve(Js, da, zero, task_y)
+        ik._leg_solve(Js, da_v, zero, task_v)
+        return dv, da, da_v, dJ
+
+    def _partials_batch(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`partials` with the batched leg kinematics, every partial analytic.
+
+        Per sample ``r = wᵀ τ_b`` with ``τ = rnea(q, v, a)``; along the tangent s (feet held)
+        the rates move by ``δv, δa`` (:meth:`~planners.leg_batch.LegBatch.held_feet_tangents`) and
+        the line axis by ``δw`` (:meth:`_axes_tangent`), so ``∂r/∂y = δwᵀ τ_b + wᵀ (∂τ/∂q s +
+        ∂τ/∂v δv + M δa)_b``; ``∂r/∂ẏ = wᵀ (∂τ/∂v s + M δa_ẏ)_b`` (ẏ moves v by s and a by
+        ``δa_ẏ``, the feet's drift); ``∂r/∂ÿ = wᵀ (M s)_b``. The dynamics' partials are
+        Pinocchio's ``computeRNEADerivatives`` (its ∂τ/∂q in the tangent space, as s).
+        """
         batch, model, data = self.ik.batch, self.robot.model, self.ik.data
         two, nb, n = self.two, self.robot.n_base_v, self.two.size
         Q = q[two]
         pose = self._pose if self._pose is not None and self._pose[0] is q else None
         pose = batch.pose(Q) if pose is None else pose[1]
-        s = np.zeros((n, model.nv))
-        s[:, self.axis] = 1.0  # the base's velocity along the sway (level base: world axes)
-        task = np.zeros((n * batch.L, batch.r, 1))
-        task[:, self.axis] = -1.0  # −J_base e_axis: the feet held
-        s[:, batch.vidx] = np.linalg.solve(pose.J, task).reshape(n, batch.L, batch.n)
+        if self.last is not None and self.last[0] is q:
+            V, A = self.last[1][two], self.last[2][two]
+        else:
+            V, A = self._rates_batch(pose)
+        e = np.zeros((n, 3))
+        e[:, self.axis] = 1.0  # the base's motion along the sway (level base: world axes)
+        s, dv_y, da_y, da_yd, dfoot = batch.held_feet_tangents(pose, V, A, e)
         self.tangent = s
         w = self._axes(Q, pose)
+        dw = self._axes_tangent(Q, pose, e, dfoot)
+        tau = np.empty((n, nb))
+        d_q, d_v, d_a = (np.empty((n, nb, model.nv)) for _ in range(3))
+        for k in range(n):  # copied: Pinocchio's arrays are overwritten by the next call
+            dq_k, dv_k, da_k = pin.computeRNEADerivatives(model, data, Q[k], V[k], A[k])
+            tau[k], d_q[k], d_v[k], d_a[k] = data.tau[:nb], dq_k[:nb], dv_k[:nb], da_k[:nb]
+
+        def wt(P: np.ndarray, x: np.ndarray) -> np.ndarray:
+            return np.einsum("ki,kij,kj->k", w, P, x)
+
         out = np.zeros((3, n))
-        rows = np.empty((n, nb, model.nv))  # the base rows of M (crba: its upper triangle)
-        for k in range(n):
-            rows[k] = pin.crba(model, data, Q[k])[:nb]
-        B = rows[:, :, :nb]
-        rows[:, :, :nb] = np.triu(B) + np.swapaxes(np.triu(B, 1), 1, 2)
-        out[2] = np.einsum("ki,kij,kj->k", w, rows, s)
-        vals = [self._moments(Q, *self._rates_batch(pose, d), pose) for d in (hv, -hv)]
-        out[1] = (vals[0] - vals[1]) / (2 * hv)
-        vals = []
-        for d in (h, -h):
-            Qd = self._along(Q, d * s)
-            pd = batch.pose(Qd)
-            vals.append(self._moments(Qd, *self._rates_batch(pd), pd))
-        out[0] = (vals[0] - vals[1]) / (2 * h)
+        out[0] = np.einsum("ki,ki->k", dw, tau) + wt(d_q, s) + wt(d_v, dv_y) + wt(d_a, da_y)
+        out[1] = wt(d_v, s) + wt(d_a, da_yd)
+        out[2] = wt(d_a, s)
         return out
+
+    def _axes_tangent(
+        self, q: np.ndarray, pose, dbase: np.ndarray, dfoot: np.ndarray
+    ) -> np.ndarray:
+        """Rate (n, nb) of :meth:`_axes` as the bases move by dbase (n, 3), feet by dfoot (n L, 3).
+
+        Free-flyer base: of the closed form ``(r₁ × d, d)`` scaled by ``1/|d|`` (the sign is
+        constant near the sample); otherwise :func:`_null_axis_rates`.
+        """
+        batch, nb = self.ik.batch, self.robot.n_base_v
+        n = len(q)
+        legs = np.array([self.stance[i] for i in self.two.tolist()])
+        pairs = np.arange(n)[:, None] * batch.L + legs
+        dr = dfoot - np.repeat(dbase, batch.L, axis=0)  # rate of each foot from the base
+        if batch.free_base:
+            d = pose.foot[pairs[:, 0]] - pose.foot[pairs[:, 1]]
+            r = pose.foot[pairs[:, 0]] - (q[:, :3] + batch.c0)
+            dd = dfoot[pairs[:, 0]] - dfoot[pairs[:, 1]]
+            raw = np.concatenate([_cross(r, d), d], axis=1)
+            draw = np.concatenate([_cross(dr[pairs[:, 0]], d) + _cross(r, dd), dd], axis=1)
+            f = _axis_scale(raw)
+            df = -f * np.einsum("ki,ki->k", d, dd) / np.einsum("ki,ki->k", d, d)
+            return draw * f[:, None] + raw * df[:, None]
+        E = batch.base_block(pose, np.repeat(q[:, :3], batch.L, axis=0))[pairs]
+        E = E.reshape(n, 3 * legs.shape[1], nb)
+        # base_block's column c is u_c + w_c × r: its rate w_c × δr
+        dE = np.swapaxes(_cross(batch.w[None], dr[:, None, :]), 1, 2)[pairs]
+        dE = dE.reshape(n, 3 * legs.shape[1], nb)
+        return _null_axis_rates(E, dE, _line_axes(E))
+
+
+def _null_axis_rates(E: np.ndarray, dE: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Rates (K, nb) of the line axes w (K, nb) (:func:`_line_axes` of E) as E moves by dE.
+
+    ``E w = 0`` differentiated: the null vector's rate ``u = −E⁺ δE w``, less its component
+    along w that keeps the rotation part of unit length: ``δw = u − w (w_rotᵀ u_rot)``.
+    """
+    nb = w.shape[1]
+    u = -np.einsum("kij,kj->ki", np.linalg.pinv(E), np.einsum("kij,kj->ki", dE, w))
+    return u - w * np.einsum("ki,ki->k", w[:, 3:nb], u[:, 3:nb])[:, None]
 
 
 @functools.lru_cache(maxsize=8)
