@@ -403,6 +403,7 @@ def _active_set_batch(
     tol: float,
     max_rounds: int,
     eq_pad: BoolArray | None = None,
+    active_out: BoolArray | None = None,
 ) -> tuple[FloatArray, BoolArray, IntArray]:
     r"""Batched primal active-set iterations with exact KKT verification.
 
@@ -424,7 +425,9 @@ def _active_set_batch(
     a function of the active set alone and a repeated set cycles for ever (infeasible problems
     do: they used to spend all ``max_rounds`` rounds there). ``eq_pad`` (B, nb) marks equality
     rows that are absent (zero rows of a base block reduced to its rank): their multiplier is
-    pinned to 0 by a unit diagonal in the KKT matrix.
+    pinned to 0 by a unit diagonal in the KKT matrix. ``active_out`` (B, R) bool, if given,
+    receives each problem's last active set (for the problems not done: a guess of the rows
+    that bind, which the elastic QP of the diagnosis starts from).
 
     Returns:
         ``(x, done, rounds)``: shapes (B, m), (B,) bool, (B,) int.
@@ -436,7 +439,8 @@ def _active_set_batch(
     x = x0.copy()
     kkt = _EqualityKKT.build(H, g, Aeq, beq, eq_pad)
     z = np.zeros((B, R))
-    active = np.zeros((B, R), dtype=bool)
+    active = np.zeros((B, R), dtype=bool) if active_out is None else active_out
+    active[:] = False
     done = np.zeros(B, dtype=bool)
     failed = np.zeros(B, dtype=bool)
     rounds = np.zeros(B, dtype=int)
@@ -628,8 +632,10 @@ class _GroupSolve:
 
     ``f`` (Ng, m) the current constraint forces (closed form, then the QP's), ``n_it`` (Ng,)
     and ``infos`` the per-sample iteration counts and details; with the inequalities enforced,
-    their rows ``l_in ≤ C f ≤ u_in`` (C (Ng, R, m); ``±1e20``: no bound) and ``need`` (indices
-    into the group) the samples whose closed form violates them.
+    their rows ``l_in ≤ C f ≤ u_in`` (C (Ng, R, m); ``±1e20``: no bound), ``need`` (indices
+    into the group) the samples whose closed form violates them and ``hint`` (Ng, R) bool the
+    rows of the batched active set's last active set where it settled nothing (the elastic QP's
+    starting rows).
     """
 
     p: _GroupProblem
@@ -641,6 +647,7 @@ class _GroupSolve:
     l_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     u_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     need: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    hint: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
 
 
 def _inequality_rows(
@@ -716,9 +723,10 @@ def _active_set_groups(groups: list[_GroupSolve], solver: TorqueSolver) -> None:
         H, g, Aeq, beq, D, e, x0, eq_pad = (
             np.concatenate(arrs) if len(arrs) > 1 else arrs[0] for arrs in zip(*parts, strict=True)
         )
+        last = np.zeros(D.shape[:2], dtype=bool)
         x_as, done, rounds = _active_set_batch(
             H, g, Aeq, beq, D, e, x0, tol=solver.kkt_tol, max_rounds=ACTIVE_SET_ROUNDS,
-            eq_pad=eq_pad,
+            eq_pad=eq_pad, active_out=last,
         )  # fmt: skip
         start = 0
         for gs in members:
@@ -726,6 +734,10 @@ def _active_set_groups(groups: list[_GroupSolve], solver: TorqueSolver) -> None:
             sl = slice(start, start + nd.size)
             start += nd.size
             ok = done[sl]
+            # the last active rows of the samples not settled (rows of C, either side)
+            gs.hint = np.zeros(gs.C.shape[:2], dtype=bool)
+            bi, r = np.nonzero(last[sl] & ~ok[:, None])
+            gs.hint[nd[bi], rows[r]] = True
             gs.f[nd[ok]] = x_as[sl][ok]
             gs.n_it[nd[ok]] = rounds[sl][ok]
             for s in nd[ok].tolist():
@@ -744,7 +756,8 @@ def _finish_inequalities(gs: _GroupSolve, solver: TorqueSolver, slack_tol: float
     p, need, C, l_in, u_in = gs.p, gs.need, gs.C, gs.l_in, gs.u_in
     if need.size:
         tols = (solver.kkt_tol, slack_tol)
-        need = _diagnose_infeasible(p, gs.f, C, l_in, u_in, need, tols, gs.n_it, gs.infos)
+        rows = (C, l_in, u_in, gs.hint)
+        need = _diagnose_infeasible(p, gs.f, rows, need, tols, gs.n_it, gs.infos)
     failed = _solver_qps(p, gs.f, C, l_in, u_in, need, solver, gs.n_it, gs.infos)
     p.ok[failed] = False  # the reference path decides (its diagnosis retries a feasible QP)
 
@@ -752,9 +765,7 @@ def _finish_inequalities(gs: _GroupSolve, solver: TorqueSolver, slack_tol: float
 def _diagnose_infeasible(
     p: _GroupProblem,
     f: np.ndarray,
-    C: np.ndarray,
-    l_in: np.ndarray,
-    u_in: np.ndarray,
+    rows: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     need: np.ndarray,
     tols: tuple[float, float],
     n_it: np.ndarray,
@@ -762,32 +773,36 @@ def _diagnose_infeasible(
 ) -> np.ndarray:
     """The elastic QP (:func:`_elastic_qp`) of the samples ``need``; returns those not infeasible.
 
-    ``tols``: the KKT tolerance of the working-set check and the reporting tolerance. A total
+    ``rows``: the group's inequality rows ``(C, l_in, u_in)`` and the active set's last rows
+    (``hint``, :class:`_GroupSolve`). ``tols``: the KKT tolerance of the working-set check and
+    the reporting tolerance. A total
     slack above the latter (the reference diagnosis's test) makes a sample infeasible: its
     elastic f replaces ``f[s]`` (a diagnosis, ``info["qp_infeasible"]``; ``n_it[s]`` gains
     quadprog's iterations). The others (feasible, or not decided here) are returned for the
     solver's QP.
     """
     kkt_tol, slack_tol = tols
+    C, l_in, u_in, hint = rows
     rest = []
-    # the working set of the stance set's last infeasible sample (same rows, same legs)
+    el = _ElasticRows.build(p, C, l_in, u_in, need, f)
+    # the working set of the stance set's last infeasible sample (same rows, same legs), with
+    # the rows the active set held active for this sample
     work: dict[int, np.ndarray] = {}
-    empty = np.zeros(C.shape[1], dtype=bool)
-    for s in need.tolist():
+    for j, s in enumerate(need.tolist()):
         sid = int(p.sid[s])
-        el = _elastic_qp(p, s, C[s], l_in[s], u_in[s], f[s], kkt_tol, work.get(sid, empty))
-        if el is None or el[1] <= slack_tol:
+        res = _elastic_qp(el, j, kkt_tol, hint[s] | work[sid] if sid in work else hint[s])
+        if res is None or res[1] <= slack_tol:
             rest.append(s)
             continue
-        work[sid] = el[3]
-        f[s] = el[0]
-        n_it[s] += el[2]
+        work[sid] = res[3]
+        f[s] = res[0]
+        n_it[s] += res[2]
         infos[s] = {
             "path": "trajectory",
             "status": "elastic",
             "qp_infeasible": True,
             "closest_status": "quadprog",
-            "slack": el[1],
+            "slack": res[1],
         }
     return np.array(rest, dtype=int)
 
@@ -834,17 +849,67 @@ def _solver_qps(
 ELASTIC_ROUNDS = 8
 
 
+@dataclass(frozen=True, eq=False)
+class _ElasticRows:
+    """What the elastic QPs of the samples ``need`` of one group share, built at once.
+
+    Per problem j (sample ``need[j]``, R inequality rows ``l ≤ C f ≤ u`` of m forces):
+    ``Gff`` (J, m, m) the cost's force block ``10⁻⁶ sym(H) / 2``, ``a_f`` (J, m) its linear
+    term ``−10⁻⁶ g``, ``Ct`` (J, m, R) the rows transposed (quadprog's columns), ``hi``/``lo``
+    (J, R) which rows have an upper/lower bound, ``u_hi``/``l_lo`` (J, R) the bounds (±inf
+    where none), ``scale`` (J, R) ``1 + |bounds|`` of the working-set check, ``excess0`` (J, R)
+    each row's excess at the starting f; the base rows kept (``eq_pad`` False) ``Bk`` (m, ne)
+    and ``beta_k`` (ne,) per problem (their count ne varies with the rank). Built with one
+    numpy call per array for the whole group instead of one per array and subproblem.
+    """
+
+    Gff: np.ndarray
+    a_f: np.ndarray
+    Ct: np.ndarray
+    hi: np.ndarray
+    lo: np.ndarray
+    u_hi: np.ndarray
+    l_lo: np.ndarray
+    scale: np.ndarray
+    excess0: np.ndarray
+    Bk: list[np.ndarray]
+    beta_k: list[np.ndarray]
+
+    @classmethod
+    def build(
+        cls,
+        p: _GroupProblem,
+        C: np.ndarray,
+        l_in: np.ndarray,
+        u_in: np.ndarray,
+        need: np.ndarray,
+        f0: np.ndarray,
+    ) -> _ElasticRows:
+        """The data of the samples ``need`` (indices into the group), started from ``f0[need]``."""
+        H, Cn, u_n, l_n = p.H[need], C[need], u_in[need], l_in[need]
+        hi, lo = u_n < _INF, l_n > -_INF
+        u_hi, l_lo = np.where(hi, u_n, np.inf), np.where(lo, l_n, -np.inf)  # no bound: ±inf
+        cf = np.einsum("jrm,jm->jr", Cn, f0[need])
+        keep = [np.flatnonzero(~p.eq_pad[s]) for s in need.tolist()]
+        return cls(
+            Gff=0.5e-6 * (H + H.transpose(0, 2, 1)),
+            a_f=-1e-6 * p.g[need],
+            Ct=np.ascontiguousarray(Cn.transpose(0, 2, 1)),
+            hi=hi,
+            lo=lo,
+            u_hi=u_hi,
+            l_lo=l_lo,
+            scale=1.0 + np.where(hi, np.abs(u_n), 0.0) + np.where(lo, np.abs(l_n), 0.0),
+            excess0=np.maximum(cf - u_hi, l_lo - cf),
+            Bk=[p.B[s][:, kp] for s, kp in zip(need.tolist(), keep, strict=True)],
+            beta_k=[p.beta[s][kp] for s, kp in zip(need.tolist(), keep, strict=True)],
+        )
+
+
 def _elastic_qp(
-    p: _GroupProblem,
-    s: int,
-    C: np.ndarray,
-    l_in: np.ndarray,
-    u_in: np.ndarray,
-    f0: np.ndarray,
-    tol: float,
-    work0: np.ndarray,
+    el: _ElasticRows, j: int, tol: float, work0: np.ndarray
 ) -> tuple[np.ndarray, float, int, np.ndarray] | None:
-    r"""The diagnosis's elastic QP for sample ``s`` in wrench coordinates, solved by quadprog.
+    r"""The diagnosis's elastic QP for problem ``j`` of ``el`` in wrench coordinates, by quadprog.
 
     The elastic QP of :mod:`quadruped_dyn.solvers.diagnosis` (eq. 3 exact, every inequality
     relaxed by a slack, ``min Σ s + 10⁻³ Σ s² + 10⁻⁶ uᵀWu``) with ``u = τ_a − E_aᵀ f``: the base
@@ -853,10 +918,10 @@ def _elastic_qp(
     most one side is violated, so the objective and the minimiser are those of the u-space QP,
     whose rows are the same (the contact rows ``G_f f ≤ c_f`` and ``|u| ≤ u_limit``).
 
-    Only the rows of a working set S enter (first those ``f0`` violates and those of ``work0``
-    (R,) bool, the previous infeasible sample's final set: consecutive samples of a walk bind
-    the same rows, and a row of S that holds at the minimiser costs nothing either, so any
-    starting S gives the same minimiser, only in fewer rounds): a row left out costs nothing
+    Only the rows of a working set S enter (first those the starting f violates and those of
+    ``work0`` (R,) bool, the previous infeasible sample's final set: consecutive samples of a
+    walk bind the same rows, and a row of S that holds at the minimiser costs nothing either, so
+    any starting S gives the same minimiser, only in fewer rounds): a row left out costs nothing
     while it holds, so when every row outside S holds at the minimiser over S (within
     ``tol (1 + |bound|)``), that minimiser satisfies the full problem's KKT conditions (slack
     and multiplier 0 there) and *is* its minimiser; otherwise the violated rows join S and it
@@ -869,68 +934,52 @@ def _elastic_qp(
         when not solved (quadprog fails, e.g. on a singular cost when m > k; or the rounds run
         out): the reference path decides.
     """
-    hi, lo = u_in < _INF, l_in > -_INF
-    scale = 1.0 + np.where(hi, np.abs(u_in), 0.0) + np.where(lo, np.abs(l_in), 0.0)
-    u_hi, l_lo = np.where(hi, u_in, np.inf), np.where(lo, l_in, -np.inf)  # no bound: ±inf
-
-    def excess(f: np.ndarray) -> np.ndarray:
-        cf = C @ f
-        out: np.ndarray = np.maximum(cf - u_hi, l_lo - cf)
-        return out
-
-    work = (excess(f0) > 0.0) | work0
+    Ct, u_hi, l_lo = el.Ct[j], el.u_hi[j], el.l_lo[j]
+    work = (el.excess0[j] > 0.0) | work0
     iterations = 0
     for _ in range(ELASTIC_ROUNDS):
-        res = _elastic_subproblem(p, s, C, l_in, u_in, np.flatnonzero(work))
+        res = _elastic_subproblem(el, j, np.flatnonzero(work))
         if res is None:
             return None
         f, slack, it = res
         iterations += it
-        out = ~work & (excess(f) > tol * scale)
-        if not np.any(out):
+        cf = f @ Ct
+        out = ~work & (np.maximum(cf - u_hi, l_lo - cf) > tol * el.scale[j])
+        if not out.any():
             return f, slack, iterations, work
         work |= out
     return None
 
 
 def _elastic_subproblem(
-    p: _GroupProblem,
-    s: int,
-    C: np.ndarray,
-    l_in: np.ndarray,
-    u_in: np.ndarray,
-    rows: np.ndarray,
+    el: _ElasticRows, j: int, rows: np.ndarray
 ) -> tuple[np.ndarray, float, int] | None:
     """The elastic QP of :func:`_elastic_qp` over the rows ``rows`` only, by quadprog.
 
     Returns ``(f, total slack, quadprog iterations)`` or None.
     """
-    m, nt = p.m, rows.size
-    u_r, l_r = u_in[rows], l_in[rows]
-    hi, lo = np.flatnonzero(u_r < _INF), np.flatnonzero(l_r > -_INF)
-    G = np.zeros((m + nt, m + nt))
-    G[:m, :m] = 0.5e-6 * (p.H[s] + p.H[s].T)
-    diag = np.arange(m, m + nt)
-    G[diag, diag] = 2e-3
-    a = np.empty(m + nt)
-    a[:m] = -1e-6 * p.g[s]
-    a[m:] = -1.0
-    keep = np.flatnonzero(~p.eq_pad[s])
-    ne, nh, nl = keep.size, hi.size, lo.size
+    Bk = el.Bk[j]
+    m, ne, nt = Bk.shape[0], Bk.shape[1], rows.size
+    hpos, lpos = np.flatnonzero(el.hi[j][rows]), np.flatnonzero(el.lo[j][rows])
+    nh, nl = hpos.size, lpos.size
+    n = m + nt
+    G = np.zeros((n, n))
+    G[:m, :m] = el.Gff[j]
+    G.flat[m * (n + 1) :: n + 1] = 2e-3  # the slacks' diagonal
+    a = np.full(n, -1.0)
+    a[:m] = el.a_f[j]
     # quadprog's constraint columns Aᵀ (m + nt, ne + nh + nl + nt): the base rows (equalities),
     # u_i − C_i f + t_i ≥ 0, C_i f − l_i + t_i ≥ 0, t ≥ 0
-    At = np.zeros((m + nt, ne + nh + nl + nt))
-    At[:m, :ne] = p.B[s][:, keep]
-    Cr_t = C[rows].T
-    At[:m, ne : ne + nh] = -Cr_t[:, hi]
-    At[:m, ne + nh : ne + nh + nl] = Cr_t[:, lo]
-    At[m + hi, ne + np.arange(nh)] = 1.0
-    At[m + lo, ne + nh + np.arange(nl)] = 1.0
-    At[diag, ne + nh + nl + np.arange(nt)] = 1.0
-    b = np.zeros(ne + nh + nl + nt)
-    b[:ne] = p.beta[s][keep]
-    b[ne : ne + nh] = -u_r[hi]
-    b[ne + nh : ne + nh + nl] = l_r[lo]
+    At = np.zeros((n, ne + nh + nl + nt))
+    At[:m, :ne] = Bk
+    Ct = el.Ct[j]
+    At[:m, ne : ne + nh] = -Ct[:, rows[hpos]]
+    At[:m, ne + nh : ne + nh + nl] = Ct[:, rows[lpos]]
+    # the slacks' unit entries of the three blocks in one assignment
+    At[m + np.concatenate([hpos, lpos, np.arange(nt)]), ne + np.arange(nh + nl + nt)] = 1.0
+    b = np.concatenate(
+        [el.beta_k[j], -el.u_hi[j][rows[hpos]], el.l_lo[j][rows[lpos]], np.zeros(nt)]
+    )
     try:
         res = quadprog.solve_qp(G, a, At, b, ne)
     except ValueError:
