@@ -22,6 +22,7 @@ elastic QP's torques, the closest the engine can give, to drive a simulation any
 
 from __future__ import annotations
 
+import functools
 import operator
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -73,9 +74,20 @@ def _wrench_by_leg(wrench: FloatArray, legs: Sequence[str]) -> dict[str, dict[st
     }
 
 
+@functools.lru_cache(maxsize=64)
+def _settings_of_mu(mu: float | None) -> ContactSettings:
+    """``ContactSettings`` of a bare μ (None: the defaults), validated once and shared (frozen).
+
+    Its validation costs ~30 µs, a tenth of a two-sample ``solve_sequence`` call.
+    """
+    return ContactSettings() if mu is None else ContactSettings(mu=mu)
+
+
 def _settings(settings: ContactSettings | None, mu: float | None) -> ContactSettings:
     if settings is None:
-        return ContactSettings() if mu is None else ContactSettings(mu=mu)
+        if mu is None or type(mu) is float:  # a key that equals no other type's (1 == True)
+            return _settings_of_mu(mu)
+        return ContactSettings(mu=mu)
     if mu is not None and mu != settings.mu:
         raise InvalidInput("mu", "give mu either directly or inside settings, not both")
     return settings

@@ -1160,7 +1160,9 @@ def _setup_group(ctx: _BatchContext, gis: list[int], enforce: bool) -> _GroupSol
     """
     robot, groups, inverse = ctx.robot, ctx.groups, ctx.inverse
     comps = CONTACT_COMPONENTS[ctx.terms.contact_model]
-    idx = np.flatnonzero(np.isin(inverse, gis))
+    member = np.zeros(len(groups), dtype=bool)  # a lookup: np.isin sorts (~25 µs a call)
+    member[gis] = True
+    idx = np.flatnonzero(member[inverse])
     sid = inverse[idx]
     ls, k = len(groups[gis[0]]), robot.k
     if ls == 0:
@@ -1173,7 +1175,9 @@ def _setup_group(ctx: _BatchContext, gis: list[int], enforce: bool) -> _GroupSol
     lb = np.array([lb_of[g] for g in sid.tolist()]).reshape(len(idx), k)
     ub = np.array([ub_of[g] for g in sid.tolist()]).reshape(len(idx), k)
     act = robot.actuated_v_idx
-    base = np.setdiff1d(np.arange(robot.nv), act)
+    unactuated = np.ones(robot.nv, dtype=bool)
+    unactuated[act] = False
+    base = np.flatnonzero(unactuated)  # as np.setdiff1d(arange(nv), act), without its sorts
     p = _group_problem(ctx.terms, idx, legs_of[sid], sid, comps, act, base, ctx.weights)
     infos: list[dict[str, Any]] = [{"path": "trajectory", "status": "closed_form"} for _ in idx]
     gs = _GroupSolve(p, ub, _closed_form(p), np.zeros(len(idx), dtype=int), infos)
