@@ -3,7 +3,11 @@
 For each walk (``walk_problem``: one planned cycle, the robots at Collie-2's Froude number), the
 minimum over ``--repeats`` runs of ``time.process_time`` [µs per sample] of ``solve_sequence``
 on all samples, on the feasible samples alone and on the infeasible samples alone (each its own
-call, as ``solver_speed.py`` times them), and the infeasible/feasible ratio. CPU time, not wall
+call, as ``solver_speed.py`` times them), and the infeasible/feasible ratio; then a call of as
+many feasible samples as there are infeasible ones (each infeasible sample's nearest feasible
+neighbour of the same stance set) and the infeasible call's time over it: a call of 2–4 samples
+costs ~1–3 ms whatever they are, so the first ratio of a walk with few infeasible samples
+measures mostly that per-call work, the second the price of infeasibility alone. CPU time, not wall
 time: steadier than ``solver_speed.py``'s wall-clock medians on a shared machine, a check of
 its engine column. BLAS threads pinned to 1. Run it on two trees to compare
 (``PYTHONPATH=TREE python benchmarks/torque_cpu.py``, alternating the trees)::
@@ -46,6 +50,24 @@ def _cpu_us(fn: Any, n: int, repeats: int) -> float:
     return float(best / n * 1e6)
 
 
+def _feasible_neighbours(feas: np.ndarray, contact: np.ndarray) -> np.ndarray:
+    """Per infeasible sample the nearest feasible one of the same stance set not yet taken.
+
+    A call of these costs what a call of as many samples costs anyway (the per-call work), so
+    the infeasible call's time over theirs is the price of infeasibility alone; fewer than the
+    infeasible samples where a stance set has too few feasible samples. Sorted indices.
+    """
+    free = feas.copy()
+    out = []
+    for i in np.flatnonzero(~feas).tolist():
+        same = np.flatnonzero(free & np.all(contact == contact[i], axis=1))
+        if same.size:
+            j = int(same[np.argmin(np.abs(same - i))])
+            free[j] = False
+            out.append(j)
+    return np.array(sorted(out), dtype=int)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     ap.add_argument("--robots", nargs="+", default=["collie2", "solo12", "go2", "anymal_b"])
@@ -54,8 +76,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--mu", type=float, default=0.6)
     args = ap.parse_args(argv)
-    print("| walk | N | infeasible | all µs | feasible µs | infeasible µs | infeasible/feasible |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| walk | N | infeasible | all µs | feasible µs | infeasible µs | infeasible/feasible "
+        "| as many feasible µs | infeasible/as many feasible |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
     for name in args.robots:
         robot = get_robot(name)
         for gait in args.gaits:
@@ -77,9 +102,16 @@ def main(argv: list[str] | None = None) -> int:
                         else np.nan
                     )
                 ratio = cells[2] / cells[1] if np.isfinite(cells[2]) else np.nan
+                near = _feasible_neighbours(feas, ps.contact)
+                same = (
+                    _cpu_us(lambda near=near: run(near), near.size, args.repeats)
+                    if near.size == (~feas).sum() > 0
+                    else np.nan
+                )
                 print(
                     f"| {name} {gait} {spc} | {ps.n} | {int((~feas).sum())} | {cells[0]:.0f} | "
-                    f"{cells[1]:.0f} | {cells[2]:.0f} | {ratio:.1f} |"
+                    f"{cells[1]:.0f} | {cells[2]:.0f} | {ratio:.1f} | {same:.0f} | "
+                    f"{cells[2] / same:.1f} |"
                 )
     return 0
 
