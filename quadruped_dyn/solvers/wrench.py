@@ -306,6 +306,7 @@ class _EqualityKKT:
     x0: FloatArray  # (B, m)
     lam0: FloatArray  # (B, nb)
     singular: BoolArray  # (B,): K₀ exactly singular
+    scale_gb: FloatArray  # (B,): max |g|, |beq| (the scale of the residual test)
 
     @classmethod
     def build(
@@ -331,7 +332,10 @@ class _EqualityKKT:
         rhs[:, :m, m] = -g
         rhs[:, m:, m] = beq
         X, singular = _solve_stack(K, rhs)
-        return cls(H, g, Aeq, beq, X[:, :m, :m], X[:, m:, :m], X[:, :m, m], X[:, m:, m], singular)
+        scale_gb = np.max(np.abs(rhs[:, :, m]), axis=1)
+        return cls(
+            H, g, Aeq, beq, X[:, :m, :m], X[:, m:, :m], X[:, :m, m], X[:, m:, m], singular, scale_gb
+        )
 
     def solve(
         self, t: IntArray, D: FloatArray, e: FloatArray, active: BoolArray
@@ -346,13 +350,11 @@ class _EqualityKKT:
         """
         T = len(t)
         # the active rows of each problem in increasing order, padded to the largest count
-        # (padding: row 0 with valid False, its row of D zeroed and its diagonal pinned)
+        # (padding: inactive rows with valid False, their rows of D zeroed and diagonals
+        # pinned); a stable argsort of ~active lists the active rows first, in order
         count = active.sum(axis=1)
         smax = int(count.max(initial=0))
-        pi, pc = np.nonzero(active)
-        slot = np.arange(pi.size) - np.repeat(np.cumsum(count) - count, count)
-        order = np.zeros((T, smax), dtype=int)
-        order[pi, slot] = pc
+        order = np.argsort(~active, axis=1, kind="stable")[:, :smax]
         valid = np.arange(smax) < count[:, None]
         Ds = D[t[:, None], order] * valid[..., None]  # (T, s, m)
         es = np.where(valid, e[t[:, None], order], 0.0)
@@ -364,8 +366,10 @@ class _EqualityKKT:
         P, x0 = sub(self.P), sub(self.x0)
         PDt = P @ Ds.transpose(0, 2, 1)  # (T, m, s)
         S = Ds @ PDt
-        bi, j = np.nonzero(~valid)
-        S[bi, j, j] = 1.0
+        # unit diagonal on the padding (its rows and columns of S are exactly zero; + 0.0
+        # leaves the others as they are)
+        diag = np.einsum("bii->bi", S)
+        diag += ~valid
         r = np.einsum("bsm,bm->bs", Ds, x0) - es
         zs, bad = _solve_stack(S, r)
         x = x0 - np.einsum("bms,bs->bm", PDt, zs)
@@ -380,14 +384,11 @@ class _EqualityKKT:
             ],
             axis=1,
         )
-        scale = 1.0 + np.maximum(
-            np.max(np.abs(np.concatenate([g, beq], axis=1)), axis=1),
-            np.max(np.abs(es), axis=1, initial=0.0),
-        )
+        scale = 1.0 + np.maximum(sub(self.scale_gb), np.max(np.abs(es), axis=1, initial=0.0))
         bad |= sub(self.singular) | ~np.all(np.isfinite(x), axis=1)
         bad |= ~(np.max(np.abs(res), axis=1) <= _KKT_RESIDUAL * scale)
         z = np.zeros(active.shape)
-        z[pi, pc] = zs[pi, slot]
+        z[np.arange(T)[:, None], order] = zs  # the padding's zs is exactly 0 (zero rows, rhs 0)
         return x, z, bad
 
 
@@ -849,22 +850,36 @@ def _solver_qps(
 ELASTIC_ROUNDS = 8
 
 
-@dataclass(frozen=True, eq=False)
-class _ElasticRows:
-    """What the elastic QPs of the samples ``need`` of one group share, built at once.
+#: Elastic QPs whose full matrices (:class:`_ElasticRows`) are built in one batch: ~25–75 kB
+#: per problem (point feet – Collie-2's crawl), so a block of them stays in the cache.
+_ELASTIC_BLOCK = 64
 
-    Per problem j (sample ``need[j]``, R inequality rows ``l ≤ C f ≤ u`` of m forces):
-    ``Gff`` (J, m, m) the cost's force block ``10⁻⁶ sym(H) / 2``, ``a_f`` (J, m) its linear
-    term ``−10⁻⁶ g``, ``Ct`` (J, m, R) the rows transposed (quadprog's columns), ``hi``/``lo``
-    (J, R) which rows have an upper/lower bound, ``u_hi``/``l_lo`` (J, R) the bounds (±inf
-    where none), ``scale`` (J, R) ``1 + |bounds|`` of the working-set check, ``excess0`` (J, R)
-    each row's excess at the starting f; the base rows kept (``eq_pad`` False) ``Bk`` (m, ne)
-    and ``beta_k`` (ne,) per problem (their count ne varies with the rank). Built with one
-    numpy call per array for the whole group instead of one per array and subproblem.
+
+@dataclass(eq=False)
+class _ElasticRows:
+    r"""The elastic QPs of the samples ``need`` of one group over all their rows, built in batch.
+
+    Per problem j (sample ``need[j]``: m forces, nb base rows, R inequality rows
+    ``l ≤ C f ≤ u``), the QP of :func:`_elastic_qp` with a slack for every row, in quadprog's
+    form ``min ½ xᵀGx − aᵀx s.t. Atᵀ x ≥ b`` (first columns equalities) over ``x = (f, t)``:
+    ``G`` (m + R, m + R) the cost ``diag(10⁻⁶ sym(H) / 2, 2·10⁻³)``; ``a`` (m + R,)
+    ``(−10⁻⁶ g, −1)``; ``At`` (m + R, nb + 3R) the columns of the base rows ``Bᵀ f = β``, of
+    ``u_i − C_i f + t_i ≥ 0``, of ``C_i f − l_i + t_i ≥ 0`` and of ``t_i ≥ 0``, for every row
+    i; ``b`` (nb + 3R,) their right-hand sides. The QP over a working set S of rows
+    (:func:`_elastic_subproblem`) takes the rows and columns of S from these (the upper and
+    lower sides only of the rows that have them, the base rows only where ``eq_pad`` is
+    False), the same matrices entry for entry as assembling it alone, with six numpy takes
+    instead of ~20 calls. The full matrices are built :data:`_ELASTIC_BLOCK` problems at a time
+    (one numpy call per block and array), as the loop reaches them.
+
+    Per problem also: ``Ct`` (J, m, R) the rows transposed, ``hi``/``lo`` (J, R) which rows have
+    an upper/lower bound, ``u_hi``/``l_lo`` (J, R) the bounds (±inf where none), ``scale``
+    (J, R) ``1 + |bounds|`` of the working-set check, ``excess0`` (J, R) each row's excess at the
+    starting f, ``keep`` (J, nb) the base rows imposed and ``n_eq`` their number.
     """
 
-    Gff: np.ndarray
-    a_f: np.ndarray
+    p: _GroupProblem
+    need: np.ndarray
     Ct: np.ndarray
     hi: np.ndarray
     lo: np.ndarray
@@ -872,8 +887,12 @@ class _ElasticRows:
     l_lo: np.ndarray
     scale: np.ndarray
     excess0: np.ndarray
-    Bk: list[np.ndarray]
-    beta_k: list[np.ndarray]
+    keep: np.ndarray  # (J, nb) bool: the base rows imposed (eq_pad False)
+    n_eq: list[int]  # their count per problem
+    forces: np.ndarray  # (m,) True: the forces' place in the working-set masks
+    blocks: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = field(
+        default_factory=dict
+    )
 
     @classmethod
     def build(
@@ -886,14 +905,13 @@ class _ElasticRows:
         f0: np.ndarray,
     ) -> _ElasticRows:
         """The data of the samples ``need`` (indices into the group), started from ``f0[need]``."""
-        H, Cn, u_n, l_n = p.H[need], C[need], u_in[need], l_in[need]
+        Cn, u_n, l_n = C[need], u_in[need], l_in[need]
         hi, lo = u_n < _INF, l_n > -_INF
         u_hi, l_lo = np.where(hi, u_n, np.inf), np.where(lo, l_n, -np.inf)  # no bound: ±inf
         cf = np.einsum("jrm,jm->jr", Cn, f0[need])
-        keep = [np.flatnonzero(~p.eq_pad[s]) for s in need.tolist()]
         return cls(
-            Gff=0.5e-6 * (H + H.transpose(0, 2, 1)),
-            a_f=-1e-6 * p.g[need],
+            p=p,
+            need=need,
             Ct=np.ascontiguousarray(Cn.transpose(0, 2, 1)),
             hi=hi,
             lo=lo,
@@ -901,9 +919,44 @@ class _ElasticRows:
             l_lo=l_lo,
             scale=1.0 + np.where(hi, np.abs(u_n), 0.0) + np.where(lo, np.abs(l_n), 0.0),
             excess0=np.maximum(cf - u_hi, l_lo - cf),
-            Bk=[p.B[s][:, kp] for s, kp in zip(need.tolist(), keep, strict=True)],
-            beta_k=[p.beta[s][kp] for s, kp in zip(need.tolist(), keep, strict=True)],
+            keep=~p.eq_pad[need],
+            n_eq=np.count_nonzero(~p.eq_pad[need], axis=1).tolist(),
+            forces=np.ones(p.m, dtype=bool),
         )
+
+    def full(self, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(G, a, At, b)`` of problem j over all its rows (its block built on first use)."""
+        blk, r = divmod(j, _ELASTIC_BLOCK)
+        if blk not in self.blocks:
+            self.blocks[blk] = self._build_block(blk * _ELASTIC_BLOCK)
+        G, a, At, b = self.blocks[blk]
+        return G[r], a[r], At[r], b[r]
+
+    def _build_block(self, j0: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The full matrices of the problems ``j0 …`` of one block (see the class)."""
+        p, sl = self.p, slice(j0, j0 + _ELASTIC_BLOCK)
+        idx = self.need[sl]
+        Ct = self.Ct[sl]
+        J, m, R = Ct.shape
+        nb = p.B.shape[2]
+        H = p.H[idx]
+        G = np.zeros((J, m + R, m + R))
+        G[:, :m, :m] = 0.5e-6 * (H + H.transpose(0, 2, 1))
+        d = np.arange(m, m + R)
+        G[:, d, d] = 2e-3
+        a = np.full((J, m + R), -1.0)
+        a[:, :m] = -1e-6 * p.g[idx]
+        At = np.zeros((J, m + R, nb + 3 * R))
+        At[:, :m, :nb] = p.B[idx]
+        At[:, :m, nb : nb + R] = -Ct
+        At[:, :m, nb + R : nb + 2 * R] = Ct
+        for c0 in (nb, nb + R, nb + 2 * R):  # the slacks' unit entries
+            At[:, d, c0 + d - m] = 1.0
+        b = np.zeros((J, nb + 3 * R))
+        b[:, :nb] = p.beta[idx]
+        b[:, nb : nb + R] = -self.u_hi[sl]
+        b[:, nb + R : nb + 2 * R] = self.l_lo[sl]
+        return G, a, At, b
 
 
 def _elastic_qp(
@@ -938,7 +991,7 @@ def _elastic_qp(
     work = (el.excess0[j] > 0.0) | work0
     iterations = 0
     for _ in range(ELASTIC_ROUNDS):
-        res = _elastic_subproblem(el, j, np.flatnonzero(work))
+        res = _elastic_subproblem(el, j, work)
         if res is None:
             return None
         f, slack, it = res
@@ -952,40 +1005,31 @@ def _elastic_qp(
 
 
 def _elastic_subproblem(
-    el: _ElasticRows, j: int, rows: np.ndarray
+    el: _ElasticRows, j: int, work: np.ndarray
 ) -> tuple[np.ndarray, float, int] | None:
-    """The elastic QP of :func:`_elastic_qp` over the rows ``rows`` only, by quadprog.
+    """The elastic QP of :func:`_elastic_qp` over the rows ``work`` (R,) bool only, by quadprog.
 
-    Returns ``(f, total slack, quadprog iterations)`` or None.
+    Its matrices are the rows and columns of ``work`` in :meth:`_ElasticRows.full`: the forces
+    and the slacks of the rows of ``work``; the base rows kept, the upper sides of the rows of
+    ``work`` that have one, their lower sides, their slacks' signs (each in increasing row
+    order). Returns ``(f, total slack, quadprog iterations)`` or None.
     """
-    Bk = el.Bk[j]
-    m, ne, nt = Bk.shape[0], Bk.shape[1], rows.size
-    hpos, lpos = np.flatnonzero(el.hi[j][rows]), np.flatnonzero(el.lo[j][rows])
-    nh, nl = hpos.size, lpos.size
-    n = m + nt
-    G = np.zeros((n, n))
-    G[:m, :m] = el.Gff[j]
-    G.flat[m * (n + 1) :: n + 1] = 2e-3  # the slacks' diagonal
-    a = np.full(n, -1.0)
-    a[:m] = el.a_f[j]
-    # quadprog's constraint columns Aᵀ (m + nt, ne + nh + nl + nt): the base rows (equalities),
-    # u_i − C_i f + t_i ≥ 0, C_i f − l_i + t_i ≥ 0, t ≥ 0
-    At = np.zeros((n, ne + nh + nl + nt))
-    At[:m, :ne] = Bk
-    Ct = el.Ct[j]
-    At[:m, ne : ne + nh] = -Ct[:, rows[hpos]]
-    At[:m, ne + nh : ne + nh + nl] = Ct[:, rows[lpos]]
-    # the slacks' unit entries of the three blocks in one assignment
-    At[m + np.concatenate([hpos, lpos, np.arange(nt)]), ne + np.arange(nh + nl + nt)] = 1.0
-    b = np.concatenate(
-        [el.beta_k[j], -el.u_hi[j][rows[hpos]], el.l_lo[j][rows[lpos]], np.zeros(nt)]
-    )
+    G, a, At, b = el.full(j)
+    m = el.Ct.shape[1]
+    xs = np.flatnonzero(np.concatenate([el.forces, work]))
+    cols = np.flatnonzero(np.concatenate([el.keep[j], work & el.hi[j], work & el.lo[j], work]))
     try:
-        res = quadprog.solve_qp(G, a, At, b, ne)
+        res = quadprog.solve_qp(
+            G.take(xs, 0).take(xs, 1),
+            a.take(xs),
+            At.take(xs, 0).take(cols, 1),
+            b.take(cols),
+            el.n_eq[j],
+        )
     except ValueError:
         return None
     x = res[0]
-    return x[:m], float(np.sum(np.maximum(x[m:], 0.0))), int(np.ravel(res[3])[0])
+    return x[:m], float(np.maximum(x[m:], 0.0).sum()), int(np.ravel(res[3])[0])
 
 
 def _eom_residual(
