@@ -163,12 +163,14 @@ def test_fast_path_every_robot(name, gait, objective, mu):
 @pytest.mark.parametrize("gait", ["trot", "pace", "crawl"])
 @pytest.mark.parametrize("name", robot_names())
 def test_early_exits_change_no_result(name, gait, mu, monkeypatch):
-    """The batched active set's cycle exit and the elastic QP's carried working set
-    (quadruped_dyn.solvers.wrench) against the same path without them, every robot and gait:
-    the same feasibility and violations, torques and wrenches (infeasible samples' closest ones
-    included) to 1e-9 N·m / N. Where the path without them ran a problem out of its rounds, the
-    cycle exit must have spared rounds; where two or more samples of one stance set are
-    infeasible, a working set must have been carried."""
+    """The batched active set's cycle exit and the elastic QP's starting working set (the
+    active set's last rows and the one carried from the stance set's previous infeasible
+    sample; quadruped_dyn.solvers.wrench) against the same path without them (the elastic QP
+    started from the violated rows alone), every robot and gait: the same feasibility and
+    violations, torques and wrenches (infeasible samples' closest ones included) to 1e-9 N·m /
+    N. Where the path without them ran a problem out of its rounds, the cycle exit must have
+    spared rounds; where two or more samples of one stance set are infeasible, a starting
+    working set must have been given."""
     from quadruped_dyn.solvers import wrench
 
     robot, plan = _plan(name, gait)
