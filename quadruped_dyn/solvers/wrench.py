@@ -852,8 +852,8 @@ def _solver_qps(
 ELASTIC_ROUNDS = 8
 
 
-#: Elastic QPs whose full matrices (:class:`_ElasticRows`) are built in one batch: ~25–75 kB
-#: per problem (point feet – Collie-2's crawl), so a block of them stays in the cache.
+#: Elastic QPs whose full matrices (:class:`_ElasticRows`) are built in one batch: ~25–100 kB
+#: per problem (point feet – Collie-2's crawl), one block kept at a time.
 _ELASTIC_BLOCK = 64
 
 
@@ -927,9 +927,14 @@ class _ElasticRows:
         )
 
     def full(self, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(G, a, At, b)`` of problem j over all its rows (its block built on first use)."""
+        """``(G, a, At, b)`` of problem j over all its rows (its block built on first use).
+
+        Only the last block is kept (the problems are solved in order): the memory of one
+        block (~5–7 MB on Collie-2's crawl), however many samples are infeasible.
+        """
         blk, r = divmod(j, _ELASTIC_BLOCK)
         if blk not in self.blocks:
+            self.blocks.clear()
             self.blocks[blk] = self._build_block(blk * _ELASTIC_BLOCK)
         G, a, At, b = self.blocks[blk]
         return G[r], a[r], At[r], b[r]
