@@ -76,6 +76,17 @@ def test_pose_jacobian_and_drift_equal_pinocchio(request, name):
             np.testing.assert_allclose(drift[k], acc[j], rtol=0, atol=1e-12)
 
 
+def _random_motion(robot, *, seed):
+    """A batch, random states (:func:`_random_states`), random foot velocities [m/s] and
+    accelerations [m/s²] of shape (m, L, 3), and the generator for further draws."""
+    batch = LegBatch.build(robot)
+    rng = np.random.default_rng(seed)
+    q, v, a = _random_states(robot, batch, rng)
+    m, L = len(q), batch.L
+    foot_v, foot_a = rng.normal(0.0, 0.5, (m, L, 3)), rng.normal(0.0, 3.0, (m, L, 3))
+    return batch, q, v, a, foot_v, foot_a, rng
+
+
 @pytest.mark.parametrize("name", ["collie2", "solo12"])
 def test_rates_move_the_feet_as_asked(request, name):
     """The batch's joint rates give the asked foot velocities and accelerations: exactly by
@@ -84,15 +95,11 @@ def test_rates_move_the_feet_as_asked(request, name):
     acceleration to 1e-6 m/s², the extrapolation's truncation and round-off); soles keep their
     orientation."""
     robot = request.getfixturevalue(name)
-    batch = LegBatch.build(robot)
-    rng = np.random.default_rng(2)
-    q, v, a = _random_states(robot, batch, rng)
-    m, L = len(q), batch.L
-    foot_v, foot_a = rng.normal(0.0, 0.5, (m, L, 3)), rng.normal(0.0, 3.0, (m, L, 3))
+    batch, q, v, a, foot_v, foot_a, _ = _random_motion(robot, seed=2)
     v[:, batch.vidx.ravel()] = 0.0
     a[:, batch.vidx.ravel()] = 0.0
     batch.rates(batch.pose(q), v, a, foot_v, foot_a)
-    for i in range(m):
+    for i in range(len(q)):
         _, vel, acc, _ = _feet(robot, q[i], v[i], a[i])
         np.testing.assert_allclose(vel[:, :3], foot_v[i], rtol=0, atol=1e-12)
         np.testing.assert_allclose(acc[:, :3], foot_a[i], rtol=0, atol=1e-10)
@@ -115,11 +122,8 @@ def test_held_feet_tangents_equal_central_differences_of_the_rates(request, name
     change: the rates are affine in the base velocity and the accelerations quadratic, so that
     central difference is exact to round-off (1e-10)."""
     robot = request.getfixturevalue(name)
-    batch = LegBatch.build(robot)
-    rng = np.random.default_rng(3)
-    q, v, a = _random_states(robot, batch, rng)
+    batch, q, v, a, foot_v, foot_a, rng = _random_motion(robot, seed=3)
     m, L = len(q), batch.L
-    foot_v, foot_a = rng.normal(0.0, 0.5, (m, L, 3)), rng.normal(0.0, 3.0, (m, L, 3))
     base_v, base_a = v[:, :3].copy(), a[:, :3].copy()
 
     def rates(qq, dvb=0.0):
