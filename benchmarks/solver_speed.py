@@ -16,7 +16,9 @@ Per robot, gait and samples per cycle (one cycle of :func:`planners.wholebody.pl
 * **planning**: the plan_walk call that made the samples, per sample, wall and CPU time
   (``time.process_time``) (timed once, not part of the torque numbers);
 * **infeasible samples**: the engine re-timed on the feasible and on the infeasible samples
-  apart (one run each, warm), µs per sample of each.
+  apart (one run each, warm), µs per sample of each; and what the infeasible samples add to the
+  walk's own call, per infeasible sample (the whole call against the call of its feasible
+  samples, minima of 7 interleaved rounds), against a feasible sample's cost in that call.
 
 It ends with cProfile top entries of the engine on Collie-2 trot and on a point-foot trot, and a
 table of the speed targets (met or missed, with the measured numbers). The machine's available
@@ -73,6 +75,36 @@ def _per_sample_us(fn: Callable[[], Any], n: int, repeats: int, warmup: int = 1)
     return float(np.median(repeat_times(fn, repeats=repeats, warmup=warmup)) / n * 1e6)
 
 
+MARGINAL_ROUNDS = 7
+"""Interleaved rounds of the marginal-cost measurement (:func:`_marginal_infeasible`)."""
+
+
+def _marginal_infeasible(engine: Callable[..., Any], feas: np.ndarray, n: int) -> dict[str, float]:
+    """What the infeasible samples add to the call they belong to, per infeasible sample.
+
+    The walk's whole call and the call of its feasible samples alone are timed in
+    :data:`MARGINAL_ROUNDS` interleaved rounds (one warm-up each); with the minima ``T_all`` and
+    ``T_feas``, an infeasible sample adds ``(T_all - T_feas) / n_infeasible`` and a feasible
+    one costs ``T_feas / n_feasible``; their ratio is ``marginal_infeasible_ratio``. (The
+    ``infeasible_cost_ratio`` of the row times the infeasible samples in a call of their own,
+    which for 2-4 samples measures mostly the per-call work of a tiny call.)
+    """
+    idx = np.flatnonzero(feas)
+    n_inf = n - idx.size
+    engine(), engine(idx)
+    t_all, t_feas = [], []
+    for _ in range(MARGINAL_ROUNDS):
+        t_all.append(float(repeat_times(engine, repeats=1, warmup=0)[0]))
+        t_feas.append(float(repeat_times(lambda: engine(idx), repeats=1, warmup=0)[0]))
+    added = (min(t_all) - min(t_feas)) / n_inf
+    feasible = min(t_feas) / idx.size
+    return {
+        "marginal_infeasible_us": added * 1e6,
+        "marginal_feasible_us": feasible * 1e6,
+        "marginal_infeasible_ratio": added / feasible,
+    }
+
+
 def bench_row(
     robot: Robot, gait: str, spc: int, *, mu: float, objective: str, repeats: int
 ) -> dict[str, Any]:
@@ -114,6 +146,7 @@ def bench_row(
             row[f"engine_{key}_us"] = _per_sample_us(run_subset, idx.size, 1, 0)
     if "engine_infeasible_us" in row and "engine_feasible_us" in row:
         row["infeasible_cost_ratio"] = row["engine_infeasible_us"] / row["engine_feasible_us"]
+        row.update(_marginal_infeasible(engine, feas, ps.n))
     lm = lean_model(robot, mu=mu, objective=objective)
     # the engine's (u, f) against the lean rows: how far its "feasible" answers are outside them
     data = robot.model.createData()
@@ -231,6 +264,13 @@ def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     inf = worst(ROBOTS, "infeasible_cost_ratio")
     if inf:
         add("an infeasible sample ≤ 10x a feasible one", inf, max(inf.values()) <= 10.0)
+    marginal = worst(ROBOTS, "marginal_infeasible_ratio")
+    if marginal:
+        add(
+            "the same, as what an infeasible sample adds to its walk's call (marginal)",
+            marginal,
+            max(marginal.values()) <= 10.0,
+        )
     crawl = {}
     for r in rows:
         if r["gait"] != "crawl":
@@ -346,6 +386,8 @@ def main(argv: list[str] | None = None) -> int:
         ("engine_feasible_us", "engine µs/feasible", "{:.0f}"),
         ("engine_infeasible_us", "engine µs/infeasible", "{:.0f}"),
         ("infeasible_cost_ratio", "infeasible/feasible", "{:.1f}"),
+        ("marginal_infeasible_us", "µs an infeasible sample adds to its call", "{:.0f}"),
+        ("marginal_infeasible_ratio", "added/feasible", "{:.1f}"),
     ]
     print(table(rows, cols2))
     for p in profiles:
