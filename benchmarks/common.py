@@ -52,6 +52,10 @@ class ProblemSet:
         return int(self.q.shape[0])
 
 
+CRAWL_SHIFT = "crawl-shift"
+"""The benchmark name of the crawl planned with ``roll="shift"`` (:func:`walk_problem`)."""
+
+
 def walk_problem(
     robot: Robot, gait: str, *, samples_per_cycle: int, cycles: int = 1, name: str = ""
 ) -> ProblemSet:
@@ -59,17 +63,22 @@ def walk_problem(
 
     Collie-2 walks at T = 0.8 s, S = 0.1 m; other robots at the same walk scaled with their leg
     length l (T ∝ sqrt(l), S and the lift ∝ l: the same Froude number), so that every robot's
-    samples are a walk it can do.
+    samples are a walk it can do. ``gait`` is a gait name, or ``"crawl-shift"``: the crawl
+    with ``roll="shift"`` (on point feet the body shifted into each support triangle, the
+    planner's torque-feasible point-foot crawl; the plain crawl's samples are partly
+    infeasible there).
     """
     import math
 
     from planners.wholebody import WalkSpec, leg_length, plan_walk
 
     scale = leg_length(robot) / 0.3
+    planned, roll = ("crawl", "shift") if gait == CRAWL_SHIFT else (gait, "pendulum")
     plan = plan_walk(
         robot,
         WalkSpec(
-            gait=gait,
+            gait=planned,
+            roll=roll,
             period=0.8 * math.sqrt(scale),
             stride=0.1 * scale,
             swing_height=0.03 * scale,

@@ -1,10 +1,12 @@
 """Engine torques against lean independent pipelines, per robot, gait and sampling.
 
 Run: ``python benchmarks/solver_speed.py [--robots collie2 solo12 go2 anymal_b]
-[--gaits trot pace crawl] [--samples-per-cycle 100 400] [--repeats 3] [--out FILE]``.
+[--gaits trot pace crawl crawl-shift] [--samples-per-cycle 100 400] [--repeats 3] [--out FILE]``.
 Writes JSON (default ``benchmarks/results/solver_speed.json``) and prints markdown tables.
 
-Per robot, gait and samples per cycle (one cycle of :func:`planners.wholebody.plan_walk`):
+Per robot, gait and samples per cycle (one cycle of :func:`planners.wholebody.plan_walk`; the
+gait ``crawl-shift``, point-foot robots only, is the crawl planned with ``roll="shift"``, which
+is torque-feasible on point feet, where the plain crawl has 16-27 % infeasible samples):
 
 * **engine**: :func:`quadruped_dyn.solve_sequence` (the default path), µs per sample = run time
   / N, median over ``--repeats`` runs after one warm-up run;
@@ -50,6 +52,7 @@ from quadruped_dyn import Robot  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import (  # noqa: E402
+    CRAWL_SHIFT,
     RESULTS_DIR,
     calibrate_parallelism,
     machine_info,
@@ -62,7 +65,9 @@ from lean import LIBRARIES, dense_qp, lean_model, lean_solve  # noqa: E402
 
 ROBOTS = ("collie2", "solo12", "go2", "anymal_b")
 POINT_FOOT_ROBOTS = ("solo12", "go2", "anymal_b")
-GAITS = ("trot", "pace", "crawl")
+GAITS = ("trot", "pace", "crawl", CRAWL_SHIFT)
+"""The benchmark's walks; ``crawl-shift`` (the crawl with ``roll="shift"``, ``common.walk_problem``)
+on point-foot robots only (on Collie-2's soles it is the plain crawl)."""
 
 
 def _max_du(u: np.ndarray, ref: np.ndarray, mask: np.ndarray) -> float | None:
@@ -271,19 +276,24 @@ def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             marginal,
             max(marginal.values()) <= 10.0,
         )
-    crawl = {}
-    for r in rows:
-        if r["gait"] != "crawl":
-            continue
-        for t in rows:
-            if (t["robot"], t["gait"], t["samples_per_cycle"]) == (
-                r["robot"],
-                "trot",
-                r["samples_per_cycle"],
-            ):
-                crawl[f"{r['robot']}-{r['samples_per_cycle']}"] = r["engine_us"] / t["engine_us"]
-    if crawl:
-        add("crawl ≤ 1.5x trot per sample (engine)", crawl, max(crawl.values()) <= 1.5)
+    for gait, label in (
+        ("crawl", "crawl ≤ 1.5x trot per sample (engine)"),
+        (CRAWL_SHIFT, "the same, point-foot crawls planned with roll='shift' (all feasible)"),
+    ):
+        crawl = {}
+        for r in rows:
+            if r["gait"] != gait:
+                continue
+            for t in rows:
+                if (t["robot"], t["gait"], t["samples_per_cycle"]) == (
+                    r["robot"],
+                    "trot",
+                    r["samples_per_cycle"],
+                ):
+                    key = f"{r['robot']}-{r['samples_per_cycle']}"
+                    crawl[key] = r["engine_us"] / t["engine_us"]
+        if crawl:
+            add(label, crawl, max(crawl.values()) <= 1.5)
     return out
 
 
@@ -314,6 +324,8 @@ def main(argv: list[str] | None = None) -> int:
         except Exception:  # noqa: BLE001, S110 - the rows below report the failure
             pass
         for gait in args.gaits:
+            if gait == CRAWL_SHIFT and name not in POINT_FOOT_ROBOTS:
+                continue  # the plain crawl: the shift moves point-foot bodies only
             for spc in args.samples_per_cycle:
                 try:
                     row = bench_row(
