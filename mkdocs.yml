@@ -53,6 +53,7 @@ nav:
       - Sweeps: sweeps.md
       - Actuator sizing: sizing.md
       - Threads: threads.md
+      - Speed and memory: performance.md
       - The trajectory file: trajectory-file.md
       - report.json: report-json.md
       - Limits of the inputs: limits.md

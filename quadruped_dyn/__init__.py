@@ -21,6 +21,7 @@ the engine core (this package's modules) <- :mod:`planners` (motion) <-
 :mod:`quadruped_dyn.analysis` (criteria, sweeps, report) <- :mod:`quadruped_dyn.cli`.
 """
 
+from quadruped_dyn._heap import pad_heap_top as _pad_heap_top
 from quadruped_dyn.contact import ContactSettings, Violation
 from quadruped_dyn.dynamics import DynamicsTerms, compute_terms
 from quadruped_dyn.energy import CycleEnergy, cycle_energy, energy_consumption, joule_loss
@@ -57,6 +58,8 @@ from quadruped_dyn.trajectory import Trajectory
 from quadruped_dyn.trajectory_meta import SampleViolation, TrajectoryMeta
 
 __version__ = "0.1.0"
+
+_pad_heap_top()  # glibc keeps the top of its heap for the next batch's temporaries (_heap.py)
 
 __all__ = [
     "ContactSettings",
