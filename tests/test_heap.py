@@ -37,41 +37,41 @@ print(faults)
 """
 
 
-def _faults_per_step(env: dict[str, str]) -> float:
-    """Page faults per step of the loop in a fresh process with ``env`` added."""
+def _faults_per_step(env: dict[str, str]) -> tuple[float, str]:
+    """Page faults per step of the loop in a fresh process with ``env``; and its stderr."""
+    base = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("MALLOC_TOP_PAD_", "QUADRUPED_DYN_HEAP_PAD")
+    }
     out = subprocess.run(
         [sys.executable, "-c", _LOOP],
-        env={k: v for k, v in os.environ.items() if k != "MALLOC_TOP_PAD_"} | env,
+        env=base | env,
         capture_output=True,
         text=True,
         check=True,
         timeout=120,
     )
-    return float(out.stdout.split()[-1])
+    return float(out.stdout.split()[-1]), out.stderr
 
 
 def test_importing_the_package_keeps_the_heap_top_for_the_next_temporaries():
     """The 0.8 MB stack of the active set's rows: ~500 faults a step without, none with."""
-    default = _faults_per_step({"QUADRUPED_DYN_HEAP_PAD": "0"})
-    padded = _faults_per_step({})
+    default, _ = _faults_per_step({"QUADRUPED_DYN_HEAP_PAD": "0"})
+    padded, err = _faults_per_step({})
     assert default > 100  # glibc's default: the pages are returned and faulted in again
     assert padded < 1
+    assert "QUADRUPED_DYN_HEAP_PAD" not in err
 
 
 def test_glibc_own_setting_wins_and_a_bad_value_warns_and_keeps_the_default():
-    assert _faults_per_step({"MALLOC_TOP_PAD_": "0"}) > 100  # the user's choice, left to glibc
-    code = "import warnings; warnings.simplefilter('error'); import quadruped_dyn"
-    out = subprocess.run(
-        [sys.executable, "-c", code],
-        env=os.environ | {"QUADRUPED_DYN_HEAP_PAD": "64MB"},
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert out.returncode != 0
+    faults, err = _faults_per_step({"MALLOC_TOP_PAD_": "0"})  # the user's choice, left to glibc
+    assert faults > 100 and "QUADRUPED_DYN_HEAP_PAD" not in err
+    faults, err = _faults_per_step({"QUADRUPED_DYN_HEAP_PAD": "64MB"})
+    assert faults > 100
     assert (
-        "QUADRUPED_DYN_HEAP_PAD must be a whole number of bytes from 0 to 2147483647, got '64MB'"
-        in out.stderr
+        "QuadrupedDynWarning: QUADRUPED_DYN_HEAP_PAD must be a whole number of bytes from 0 to "
+        "2147483647, got '64MB'; glibc's default heap padding is kept" in err
     )
 
 
