@@ -42,6 +42,8 @@ a plan's own solve is unpolished (the sequential solve's iterates, as before).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
 
@@ -57,11 +59,19 @@ _AXES = {"RX": 0, "RY": 1, "RZ": 2}
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of stacks of 3-vectors on the last axis (a, b broadcast), shape (..., 3)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+def cross(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Cross product of stacks of 3-vectors (a, b broadcast) along ``axis`` (negative).
+
+    ``axis=-1``: vectors on the last axis, shape (..., 3); ``axis=-2``: stored as rows over K
+    pairs, shape (..., 3, K) (the rows layout of :meth:`LegBatch.held_feet_tangents`).
+    """
+    at: tuple[Any, ...] = (slice(None),) * (-1 - axis)  # the axes after the vectors'
+    i0: tuple[Any, ...] = (Ellipsis, 0, *at)
+    i1: tuple[Any, ...] = (Ellipsis, 1, *at)
+    i2: tuple[Any, ...] = (Ellipsis, 2, *at)
+    a0, a1, a2 = a[i0], a[i1], a[i2]
+    b0, b1, b2 = b[i0], b[i1], b[i2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=axis)
 
 
 def _det3(A: np.ndarray) -> np.ndarray:
@@ -599,13 +609,13 @@ class LegBatch:
         om = np.zeros_like(F)
         prev = b
         for k in range(n):
-            dZ[k] = _cross_rows(om, Z[k])
+            dZ[k] = cross(om, Z[k], axis=-2)
             if k:
-                prev = prev + _cross_rows(om, P[k] - P[k - 1])
+                prev = prev + cross(om, P[k] - P[k - 1], axis=-2)
             dP[k] = prev
             om = om + s_leg[k] * Z[k]
-        dF = prev + _cross_rows(om, F - P[n - 1])
-        dC = _cross_rows(dZ, F - P) + _cross_rows(Z, dF - dP)
+        dF = prev + cross(om, F - P[n - 1], axis=-2)
+        dC = cross(dZ, F - P, axis=-2) + cross(Z, dF - dP, axis=-2)
         return dP, dZ, dF, dC
 
     @staticmethod
@@ -622,31 +632,24 @@ class LegBatch:
             if k:  # the link from joint k − 1 to joint k (the foot for k = n)
                 d = (F if k == n else P[k]) - P[k - 1]
                 dd = (dF if k == n else dP[k]) - dP[k - 1]
-                wd = _cross_rows(w, d)
+                wd = cross(w, d, axis=-2)
                 dacc = (
                     dacc
-                    + _cross_rows(dalpha, d)
-                    + _cross_rows(alpha, dd)
-                    + _cross_rows(dw, wd)
-                    + _cross_rows(w, _cross_rows(dw, d) + _cross_rows(w, dd))
+                    + cross(dalpha, d, axis=-2)
+                    + cross(alpha, dd, axis=-2)
+                    + cross(dw, wd, axis=-2)
+                    + cross(w, cross(dw, d, axis=-2) + cross(w, dd, axis=-2), axis=-2)
                 )
-                acc = acc + _cross_rows(alpha, d) + _cross_rows(w, wd)
+                acc = acc + cross(alpha, d, axis=-2) + cross(w, wd, axis=-2)
             if k == n:
                 break
             wz = qd[k] * Z[k]
             dwz = dqd[k] * Z[k] + qd[k] * dZ[k]
             if k:
-                dalpha = dalpha + _cross_rows(dw, wz) + _cross_rows(w, dwz)
-                alpha = alpha + _cross_rows(w, wz)
+                dalpha = dalpha + cross(dw, wz, axis=-2) + cross(w, dwz, axis=-2)
+                alpha = alpha + cross(w, wz, axis=-2)
             w, dw = w + wz, dw + dwz
         return np.concatenate([dacc, dalpha])
-
-
-def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross products of 3-vectors stored as rows: a, b (..., 3, K), shape (..., 3, K)."""
-    a0, a1, a2 = a[..., 0, :], a[..., 1, :], a[..., 2, :]
-    b0, b1, b2 = b[..., 0, :], b[..., 1, :], b[..., 2, :]
-    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-2)
 
 
 def _inverse_rows(J: np.ndarray) -> np.ndarray:
