@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import shutil
+import sysconfig
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -99,3 +102,10 @@ def bent_stance_pose(robot: Robot, *, bend: float = 0.5, base_height: float | No
     elif robot.base == "free_flyer":
         q[2] = -zmin if base_height is None else base_height
     return q
+
+
+def compiler_found() -> bool:
+    """The interpreter's C compiler is on PATH: setup.py's optional extension (the compiled
+    active-set rounds) is then built by every install, and tests require it."""
+    cc = (sysconfig.get_config_var("CC") or "").split()
+    return bool(cc) and shutil.which(cc[0]) is not None

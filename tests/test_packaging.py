@@ -18,11 +18,14 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from conftest import compiler_found
 
 from quadruped_dyn import Robot
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ("pyproject.toml", "README.md", "LICENSE", "quadruped_dyn", "planners", "urdf")
+SOURCES = (
+    "pyproject.toml", "setup.py", "README.md", "LICENSE", "quadruped_dyn", "planners", "urdf",
+)  # fmt: skip
 DATA = ("collie2.urdf", "collie2_params.toml")
 
 PROBE = """
@@ -31,6 +34,7 @@ import quadruped_dyn
 from quadruped_dyn import Robot
 from planners.wholebody import _urdf_meta
 from quadruped_dyn.data import repository_root
+from quadruped_dyn.solvers import wrench
 robot = Robot.collie2()
 root = repository_root()
 print(json.dumps({
@@ -40,6 +44,8 @@ print(json.dumps({
     "nq": robot.nq, "nv": robot.nv, "k": robot.k, "mass": robot.mass,
     "root": None if root is None else str(root),
     "meta_urdf": _urdf_meta(robot),
+    "compiled": wrench.COMPILED_ROUNDS,
+    "compiled_file": getattr(wrench._compiled_rounds, "__file__", None),
 }))
 """
 
@@ -60,7 +66,8 @@ def build(tmp_path_factory) -> tuple[Path, Path]:
     tmp = tmp_path_factory.mktemp("packaging")
     src = tmp / "src"
     src.mkdir()
-    ignore = shutil.ignore_patterns("__pycache__", "*.egg-info", "build", "*.pyc")
+    # no compiled module of an editable install either: the wheel's build must make its own
+    ignore = shutil.ignore_patterns("__pycache__", "*.egg-info", "build", "*.pyc", "*.so", "*.pyd")
     for name in SOURCES:
         path = ROOT / name
         if path.is_dir():
@@ -110,6 +117,11 @@ def test_wheel_holds_every_package_and_the_shipped_files(build):
     for name in (*DATA, "__init__.py", "generate_collie2.py"):
         assert f"quadruped_dyn/_urdf/{name}" in names
     assert {"quadruped_dyn/py.typed", "planners/py.typed"} <= names
+    assert "quadruped_dyn/solvers/_active_set.pyi" in names
+    if compiler_found():  # the compiled active-set rounds (setup.py), a platform wheel
+        ext = [n for n in names if n.startswith("quadruped_dyn/solvers/_active_set.")]
+        assert any(n.endswith((".so", ".pyd")) for n in ext), ext
+        assert not wheel.name.endswith("-none-any.whl"), wheel.name
     with zipfile.ZipFile(wheel) as zf:
         for name in DATA:  # the package data are the repository's files, byte for byte
             assert zf.read(f"quadruped_dyn/_urdf/{name}") == (ROOT / "urdf" / name).read_bytes()
@@ -133,6 +145,9 @@ def test_wheel_install_builds_collie2_outside_the_tree(build, tmp_path):
     assert (out["nq"], out["nv"], out["k"]) == (25, 25, 20)
     # the same bytes give the same model: the mass of the install under test, bit for bit
     assert out["mass"] == Robot.collie2().mass
+    assert out["compiled"] == compiler_found()
+    if out["compiled"]:
+        assert Path(out["compiled_file"]).resolve().is_relative_to(venv)
 
 
 def test_editable_install_finds_the_files_with_importlib_resources(build, tmp_path):
@@ -148,3 +163,4 @@ def test_editable_install_finds_the_files_with_importlib_resources(build, tmp_pa
     assert out["meta_urdf"] == "urdf/collie2.urdf"  # relative to the checkout's root
     assert (out["nq"], out["nv"]) == (25, 25)
     assert out["mass"] == Robot.collie2().mass
+    assert out["compiled"] == compiler_found()  # built in place by the editable install

@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -124,6 +125,16 @@ MERGE_MAX_SAMPLES = 1024
 #: Give up a problem of the batched active set as soon as its active set repeats
 #: (:func:`_active_set_batch`); False only to check that it changes no result (tests).
 _DETECT_CYCLES = True
+
+_compiled_rounds: ModuleType | None
+try:  # the compiled rounds (setup.py builds them where a C compiler is found)
+    from quadruped_dyn.solvers import _active_set as _compiled_rounds
+except ImportError:  # pragma: no cover - exercised on machines without a compiler
+    _compiled_rounds = None
+
+#: Run the active-set rounds compiled (:mod:`quadruped_dyn.solvers._active_set`) when built;
+#: False: in numpy (:func:`_rounds_numpy`), the reference the compiled rounds are tested against.
+COMPILED_ROUNDS = _compiled_rounds is not None
 
 
 @dataclass(frozen=True, eq=False)
@@ -335,9 +346,10 @@ class _EqualityKKT:
         rhs[:, m:, m] = beq
         X, singular = _solve_stack(K, rhs)
         scale_gb = np.max(np.abs(rhs[:, :, m]), axis=1)
-        return cls(
-            H, g, Aeq, beq, X[:, :m, :m], X[:, m:, :m], X[:, :m, m], X[:, m:, m], singular, scale_gb
+        P, M, x0, lam0 = (
+            np.ascontiguousarray(a) for a in (X[:, :m, :m], X[:, m:, :m], X[:, :m, m], X[:, m:, m])
         )
+        return cls(H, g, Aeq, beq, P, M, x0, lam0, singular, scale_gb)
 
     def solve(
         self, t: IntArray, D: FloatArray, e: FloatArray, active: BoolArray
@@ -407,22 +419,21 @@ def _active_set_batch(
     max_rounds: int,
     eq_pad: BoolArray | None = None,
     active_out: BoolArray | None = None,
+    compiled: bool | None = None,
 ) -> tuple[FloatArray, BoolArray, IntArray]:
     r"""Batched primal active-set iterations with exact KKT verification.
-
-    Kept in one piece: one loop of active-set rounds over all problems at once whose state
-    (iterates, active sets, multipliers, done flags) carries from one round to the next; split, it
-    would pass six arrays between steps on the hot path.
 
     For each of B problems ``min ½ xᵀHx + gᵀx  s.t.  Aeq x = beq,  D x ≤ e`` (``e = +inf`` rows
     never bind), starting from the equality-constrained minimiser ``x0``: add the most violated
     row, or drop the active row of most negative multiplier, and re-solve the KKT system
-    ``[H Aeqᵀ D_Sᵀ; Aeq 0 0; D_S 0 0]`` of the active set S, all problems of one round at once
-    (active sets padded to the round's largest). A problem is done when its KKT conditions hold:
+    ``[H Aeqᵀ D_Sᵀ; Aeq 0 0; D_S 0 0]`` of the active set S (by block elimination,
+    :class:`_EqualityKKT`, whose factorisation is done here for all problems at once). A problem
+    is done when its KKT conditions hold:
     stationarity and the equalities by construction, every row ``D x ≤ e + tol (1 + |e|)`` and every
     multiplier ``z ≥ −tol (1 + max |z|)``. For a strictly convex QP these conditions identify
     *the* optimum, however the active set was found; problems not done after ``max_rounds`` (or
-    with a singular KKT matrix) are left to the solver's QP. A problem whose active set returns
+    with a singular KKT matrix, or more active rows than the KKT system can hold) are left to the
+    solver's QP. A problem whose active set returns
     to one of its earlier rounds' is given up at once (``done`` False, as after ``max_rounds``):
     a round's iterate and multipliers are the KKT solution of its active set, so the rounds are
     a function of the active set alone and a repeated set cycles for ever (infeasible problems
@@ -432,21 +443,66 @@ def _active_set_batch(
     receives each problem's last active set (for the problems not done: a guess of the rows
     that bind, which the elastic QP of the diagnosis starts from).
 
+    The rounds run compiled (:mod:`quadruped_dyn.solvers._active_set`, one problem after the
+    other) or in numpy (:func:`_rounds_numpy`, all problems of a round at once); ``compiled``
+    None takes :data:`COMPILED_ROUNDS`. Both make the same decisions on the same numbers; their
+    dot products sum in other orders, so x agrees to round-off (tests/test_active_set_kernel.py).
+
     Returns:
         ``(x, done, rounds)``: shapes (B, m), (B,) bool, (B,) int.
     """
     B, m = x0.shape
-    nb = Aeq.shape[1]
     R = D.shape[1]
     D = np.ascontiguousarray(D)  # gathered and multiplied every round
-    x = x0.copy()
+    x = np.array(x0, dtype=float, order="C")
     kkt = _EqualityKKT.build(H, g, Aeq, beq, eq_pad)
+    active = np.zeros((B, R), dtype=bool)
+    kernel = _compiled_rounds if (COMPILED_ROUNDS if compiled is None else compiled) else None
+    if compiled and kernel is None:
+        raise RuntimeError("the compiled active-set rounds are not built (setup.py)")
+    if kernel is not None:
+        done = np.zeros(B, dtype=bool)
+        rounds = np.zeros(B, dtype=np.int64)
+        c = np.ascontiguousarray
+        kernel.rounds(
+            B, m, Aeq.shape[1], R, kkt.P, kkt.M, kkt.x0, kkt.lam0, c(kkt.scale_gb, dtype=float),
+            c(H, dtype=float), c(g, dtype=float), c(Aeq, dtype=float), c(beq, dtype=float),
+            c(D, dtype=float), c(e, dtype=float), c(kkt.singular, dtype=bool),
+            x, active, done, rounds,
+            float(tol), int(max_rounds), _KKT_RESIDUAL, _DETECT_CYCLES,
+        )  # fmt: skip
+    else:
+        x, done, rounds = _rounds_numpy(kkt, D, e, x, active, tol=tol, max_rounds=max_rounds)
+    if active_out is not None:
+        active_out[:] = active
+    return x, done, rounds
+
+
+def _rounds_numpy(
+    kkt: _EqualityKKT,
+    D: FloatArray,
+    e: FloatArray,
+    x: FloatArray,
+    active: BoolArray,
+    *,
+    tol: float,
+    max_rounds: int,
+) -> tuple[FloatArray, BoolArray, IntArray]:
+    """The rounds of :func:`_active_set_batch` in numpy: each round for all its problems at once.
+
+    Kept in one piece: one loop of active-set rounds whose state (iterates, active sets,
+    multipliers, done flags) carries from one round to the next; split, it would pass six arrays
+    between steps on the hot path. ``x`` (B, m) holds the starting iterates and receives the
+    last ones, ``active`` (B, R) the last active sets. Returns ``(x, done, rounds)``.
+    """
+    B, m = x.shape
+    nb = kkt.Aeq.shape[1]
+    R = D.shape[1]
     z = np.zeros((B, R))
-    active = np.zeros((B, R), dtype=bool) if active_out is None else active_out
     active[:] = False
     done = np.zeros(B, dtype=bool)
     failed = np.zeros(B, dtype=bool)
-    rounds = np.zeros(B, dtype=int)
+    rounds = np.zeros(B, dtype=np.int64)
     scale_e = 1.0 + np.abs(np.where(np.isfinite(e), e, 0.0))
     # the active sets of the rounds so far, packed to bytes (the empty set first): a row per
     # round, compared with the new sets in one call per round
@@ -471,6 +527,7 @@ def _active_set_batch(
         conv = ~dual_bad & ~primal_bad
         done[todo[conv]] = True
         step = ~conv
+        # every problem still to do has stepped in every round: the same count for all
         if not np.any(step) or rounds[todo].max(initial=0) >= max_rounds:
             break
         t = todo[step]
@@ -479,18 +536,19 @@ def _active_set_batch(
         active[t[drop], worst_z[step][drop]] = False
         active[t[~drop], worst_v[step][~drop]] = True
         rounds[t] += 1
-        if int(active[t].sum(axis=1).max(initial=0)) > m - nb + 1 + m:
-            failed[t] = True  # more active rows than the KKT can hold: give up
-            continue
-        if _DETECT_CYCLES:
+        # more active rows than the KKT system can hold: give the problem up
+        over = active[t].sum(axis=1) > m - nb + 1 + m
+        failed[t[over]] = True
+        t = t[~over]
+        if _DETECT_CYCLES and t.size:
             packed = np.packbits(active[t], axis=1)
             cycled = np.any(np.all(seen[:n_seen, t] == packed, axis=2), axis=0)
             seen[n_seen, t] = packed
             n_seen += 1
             failed[t[cycled]] = True
             t = t[~cycled]
-            if t.size == 0:
-                continue
+        if t.size == 0:
+            continue
         xt, z[t], bad = kkt.solve(t, D, e, active[t])
         failed[t[bad]] = True
         x[t] = xt
