@@ -49,10 +49,11 @@ requires_compiled = pytest.mark.skipif(
 
 
 def _both(args, kwargs, batch=wrench._active_set_batch):
-    """The compiled and the numpy rounds on copies of the same inputs: (x, done, rounds, last)."""
+    """The compiled and the numpy rounds on copies of the same inputs, without warm starts:
+    (x, done, rounds, last) each."""
     out = []
     for compiled in (True, False):
-        kw = dict(kwargs)
+        kw = {k: v for k, v in kwargs.items() if k != "seeds"}
         last = np.zeros((args[0].shape[0], args[4].shape[1]), dtype=bool)
         kw["active_out"] = last
         x, done, rounds = batch(*(np.array(a, copy=True) for a in args), compiled=compiled, **kw)
@@ -71,6 +72,21 @@ def _assert_same(c, n):
     xc, xn = xc[dc], xn[dc]
     err = np.max(np.abs(xc - xn), axis=1, initial=0.0) / (1.0 + np.max(np.abs(xn), axis=1))
     assert np.all(err <= X_REL), err.max()
+
+
+def _assert_warm_same_optimum(args, kwargs, cold, batch=wrench._active_set_batch):
+    """The compiled rounds with the warm starts ``kwargs["seeds"]`` against ``cold`` (the same
+    without): every problem settled cold is settled warm, at the same x (the optimum: 1e-9
+    relative, the KKT residual test's tolerance; a warm start may also settle a problem the cold
+    rounds give up, not the other way round). Returns (rounds warm, rounds cold)."""
+    kw = dict(kwargs)
+    kw["active_out"] = np.zeros((args[0].shape[0], args[4].shape[1]), dtype=bool)
+    x, done, rounds = batch(*(np.array(a, copy=True) for a in args), compiled=True, **kw)
+    xc, dc = cold[0], cold[1]
+    assert np.all(done[dc])
+    err = np.max(np.abs(x[dc] - xc[dc]), axis=1, initial=0.0)
+    assert np.all(err <= 1e-9 * (1.0 + np.max(np.abs(xc[dc]), axis=1))), err.max(initial=0.0)
+    return int(rounds.sum()), int(cold[2].sum())
 
 
 def _plan(name, gait, samples):
@@ -103,20 +119,23 @@ WALKS = [(name, gait, 12) for name in robot_names() for gait in ("trot", "pace",
 def test_compiled_rounds_equal_numpy_rounds(name, gait, samples, mu, objective, monkeypatch):
     """Every batched active set of a walk run both ways on the same problems (every robot and
     gait, feasible walks and, at μ = 0.05, walks with many infeasible samples): the same done
-    flags, rounds and last active sets, iterates to round-off; and the walk's results with
+    flags, rounds and last active sets, iterates to round-off; the compiled rounds with their
+    warm starts (as the engine runs them) at the same optimum; and the walk's results with
     the compiled rounds against those with the numpy rounds: the same feasibility and
     violations, torques and wrenches to 1e-9 N·m / N (their difference is round-off in the
     active set's iterates, carried through the rest of the path)."""
     robot, plan = _plan(name, gait, samples)
     original = wrench._active_set_batch
-    seen = {"problems": 0, "rounds": 0, "given_up": 0}
+    seen = {"problems": 0, "given_up": 0, "warm": 0, "cold": 0}
 
     def both_ways(*args, **kwargs):
         c, n = _both(args, kwargs, original)
         _assert_same(c, n)
+        warm, cold = _assert_warm_same_optimum(args, kwargs, c, original)
         seen["problems"] += len(c[1])
-        seen["rounds"] += int(c[2].sum())
         seen["given_up"] += int(np.sum(~c[1]))
+        seen["warm"] += warm
+        seen["cold"] += cold
         return original(*args, **kwargs)
 
     monkeypatch.setattr(wrench, "_active_set_batch", both_ways)
@@ -134,6 +153,8 @@ def test_compiled_rounds_equal_numpy_rounds(name, gait, samples, mu, objective, 
         ]
     if mu == 0.05:  # most stances slip: the active set runs and gives problems up
         assert seen["problems"] > 0 and seen["given_up"] > 0, seen
+    if samples >= 100 and mu == 0.6:  # the warm starts spare rounds on long feasible walks
+        assert seen["warm"] < seen["cold"], seen
 
 
 def _random_qps(rng, B, m, nb, R, *, infeasible=0.0):
@@ -184,6 +205,15 @@ def test_random_qps_both_ways_and_quadprog(seed, m, nb, R):
             finally:
                 wrench._DETECT_CYCLES = wrench_cycles
             _assert_same(c, n)
+            # warm starts from the previous problem (unrelated here: most fail, and the cold
+            # start that follows must still settle what the cold rounds settle)
+            kw = {"tol": 1e-9, "max_rounds": max_rounds, "seeds": np.arange(300) - 1}
+            wrench_cycles = wrench._DETECT_CYCLES
+            wrench._DETECT_CYCLES = cycles
+            try:
+                _assert_warm_same_optimum(args, kw, c)
+            finally:
+                wrench._DETECT_CYCLES = wrench_cycles
             x, done = c[0], c[1]
             assert not np.any(done & bad)  # an infeasible problem is never settled
             if max_rounds == 12:  # enough settled to mean something (31-244 of 300 here)
@@ -191,6 +221,38 @@ def test_random_qps_both_ways_and_quadprog(seed, m, nb, R):
             for i in np.flatnonzero(done)[:40]:
                 ref = _quadprog(*(a[i] for a in args[:6]))
                 assert np.max(np.abs(x[i] - ref)) <= 1e-8 * (1.0 + np.max(np.abs(ref)))
+
+
+@requires_compiled
+@pytest.mark.parametrize(("m", "nb", "R"), [(15, 5, 60), (9, 6, 30)])
+def test_warm_starts_on_a_slowly_changing_problem(m, nb, R):
+    """A walk's samples in miniature: each problem the one before it perturbed by 1e-3, so the
+    warm start from its final active set settles it in far fewer rounds, at quadprog's optimum
+    (1e-8 relative), every problem the cold rounds settle settled."""
+    rng = np.random.default_rng(3)
+    base, _ = _random_qps(rng, 50, m, nb, R)
+    c, _ = _both(base, {"tol": 1e-9, "max_rounds": 12})
+    i = int(np.flatnonzero(c[1] & (c[2] >= 4))[0])  # one that takes several rounds
+    B = 120
+    walk = [np.repeat(a[i : i + 1], B, axis=0) for a in base[:6]]
+    drift = np.cumsum(1e-3 * rng.standard_normal((B, m)), axis=0)
+    walk[1] = walk[1] + drift  # g drifts: the optimum moves, the binding rows mostly stay
+    Hs, gs, As, bs = walk[:4]
+    K = np.zeros((B, m + nb, m + nb))
+    K[:, :m, :m], K[:, :m, m:], K[:, m:, :m] = Hs, As.transpose(0, 2, 1), As
+    x0s = np.linalg.solve(K, np.concatenate([-gs, bs], axis=1)[..., None])[:, :m, 0]
+    args = (*walk, x0s)
+    kw = {"tol": 1e-9, "max_rounds": 12}
+    cold, n = _both(args, kw)
+    _assert_same(cold, n)
+    assert np.count_nonzero(cold[1]) >= 0.9 * B and np.median(cold[2][cold[1]]) >= 3
+    warm_rounds, cold_rounds = _assert_warm_same_optimum(
+        args, {**kw, "seeds": np.arange(B) - 1}, cold
+    )
+    assert warm_rounds < 0.5 * cold_rounds, (warm_rounds, cold_rounds)
+    for i in np.flatnonzero(cold[1])[::10]:
+        ref = _quadprog(*(a[i] for a in args[:6]))
+        assert np.max(np.abs(cold[0][i] - ref)) <= 1e-8 * (1.0 + np.max(np.abs(ref)))
 
 
 @requires_compiled
@@ -220,6 +282,7 @@ def test_compiled_rounds_reject_wrong_buffers():
     args = [
         f((B, m, m)), f((B, nb, m)), f((B, m)), f((B, nb)), f(B), f((B, m, m)), f((B, m)),
         f((B, nb, m)), f((B, nb)), f((B, R, m)), f((B, R)), f(B, dtype=bool),
+        np.full(B, -1, dtype=np.int64),
         f((B, m)), f((B, R), dtype=bool), f(B, dtype=bool), f(B, dtype=np.int64),
     ]  # fmt: skip
     _active_set.rounds(B, m, nb, R, *args, 1e-9, 12, 1e-9, True)

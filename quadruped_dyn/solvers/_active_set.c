@@ -3,7 +3,7 @@
  *
  * One function, rounds(): for each of B problems
  *     min 1/2 x'Hx + g'x  s.t.  Aeq x = beq,  D x <= e
- * it runs the active-set rounds of wrench._active_set_rounds_numpy (the reference, and the
+ * it runs the active-set rounds of wrench._rounds_numpy (the reference, and the
  * fallback where this module is not built) one problem after the other, with the same decisions:
  * add the most violated row (the first of the largest relative violation), or drop the active row
  * of most negative multiplier (the first of the smallest), re-solve the KKT system of the active
@@ -13,13 +13,21 @@
  * The numpy reference does each round for all problems at once (padded to the round's largest
  * active set); its cost there is numpy's per-call overhead, not arithmetic (docs/performance.md).
  *
- * Arguments are C-contiguous buffers (the caller, wrench._active_set_rounds, checks the dtypes
+ * One thing the numpy rounds do not: a problem b with seed[b] >= 0 (an earlier problem of the
+ * batch, the same stance set's previous sample) that was settled starts from that problem's final
+ * active set (consecutive samples bind the same rows), and from the empty set, exactly as the
+ * numpy rounds, where that start does not settle it. A settled problem's x is the QP optimum
+ * whatever the start (its KKT conditions are verified), so only the rounds differ; seed -1
+ * everywhere gives the numpy rounds' decisions.
+ *
+ * Arguments are C-contiguous buffers (the caller, wrench._active_set_batch, checks the dtypes
  * and shapes; here only their byte sizes are checked):
  *   float64  P (B,m,m), M (B,nb,m), x0 (B,m), lam0 (B,nb), scale_gb (B,),
  *            H (B,m,m), g (B,m), Aeq (B,nb,m), beq (B,nb), D (B,R,m), e (B,R) (+inf: no bound)
  *   uint8    singular (B,)                                  (K0 exactly singular)
+ *   int64    seed (B,)                          (the warm start's problem, or -1: none)
  *   out      x (B,m) float64 (in: the starting iterates), active (B,R) uint8 (the last active
- *            sets), done (B,) uint8, rounds (B,) int64
+ *            sets), done (B,) uint8, rounds (B,) int64 (warm and cold rounds together)
  *   scalars  tol, max_rounds, kkt_residual, detect_cycles
  * Pure arithmetic on those buffers; the GIL is released while it runs.
  */
@@ -79,6 +87,7 @@ typedef struct {
     Py_ssize_t B, m, nb, R;
     const double *P, *M, *x0, *lam0, *scale_gb, *H, *g, *Aeq, *beq, *D, *e;
     const uint8_t *singular;
+    const int64_t *seed;
     double *x;
     uint8_t *active, *done;
     int64_t *rounds;
@@ -88,7 +97,7 @@ typedef struct {
 
 /* Work buffers of one call, sized for the largest active set (smax rows) and max_rounds. */
 typedef struct {
-    double *z, *scale_e, *PDt, *S, *r, *xt, *DtZ, *lam;
+    double *z, *scale_e, *PDt, *S, *r, *xt, *DtZ, *lam, *x_in;
     int *rows, *piv;
     uint8_t *seen;
 } Work;
@@ -181,18 +190,32 @@ static int kkt_solve(const Problem *pb, Py_ssize_t b, Work *w, int s) {
     return bad;
 }
 
-static void solve_problem(const Problem *pb, Py_ssize_t b, Work *w, int smax) {
+/* The rounds of problem b from the active set start[0..R) (NULL: the empty set), as in the
+ * numpy rounds; x holds the starting iterate, *rounds (0 on entry) receives the rounds run.
+ * Returns 1 when the KKT conditions hold (done). */
+static int run_rounds(const Problem *pb, Py_ssize_t b, Work *w, int smax, const uint8_t *start,
+                      int64_t *rounds) {
     const Py_ssize_t m = pb->m, R = pb->R;
     const double *D = pb->D + b * R * m, *e = pb->e + b * R;
     double *x = pb->x + b * m;
     uint8_t *act = pb->active + b * R;
-    int64_t rounds = 0;
-    int done = 0, s = 0, n_seen = 1;
-    memset(act, 0, (size_t)R);
+    int s = 0, n_seen = 1;
     memset(w->seen, 0, (size_t)R); /* the empty set: round 0 */
-    for (Py_ssize_t k = 0; k < R; ++k) {
-        w->z[k] = 0.0;
-        w->scale_e[k] = isfinite(e[k]) ? 1.0 + fabs(e[k]) : 1.0;
+    for (Py_ssize_t k = 0; k < R; ++k) w->z[k] = 0.0;
+    if (start == NULL) {
+        memset(act, 0, (size_t)R);
+    } else {
+        /* a warm start: the KKT solution of the given set first (a round), then the rounds */
+        memcpy(act, start, (size_t)R);
+        for (Py_ssize_t k = 0; k < R; ++k)
+            if (act[k]) w->rows[s++] = (int)k;
+        if (s == 0 || s > smax) return 0;
+        ++*rounds;
+        memcpy(w->seen + (size_t)R, act, (size_t)R);
+        n_seen = 2;
+        int bad = kkt_solve(pb, b, w, s);
+        memcpy(x, w->xt, (size_t)m * sizeof(double));
+        if (bad) return 0;
     }
     for (;;) {
         double zmax = 0.0, zmin = INFINITY, vmax = -INFINITY;
@@ -218,11 +241,8 @@ static void solve_problem(const Problem *pb, Py_ssize_t b, Work *w, int smax) {
         }
         int dual_bad = zmin < -pb->tol * (1.0 + zmax);
         int primal_bad = vmax > pb->tol;
-        if (!dual_bad && !primal_bad) {
-            done = 1;
-            break;
-        }
-        if (rounds >= pb->max_rounds) break;
+        if (!dual_bad && !primal_bad) return 1;
+        if (*rounds >= pb->max_rounds) return 0;
         if (dual_bad) {
             act[worst_z] = 0;
             --s;
@@ -230,13 +250,11 @@ static void solve_problem(const Problem *pb, Py_ssize_t b, Work *w, int smax) {
             act[worst_v] = 1;
             ++s;
         }
-        ++rounds;
-        if (s > smax) break; /* more active rows than the KKT can hold: give up */
+        ++*rounds;
+        if (s > smax) return 0; /* more active rows than the KKT can hold: give up */
         if (pb->detect_cycles) {
-            int cycled = 0;
-            for (int i = 0; i < n_seen && !cycled; ++i)
-                cycled = memcmp(w->seen + (size_t)i * R, act, (size_t)R) == 0;
-            if (cycled) break;
+            for (int i = 0; i < n_seen; ++i)
+                if (memcmp(w->seen + (size_t)i * R, act, (size_t)R) == 0) return 0;
             memcpy(w->seen + (size_t)n_seen * R, act, (size_t)R);
             ++n_seen;
         }
@@ -245,7 +263,30 @@ static void solve_problem(const Problem *pb, Py_ssize_t b, Work *w, int smax) {
             if (act[k]) w->rows[j++] = (int)k;
         int bad = kkt_solve(pb, b, w, s);
         memcpy(x, w->xt, (size_t)m * sizeof(double));
-        if (bad) break;
+        if (bad) return 0;
+    }
+}
+
+/* Problem b: warm-started from the final active set of problem seed[b] < b when that one was
+ * settled (and seed[b] >= 0), with a cold start (the numpy rounds' path) where that does not
+ * settle b. */
+static void solve_problem(const Problem *pb, Py_ssize_t b, Work *w, int smax) {
+    const Py_ssize_t m = pb->m, R = pb->R;
+    const double *e = pb->e + b * R;
+    double *x = pb->x + b * m;
+    int64_t rounds = 0;
+    int done = 0;
+    for (Py_ssize_t k = 0; k < R; ++k) w->scale_e[k] = isfinite(e[k]) ? 1.0 + fabs(e[k]) : 1.0;
+    const int64_t seed = pb->seed[b];
+    if (seed >= 0 && seed < b && pb->done[seed]) {
+        memcpy(w->x_in, x, (size_t)m * sizeof(double));
+        done = run_rounds(pb, b, w, smax, pb->active + seed * R, &rounds);
+        if (!done) memcpy(x, w->x_in, (size_t)m * sizeof(double));
+    }
+    if (!done) {
+        int64_t cold = 0; /* the cold start has all its rounds, as in the numpy rounds */
+        done = run_rounds(pb, b, w, smax, NULL, &cold);
+        rounds += cold;
     }
     pb->done[b] = (uint8_t)done;
     pb->rounds[b] = rounds;
@@ -263,7 +304,7 @@ static int get(PyObject *obj, Py_buffer *view, Py_ssize_t n_items, Py_ssize_t it
     return 0;
 }
 
-#define N_BUF 16
+#define N_BUF 17
 
 static PyObject *rounds_py(PyObject *self, PyObject *args) {
     (void)self;
@@ -271,9 +312,9 @@ static PyObject *rounds_py(PyObject *self, PyObject *args) {
     PyObject *o[N_BUF];
     double tol, kkt_residual;
     int max_rounds, detect_cycles;
-    if (!PyArg_ParseTuple(args, "nnnnOOOOOOOOOOOOOOOOdidp", &B, &m, &nb, &R, &o[0], &o[1], &o[2],
+    if (!PyArg_ParseTuple(args, "nnnnOOOOOOOOOOOOOOOOOdidp", &B, &m, &nb, &R, &o[0], &o[1], &o[2],
                           &o[3], &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12],
-                          &o[13], &o[14], &o[15], &tol, &max_rounds, &kkt_residual,
+                          &o[13], &o[14], &o[15], &o[16], &tol, &max_rounds, &kkt_residual,
                           &detect_cycles))
         return NULL;
     if (B < 0 || m < 1 || nb < 0 || R < 0 || max_rounds < 0) {
@@ -282,16 +323,17 @@ static PyObject *rounds_py(PyObject *self, PyObject *args) {
     }
     static const char *names[N_BUF] = {"P",   "M",   "x0", "lam0", "scale_gb", "H",
                                        "g",   "Aeq", "beq", "D",   "e",        "singular",
-                                       "x",   "active", "done", "rounds"};
+                                       "seed", "x",   "active", "done", "rounds"};
     const Py_ssize_t items[N_BUF] = {B * m * m, B * nb * m, B * m, B * nb, B,     B * m * m,
                                      B * m,     B * nb * m, B * nb, B * R * m, B * R, B,
-                                     B * m,     B * R,      B,      B};
-    /* float64 but for singular, active, done (uint8) and rounds (int64); the last four written */
-    const Py_ssize_t sizes[N_BUF] = {8, 8, 8, 8, 8, 8, 8, 8, 8, 8, 8, 1, 8, 1, 1, 8};
+                                     B,         B * m,      B * R,  B,      B};
+    /* float64 but for singular, active, done (uint8), seed and rounds (int64); the last four
+     * written */
+    const Py_ssize_t sizes[N_BUF] = {8, 8, 8, 8, 8, 8, 8, 8, 8, 8, 8, 1, 8, 8, 1, 1, 8};
     Py_buffer v[N_BUF];
     int got = 0;
     for (; got < N_BUF; ++got) {
-        if (get(o[got], &v[got], items[got], sizes[got], got >= 12, names[got]) < 0) break;
+        if (get(o[got], &v[got], items[got], sizes[got], got >= 13, names[got]) < 0) break;
     }
     PyObject *result = NULL;
     if (got == N_BUF) {
@@ -315,20 +357,20 @@ static PyObject *rounds_py(PyObject *self, PyObject *args) {
                       v[13].buf,
                       v[14].buf,
                       v[15].buf,
+                      v[16].buf,
                       tol,
                       kkt_residual,
                       max_rounds,
                       detect_cycles};
         /* the active rows a KKT solve can hold (more: the problem is given up) */
         Py_ssize_t smax = 2 * m - nb + 1;
-        Py_ssize_t cap = smax;
+        Py_ssize_t cap = smax; /* a warm start can hold more rows than max_rounds adds */
         if (cap > R) cap = R;
-        if (cap > max_rounds) cap = max_rounds;
         if (cap < 1) cap = 1;
-        size_t nd = (size_t)(2 * R + cap * m + cap * cap + cap + 2 * m + nb + 1);
+        size_t nd = (size_t)(2 * R + cap * m + cap * cap + cap + 3 * m + nb + 1);
         double *buf = malloc(nd * sizeof(double));
         int *ibuf = malloc((size_t)(2 * cap) * sizeof(int));
-        uint8_t *seen = malloc((size_t)(max_rounds + 2) * (size_t)(R > 0 ? R : 1));
+        uint8_t *seen = malloc((size_t)(max_rounds + 3) * (size_t)(R > 0 ? R : 1));
         if (buf == NULL || ibuf == NULL || seen == NULL) {
             PyErr_NoMemory();
         } else {
@@ -341,6 +383,7 @@ static PyObject *rounds_py(PyObject *self, PyObject *args) {
             w.xt = w.r + cap;
             w.DtZ = w.xt + m;
             w.lam = w.DtZ + m;
+            w.x_in = w.lam + nb;
             w.rows = ibuf;
             w.piv = ibuf + cap;
             w.seen = seen;

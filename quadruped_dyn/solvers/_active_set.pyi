@@ -19,6 +19,7 @@ def rounds(
     D: Any,
     e: Any,
     singular: Any,
+    seed: Any,
     x: Any,
     active: Any,
     done: Any,

@@ -420,6 +420,7 @@ def _active_set_batch(
     eq_pad: BoolArray | None = None,
     active_out: BoolArray | None = None,
     compiled: bool | None = None,
+    seeds: IntArray | None = None,
 ) -> tuple[FloatArray, BoolArray, IntArray]:
     r"""Batched primal active-set iterations with exact KKT verification.
 
@@ -447,6 +448,11 @@ def _active_set_batch(
     other) or in numpy (:func:`_rounds_numpy`, all problems of a round at once); ``compiled``
     None takes :data:`COMPILED_ROUNDS`. Both make the same decisions on the same numbers; their
     dot products sum in other orders, so x agrees to round-off (tests/test_active_set_kernel.py).
+    The compiled rounds also take ``seeds`` (B,) int, each problem's warm start: an earlier
+    problem (the same stance set's previous sample) whose final active set, if it was settled,
+    is tried first (the problem then solved from the empty set where it does not settle); -1 or
+    None: none. A settled problem's x is the optimum however it was reached, so seeds change the
+    rounds (``rounds`` counts both starts'), not the results; the numpy rounds ignore them.
 
     Returns:
         ``(x, done, rounds)``: shapes (B, m), (B,) bool, (B,) int.
@@ -464,10 +470,11 @@ def _active_set_batch(
         done = np.zeros(B, dtype=bool)
         rounds = np.zeros(B, dtype=np.int64)
         c = np.ascontiguousarray
+        seed = np.full(B, -1, dtype=np.int64) if seeds is None else c(seeds, dtype=np.int64)
         kernel.rounds(
             B, m, Aeq.shape[1], R, kkt.P, kkt.M, kkt.x0, kkt.lam0, c(kkt.scale_gb, dtype=float),
             c(H, dtype=float), c(g, dtype=float), c(Aeq, dtype=float), c(beq, dtype=float),
-            c(D, dtype=float), c(e, dtype=float), c(kkt.singular, dtype=bool),
+            c(D, dtype=float), c(e, dtype=float), c(kkt.singular, dtype=bool), seed,
             x, active, done, rounds,
             float(tol), int(max_rounds), _KKT_RESIDUAL, _DETECT_CYCLES,
         )  # fmt: skip
@@ -787,7 +794,7 @@ def _active_set_groups(groups: list[_GroupSolve], solver: TorqueSolver) -> None:
         last = np.zeros(D.shape[:2], dtype=bool)
         x_as, done, rounds = _active_set_batch(
             H, g, Aeq, beq, D, e, x0, tol=solver.kkt_tol, max_rounds=ACTIVE_SET_ROUNDS,
-            eq_pad=eq_pad, active_out=last,
+            eq_pad=eq_pad, active_out=last, seeds=_previous_of_same_set(members),
         )  # fmt: skip
         start = 0
         for gs in members:
@@ -804,6 +811,22 @@ def _active_set_groups(groups: list[_GroupSolve], solver: TorqueSolver) -> None:
             for s in nd[ok].tolist():
                 gs.infos[s] = {"path": "trajectory", "status": "active_set"}
             gs.need = nd[~ok]
+
+
+def _previous_of_same_set(members: list[_GroupSolve]) -> IntArray:
+    """Per problem of a batch of :func:`_active_set_groups`, the one before it of its stance set.
+
+    The problems are the members' samples ``need`` in order (increasing sample index within a
+    group); each one's seed is the latest earlier problem with the same stance set (a sample's
+    neighbour in time, or the set's previous sample the closed form did not settle), -1 for a
+    set's first.
+    """
+    sid = np.concatenate([gs.p.sid[gs.need] for gs in members])
+    order = np.argsort(sid, kind="stable")
+    seeds = np.full(sid.size, -1, dtype=np.int64)
+    same = sid[order[1:]] == sid[order[:-1]]
+    seeds[order[1:][same]] = order[:-1][same]
+    return seeds
 
 
 def _finish_inequalities(gs: _GroupSolve, solver: TorqueSolver, slack_tol: float) -> None:
