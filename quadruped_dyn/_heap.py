@@ -6,7 +6,12 @@ are freed, gives the top back to the kernel as soon as more than its trim thresh
 twice the largest such block) is free; the next step then grows the heap again and touches
 every page anew: on the 2-core virtual machine of the benchmarks, 499 page faults and 1.3 ms
 for a 0.8 MB stack that takes 0.12 ms to compute. With ``M_TOP_PAD`` the heap keeps
-:data:`TOP_PAD_BYTES` of its free top, so the pages are reused (0 faults). Linux with glibc
+:data:`TOP_PAD_BYTES` of its free top, so the pages are reused (0 faults). Setting it also
+freezes glibc's adaptive mmap threshold (glibc's documented rule), at whatever the process's
+frees before the import had raised it to, from 128 kB: where that was still 128 kB, every such
+temporary was its own ``mmap`` and faulted in anyway (394 faults a step, in a process whose only
+difference was one more environment variable). So the threshold is set too, to
+:data:`MMAP_THRESHOLD_BYTES`, the ceiling glibc's adaptation itself stops at. Linux with glibc
 only; elsewhere nothing is done.
 
 ``QUADRUPED_DYN_HEAP_PAD`` (bytes, an integer ≥ 0; ``0``: glibc's default) changes the padding,
@@ -22,19 +27,24 @@ import warnings
 
 from quadruped_dyn.exceptions import QuadrupedDynWarning
 
-__all__ = ["TOP_PAD_BYTES", "pad_heap_top"]
+__all__ = ["MMAP_THRESHOLD_BYTES", "TOP_PAD_BYTES", "pad_heap_top"]
 
 TOP_PAD_BYTES = 64 * 2**20
 """Free heap top glibc keeps instead of returning it to the kernel [bytes] (64 MiB: above the
 temporaries of a 1024-sample batch, the engine's largest; resident only once used)."""
 
+MMAP_THRESHOLD_BYTES = 32 * 2**20
+"""Allocations below this come from the heap, not their own ``mmap`` [bytes] (32 MiB: glibc's
+``DEFAULT_MMAP_THRESHOLD_MAX`` on 64-bit, the highest its adaptive threshold reaches)."""
+
 _M_TOP_PAD = -2  # <malloc.h>
+_M_MMAP_THRESHOLD = -3
 ENV = "QUADRUPED_DYN_HEAP_PAD"
 """The environment variable that sets the padding [bytes] (module docstring)."""
 
 
 def pad_heap_top() -> int | None:
-    """Set glibc's ``M_TOP_PAD`` for this process (module docstring).
+    """Set glibc's ``M_TOP_PAD`` and ``M_MMAP_THRESHOLD`` for this process (module docstring).
 
     Returns:
         The padding set [bytes], or None when nothing was set: not glibc, ``MALLOC_TOP_PAD_``
@@ -63,6 +73,8 @@ def pad_heap_top() -> int | None:
         libc = ctypes.CDLL(None)
         libc.gnu_get_libc_version  # noqa: B018 - glibc, not musl: its mallopt has M_TOP_PAD
         ok = libc.mallopt(_M_TOP_PAD, pad) == 1
+        if ok:  # the adaptive threshold is frozen now: set it (module docstring)
+            libc.mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES)
     except (OSError, AttributeError):
         return None
     return pad if ok else None

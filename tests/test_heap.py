@@ -64,6 +64,15 @@ def test_importing_the_package_keeps_the_heap_top_for_the_next_temporaries():
     assert "QUADRUPED_DYN_HEAP_PAD" not in err
 
 
+def test_the_padding_holds_whatever_the_heap_did_before_the_import():
+    """Setting M_TOP_PAD freezes glibc's adaptive mmap threshold where the process's history
+    left it; this environment (one more variable, nothing that reads it) left it at 128 kB, so
+    with the top padding alone every step mmapped its 0.8 MB afresh (394 faults a step, seen in
+    CI). With the threshold set too, none."""
+    faults, _ = _faults_per_step({"QUADRUPED_DYN_REQUIRE_BROWSER": "1"})
+    assert faults < 1
+
+
 def test_glibc_own_setting_wins_and_a_bad_value_warns_and_keeps_the_default():
     faults, err = _faults_per_step({"MALLOC_TOP_PAD_": "0"})  # the user's choice, left to glibc
     assert faults > 100 and "QUADRUPED_DYN_HEAP_PAD" not in err
