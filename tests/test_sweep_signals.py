@@ -109,8 +109,11 @@ def test_sigkill_of_a_cli_sweep_leaves_no_worker(tmp_path):
     import psutil
 
     out = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "quadruped_dyn.cli", "sweep", "--periods", "0.6,0.7,0.8,0.9",
-           "--strides", "0.05,0.1", "--samples-per-cycle", "200", "--workers", "2",
+    # ~8 s of walks after the imports (12 walks of 4000 samples on 2 workers), far more than the
+    # ~1 s it runs before the kill: 8 walks of 200 samples once ended first (results.json written)
+    cmd = [sys.executable, "-m", "quadruped_dyn.cli", "sweep",
+           "--periods", "0.5,0.6,0.7,0.8,0.9,1.0",
+           "--strides", "0.05,0.1", "--samples-per-cycle", "4000", "--workers", "2",
            "--out", str(out), "--no-progress"]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     children = []
@@ -221,3 +224,57 @@ def test_ctrl_c_of_a_report_in_its_concurrent_steps_keeps_their_points(tmp_path)
     assert again.wait(timeout=300) == 0, again.stderr.read()
     ref = (tmp_path / "reference" / "report.json").read_bytes()
     assert (out / "report.json").read_bytes() == ref
+
+
+def test_ctrl_c_in_a_pool_loop_is_raised_at_the_loops_check():
+    """The pool loops' SIGINT handling (quadruped_dyn.analysis.sweep._interrupts_at_checks): a
+    Ctrl-C while the main thread waits on futures is only recorded, so it cannot raise inside
+    concurrent.futures' lock-taking (which once hung a sweep's shutdown); the loop's check
+    raises KeyboardInterrupt and puts Python's default handler back, so a second Ctrl-C acts at
+    once; one not checked is raised when the block ends; another thread, or a handler of the
+    application's, is left alone."""
+    import threading
+
+    from quadruped_dyn.analysis.sweep import _interrupts_at_checks
+
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with pytest.raises(KeyboardInterrupt), _interrupts_at_checks() as check:
+        signal.raise_signal(signal.SIGINT)  # recorded: nothing raised here
+        reached = True
+        check()
+    assert reached
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with pytest.raises(KeyboardInterrupt), _interrupts_at_checks() as check:
+        check()  # nothing received: no-op
+        signal.raise_signal(signal.SIGINT)
+        after = True
+    assert after  # raised at the block's end, not at the signal
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with _interrupts_at_checks() as check:  # no signal: nothing raised, handler restored
+        check()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+    seen = []
+
+    def other_thread():
+        with _interrupts_at_checks() as check:
+            seen.append(signal.getsignal(signal.SIGINT))
+            check()
+
+    t = threading.Thread(target=other_thread)
+    t.start()
+    t.join()
+    assert seen == [signal.default_int_handler]  # not installed from another thread
+
+    def own(signum, frame):
+        seen.append("own")
+
+    previous = signal.signal(signal.SIGINT, own)
+    try:
+        with _interrupts_at_checks() as check:
+            assert signal.getsignal(signal.SIGINT) is own
+            signal.raise_signal(signal.SIGINT)
+            check()
+        assert seen[-1] == "own"
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -730,6 +730,47 @@ delivered to any thread of the process, but Python handles it in the main thread
 thread runs: one blocked in a wait without a timeout never saw it (the report went on)."""
 
 
+@contextlib.contextmanager
+def _interrupts_at_checks() -> Iterator[Callable[[], None]]:
+    """Ctrl-C raised where the caller checks (after a wait returns), not inside the futures' code.
+
+    Python's default handler raises KeyboardInterrupt at whatever bytecode the main thread is
+    running, which can be inside ``concurrent.futures.wait`` while it takes the futures' locks
+    one by one: the locks taken so far are never released, the pool's thread that completes
+    those futures then blocks on them, and the pool's shutdown, which waits for that thread,
+    hangs (seen once in the test suite: a SIGINT to a 2-worker sweep that had not ended 60 s
+    later). Within the block, in the main thread and with Python's default handler installed,
+    SIGINT is only recorded, and the check the block yields raises KeyboardInterrupt (and
+    restores the default handler, so a second Ctrl-C interrupts at once, as before); one
+    recorded and not raised by the block's end is raised then. In another thread, or where the
+    application installed a handler of its own, nothing changes and the check does nothing.
+    """
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
+        yield lambda: None
+        return
+    received: list[int] = []
+
+    def record(signum: int, frame: Any) -> None:
+        received.append(signum)
+
+    def check() -> None:
+        if received:
+            received.clear()
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, record)
+    try:
+        yield check
+    finally:
+        if signal.getsignal(signal.SIGINT) is record:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+    check()
+
+
 def concurrently(steps: dict[str, Callable[[], Any]], *, parallel: bool) -> dict[str, Any]:
     """Run independent steps that each run sweeps, one thread each, and return their results.
 
@@ -755,12 +796,16 @@ def concurrently(steps: dict[str, Callable[[], Any]], *, parallel: bool) -> dict
 
     from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor
 
-    with ThreadPoolExecutor(len(steps), thread_name_prefix="report-step") as threads:
+    with (
+        ThreadPoolExecutor(len(steps), thread_name_prefix="report-step") as threads,
+        _interrupts_at_checks() as check_interrupt,
+    ):
         futures = {name: threads.submit(step) for name, step in steps.items()}
         try:
             finished: set[Future[Any]] = set()
             while len(finished) < len(futures):  # woken often: Ctrl-C reaches this thread
                 finished, _ = wait(futures.values(), WAKE_S, return_when=FIRST_EXCEPTION)
+                check_interrupt()
                 failed = [f for f in finished if f.exception() is not None]
                 if failed:
                     break
@@ -825,12 +870,19 @@ def _keep_running(pending, journal, done) -> None:
 
 
 def _run_pool(func, missing, n_workers, journal, done, bar, shared) -> None:
+    with _interrupts_at_checks() as check_interrupt:
+        _run_pool_checked(func, missing, n_workers, journal, done, bar, shared, check_interrupt)
+
+
+def _run_pool_checked(func, missing, n_workers, journal, done, bar, shared, check_interrupt):
+    """:func:`_run_pool`, Ctrl-C raised by ``check_interrupt`` (:func:`_interrupts_at_checks`)."""
     pool = shared.get() if shared is not None else _new_pool(n_workers)
     pending = {}
     try:
         pending = {pool.submit(func, params): (key, params) for key, params in missing}
         while pending:
             finished, _ = wait(pending, WAKE_S, return_when=FIRST_COMPLETED)
+            check_interrupt()
             if shared is not None and shared.closed:  # another step failed or Ctrl-C
                 _keep_running(pending, journal, done)
                 raise CancelledError("the report's other steps were cancelled")
