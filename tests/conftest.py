@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import shutil
 import sysconfig
 
@@ -109,3 +110,46 @@ def compiler_found() -> bool:
     active-set rounds) is then built by every install, and tests require it."""
     cc = (sysconfig.get_config_var("CC") or "").split()
     return bool(cc) and shutil.which(cc[0]) is not None
+
+
+_FROUDE_WALKS: dict = {}
+
+
+def froude_walk(name: str, gait: str, samples_per_cycle: int = 12):
+    """``(robot, plan)``: one planned cycle of a registry robot's gait at Collie-2's Froude number.
+
+    Collie-2's T = 0.8 s, S = 0.1 m and 0.03 m swing height, scaled with the robot's leg length l
+    (T ∝ sqrt(l), S and the lift ∝ l), so every robot's walk is one it can do; cached per
+    (name, gait, samples).
+    """
+    from planners.wholebody import WalkSpec, leg_length, plan_walk
+
+    key = (name, gait, samples_per_cycle)
+    if key not in _FROUDE_WALKS:
+        robot = get_robot(name)
+        sc = leg_length(robot) / 0.3
+        spec = WalkSpec(
+            gait=gait,
+            period=0.8 * math.sqrt(sc),
+            stride=0.1 * sc,
+            swing_height=0.03 * sc,
+            samples_per_cycle=samples_per_cycle,
+            cycles=1,
+        )
+        _FROUDE_WALKS[key] = (robot, plan_walk(robot, spec))
+    return _FROUDE_WALKS[key]
+
+
+def assert_same_walk_results(a, b, tol: float = 1e-9) -> None:
+    """Two ``TorqueSequence`` of one walk agree: the same feasibility, every sample's torques
+    and wrenches (the infeasible ones' closest) within ``tol`` [N·m, N], the same violated
+    conditions, legs and joints, their amounts within ``tol``."""
+    np.testing.assert_array_equal(a.feasible, b.feasible)
+    assert np.max(np.abs(a.u_closest - b.u_closest)) <= tol
+    assert np.max(np.abs(a.wrench_closest - b.wrench_closest)) <= tol
+    for sa, sb in zip(a.solutions, b.solutions, strict=True):
+        assert [(v.condition, v.leg, v.joint) for v in sa.violations] == [
+            (v.condition, v.leg, v.joint) for v in sb.violations
+        ]
+        for va, vb in zip(sa.violations, sb.violations, strict=True):
+            assert abs(va.value - vb.value) <= tol

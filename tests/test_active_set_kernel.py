@@ -14,15 +14,13 @@ neither path settles). The settled problems are also checked against quadprog.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import quadprog
-from conftest import compiler_found
+from conftest import assert_same_walk_results, compiler_found, froude_walk
 
 from quadruped_dyn import solve_sequence
-from quadruped_dyn.registry import get_robot, robot_names
+from quadruped_dyn.registry import robot_names
 from quadruped_dyn.solvers import wrench
 
 X_REL = 1e-11
@@ -89,22 +87,6 @@ def _assert_warm_same_optimum(args, kwargs, cold, batch=wrench._active_set_batch
     return int(rounds.sum()), int(cold[2].sum())
 
 
-def _plan(name, gait, samples):
-    from planners.wholebody import WalkSpec, leg_length, plan_walk
-
-    robot = get_robot(name)
-    sc = leg_length(robot) / 0.3  # Collie-2's walk at the same Froude number
-    spec = WalkSpec(
-        gait=gait,
-        period=0.8 * math.sqrt(sc),
-        stride=0.1 * sc,
-        swing_height=0.03 * sc,
-        samples_per_cycle=samples,
-        cycles=1,
-    )
-    return robot, plan_walk(robot, spec)
-
-
 WALKS = [(name, gait, 12) for name in robot_names() for gait in ("trot", "pace", "crawl")] + [
     ("collie2", "crawl", 100),
     ("collie2", "trot", 200),
@@ -122,9 +104,9 @@ def test_compiled_rounds_equal_numpy_rounds(name, gait, samples, mu, objective, 
     flags, rounds and last active sets, iterates to round-off; the compiled rounds with their
     warm starts (as the engine runs them) at the same optimum; and the walk's results with
     the compiled rounds against those with the numpy rounds: the same feasibility and
-    violations, torques and wrenches to 1e-9 N·m / N (their difference is round-off in the
+    violations, torques, wrenches and amounts to 1e-9 N·m / N (their difference is round-off in the
     active set's iterates, carried through the rest of the path)."""
-    robot, plan = _plan(name, gait, samples)
+    robot, plan = froude_walk(name, gait, samples)
     original = wrench._active_set_batch
     seen = {"problems": 0, "given_up": 0, "warm": 0, "cold": 0}
 
@@ -144,13 +126,7 @@ def test_compiled_rounds_equal_numpy_rounds(name, gait, samples, mu, objective, 
     monkeypatch.setattr(wrench, "_active_set_batch", original)
     monkeypatch.setattr(wrench, "COMPILED_ROUNDS", False)
     numpy_rounds = solve_sequence(*args, mu=mu, objective=objective)
-    np.testing.assert_array_equal(compiled.feasible, numpy_rounds.feasible)
-    assert np.max(np.abs(compiled.u_closest - numpy_rounds.u_closest)) <= 1e-9
-    assert np.max(np.abs(compiled.wrench_closest - numpy_rounds.wrench_closest)) <= 1e-9
-    for a, b in zip(compiled.solutions, numpy_rounds.solutions, strict=True):
-        assert [(v.condition, v.leg, v.joint) for v in a.violations] == [
-            (v.condition, v.leg, v.joint) for v in b.violations
-        ]
+    assert_same_walk_results(compiled, numpy_rounds, 1e-9)
     if mu == 0.05:  # most stances slip: the active set runs and gives problems up
         assert seen["problems"] > 0 and seen["given_up"] > 0, seen
     if samples >= 100 and mu == 0.6:  # the warm starts spare rounds on long feasible walks

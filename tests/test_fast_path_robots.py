@@ -22,37 +22,20 @@ and infeasible samples included.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import quadprog
-from conftest import rel_err
+from conftest import assert_same_walk_results, froude_walk, rel_err
 
 from quadruped_dyn import build_problem, compute_projection, compute_terms, solve_sequence
 from quadruped_dyn.contact import ContactSettings
-from quadruped_dyn.registry import get_robot, robot_names
+from quadruped_dyn.registry import robot_names
 
 AMOUNT_REL = 1e-4
-_PLANS: dict = {}
 
 
 def _plan(name, gait):
-    from planners.wholebody import WalkSpec, leg_length, plan_walk
-
-    if (name, gait) not in _PLANS:
-        robot = get_robot(name)
-        sc = leg_length(robot) / 0.3  # Collie-2's walk at the same Froude number
-        spec = WalkSpec(
-            gait=gait,
-            period=0.8 * math.sqrt(sc),
-            stride=0.1 * sc,
-            swing_height=0.03 * sc,
-            samples_per_cycle=12,
-            cycles=1,
-        )
-        _PLANS[name, gait] = (robot, plan_walk(robot, spec))
-    return _PLANS[name, gait]
+    return froude_walk(name, gait)
 
 
 def _independent_rows(A, b):
@@ -201,16 +184,8 @@ def test_early_exits_change_no_result(name, gait, mu, monkeypatch):
     monkeypatch.setattr(wrench, "_DETECT_CYCLES", False)
     monkeypatch.setattr(wrench, "_elastic_qp", cold_elastic)
     cold = solve_sequence(*args, mu=mu)
-    np.testing.assert_array_equal(fast.feasible, cold.feasible)
     # every sample, the infeasible ones' elastic (closest) torques included
-    assert np.max(np.abs(fast.u_closest - cold.u_closest)) <= 1e-9
-    assert np.max(np.abs(fast.wrench_closest - cold.wrench_closest)) <= 1e-9
-    for a, b in zip(fast.solutions, cold.solutions, strict=True):
-        assert [(v.condition, v.leg, v.joint) for v in a.violations] == [
-            (v.condition, v.leg, v.joint) for v in b.violations
-        ]
-        for va, vb in zip(a.violations, b.violations, strict=True):
-            assert abs(va.value - vb.value) <= 1e-9
+    assert_same_walk_results(fast, cold, 1e-9)
     if rounds["exhausted"]:
         assert fast_rounds < rounds["total"], (fast_rounds, rounds)
     infeasible_stances = [tuple(c) for c in plan.contact[~fast.feasible].tolist()]

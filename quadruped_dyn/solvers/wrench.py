@@ -81,6 +81,7 @@ from quadruped_dyn.typing import BoolArray, FloatArray, IntArray
 
 __all__ = [
     "ACTIVE_SET_ROUNDS",
+    "COMPILED_ROUNDS",
     "CONSISTENCY_TOL",
     "MERGE_MAX_SAMPLES",
     "RANK_CUT",
