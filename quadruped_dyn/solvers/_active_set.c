@@ -40,9 +40,10 @@
 #include <string.h>
 
 /* LU with partial pivoting (the first largest |pivot| of the column, as LAPACK's dgetf2) and the
- * solve of A y = b, in place; returns 1 when a pivot is exactly zero (LAPACK's info > 0, where
- * numpy.linalg.solve raises). A is n x n row-major. */
-static int lu_solve(double *A, double *b, int n, int *piv) {
+ * solve of A y = b, in place (the row swaps applied to b as they are made); returns 1 when a
+ * pivot is exactly zero (LAPACK's info > 0, where numpy.linalg.solve raises). A is n x n,
+ * row-major. */
+static int lu_solve(double *A, double *b, int n) {
     for (int k = 0; k < n; ++k) {
         int p = k;
         double best = fabs(A[k * n + k]);
@@ -53,7 +54,6 @@ static int lu_solve(double *A, double *b, int n, int *piv) {
                 p = i;
             }
         }
-        piv[k] = p;
         if (A[p * n + k] == 0.0) return 1;
         if (p != k) {
             for (int j = 0; j < n; ++j) {
@@ -98,7 +98,7 @@ typedef struct {
 /* Work buffers of one call, sized for the largest active set (smax rows) and max_rounds. */
 typedef struct {
     double *z, *scale_e, *PDt, *S, *r, *xt, *DtZ, *lam, *x_in;
-    int *rows, *piv;
+    int *rows;
     uint8_t *seen;
 } Work;
 
@@ -138,7 +138,7 @@ static int kkt_solve(const Problem *pb, Py_ssize_t b, Work *w, int s) {
         r[i] = acc - ei;
         if (fabs(ei) > es_max) es_max = fabs(ei);
     }
-    int bad = (s > 0) ? lu_solve(S, r, s, w->piv) : 0; /* r now holds the multipliers z_S */
+    int bad = (s > 0) ? lu_solve(S, r, s) : 0; /* r now holds the multipliers z_S */
     if (bad) {
         for (int j = 0; j < s; ++j) r[j] = NAN; /* as the numpy rounds: no solution, x NaN */
     }
@@ -369,7 +369,7 @@ static PyObject *rounds_py(PyObject *self, PyObject *args) {
         if (cap < 1) cap = 1;
         size_t nd = (size_t)(2 * R + cap * m + cap * cap + cap + 3 * m + nb + 1);
         double *buf = malloc(nd * sizeof(double));
-        int *ibuf = malloc((size_t)(2 * cap) * sizeof(int));
+        int *ibuf = malloc((size_t)cap * sizeof(int));
         uint8_t *seen = malloc((size_t)(max_rounds + 3) * (size_t)(R > 0 ? R : 1));
         if (buf == NULL || ibuf == NULL || seen == NULL) {
             PyErr_NoMemory();
@@ -385,7 +385,6 @@ static PyObject *rounds_py(PyObject *self, PyObject *args) {
             w.lam = w.DtZ + m;
             w.x_in = w.lam + nb;
             w.rows = ibuf;
-            w.piv = ibuf + cap;
             w.seen = seen;
             Py_BEGIN_ALLOW_THREADS;
             for (Py_ssize_t b = 0; b < B; ++b) solve_problem(&pb, b, &w, (int)smax);

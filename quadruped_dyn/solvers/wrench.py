@@ -24,10 +24,13 @@ optimum (a strictly convex QP whose unconstrained-by-inequalities minimiser is f
 QP is skipped. The other samples go to a batched primal active-set iteration whose result is
 accepted only when the KKT conditions are verified (so it is the QP optimum, found by whatever
 path). The stance sets with the same number of legs (whose contact rows are the same) are one
-batch, each sample with its own legs and torque bounds, so a round's numpy calls serve the whole
-walk (a crawl's four three-leg sets at once); each round's KKT systems are solved by block
-elimination on the equality-constrained KKT matrix, factorised once per sample, i.e. as
-``|S| × |S|`` systems of the active rows S, and checked by the residual of the full KKT system.
+batch, each sample with its own legs and torque bounds (a crawl's four three-leg sets at once);
+each round's KKT systems are solved by block elimination on the equality-constrained KKT
+matrix, factorised once per sample in one batched call, i.e. as ``|S| × |S|`` systems of the
+active rows S, and checked by the residual of the full KKT system. The rounds themselves run
+compiled (:mod:`quadruped_dyn.solvers._active_set`, each sample warm-started from its stance
+set's previous one) where the package was built with a C compiler, otherwise in numpy, all
+samples of a round at once (:data:`COMPILED_ROUNDS`).
 
 **Rank-deficient base rows** (two point feet: nothing acts about the line through them, so
 ``E_b`` has rank nb − 1; one point foot: m = 3 < nb) stay on this path: the base rows are reduced
@@ -755,10 +758,12 @@ def _active_set_groups(groups: list[_GroupSolve], solver: TorqueSolver) -> None:
 
     Stance sets with the same numbers of constraint forces m, base rows and inequality rows
     (the crawl's four three-leg sets, the trot's two pairs) go into one
-    :func:`_active_set_batch`: a round costs about the same for 3 problems as for 300 (numpy
-    call overhead, not LAPACK), so one batch of the walk's four crawl sets runs a quarter of
-    the rounds' calls of four batches (the groups of one wave of :func:`solve_wrench_batch`, at
-    most :data:`MERGE_MAX_SAMPLES` samples unless one stance set has more). Each problem's
+    :func:`_active_set_batch`: its numpy calls (the gathers here, the equality KKT
+    factorisation, and in numpy all the rounds) cost about the same for 3 problems as for 300,
+    so one batch of the walk's four crawl sets makes a quarter of the calls of four batches (the
+    groups of one wave of :func:`solve_wrench_batch`, at most :data:`MERGE_MAX_SAMPLES` samples
+    unless one stance set has more). Each problem is warm-started from the one before it of its
+    stance set (:func:`_previous_of_same_set`; compiled rounds only). Each problem's
     rounds are its own (active set, KKT solve, verification), so the result is that
     of solving each set alone. The samples settled here get their f, rounds and
     ``"active_set"`` status; ``need`` keeps the others.
