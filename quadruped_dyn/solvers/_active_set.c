@@ -411,4 +411,16 @@ static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_active_set",
                                     "The compiled rounds of the batched active set.", -1, methods,
                                     NULL, NULL, NULL, NULL};
 
-PyMODINIT_FUNC PyInit__active_set(void) { return PyModule_Create(&module); }
+/* The interface's version: wrench.py uses the module only when it has the version it was written
+ * for (an editable install keeps a module built from an older _active_set.c until it is
+ * rebuilt). Raise it with every change of rounds()'s arguments or meaning. */
+#define INTERFACE_VERSION 2
+
+PyMODINIT_FUNC PyInit__active_set(void) {
+    PyObject *mod = PyModule_Create(&module);
+    if (mod != NULL && PyModule_AddIntConstant(mod, "INTERFACE_VERSION", INTERFACE_VERSION) < 0) {
+        Py_DECREF(mod);
+        return NULL;
+    }
+    return mod;
+}

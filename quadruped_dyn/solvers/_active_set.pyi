@@ -2,6 +2,8 @@
 
 from typing import Any
 
+INTERFACE_VERSION: int
+
 def rounds(
     B: int,
     m: int,

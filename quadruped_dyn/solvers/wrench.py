@@ -64,6 +64,7 @@ diagnosis.
 from __future__ import annotations
 
 import functools
+import warnings
 from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Any
@@ -78,6 +79,7 @@ from quadruped_dyn.contact import (
     contact_inequalities,
 )
 from quadruped_dyn.dynamics import TrajectoryTerms, contact_rows, stance_groups
+from quadruped_dyn.exceptions import QuadrupedDynWarning
 from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot
 from quadruped_dyn.solvers.base import TorqueSolver, WrenchQP, torque_bounds
 from quadruped_dyn.typing import BoolArray, FloatArray, IntArray
@@ -130,11 +132,37 @@ MERGE_MAX_SAMPLES = 1024
 #: (:func:`_active_set_batch`); False only to check that it changes no result (tests).
 _DETECT_CYCLES = True
 
-_compiled_rounds: ModuleType | None
-try:  # the compiled rounds (setup.py builds them where a C compiler is found)
-    from quadruped_dyn.solvers import _active_set as _compiled_rounds
-except ImportError:  # pragma: no cover - exercised on machines without a compiler
-    _compiled_rounds = None
+#: The interface of :mod:`quadruped_dyn.solvers._active_set` this module calls (its
+#: ``INTERFACE_VERSION``).
+_ROUNDS_INTERFACE = 2
+
+
+def _load_compiled_rounds() -> ModuleType | None:
+    """The compiled rounds, or None where they are not built or built from another version.
+
+    An editable install keeps the module it built until it is rebuilt: one from an older
+    ``_active_set.c`` would be called with the wrong arguments, so it is not used (a
+    :class:`~quadruped_dyn.exceptions.QuadrupedDynWarning` says how to rebuild) and the numpy
+    rounds run.
+    """
+    try:  # built by setup.py where a C compiler is found
+        from quadruped_dyn.solvers import _active_set
+    except ImportError:  # pragma: no cover - exercised on machines without a compiler
+        return None
+    version = getattr(_active_set, "INTERFACE_VERSION", None)
+    if version != _ROUNDS_INTERFACE:
+        warnings.warn(
+            f"{_active_set.__file__} was built from another version of _active_set.c "
+            f"(interface {version}, this package needs {_ROUNDS_INTERFACE}): the active set "
+            "runs in numpy, slower, until it is rebuilt (python -m pip install -e .)",
+            QuadrupedDynWarning,
+            stacklevel=2,
+        )
+        return None
+    return _active_set
+
+
+_compiled_rounds = _load_compiled_rounds()
 
 #: Run the active-set rounds compiled (:mod:`quadruped_dyn.solvers._active_set`) when built;
 #: False: in numpy (:func:`_rounds_numpy`), the reference the compiled rounds are tested against.
