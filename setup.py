@@ -5,6 +5,8 @@ is found the build goes on without it, and the engine runs the same rounds in nu
 decisions, the same results to round-off; tests/test_active_set_kernel.py).
 """
 
+import os
+
 from setuptools import Extension, setup
 
 setup(
@@ -12,7 +14,7 @@ setup(
         Extension(
             "quadruped_dyn.solvers._active_set",
             sources=["quadruped_dyn/solvers/_active_set.c"],
-            extra_compile_args=["-O3"] if __import__("os").name != "nt" else ["/O2"],
+            extra_compile_args=["/O2"] if os.name == "nt" else ["-O3"],
             optional=True,
         )
     ]

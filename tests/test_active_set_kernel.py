@@ -190,7 +190,7 @@ def _quadprog(H, g, Aeq, beq, D, e):
 @requires_compiled
 @pytest.mark.parametrize("seed", range(4))
 @pytest.mark.parametrize(("m", "nb", "R"), [(9, 6, 30), (18, 6, 60), (6, 5, 20), (4, 0, 12)])
-def test_random_qps_both_ways_and_quadprog(seed, m, nb, R):
+def test_random_qps_both_ways_and_quadprog(seed, m, nb, R, monkeypatch):
     """Random QPs, a fifth infeasible, with few and many rounds allowed (12 and 3: problems run
     out of rounds) and with the cycle exit off: both rounds the same, and every problem they
     settle at quadprog's optimum (1e-8 relative: both exact, the KKT residual test at 1e-9)."""
@@ -198,22 +198,13 @@ def test_random_qps_both_ways_and_quadprog(seed, m, nb, R):
     args, bad = _random_qps(rng, 300, m, nb, R, infeasible=0.2)
     for max_rounds in (12, 3):
         for cycles in (True, False):
-            wrench_cycles = wrench._DETECT_CYCLES
-            wrench._DETECT_CYCLES = cycles
-            try:
-                c, n = _both(args, {"tol": 1e-9, "max_rounds": max_rounds})
-            finally:
-                wrench._DETECT_CYCLES = wrench_cycles
+            monkeypatch.setattr(wrench, "_DETECT_CYCLES", cycles)
+            c, n = _both(args, {"tol": 1e-9, "max_rounds": max_rounds})
             _assert_same(c, n)
             # warm starts from the previous problem (unrelated here: most fail, and the cold
             # start that follows must still settle what the cold rounds settle)
             kw = {"tol": 1e-9, "max_rounds": max_rounds, "seeds": np.arange(300) - 1}
-            wrench_cycles = wrench._DETECT_CYCLES
-            wrench._DETECT_CYCLES = cycles
-            try:
-                _assert_warm_same_optimum(args, kw, c)
-            finally:
-                wrench._DETECT_CYCLES = wrench_cycles
+            _assert_warm_same_optimum(args, kw, c)
             x, done = c[0], c[1]
             assert not np.any(done & bad)  # an infeasible problem is never settled
             if max_rounds == 12:  # enough settled to mean something (31-244 of 300 here)
@@ -257,19 +248,22 @@ def test_warm_starts_on_a_slowly_changing_problem(m, nb, R):
 
 @requires_compiled
 def test_degenerate_problems_both_ways():
-    """A singular equality KKT matrix (a zero H), duplicated rows (a singular active-set
-    system when both bind) and a problem with no row bounded: the same outcome both ways; the
-    singular one is never settled, the unbounded one in round 0."""
+    """A singular equality KKT matrix (a zero H), a duplicated row and a problem with no row
+    bounded: the same outcome both ways; the singular one is never settled, the duplicate never
+    joins its twin in the active set (once one binds the other's violation is the same, zero),
+    the unbounded one is settled in round 0."""
     rng = np.random.default_rng(7)
     (H, g, Aeq, beq, D, e, x0), _ = _random_qps(rng, 6, 5, 2, 10)
     H[0] = 0.0  # K₀ singular: problem 0 is never settled
     D[1, 1] = D[1, 0]
-    e[1, 1] = e[1, 0]  # two identical rows: adding both makes the system singular
+    # two identical rows, violated at the start: both active would make the system singular
+    e[1, 0] = e[1, 1] = D[1, 0] @ x0[1] - 0.5
     e[2] = np.inf  # nothing binds: settled at x0 in round 0
     c, n = _both((H, g, Aeq, beq, D, e, x0), {"tol": 1e-9, "max_rounds": 12})
     _assert_same(c, n)
     assert not c[1][0]
     assert c[1][2] and c[2][2] == 0
+    assert c[3][1, 0] != c[3][1, 1]  # one of the twins binds, the other never joins it
 
 
 @requires_compiled
@@ -290,5 +284,5 @@ def test_compiled_rounds_reject_wrong_buffers():
     with pytest.raises(ValueError, match="D has"):
         _active_set.rounds(B, m, nb, R, *args, 1e-9, 12, 1e-9, True)
     args[9] = f((B, R, m))
-    with pytest.raises(ValueError, match="not C-contiguous|contiguous"):
+    with pytest.raises(ValueError, match="contiguous"):
         _active_set.rounds(B, m, nb, R, *args[:2], f((m, B)).T, *args[3:], 1e-9, 12, 1e-9, True)
