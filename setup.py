@@ -14,7 +14,7 @@ setup(
         Extension(
             "quadruped_dyn.solvers._active_set",
             sources=["quadruped_dyn/solvers/_active_set.c"],
-            extra_compile_args=["/O2"] if os.name == "nt" else ["-O3"],
+            extra_compile_args=["/O2"] if os.name == "nt" else ["-O3", "-ffp-contract=off"],
             optional=True,
         )
     ]

@@ -153,9 +153,11 @@ def test_early_exits_change_no_result(name, gait, mu, monkeypatch):
     violations, torques and wrenches (infeasible samples' closest ones included) to 1e-9 N·m /
     N. Where the path without them ran a problem out of its rounds, the cycle exit must have
     spared rounds; where two or more samples of one stance set are infeasible, a starting
-    working set must have been given."""
+    working set must have been given. The elastic QPs by quadprog's path, whose starts these
+    are (the compiled elastic solve's: tests/test_elastic_kernel.py)."""
     from quadruped_dyn.solvers import wrench
 
+    monkeypatch.setattr(wrench, "COMPILED_ELASTIC", False)
     robot, plan = _plan(name, gait)
     args = (robot, plan.q, plan.v, plan.a, plan.contact)
     rounds = {"total": 0, "exhausted": 0}

@@ -292,6 +292,430 @@ static void solve_problem(const Problem *pb, Py_ssize_t b, Work *w, int smax) {
     pb->rounds[b] = rounds;
 }
 
+/* ---- elastic(): the elastic QPs of the diagnosis of infeasible samples ----------------------
+ *
+ * For each of J problems (a sample whose wrench QP has no solution; wrench._elastic_qp is the
+ * reference, by quadprog, and the fallback):
+ *     min 1/2 f'(1e-6 sym H) f + 1e-6 g'f + sum_i (t_i + 1e-3 t_i^2)
+ *     s.t. B_keep' f = beta_keep,  C_i f - t_i <= u_i,  l_i - C_i f <= t_i,  t_i >= 0
+ * over the rows i of a working set S only (a row left out costs nothing while it holds): S starts
+ * as the rows the starting f violates, the given hint rows and the final S of the same stance
+ * set's previous infeasible problem of the batch; when a row outside S is violated at S's
+ * minimiser by more than tol (1 + |bounds|) it joins S and S is solved again (max_outer times at
+ * most). Each S is solved by a primal active set over (f, t_S) (solve_subproblem): from a feasible
+ * start, each iteration the minimiser of the working rows (a QR in the metric of the cost, as
+ * quadprog's dual method: qr_kkt), the step to it blocked by the first row it would cross, else
+ * the most negative multiplier dropped; the minimiser found is verified by the residual of its KKT
+ * system and polished by a step of iterative refinement with that residual summed in twice the
+ * working precision. The objective is strictly convex where sym H is positive definite (checked by
+ * a Cholesky factorisation; quadprog needs the same), so a solution whose KKT conditions hold is
+ * quadprog's minimiser: within ~1e-14 N of a 40-digit solve, quadprog's within ~4e-10 N
+ * (tests/test_elastic_kernel.py). A problem it cannot decide (a working set nearly dependent, a
+ * KKT residual above kkt_residual, the iterations spent) is left to the caller's quadprog path.
+ *
+ * Buffers (C-contiguous):
+ *   float64  H (J,m,m), g (J,m), B (J,m,nb), beta (J,nb), C (J,R,m), u (J,R) (+inf: none),
+ *            l (J,R) (-inf: none), scale (J,R) (1 + |bounds|), f0 (J,m) (the starting f)
+ *   uint8    keep (J,nb) (the base rows imposed), hint (J,R)
+ *   int64    sid (J,) (the stance set, 0 <= sid < n_sid)
+ *   out      f (J,m), slack (J,) (the total slack), iters (J,) int64 (active-set rounds),
+ *            status (J,) uint8 (1 solved; 0 not: not positive definite, a singular KKT system or
+ *            the rounds spent, for the caller's quadprog path), work (J,R) uint8 (the final S)
+ *   scalars  n_sid, tol, slack_tol (a problem with a larger total slack is an infeasible sample,
+ *            whose S the next problem of its stance set starts from), max_outer, max_inner,
+ *            kkt_residual
+ */
+
+typedef struct {
+    Py_ssize_t J, m, nb, R, n_sid;
+    const double *H, *g, *B, *beta, *C, *u, *l, *scale, *f0;
+    const uint8_t *keep, *hint;
+    const int64_t *sid;
+    double *f, *slack;
+    int64_t *iters;
+    uint8_t *status, *work;
+    double tol, slack_tol, kkt_residual;
+    int max_outer, max_inner;
+} Elastic;
+
+/* Work buffers of elastic(), sized for S = all R rows. */
+typedef struct {
+    double *K, *K0, *rhs, *sol, *res, *D, *e, *x, *L, *vec;
+    Py_ssize_t n_vec;
+    int *rows, *act, *kind, *slot;
+    int64_t *last;
+} ElasticWork;
+
+/* A multiplier of the elastic QPs' active set counts as >= 0 from -DUAL_TOL (1 + max |z|): for
+ * round-off only. The rounds' test, -tol (1 + max |z|) with the solver's tol ~1e-10, would accept
+ * here, where the slacks' multipliers are ~1e6 (the objective times 1e6), a row pulling with
+ * -1e-4, which holds f off the minimiser by that over the forces' cost (~0.1), ~1e-3 N. */
+#define DUAL_TOL 1e-13
+
+/* 1 when (H + H')/2 (m x m) is positive definite: a Cholesky factorisation without a pivot <= 0,
+ * as quadprog's of its cost matrix. */
+static int positive_definite(const double *H, Py_ssize_t m, double *L) {
+    for (Py_ssize_t i = 0; i < m; ++i)
+        for (Py_ssize_t j = 0; j < m; ++j) L[i * m + j] = 0.5 * (H[i * m + j] + H[j * m + i]);
+    for (Py_ssize_t j = 0; j < m; ++j) {
+        double d = L[j * m + j];
+        for (Py_ssize_t k = 0; k < j; ++k) d -= L[j * m + k] * L[j * m + k];
+        if (!(d > 0.0)) return 0;
+        d = sqrt(d);
+        L[j * m + j] = d;
+        for (Py_ssize_t i = j + 1; i < m; ++i) {
+            double s = L[i * m + j];
+            for (Py_ssize_t k = 0; k < j; ++k) s -= L[i * m + k] * L[j * m + k];
+            L[i * m + j] = s / d;
+        }
+    }
+    return 1;
+}
+
+/* The working rows' KKT system of an elastic QP's active set, G x + c + A'mu = 0, A x = b, with
+ * G = diag(L L', 2e3) (n = m + k variables, sp rows A (sp, n) row-major), in the variables
+ * y = G^(1/2)' x (G^(1/2) = diag(L, r), r^2 = 2e3): min 1/2 |y|^2 + h'y with h = G^(-1/2) c,
+ * subject to A^ y = b with A^ = A G^(-1/2)', by a Householder QR of A^' = Q R (qr_factor; the
+ * metric of G, as quadprog's dual method): Q'y = (R^(-T) b, -(Q'h)[sp:]), mu = -R^(-1)
+ * (R^(-T) b + (Q'h)[:sp]) (qr_kkt). */
+static const double RT_SLACK = 44.721359549995796; /* sqrt(2e3) */
+
+/* M (n, sp), column k contiguous: G^(-1/2) A_k, then its Householder QR in place (LAPACK's
+ * dgeqr2: R on and above the diagonal, the reflectors (1, ...) below with their scalars tau).
+ * Returns 1 when a column is (numerically) in the span of the ones before. */
+static int qr_factor(const double *L, Py_ssize_t m, int n, int sp, const double *A, double *M,
+                     double *tau) {
+    for (int k = 0; k < sp; ++k) {
+        const double *d = A + (Py_ssize_t)k * n;
+        double *mc = M + (Py_ssize_t)k * n;
+        for (Py_ssize_t a = 0; a < m; ++a) { /* L mc_f = d_f */
+            double acc = d[a];
+            for (Py_ssize_t b = 0; b < a; ++b) acc -= L[a * m + b] * mc[b];
+            mc[a] = acc / L[a * m + a];
+        }
+        for (int a = (int)m; a < n; ++a) mc[a] = d[a] / RT_SLACK;
+    }
+    for (int k = 0; k < sp; ++k) {
+        double *mk = M + (Py_ssize_t)k * n;
+        double norm = 0.0, full = 0.0;
+        for (int i = 0; i < n; ++i) {
+            full += mk[i] * mk[i];
+            if (i >= k) norm += mk[i] * mk[i];
+        }
+        norm = sqrt(norm);
+        if (!(norm > 1e-12 * sqrt(full))) return 1;
+        const double beta_k = mk[k] > 0.0 ? -norm : norm;
+        tau[k] = (beta_k - mk[k]) / beta_k;
+        const double scale_v = 1.0 / (mk[k] - beta_k);
+        for (int i = k + 1; i < n; ++i) mk[i] *= scale_v;
+        mk[k] = beta_k;
+        for (int c = k + 1; c < sp; ++c) {
+            double *mc = M + (Py_ssize_t)c * n;
+            double acc = mc[k];
+            for (int i = k + 1; i < n; ++i) acc += mk[i] * mc[i];
+            acc *= tau[k];
+            mc[k] -= acc;
+            for (int i = k + 1; i < n; ++i) mc[i] -= acc * mk[i];
+        }
+    }
+    return 0;
+}
+
+/* y -= tau_k v_k (v_k' y), the k-th reflector applied to y (n entries). */
+static void reflect(const double *M, const double *tau, int n, int k, double *y) {
+    const double *mk = M + (Py_ssize_t)k * n;
+    double acc = y[k];
+    for (int i = k + 1; i < n; ++i) acc += mk[i] * y[i];
+    acc *= tau[k];
+    y[k] -= acc;
+    for (int i = k + 1; i < n; ++i) y[i] -= acc * mk[i];
+}
+
+/* x (n) and mu (sp) of the KKT system with c = cv, b = bv, from qr_factor's M and tau; h, v (n)
+ * and top (2 sp) are scratch. */
+static void qr_kkt(const double *L, Py_ssize_t m, int n, int sp, const double *M,
+                   const double *tau, const double *cv, const double *bv, double *h, double *v,
+                   double *top, double *x, double *mu) {
+    for (Py_ssize_t a = 0; a < m; ++a) { /* L h_f = c_f */
+        double acc = cv[a];
+        for (Py_ssize_t b = 0; b < a; ++b) acc -= L[a * m + b] * h[b];
+        h[a] = acc / L[a * m + a];
+    }
+    for (int a = (int)m; a < n; ++a) h[a] = cv[a] / RT_SLACK;
+    memcpy(v, h, (size_t)n * sizeof(double));
+    for (int k = 0; k < sp; ++k) reflect(M, tau, n, k, v); /* v = Q'h */
+    for (int k = 0; k < sp; ++k) { /* R' t = b: R[i][k] = M[k][i], i < k */
+        double acc = bv[k];
+        for (int i = 0; i < k; ++i) acc -= M[(Py_ssize_t)k * n + i] * top[sp + i];
+        top[sp + k] = acc / M[(Py_ssize_t)k * n + k];
+    }
+    for (int k = 0; k < sp; ++k) {
+        top[k] = v[k] + top[sp + k];
+        v[k] = top[sp + k];
+    }
+    for (int k = sp; k < n; ++k) v[k] = -v[k];
+    for (int k = sp - 1; k >= 0; --k) reflect(M, tau, n, k, v); /* y = Q v */
+    for (int a = (int)m; a < n; ++a) x[a] = v[a] / RT_SLACK; /* x = G^(-1/2)' y */
+    for (Py_ssize_t a = m - 1; a >= 0; --a) {
+        double acc = v[a];
+        for (Py_ssize_t b = a + 1; b < m; ++b) acc -= L[b * m + a] * x[b];
+        x[a] = acc / L[a * m + a];
+    }
+    for (int k = sp - 1; k >= 0; --k) { /* R mu = -top */
+        double acc = -top[k];
+        for (int c = k + 1; c < sp; ++c) acc -= M[(Py_ssize_t)c * n + k] * mu[c];
+        mu[k] = acc / M[(Py_ssize_t)k * n + k];
+    }
+}
+
+/* s + c += a b with the rounding errors of the product and the sum kept in c (Ogita, Rump and
+ * Oishi's Dot2: TwoProduct by fma, TwoSum; built with -ffp-contract=off so that nothing else is
+ * fused). */
+static inline void dot2_add(double *s, double *c, double a, double b) {
+    const double p = a * b, pe = fma(a, b, -p);
+    const double t = *s + p, z = t - *s;
+    *c += ((*s - (t - z)) + (p - z)) + pe;
+    *s = t;
+}
+
+/* The residuals r1 = G x + c + A'mu (n) and r2 = A x - b (sp) of the KKT system of qr_kkt,
+ * G = diag(sym H, 2e3) with sym H = (H + H')/2, each summed in twice the working precision. */
+static void kkt_residual2(const double *H, Py_ssize_t m, int n, int sp, const double *A,
+                          const double *c, const double *b, const double *x, const double *mu,
+                          double *r1, double *r2) {
+    for (int a = 0; a < n; ++a) {
+        double s = c[a], e = 0.0;
+        if (a < m) {
+            for (Py_ssize_t k = 0; k < m; ++k)
+                dot2_add(&s, &e, 0.5 * (H[a * m + k] + H[k * m + a]), x[k]);
+        } else {
+            dot2_add(&s, &e, 2e3, x[a]);
+        }
+        for (int k = 0; k < sp; ++k) dot2_add(&s, &e, A[(Py_ssize_t)k * n + a], mu[k]);
+        r1[a] = s + e;
+    }
+    for (int k = 0; k < sp; ++k) {
+        double s = -b[k], e = 0.0;
+        for (int a = 0; a < n; ++a) dot2_add(&s, &e, A[(Py_ssize_t)k * n + a], x[a]);
+        r2[k] = s + e;
+    }
+}
+
+/* The QP over (f, t_S) of the k rows rows[0..k) of problem j by a primal active set (Nocedal &
+ * Wright, Numerical Optimization, 2nd ed., algorithm 16.3), from the current f (x[0..m), which
+ * meets the base rows): x receives (f, t_S). The start is feasible, t_a = the excess of row a
+ * (0 where it holds), and its working set one row per slack, the side that holds with equality
+ * there (else t_a >= 0), with the base rows: linearly independent, which every step keeps (a
+ * blocking row has d'p > 0 where the working rows have d'p = 0). Each iteration finds the working
+ * rows' minimiser x* and its multipliers (qr_kkt, verified by the residual of their KKT system)
+ * and steps from x towards x*: a blocked step adds its blocking row; a full step ends the
+ * iterations when every multiplier is >= -DUAL_TOL (1 + max |z|) (x* then polished by a step of
+ * iterative refinement and checked against every row of S), else drops the most negative one.
+ * Returns the iterations (>= 1), or -1 when not solved (a working set nearly dependent, a KKT
+ * system not exact, a row of S not held, the iterations spent). */
+static int solve_subproblem(const Elastic *el, Py_ssize_t j, ElasticWork *w, int k) {
+    const Py_ssize_t m = el->m, nb = el->nb, R = el->R;
+    const double *H = el->H + j * m * m, *g = el->g + j * m, *Bm = el->B + j * m * nb;
+    const double *beta = el->beta + j * nb, *C = el->C + j * R * m;
+    const double *u = el->u + j * R, *l = el->l + j * R;
+    const uint8_t *keep = el->keep + j * nb;
+    const int n = (int)m + k;
+    double *x = w->x;
+    /* the inequality rows D x <= e, in the order: per row of S its upper side, its lower side
+     * (each where the bound is finite) and t >= 0; kind: 0 upper, 1 lower, 2 t >= 0; slot: the
+     * row's place a in S (its slack t_a) */
+    int q = 0;
+    for (int a = 0; a < k; ++a) {
+        const Py_ssize_t i = w->rows[a];
+        const double *ci = C + i * m;
+        double cf = 0.0;
+        for (Py_ssize_t c = 0; c < m; ++c) cf += ci[c] * x[c];
+        const double up = cf - u[i], lo = l[i] - cf; /* -inf where there is no bound */
+        x[m + a] = fmax(0.0, fmax(up, lo));
+        const int start = up > 0.0 && up >= lo ? 0 : lo > 0.0 ? 1 : 2;
+        for (int side = 0; side < 3; ++side) {
+            if (side == 0 && !isfinite(u[i])) continue;
+            if (side == 1 && !isfinite(l[i])) continue;
+            double *d = w->D + (Py_ssize_t)q * n;
+            for (int c = 0; c < n; ++c) d[c] = 0.0;
+            if (side < 2) {
+                const double sg = side == 0 ? 1.0 : -1.0;
+                for (Py_ssize_t c = 0; c < m; ++c) d[c] = sg * ci[c];
+                w->e[q] = side == 0 ? u[i] : -l[i];
+            } else {
+                w->e[q] = 0.0;
+            }
+            d[m + a] = -1.0;
+            w->kind[q] = side;
+            w->slot[q] = a;
+            w->act[q] = side == start;
+            ++q;
+        }
+    }
+    int n_eq = 0;
+    for (Py_ssize_t i = 0; i < nb; ++i) n_eq += keep[i] != 0;
+    for (int it = 1; it <= el->max_inner; ++it) {
+        int s = 0;
+        for (int r = 0; r < q; ++r) s += w->act[r];
+        if (s + n_eq > n) return -1; /* cannot happen with independent rows; a guard */
+        /* W's minimiser x* and its multipliers (qr_kkt), the objective times 1e6 (the same
+         * minimiser; the cost of the forces then of the order of the rows' entries): G =
+         * diag(sym H, 2e3), c = (g, 1e6); the working rows A x = b: the base rows kept, then W in
+         * row order */
+        const int sp = n_eq + s;
+        const Py_ssize_t NV = w->n_vec;
+        double *A = w->K0, *M = w->K, *tau = w->res, *vec = w->vec;
+        double *h = vec, *v = vec + NV, *top = vec + 2 * NV, *bw = vec + 4 * NV;
+        double *xs = vec + 5 * NV, *mu = vec + 6 * NV, *r1 = vec + 7 * NV, *r2 = vec + 8 * NV;
+        double *dx = vec + 9 * NV, *dmu = vec + 10 * NV, *c0 = vec + 11 * NV;
+        for (int a = 0; a < n; ++a) c0[a] = a < m ? g[a] : 1e6;
+        int col = 0;
+        for (Py_ssize_t i = 0; i < nb + q; ++i) {
+            double *ar = A + (Py_ssize_t)col * n;
+            if (i < nb) {
+                if (!keep[i]) continue;
+                for (Py_ssize_t c = 0; c < m; ++c) ar[c] = Bm[c * nb + i];
+                for (int c = (int)m; c < n; ++c) ar[c] = 0.0;
+                bw[col] = beta[i];
+            } else {
+                if (!w->act[i - nb]) continue;
+                memcpy(ar, w->D + (i - nb) * n, (size_t)n * sizeof(double));
+                bw[col] = w->e[i - nb];
+            }
+            ++col;
+        }
+        if (qr_factor(w->L, m, n, sp, A, M, tau)) return -1;
+        qr_kkt(w->L, m, n, sp, M, tau, c0, bw, h, v, top, xs, mu);
+        /* exact? the residual of W's KKT system, G x* + c + A'mu = 0, A x* = b, relative to 1 +
+         * its largest right-hand side */
+        kkt_residual2(H, m, n, sp, A, c0, bw, xs, mu, r1, r2);
+        double res = 0.0, big = 1e6;
+        for (int k = 0; k < sp; ++k) {
+            if (fabs(bw[k]) > big) big = fabs(bw[k]);
+            if (!(fabs(r2[k]) <= res)) res = fabs(r2[k]); /* NaN propagates */
+        }
+        for (int a = 0; a < n; ++a) {
+            if (fabs(c0[a]) > big) big = fabs(c0[a]);
+            if (!(fabs(r1[a]) <= res)) res = fabs(r1[a]);
+        }
+        if (!(res <= el->kkt_residual * (1.0 + big))) return -1;
+        for (int a = 0; a < n; ++a) w->sol[a] = xs[a] - x[a]; /* the step p */
+        memcpy(w->sol + n, mu, (size_t)sp * sizeof(double));
+        const double *p = w->sol;
+        /* the step: blocked by the first row outside W it reaches */
+        double alpha = 1.0;
+        int block = -1;
+        for (int r = 0; r < q; ++r) {
+            if (w->act[r]) continue;
+            const double *d = w->D + (Py_ssize_t)r * n;
+            double dp = 0.0, dx = 0.0, dp_abs = 0.0;
+            for (int c = 0; c < n; ++c) {
+                dp += d[c] * p[c];
+                dp_abs += fabs(d[c] * p[c]);
+                dx += d[c] * x[c];
+            }
+            /* a row the step runs along (d'p zero but for round-off: in the span of W's rows in
+             * exact arithmetic) does not block it */
+            if (dp <= 1e-12 * dp_abs) continue;
+            const double ar = fmax(0.0, (w->e[r] - dx) / dp);
+            if (ar < alpha) {
+                alpha = ar;
+                block = r;
+            }
+        }
+        if (block >= 0) {
+            for (int c = 0; c < n; ++c) x[c] += alpha * p[c];
+            w->act[block] = 1;
+            continue;
+        }
+        memcpy(x, xs, (size_t)n * sizeof(double)); /* a full step: x = x* */
+        /* a full step: x is W's minimiser, with the multipliers z of the solve */
+        double zmax = 0.0, zmin = INFINITY;
+        int worst = -1, at = n + n_eq;
+        for (int r = 0; r < q; ++r) {
+            if (!w->act[r]) continue;
+            const double z = w->sol[at++];
+            if (fabs(z) > zmax) zmax = fabs(z);
+            if (z < zmin) {
+                zmin = z;
+                worst = r;
+            }
+        }
+        if (worst < 0 || zmin >= -DUAL_TOL * (1.0 + zmax)) {
+            /* W's minimiser, polished by one step of iterative refinement whose residual is
+             * summed in twice the working precision (kkt_residual2): the right-hand sides (~1e6)
+             * cancel to it, which in plain double left f off by ~1e-9 N against a 40-digit
+             * solve (quadprog ~1e-11) */
+            kkt_residual2(H, m, n, sp, A, c0, bw, x, mu, r1, r2);
+            for (int k = 0; k < sp; ++k) r2[k] = -r2[k];
+            qr_kkt(w->L, m, n, sp, M, tau, r1, r2, h, v, top, dx, dmu);
+            for (int a = 0; a < n; ++a) x[a] += dx[a];
+            /* and every row of S held (the steps keep them, but for round-off) */
+            for (int r = 0; r < q; ++r) {
+                const double *d = w->D + (Py_ssize_t)r * n;
+                double acc = 0.0;
+                for (int c = 0; c < n; ++c) acc += d[c] * x[c];
+                if (!(acc - w->e[r] <= el->tol * (1.0 + fabs(w->e[r])))) return -1;
+            }
+            return it;
+        }
+        w->act[worst] = 0;
+    }
+    return -1;
+}
+
+/* Problem j: the working-set rounds of wrench._elastic_qp. */
+static void solve_elastic(const Elastic *el, Py_ssize_t j, ElasticWork *w) {
+    const Py_ssize_t m = el->m, R = el->R;
+    const double *C = el->C + j * R * m, *u = el->u + j * R, *l = el->l + j * R;
+    const double *scale = el->scale + j * R, *f0 = el->f0 + j * m;
+    uint8_t *work = el->work + j * R;
+    el->status[j] = 0;
+    el->iters[j] = 0;
+    el->slack[j] = NAN;
+    if (!positive_definite(el->H + j * m * m, m, w->L)) return;
+    const int64_t sid = el->sid[j];
+    const int64_t prev = (sid >= 0 && sid < el->n_sid) ? w->last[sid] : -1;
+    for (Py_ssize_t i = 0; i < R; ++i) {
+        const double *ci = C + i * m;
+        double cf = 0.0;
+        for (Py_ssize_t c = 0; c < m; ++c) cf += ci[c] * f0[c];
+        const double excess = fmax(cf - u[i], l[i] - cf);
+        work[i] = excess > 0.0 || el->hint[j * R + i] || (prev >= 0 && el->work[prev * R + i]);
+    }
+    memcpy(w->x, f0, (size_t)m * sizeof(double));
+    int64_t iterations = 0;
+    for (int outer = 0; outer < el->max_outer; ++outer) {
+        int k = 0;
+        for (Py_ssize_t i = 0; i < R; ++i)
+            if (work[i]) w->rows[k++] = (int)i;
+        const int it = solve_subproblem(el, j, w, k);
+        if (it < 0) return;
+        iterations += it;
+        int out = 0;
+        for (Py_ssize_t i = 0; i < R; ++i) {
+            if (work[i]) continue;
+            const double *ci = C + i * m;
+            double cf = 0.0;
+            for (Py_ssize_t c = 0; c < m; ++c) cf += ci[c] * w->x[c];
+            if (fmax(cf - u[i], l[i] - cf) > el->tol * scale[i]) {
+                work[i] = 1;
+                out = 1;
+            }
+        }
+        if (!out) {
+            double total = 0.0;
+            for (int a = 0; a < k; ++a) total += fmax(w->x[m + a], 0.0);
+            memcpy(el->f + j * m, w->x, (size_t)m * sizeof(double));
+            el->slack[j] = total;
+            el->iters[j] = iterations;
+            el->status[j] = 1;
+            if (total > el->slack_tol && sid >= 0 && sid < el->n_sid) w->last[sid] = j;
+            return;
+        }
+    }
+}
+
 static int get(PyObject *obj, Py_buffer *view, Py_ssize_t n_items, Py_ssize_t itemsize,
                int writable, const char *name) {
     if (PyObject_GetBuffer(obj, view, writable ? PyBUF_WRITABLE : PyBUF_SIMPLE) < 0) return -1;
@@ -400,21 +824,102 @@ static PyObject *rounds_py(PyObject *self, PyObject *args) {
     return result;
 }
 
+#define N_EL 17
+
+static PyObject *elastic_py(PyObject *self, PyObject *args) {
+    (void)self;
+    Py_ssize_t J, m, nb, R, n_sid;
+    PyObject *o[N_EL];
+    double tol, slack_tol, kkt_residual;
+    int max_outer, max_inner;
+    if (!PyArg_ParseTuple(args, "nnnnOOOOOOOOOOOOOOOOOnddiid", &J, &m, &nb, &R, &o[0], &o[1],
+                          &o[2], &o[3], &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11],
+                          &o[12], &o[13], &o[14], &o[15], &o[16], &n_sid, &tol, &slack_tol,
+                          &max_outer, &max_inner, &kkt_residual))
+        return NULL;
+    if (J < 0 || m < 1 || nb < 0 || R < 0 || n_sid < 0 || max_outer < 0 || max_inner < 0) {
+        PyErr_SetString(PyExc_ValueError,
+                        "elastic: sizes must be J >= 0, m >= 1, nb >= 0, R >= 0, n_sid >= 0");
+        return NULL;
+    }
+    static const char *names[N_EL] = {"H",    "g",    "B",   "beta", "C",     "u",
+                                      "l",    "scale", "f0", "keep", "hint",  "sid",
+                                      "f",    "slack", "iters", "status", "work"};
+    const Py_ssize_t items[N_EL] = {J * m * m, J * m,  J * m * nb, J * nb, J * R * m, J * R,
+                                    J * R,     J * R,  J * m,      J * nb, J * R,     J,
+                                    J * m,     J,      J,          J,      J * R};
+    const Py_ssize_t sizes[N_EL] = {8, 8, 8, 8, 8, 8, 8, 8, 8, 1, 1, 8, 8, 8, 8, 1, 1};
+    Py_buffer v[N_EL];
+    int got = 0;
+    for (; got < N_EL; ++got) {
+        if (get(o[got], &v[got], items[got], sizes[got], got >= 12, names[got]) < 0) break;
+    }
+    PyObject *result = NULL;
+    if (got == N_EL) {
+        Elastic el = {J,         m,         nb,        R,         n_sid,     v[0].buf,
+                      v[1].buf,  v[2].buf,  v[3].buf,  v[4].buf,  v[5].buf,  v[6].buf,
+                      v[7].buf,  v[8].buf,  v[9].buf,  v[10].buf, v[11].buf, v[12].buf,
+                      v[13].buf, v[14].buf, v[15].buf, v[16].buf, tol,       slack_tol,
+                      kkt_residual, max_outer, max_inner};
+        const Py_ssize_t n_max = m + R, q_max = 3 * R, N_max = 2 * n_max + nb;
+        size_t nd = (size_t)(2 * N_max * N_max + 15 * N_max + q_max * n_max + q_max + n_max + m * m);
+        double *buf = malloc(nd * sizeof(double));
+        int *ibuf = malloc((size_t)(R + 3 * q_max + 1) * sizeof(int));
+        int64_t *last = malloc((size_t)(n_sid + 1) * sizeof(int64_t));
+        if (buf == NULL || ibuf == NULL || last == NULL) {
+            PyErr_NoMemory();
+        } else {
+            ElasticWork w;
+            w.K = buf;
+            w.K0 = w.K + N_max * N_max;
+            w.rhs = w.K0 + N_max * N_max;
+            w.sol = w.rhs + N_max;
+            w.res = w.sol + N_max;
+            w.D = w.res + N_max;
+            w.e = w.D + q_max * n_max;
+            w.x = w.e + q_max;
+            w.L = w.x + n_max;
+            w.vec = w.L + m * m;
+            w.n_vec = N_max;
+            w.rows = ibuf;
+            w.act = w.rows + R;
+            w.kind = w.act + q_max;
+            w.slot = w.kind + q_max;
+            w.last = last;
+            for (Py_ssize_t i = 0; i < n_sid; ++i) last[i] = -1;
+            Py_BEGIN_ALLOW_THREADS;
+            for (Py_ssize_t j = 0; j < J; ++j) solve_elastic(&el, j, &w);
+            Py_END_ALLOW_THREADS;
+            Py_INCREF(Py_None);
+            result = Py_None;
+        }
+        free(buf);
+        free(ibuf);
+        free(last);
+    }
+    for (int i = 0; i < got; ++i) PyBuffer_Release(&v[i]);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"rounds", rounds_py, METH_VARARGS,
      "rounds(B, m, nb, R, P, M, x0, lam0, scale_gb, H, g, Aeq, beq, D, e, singular, x, active, "
      "done, rounds, tol, max_rounds, kkt_residual, detect_cycles): the active-set rounds of B "
      "problems, in place (see quadruped_dyn.solvers.wrench._active_set_rounds)."},
+    {"elastic", elastic_py, METH_VARARGS,
+     "elastic(J, m, nb, R, H, g, B, beta, C, u, l, scale, f0, keep, hint, sid, f, slack, iters, "
+     "status, work, n_sid, tol, slack_tol, max_outer, max_inner, kkt_residual): the elastic QPs "
+     "of J infeasible samples, in place (see quadruped_dyn.solvers.wrench._elastic_qp)."},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_active_set",
-                                    "The compiled rounds of the batched active set.", -1, methods,
+                                    "The compiled rounds of the batched active set and the elastic QPs of the diagnosis.", -1, methods,
                                     NULL, NULL, NULL, NULL};
 
 /* The interface's version: wrench.py uses the module only when it has the version it was written
  * for (an editable install keeps a module built from an older _active_set.c until it is
  * rebuilt). Raise it with every change of rounds()'s arguments or meaning. */
-#define INTERFACE_VERSION 2
+#define INTERFACE_VERSION 3
 
 PyMODINIT_FUNC PyInit__active_set(void) {
     PyObject *mod = PyModule_Create(&module);

@@ -134,7 +134,7 @@ _DETECT_CYCLES = True
 
 #: The interface of :mod:`quadruped_dyn.solvers._active_set` this module calls (its
 #: ``INTERFACE_VERSION``).
-_ROUNDS_INTERFACE = 2
+_ROUNDS_INTERFACE = 3
 
 
 def _load_compiled_rounds() -> ModuleType | None:
@@ -167,6 +167,12 @@ _compiled_rounds = _load_compiled_rounds()
 #: Run the active-set rounds compiled (:mod:`quadruped_dyn.solvers._active_set`) when built;
 #: False: in numpy (:func:`_rounds_numpy`), the reference the compiled rounds are tested against.
 COMPILED_ROUNDS = _compiled_rounds is not None
+
+#: Solve the diagnosis's elastic QPs compiled (the same module's ``elastic``, all infeasible
+#: samples of a group in one call) when built; False: one quadprog solve per working set
+#: (:func:`_elastic_qp`), the reference they are tested against and the fallback of a problem
+#: the compiled solve gives up.
+COMPILED_ELASTIC = _compiled_rounds is not None
 
 
 @dataclass(frozen=True, eq=False)
@@ -901,6 +907,8 @@ def _diagnose_infeasible(
     """
     kkt_tol, slack_tol = tols
     C, l_in, u_in, hint = rows
+    if COMPILED_ELASTIC and _compiled_rounds is not None:
+        return _diagnose_compiled(p, f, rows, need, tols, n_it, infos)
     rest = []
     el = _ElasticRows.build(p, C, l_in, u_in, need, f)
     # the working set of the stance set's last infeasible sample (same rows, same legs), with
@@ -915,14 +923,87 @@ def _diagnose_infeasible(
         work[sid] = res[3]
         f[s] = res[0]
         n_it[s] += res[2]
-        infos[s] = {
-            "path": "trajectory",
-            "status": "elastic",
-            "qp_infeasible": True,
-            "closest_status": "quadprog",
-            "slack": res[1],
-        }
+        infos[s] = _elastic_info(res[1], "quadprog")
     return np.array(rest, dtype=int)
+
+
+def _elastic_info(slack: float, status: str) -> dict[str, Any]:
+    """The ``info`` of a sample the elastic QP found infeasible (``status``: who solved it)."""
+    return {
+        "path": "trajectory",
+        "status": "elastic",
+        "qp_infeasible": True,
+        "closest_status": status,
+        "slack": slack,
+    }
+
+
+def _diagnose_compiled(
+    p: _GroupProblem,
+    f: np.ndarray,
+    rows: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    need: np.ndarray,
+    tols: tuple[float, float],
+    n_it: np.ndarray,
+    infos: list[dict[str, Any]],
+) -> np.ndarray:
+    """:func:`_diagnose_infeasible` with the samples' elastic QPs in one compiled call.
+
+    The compiled solve (``_active_set.elastic``) runs the working-set rounds of
+    :func:`_elastic_qp` on the same rows from the same starting working sets, each working set's
+    QP by a primal active set with an exact KKT check instead of quadprog: the QP is strictly
+    convex (the same positive-definiteness test as quadprog's), so both find its one minimiser,
+    to round-off. ``n_it`` gains the active set's rounds (``closest_status`` "active_set"). A
+    problem it gives up (not positive definite, a singular KKT system, the rounds spent) is
+    solved by :func:`_elastic_qp`, after the others: its working set starts without the stance
+    set's previous infeasible sample's where that one came later, a start, not a result.
+    """
+    kernel = _compiled_rounds
+    assert kernel is not None  # _diagnose_infeasible calls this only where it is built
+    kkt_tol, slack_tol = tols
+    C, l_in, u_in, hint = rows
+    J, R, m = need.size, C.shape[1], p.m
+    Cn, u_n, l_n = C[need], u_in[need], l_in[need]
+    hi, lo = u_n < _INF, l_n > -_INF
+    out_f = np.zeros((J, m))
+    slack = np.zeros(J)
+    iters = np.zeros(J, dtype=np.int64)
+    status = np.zeros(J, dtype=bool)
+    work = np.zeros((J, R), dtype=bool)
+    sid = np.ascontiguousarray(p.sid[need], dtype=np.int64)
+    c = np.ascontiguousarray
+    kernel.elastic(
+        J, m, p.B.shape[2], R, c(p.H[need]), c(p.g[need]), c(p.B[need]), c(p.beta[need]), c(Cn),
+        np.where(hi, u_n, np.inf), np.where(lo, l_n, -np.inf),
+        1.0 + np.where(hi, np.abs(u_n), 0.0) + np.where(lo, np.abs(l_n), 0.0),
+        c(f[need]), c(~p.eq_pad[need]), c(hint[need]), sid,
+        out_f, slack, iters, status, work,
+        int(sid.max(initial=-1)) + 1, float(kkt_tol), float(slack_tol), ELASTIC_ROUNDS,
+        _ELASTIC_INNER_ROUNDS, _KKT_RESIDUAL,
+    )  # fmt: skip
+    infeasible = status & (slack > slack_tol)
+    for j in np.flatnonzero(infeasible).tolist():
+        s = int(need[j])
+        f[s] = out_f[j]
+        n_it[s] += int(iters[j])
+        infos[s] = _elastic_info(float(slack[j]), "active_set")
+    rest = need[status & ~infeasible].tolist()
+    given_up = np.flatnonzero(~status)
+    if given_up.size:
+        el = _ElasticRows.build(p, C, l_in, u_in, need[given_up], f)
+        for jj, j in enumerate(given_up.tolist()):
+            s = int(need[j])
+            before = np.flatnonzero(infeasible[:j] & (sid[:j] == sid[j]))
+            work0 = hint[s] | work[before[-1]] if before.size else hint[s]
+            res = _elastic_qp(el, jj, kkt_tol, work0)
+            if res is None or res[1] <= slack_tol:
+                rest.append(s)
+                continue
+            infeasible[j], work[j] = True, res[3]
+            f[s] = res[0]
+            n_it[s] += res[2]
+            infos[s] = _elastic_info(res[1], "quadprog")
+    return np.array(sorted(rest), dtype=int)
 
 
 def _solver_qps(
@@ -965,6 +1046,10 @@ def _solver_qps(
 #: Rounds of the elastic QP's row selection (:func:`_elastic_qp`) before the reference path
 #: decides.
 ELASTIC_ROUNDS = 8
+
+#: Active-set rounds of one working set's QP in the compiled elastic solve before the problem is
+#: left to quadprog (:func:`_diagnose_compiled`).
+_ELASTIC_INNER_ROUNDS = 60
 
 
 #: Elastic QPs whose full matrices (:class:`_ElasticRows`) are built in one batch: ~25–100 kB
