@@ -342,7 +342,7 @@ typedef struct {
 typedef struct {
     double *K, *K0, *rhs, *sol, *res, *D, *e, *x, *L, *vec;
     Py_ssize_t n_vec;
-    int *rows, *act, *kind, *slot;
+    int *rows, *act, *kind, *slot, *ord;
     int64_t *last;
 } ElasticWork;
 
@@ -375,51 +375,10 @@ static int positive_definite(const double *H, Py_ssize_t m, double *L) {
 /* The working rows' KKT system of an elastic QP's active set, G x + c + A'mu = 0, A x = b, with
  * G = diag(L L', 2e3) (n = m + k variables, sp rows A (sp, n) row-major), in the variables
  * y = G^(1/2)' x (G^(1/2) = diag(L, r), r^2 = 2e3): min 1/2 |y|^2 + h'y with h = G^(-1/2) c,
- * subject to A^ y = b with A^ = A G^(-1/2)', by a Householder QR of A^' = Q R (qr_factor; the
+ * subject to A^ y = b with A^ = A G^(-1/2)', by a Householder QR of A^' = Q R (qr_append; the
  * metric of G, as quadprog's dual method): Q'y = (R^(-T) b, -(Q'h)[sp:]), mu = -R^(-1)
  * (R^(-T) b + (Q'h)[:sp]) (qr_kkt). */
 static const double RT_SLACK = 44.721359549995796; /* sqrt(2e3) */
-
-/* M (n, sp), column k contiguous: G^(-1/2) A_k, then its Householder QR in place (LAPACK's
- * dgeqr2: R on and above the diagonal, the reflectors (1, ...) below with their scalars tau).
- * Returns 1 when a column is (numerically) in the span of the ones before. */
-static int qr_factor(const double *L, Py_ssize_t m, int n, int sp, const double *A, double *M,
-                     double *tau) {
-    for (int k = 0; k < sp; ++k) {
-        const double *d = A + (Py_ssize_t)k * n;
-        double *mc = M + (Py_ssize_t)k * n;
-        for (Py_ssize_t a = 0; a < m; ++a) { /* L mc_f = d_f */
-            double acc = d[a];
-            for (Py_ssize_t b = 0; b < a; ++b) acc -= L[a * m + b] * mc[b];
-            mc[a] = acc / L[a * m + a];
-        }
-        for (int a = (int)m; a < n; ++a) mc[a] = d[a] / RT_SLACK;
-    }
-    for (int k = 0; k < sp; ++k) {
-        double *mk = M + (Py_ssize_t)k * n;
-        double norm = 0.0, full = 0.0;
-        for (int i = 0; i < n; ++i) {
-            full += mk[i] * mk[i];
-            if (i >= k) norm += mk[i] * mk[i];
-        }
-        norm = sqrt(norm);
-        if (!(norm > 1e-12 * sqrt(full))) return 1;
-        const double beta_k = mk[k] > 0.0 ? -norm : norm;
-        tau[k] = (beta_k - mk[k]) / beta_k;
-        const double scale_v = 1.0 / (mk[k] - beta_k);
-        for (int i = k + 1; i < n; ++i) mk[i] *= scale_v;
-        mk[k] = beta_k;
-        for (int c = k + 1; c < sp; ++c) {
-            double *mc = M + (Py_ssize_t)c * n;
-            double acc = mc[k];
-            for (int i = k + 1; i < n; ++i) acc += mk[i] * mc[i];
-            acc *= tau[k];
-            mc[k] -= acc;
-            for (int i = k + 1; i < n; ++i) mc[i] -= acc * mk[i];
-        }
-    }
-    return 0;
-}
 
 /* y -= tau_k v_k (v_k' y), the k-th reflector applied to y (n entries). */
 static void reflect(const double *M, const double *tau, int n, int k, double *y) {
@@ -431,7 +390,36 @@ static void reflect(const double *M, const double *tau, int n, int k, double *y)
     for (int i = k + 1; i < n; ++i) y[i] -= acc * mk[i];
 }
 
-/* x (n) and mu (sp) of the KKT system with c = cv, b = bv, from qr_factor's M and tau; h, v (n)
+/* Column k of M (n, ·), each column contiguous: G^(-1/2) a (a the row, n entries), the reflectors
+ * 0..k-1 applied, then reflector k (LAPACK's dgeqr2 form: R on and above the diagonal, the
+ * reflector (1, ...) below, its scalar in tau[k]): the QR of the rows' columns grown by one.
+ * Returns 1 when the column is (numerically) in the span of the ones before. */
+static int qr_append(const double *L, Py_ssize_t m, int n, int k, const double *d, double *M,
+                     double *tau) {
+    double *mk = M + (Py_ssize_t)k * n;
+    for (Py_ssize_t a = 0; a < m; ++a) { /* L mk_f = d_f */
+        double acc = d[a];
+        for (Py_ssize_t b = 0; b < a; ++b) acc -= L[a * m + b] * mk[b];
+        mk[a] = acc / L[a * m + a];
+    }
+    for (int a = (int)m; a < n; ++a) mk[a] = d[a] / RT_SLACK;
+    for (int i = 0; i < k; ++i) reflect(M, tau, n, i, mk);
+    double norm = 0.0, full = 0.0;
+    for (int i = 0; i < n; ++i) {
+        full += mk[i] * mk[i];
+        if (i >= k) norm += mk[i] * mk[i];
+    }
+    norm = sqrt(norm);
+    if (!(norm > 1e-12 * sqrt(full))) return 1;
+    const double beta_k = mk[k] > 0.0 ? -norm : norm;
+    tau[k] = (beta_k - mk[k]) / beta_k;
+    const double scale_v = 1.0 / (mk[k] - beta_k);
+    for (int i = k + 1; i < n; ++i) mk[i] *= scale_v;
+    mk[k] = beta_k;
+    return 0;
+}
+
+/* x (n) and mu (sp) of the KKT system with c = cv, b = bv, from qr_append's M and tau; h, v (n)
  * and top (2 sp) are scratch. */
 static void qr_kkt(const double *L, Py_ssize_t m, int n, int sp, const double *M,
                    const double *tau, const double *cv, const double *bv, double *h, double *v,
@@ -479,26 +467,35 @@ static inline void dot2_add(double *s, double *c, double a, double b) {
 }
 
 /* The residuals r1 = G x + c + A'mu (n) and r2 = A x - b (sp) of the KKT system of qr_kkt,
- * G = diag(sym H, 2e3) with sym H = (H + H')/2, each summed in twice the working precision. */
-static void kkt_residual2(const double *H, Py_ssize_t m, int n, int sp, const double *A,
-                          const double *c, const double *b, const double *x, const double *mu,
-                          double *r1, double *r2) {
+ * G = diag(sym H, 2e3) with sym H = (H + H')/2, each summed in twice the working precision
+ * (twice = 1; for the refinement step) or in plain double (twice = 0; for the exactness test). */
+static void kkt_residual(const double *H, Py_ssize_t m, int n, int sp, const double *A,
+                         const double *c, const double *b, const double *x, const double *mu,
+                         double *r1, double *r2, int twice) {
+#define KKT_ADD(s, e, a, b)         \
+    do {                            \
+        if (twice)                  \
+            dot2_add(&s, &e, a, b); \
+        else                        \
+            s += (a) * (b);         \
+    } while (0)
     for (int a = 0; a < n; ++a) {
         double s = c[a], e = 0.0;
         if (a < m) {
             for (Py_ssize_t k = 0; k < m; ++k)
-                dot2_add(&s, &e, 0.5 * (H[a * m + k] + H[k * m + a]), x[k]);
+                KKT_ADD(s, e, 0.5 * (H[a * m + k] + H[k * m + a]), x[k]);
         } else {
-            dot2_add(&s, &e, 2e3, x[a]);
+            KKT_ADD(s, e, 2e3, x[a]);
         }
-        for (int k = 0; k < sp; ++k) dot2_add(&s, &e, A[(Py_ssize_t)k * n + a], mu[k]);
+        for (int k = 0; k < sp; ++k) KKT_ADD(s, e, A[(Py_ssize_t)k * n + a], mu[k]);
         r1[a] = s + e;
     }
     for (int k = 0; k < sp; ++k) {
         double s = -b[k], e = 0.0;
-        for (int a = 0; a < n; ++a) dot2_add(&s, &e, A[(Py_ssize_t)k * n + a], x[a]);
+        for (int a = 0; a < n; ++a) KKT_ADD(s, e, A[(Py_ssize_t)k * n + a], x[a]);
         r2[k] = s + e;
     }
+#undef KKT_ADD
 }
 
 /* The QP over (f, t_S) of the k rows rows[0..k) of problem j by a primal active set (Nocedal &
@@ -552,102 +549,102 @@ static int solve_subproblem(const Elastic *el, Py_ssize_t j, ElasticWork *w, int
             ++q;
         }
     }
-    int n_eq = 0;
-    for (Py_ssize_t i = 0; i < nb; ++i) n_eq += keep[i] != 0;
+    /* the working rows A x = b, in the order of the QR's columns: the base rows kept, then W's
+     * rows in the order they joined (ord: the row of each of W's columns) */
+    const Py_ssize_t NV = w->n_vec;
+    double *A = w->K0, *M = w->K, *tau = w->res, *vec = w->vec;
+    double *h = vec, *v = vec + NV, *top = vec + 2 * NV, *bw = vec + 4 * NV;
+    double *xs = vec + 5 * NV, *mu = vec + 6 * NV, *r1 = vec + 7 * NV, *r2 = vec + 8 * NV;
+    double *dx = vec + 9 * NV, *dmu = vec + 10 * NV, *c0 = vec + 11 * NV;
+    int *ord = w->ord;
+    int n_eq = 0, sp = 0;
+    for (Py_ssize_t i = 0; i < nb; ++i) {
+        if (!keep[i]) continue;
+        double *ar = A + (Py_ssize_t)sp * n;
+        for (Py_ssize_t c = 0; c < m; ++c) ar[c] = Bm[c * nb + i];
+        for (int c = (int)m; c < n; ++c) ar[c] = 0.0;
+        bw[sp] = beta[i];
+        ord[sp++] = -1;
+    }
+    n_eq = sp;
+    for (int r = 0; r < q; ++r) {
+        if (!w->act[r]) continue;
+        memcpy(A + (Py_ssize_t)sp * n, w->D + (Py_ssize_t)r * n, (size_t)n * sizeof(double));
+        bw[sp] = w->e[r];
+        ord[sp++] = r;
+    }
+    /* the objective times 1e6 (the same minimiser; the cost of the forces then of the order of
+     * the rows' entries): G = diag(sym H, 2e3), c = (g, 1e6) */
+    for (int a = 0; a < n; ++a) c0[a] = a < m ? g[a] : 1e6;
+    int factored = 0; /* the columns of the QR that are up to date */
     for (int it = 1; it <= el->max_inner; ++it) {
-        int s = 0;
-        for (int r = 0; r < q; ++r) s += w->act[r];
-        if (s + n_eq > n) return -1; /* cannot happen with independent rows; a guard */
-        /* W's minimiser x* and its multipliers (qr_kkt), the objective times 1e6 (the same
-         * minimiser; the cost of the forces then of the order of the rows' entries): G =
-         * diag(sym H, 2e3), c = (g, 1e6); the working rows A x = b: the base rows kept, then W in
-         * row order */
-        const int sp = n_eq + s;
-        const Py_ssize_t NV = w->n_vec;
-        double *A = w->K0, *M = w->K, *tau = w->res, *vec = w->vec;
-        double *h = vec, *v = vec + NV, *top = vec + 2 * NV, *bw = vec + 4 * NV;
-        double *xs = vec + 5 * NV, *mu = vec + 6 * NV, *r1 = vec + 7 * NV, *r2 = vec + 8 * NV;
-        double *dx = vec + 9 * NV, *dmu = vec + 10 * NV, *c0 = vec + 11 * NV;
-        for (int a = 0; a < n; ++a) c0[a] = a < m ? g[a] : 1e6;
-        int col = 0;
-        for (Py_ssize_t i = 0; i < nb + q; ++i) {
-            double *ar = A + (Py_ssize_t)col * n;
-            if (i < nb) {
-                if (!keep[i]) continue;
-                for (Py_ssize_t c = 0; c < m; ++c) ar[c] = Bm[c * nb + i];
-                for (int c = (int)m; c < n; ++c) ar[c] = 0.0;
-                bw[col] = beta[i];
-            } else {
-                if (!w->act[i - nb]) continue;
-                memcpy(ar, w->D + (i - nb) * n, (size_t)n * sizeof(double));
-                bw[col] = w->e[i - nb];
-            }
-            ++col;
-        }
-        if (qr_factor(w->L, m, n, sp, A, M, tau)) return -1;
+        if (sp > n) return -1; /* cannot happen with independent rows; a guard */
+        for (; factored < sp; ++factored)
+            if (qr_append(w->L, m, n, factored, A + (Py_ssize_t)factored * n, M, tau)) return -1;
+        /* W's minimiser x* and its multipliers */
         qr_kkt(w->L, m, n, sp, M, tau, c0, bw, h, v, top, xs, mu);
         /* exact? the residual of W's KKT system, G x* + c + A'mu = 0, A x* = b, relative to 1 +
          * its largest right-hand side */
-        kkt_residual2(H, m, n, sp, A, c0, bw, xs, mu, r1, r2);
+        kkt_residual(H, m, n, sp, A, c0, bw, xs, mu, r1, r2, 0);
         double res = 0.0, big = 1e6;
-        for (int k = 0; k < sp; ++k) {
-            if (fabs(bw[k]) > big) big = fabs(bw[k]);
-            if (!(fabs(r2[k]) <= res)) res = fabs(r2[k]); /* NaN propagates */
+        for (int k2 = 0; k2 < sp; ++k2) {
+            if (fabs(bw[k2]) > big) big = fabs(bw[k2]);
+            if (!(fabs(r2[k2]) <= res)) res = fabs(r2[k2]); /* NaN propagates */
         }
         for (int a = 0; a < n; ++a) {
             if (fabs(c0[a]) > big) big = fabs(c0[a]);
             if (!(fabs(r1[a]) <= res)) res = fabs(r1[a]);
         }
         if (!(res <= el->kkt_residual * (1.0 + big))) return -1;
-        for (int a = 0; a < n; ++a) w->sol[a] = xs[a] - x[a]; /* the step p */
-        memcpy(w->sol + n, mu, (size_t)sp * sizeof(double));
-        const double *p = w->sol;
+        double *p = w->sol;
+        for (int a = 0; a < n; ++a) p[a] = xs[a] - x[a]; /* the step */
         /* the step: blocked by the first row outside W it reaches */
         double alpha = 1.0;
         int block = -1;
         for (int r = 0; r < q; ++r) {
             if (w->act[r]) continue;
             const double *d = w->D + (Py_ssize_t)r * n;
-            double dp = 0.0, dx = 0.0, dp_abs = 0.0;
+            double dp = 0.0, dxr = 0.0, dp_abs = 0.0;
             for (int c = 0; c < n; ++c) {
                 dp += d[c] * p[c];
                 dp_abs += fabs(d[c] * p[c]);
-                dx += d[c] * x[c];
+                dxr += d[c] * x[c];
             }
             /* a row the step runs along (d'p zero but for round-off: in the span of W's rows in
              * exact arithmetic) does not block it */
             if (dp <= 1e-12 * dp_abs) continue;
-            const double ar = fmax(0.0, (w->e[r] - dx) / dp);
+            const double ar = fmax(0.0, (w->e[r] - dxr) / dp);
             if (ar < alpha) {
                 alpha = ar;
                 block = r;
             }
         }
-        if (block >= 0) {
+        if (block >= 0) { /* the blocking row joins W: one more column of the QR */
             for (int c = 0; c < n; ++c) x[c] += alpha * p[c];
             w->act[block] = 1;
+            memcpy(A + (Py_ssize_t)sp * n, w->D + (Py_ssize_t)block * n, (size_t)n * sizeof(double));
+            bw[sp] = w->e[block];
+            ord[sp++] = block;
             continue;
         }
         memcpy(x, xs, (size_t)n * sizeof(double)); /* a full step: x = x* */
-        /* a full step: x is W's minimiser, with the multipliers z of the solve */
+        /* x is W's minimiser, mu its multipliers */
         double zmax = 0.0, zmin = INFINITY;
-        int worst = -1, at = n + n_eq;
-        for (int r = 0; r < q; ++r) {
-            if (!w->act[r]) continue;
-            const double z = w->sol[at++];
-            if (fabs(z) > zmax) zmax = fabs(z);
-            if (z < zmin) {
-                zmin = z;
-                worst = r;
+        int worst = -1;
+        for (int k2 = n_eq; k2 < sp; ++k2) {
+            if (fabs(mu[k2]) > zmax) zmax = fabs(mu[k2]);
+            if (mu[k2] < zmin) {
+                zmin = mu[k2];
+                worst = k2;
             }
         }
         if (worst < 0 || zmin >= -DUAL_TOL * (1.0 + zmax)) {
             /* W's minimiser, polished by one step of iterative refinement whose residual is
-             * summed in twice the working precision (kkt_residual2): the right-hand sides (~1e6)
+             * summed in twice the working precision (kkt_residual): the right-hand sides (~1e6)
              * cancel to it, which in plain double left f off by ~1e-9 N against a 40-digit
              * solve (quadprog ~1e-11) */
-            kkt_residual2(H, m, n, sp, A, c0, bw, x, mu, r1, r2);
-            for (int k = 0; k < sp; ++k) r2[k] = -r2[k];
+            kkt_residual(H, m, n, sp, A, c0, bw, x, mu, r1, r2, 1);
+            for (int k2 = 0; k2 < sp; ++k2) r2[k2] = -r2[k2];
             qr_kkt(w->L, m, n, sp, M, tau, r1, r2, h, v, top, dx, dmu);
             for (int a = 0; a < n; ++a) x[a] += dx[a];
             /* and every row of S held (the steps keep them, but for round-off) */
@@ -659,7 +656,15 @@ static int solve_subproblem(const Elastic *el, Py_ssize_t j, ElasticWork *w, int
             }
             return it;
         }
-        w->act[worst] = 0;
+        /* the most negative multiplier's row leaves W; the QR is redone from its column on */
+        w->act[ord[worst]] = 0;
+        for (int k2 = worst; k2 + 1 < sp; ++k2) {
+            memcpy(A + (Py_ssize_t)k2 * n, A + (Py_ssize_t)(k2 + 1) * n, (size_t)n * sizeof(double));
+            bw[k2] = bw[k2 + 1];
+            ord[k2] = ord[k2 + 1];
+        }
+        --sp;
+        factored = worst;
     }
     return -1;
 }
@@ -864,7 +869,7 @@ static PyObject *elastic_py(PyObject *self, PyObject *args) {
         const Py_ssize_t n_max = m + R, q_max = 3 * R, N_max = 2 * n_max + nb;
         size_t nd = (size_t)(2 * N_max * N_max + 15 * N_max + q_max * n_max + q_max + n_max + m * m);
         double *buf = malloc(nd * sizeof(double));
-        int *ibuf = malloc((size_t)(R + 3 * q_max + 1) * sizeof(int));
+        int *ibuf = malloc((size_t)(R + 3 * q_max + N_max + 1) * sizeof(int));
         int64_t *last = malloc((size_t)(n_sid + 1) * sizeof(int64_t));
         if (buf == NULL || ibuf == NULL || last == NULL) {
             PyErr_NoMemory();
@@ -885,6 +890,7 @@ static PyObject *elastic_py(PyObject *self, PyObject *args) {
             w.act = w.rows + R;
             w.kind = w.act + q_max;
             w.slot = w.kind + q_max;
+            w.ord = w.slot + q_max;
             w.last = last;
             for (Py_ssize_t i = 0; i < n_sid; ++i) last[i] = -1;
             Py_BEGIN_ALLOW_THREADS;

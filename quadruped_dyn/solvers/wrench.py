@@ -42,11 +42,13 @@ torque realises; checked, such samples go to the reference path's diagnosis).
 soon as its active set repeats (an exact cycle: an infeasible sample cannot converge, and used to
 spend every round of :data:`ACTIVE_SET_ROUNDS`); what it does not settle goes to the
 diagnosis's elastic QP (:mod:`quadruped_dyn.solvers.diagnosis`) written in wrench coordinates,
-the same rows and objective as in u-space so the same minimiser, solved exactly by quadprog on a
-working set of rows (started from the rows the active set last held active for the sample and the
-previous infeasible sample's: consecutive samples bind the same rows, so one quadprog solve
-instead of two or three), each QP taken from the sample's QP over all rows, built in batch for
-the group's infeasible samples. A total slack above the reporting
+the same rows and objective as in u-space so the same minimiser, solved exactly on a working set
+of rows (started from the rows the active set last held active for the sample and the previous
+infeasible sample's: consecutive samples bind the same rows, so one working-set solve instead of
+two or three): compiled, all infeasible samples of a group in one call, each working set's QP by
+a primal active set (:data:`COMPILED_ELASTIC`, :func:`_diagnose_compiled`); otherwise by
+quadprog, each QP taken from the sample's QP over all rows, built in batch for the group's
+infeasible samples (:func:`_elastic_qp`). A total slack above the reporting
 tolerance makes the sample infeasible, its elastic torques the closest ones, and the batched
 checks name each violated condition, leg and amount as the reference path does. The rest
 (feasible) goes to the solver's QP workspace (:meth:`TorqueSolver.wrench_qp
