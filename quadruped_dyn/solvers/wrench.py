@@ -280,18 +280,27 @@ def _violations(
         any_torque = np.zeros(len(u), dtype=bool)
     flagged = any_contact | any_torque
     out: list[tuple[Violation, ...]] = [()] * len(u)
-    for s in np.flatnonzero(flagged):
-        vs = []
-        for j, leg_i in enumerate(legs[s].tolist()):
-            leg = robot.legs[leg_i]
-            for c, (name, val) in enumerate(checks):
-                if viol[s, j, c]:
-                    vs.append(Violation(name, leg, float(val[s, j])))
-        if over_flag is not None:
-            for i in np.flatnonzero(over_flag[s]):
-                joint = robot.actuated_joints[i]
-                leg = next((lg for lg in robot.legs if joint in robot.leg_joints[lg]), "")
-                vs.append(Violation("torque_limit", leg, float(over[s, i]), joint))
+    if not flagged.any():
+        return out, flagged
+    # every flagged entry at once (np.nonzero's order: sample, leg, check, as the loops of
+    # contact_violations), then each sample's torque limits after its contact conditions
+    per: dict[int, list[Violation]] = {s: [] for s in np.flatnonzero(flagged).tolist()}
+    names = [name for name, _ in checks]
+    si, ji, ci = np.nonzero(viol)
+    values = np.stack([val for _, val in checks], axis=-1)[si, ji, ci]
+    for s, leg_i, c, v in zip(
+        si.tolist(), legs[si, ji].tolist(), ci.tolist(), values.tolist(), strict=True
+    ):
+        per[s].append(Violation(names[c], robot.legs[leg_i], v))
+    if over_flag is not None and over is not None:
+        leg_of = [
+            next((lg for lg in robot.legs if joint in robot.leg_joints[lg]), "")
+            for joint in robot.actuated_joints
+        ]
+        si, ii = np.nonzero(over_flag)
+        for s, i, v in zip(si.tolist(), ii.tolist(), over[si, ii].tolist(), strict=True):
+            per[s].append(Violation("torque_limit", leg_of[i], v, robot.actuated_joints[i]))
+    for s, vs in per.items():
         out[s] = tuple(vs)
     return out, flagged
 
