@@ -964,10 +964,11 @@ def _diagnose_compiled(
     :func:`_elastic_qp` on the same rows from the same starting working sets, each working set's
     QP by a primal active set with an exact KKT check instead of quadprog: the QP is strictly
     convex (the same positive-definiteness test as quadprog's), so both find its one minimiser,
-    to round-off. ``n_it`` gains the active set's rounds (``closest_status`` "active_set"). A
-    problem it gives up (not positive definite, a singular KKT system, the rounds spent) is
-    solved by :func:`_elastic_qp`, after the others: its working set starts without the stance
-    set's previous infeasible sample's where that one came later, a start, not a result.
+    to round-off. ``n_it`` gains the active set's iterations (``closest_status`` "active_set").
+    A problem it gives up (a cost not positive definite, nearly dependent working rows, a KKT
+    residual above :data:`_KKT_RESIDUAL`, the iterations spent) is solved by :func:`_elastic_qp`,
+    after the others: its working set starts without the stance set's previous infeasible
+    sample's where that one came later, a start, not a result.
     """
     kernel = _compiled_rounds
     assert kernel is not None  # _diagnose_infeasible calls this only where it is built
@@ -1058,8 +1059,8 @@ def _solver_qps(
 #: decides.
 ELASTIC_ROUNDS = 8
 
-#: Active-set rounds of one working set's QP in the compiled elastic solve before the problem is
-#: left to quadprog (:func:`_diagnose_compiled`).
+#: Active-set iterations of one working set's QP in the compiled elastic solve before the
+#: problem is left to quadprog (:func:`_diagnose_compiled`; 3.5–6.5 on the benchmark walks).
 _ELASTIC_INNER_ROUNDS = 60
 
 
