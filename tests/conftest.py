@@ -105,6 +105,18 @@ def bent_stance_pose(robot: Robot, *, bend: float = 0.5, base_height: float | No
     return q
 
 
+def random_convex_parts(rng: np.random.Generator, B: int, m: int, n_eq: int):
+    """Parts of B random strictly convex QPs over m variables: ``(H, g, A, x, b)``, H (B, m, m)
+    positive definite (its least eigenvalue ≥ 0.1), g (B, m), equality rows A (B, n_eq, m) and
+    a point x (B, m) that meets them, ``b = A x`` (B, n_eq)."""
+    L = rng.standard_normal((B, m, m))
+    H = L @ L.transpose(0, 2, 1) + 0.1 * np.eye(m)
+    g = rng.standard_normal((B, m))
+    A = rng.standard_normal((B, n_eq, m))
+    x = rng.standard_normal((B, m))
+    return H, g, A, x, np.einsum("bnm,bm->bn", A, x)
+
+
 def compiler_found() -> bool:
     """The interpreter's C compiler is on PATH: setup.py's optional extension (the compiled
     active-set rounds) is then built by every install, and tests require it."""

@@ -19,7 +19,7 @@ import sys
 import numpy as np
 import pytest
 import quadprog
-from conftest import assert_same_walk_results, compiler_found, froude_walk
+from conftest import assert_same_walk_results, compiler_found, froude_walk, random_convex_parts
 
 from quadruped_dyn import solve_sequence
 from quadruped_dyn.registry import robot_names
@@ -162,12 +162,7 @@ def _random_qps(rng, B, m, nb, R, *, infeasible=0.0):
     start ``x0`` (the equality-constrained minimiser): feasible by construction (a point xf
     satisfies every row with a random margin, the minimiser of the objective is elsewhere), but
     a share made infeasible (two opposite rows with a gap); some rows unbounded (e = +inf)."""
-    L = rng.standard_normal((B, m, m))
-    H = L @ L.transpose(0, 2, 1) + 0.1 * np.eye(m)
-    g = rng.standard_normal((B, m))
-    Aeq = rng.standard_normal((B, nb, m))
-    xf = rng.standard_normal((B, m))
-    beq = np.einsum("bnm,bm->bn", Aeq, xf)
+    H, g, Aeq, xf, beq = random_convex_parts(rng, B, m, nb)
     D = rng.standard_normal((B, R, m))
     e = np.einsum("brm,bm->br", D, xf) + rng.uniform(0.0, 3.0, (B, R))
     e[rng.random((B, R)) < 0.2] = np.inf

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import quadprog
-from conftest import assert_same_walk_results, compiler_found, froude_walk
+from conftest import assert_same_walk_results, compiler_found, froude_walk, random_convex_parts
 
 from quadruped_dyn import solve_sequence
 from quadruped_dyn.registry import robot_names
@@ -217,12 +217,8 @@ def _random_elastic(rng, J, m, nb, R):
     """J elastic problems, their rows violated at the start f0 (a point meeting the base rows):
     the arguments of ``_active_set.elastic`` (every row in the hint, so S = all rows) with some
     rows two-sided, some one-sided, two rows of problem 0 identical."""
-    L = rng.standard_normal((J, m, m))
-    H = L @ L.transpose(0, 2, 1) + 0.1 * np.eye(m)
-    g = rng.standard_normal((J, m))
-    B = rng.standard_normal((J, m, nb))
-    f0 = rng.standard_normal((J, m))
-    beta = np.einsum("jmn,jm->jn", B, f0)
+    H, g, Bt, f0, beta = random_convex_parts(rng, J, m, nb)
+    B = np.ascontiguousarray(Bt.transpose(0, 2, 1))  # (J, m, nb): the base rows as columns
     C = rng.standard_normal((J, R, m))
     cf = np.einsum("jrm,jm->jr", C, f0)
     u = cf + rng.uniform(-1.0, 2.0, (J, R))  # some violated at f0
