@@ -1,8 +1,11 @@
-"""The compiled part of the package: the active-set rounds (docs/performance.md).
+"""The compiled part of the package: the active-set rounds and the diagnosis's elastic QPs.
 
-Everything else is declared in pyproject.toml. The extension is optional: where no C compiler
-is found the build goes on without it, and the engine runs the same rounds in numpy (same
-decisions, the same results to round-off; tests/test_active_set_kernel.py).
+Both are described in docs/performance.md; everything else is declared in pyproject.toml. The
+extension is optional: where no C compiler is found the build goes on without it, and the
+engine runs the same rounds in numpy and the elastic QPs by quadprog (the same results to
+round-off; tests/test_active_set_kernel.py, tests/test_elastic_kernel.py).
+``-ffp-contract=off``: the elastic QPs' twice-precision sums need every product and sum rounded
+as written, not fused.
 """
 
 import os

@@ -1,7 +1,8 @@
 /*
- * The rounds of the batched primal active set of quadruped_dyn.solvers.wrench, compiled.
+ * The rounds of the batched primal active set of quadruped_dyn.solvers.wrench, compiled, and the
+ * elastic QPs of its diagnosis of infeasible samples (elastic(), further below).
  *
- * One function, rounds(): for each of B problems
+ * rounds(): for each of B problems
  *     min 1/2 x'Hx + g'x  s.t.  Aeq x = beq,  D x <= e
  * it runs the active-set rounds of wrench._rounds_numpy (the reference, and the
  * fallback where this module is not built) one problem after the other, with the same decisions:
@@ -318,9 +319,9 @@ static void solve_problem(const Problem *pb, Py_ssize_t b, Work *w, int smax) {
  *            l (J,R) (-inf: none), scale (J,R) (1 + |bounds|), f0 (J,m) (the starting f)
  *   uint8    keep (J,nb) (the base rows imposed), hint (J,R)
  *   int64    sid (J,) (the stance set, 0 <= sid < n_sid)
- *   out      f (J,m), slack (J,) (the total slack), iters (J,) int64 (active-set rounds),
- *            status (J,) uint8 (1 solved; 0 not: not positive definite, a singular KKT system or
- *            the rounds spent, for the caller's quadprog path), work (J,R) uint8 (the final S)
+ *   out      f (J,m), slack (J,) (the total slack), iters (J,) int64 (active-set iterations),
+ *            status (J,) uint8 (1 solved; 0 not, for the caller's quadprog path: a cost not
+ *            positive definite, or a problem not decided as above), work (J,R) uint8 (the final S)
  *   scalars  n_sid, tol, slack_tol (a problem with a larger total slack is an infeasible sample,
  *            whose S the next problem of its stance set starts from), max_outer, max_inner,
  *            kkt_residual
