@@ -339,11 +339,12 @@ typedef struct {
     int max_outer, max_inner;
 } Elastic;
 
-/* Work buffers of elastic(), sized for S = all R rows. */
+/* Work buffers of elastic(), sized for S = all R rows: n_vec = m + R + nb + 1 bounds the
+ * variables (m + |S|) and the working rows (the base rows and W, one more before the guard). */
 typedef struct {
-    double *K, *K0, *rhs, *sol, *res, *D, *e, *x, *L, *vec;
+    double *A, *M, *tau, *p, *D, *e, *x, *L, *vec;
     Py_ssize_t n_vec;
-    int *rows, *act, *kind, *slot, *ord;
+    int *rows, *act, *slot, *ord;
     int64_t *last;
 } ElasticWork;
 
@@ -520,8 +521,8 @@ static int solve_subproblem(const Elastic *el, Py_ssize_t j, ElasticWork *w, int
     const int n = (int)m + k;
     double *x = w->x;
     /* the inequality rows D x <= e, in the order: per row of S its upper side, its lower side
-     * (each where the bound is finite) and t >= 0; kind: 0 upper, 1 lower, 2 t >= 0; slot: the
-     * row's place a in S (its slack t_a) */
+     * (each where the bound is finite) and t >= 0; slot: the row's place a in S (its slack
+     * t_a) */
     int q = 0;
     for (int a = 0; a < k; ++a) {
         const Py_ssize_t i = w->rows[a];
@@ -544,7 +545,6 @@ static int solve_subproblem(const Elastic *el, Py_ssize_t j, ElasticWork *w, int
                 w->e[q] = 0.0;
             }
             d[m + a] = -1.0;
-            w->kind[q] = side;
             w->slot[q] = a;
             w->act[q] = side == start;
             ++q;
@@ -553,7 +553,7 @@ static int solve_subproblem(const Elastic *el, Py_ssize_t j, ElasticWork *w, int
     /* the working rows A x = b, in the order of the QR's columns: the base rows kept, then W's
      * rows in the order they joined (ord: the row of each of W's columns) */
     const Py_ssize_t NV = w->n_vec;
-    double *A = w->K0, *M = w->K, *tau = w->res, *vec = w->vec;
+    double *A = w->A, *M = w->M, *tau = w->tau, *vec = w->vec;
     double *h = vec, *v = vec + NV, *top = vec + 2 * NV, *bw = vec + 4 * NV;
     double *xs = vec + 5 * NV, *mu = vec + 6 * NV, *r1 = vec + 7 * NV, *r2 = vec + 8 * NV;
     double *dx = vec + 9 * NV, *dmu = vec + 10 * NV, *c0 = vec + 11 * NV;
@@ -597,7 +597,7 @@ static int solve_subproblem(const Elastic *el, Py_ssize_t j, ElasticWork *w, int
             if (!(fabs(r1[a]) <= res)) res = fabs(r1[a]);
         }
         if (!(res <= el->kkt_residual * (1.0 + big))) return -1;
-        double *p = w->sol;
+        double *p = w->p;
         for (int a = 0; a < n; ++a) p[a] = xs[a] - x[a]; /* the step */
         /* the step: blocked by the first row outside W it reaches */
         double alpha = 1.0;
@@ -867,21 +867,21 @@ static PyObject *elastic_py(PyObject *self, PyObject *args) {
                       v[7].buf,  v[8].buf,  v[9].buf,  v[10].buf, v[11].buf, v[12].buf,
                       v[13].buf, v[14].buf, v[15].buf, v[16].buf, tol,       slack_tol,
                       kkt_residual, max_outer, max_inner};
-        const Py_ssize_t n_max = m + R, q_max = 3 * R, N_max = 2 * n_max + nb;
-        size_t nd = (size_t)(2 * N_max * N_max + 15 * N_max + q_max * n_max + q_max + n_max + m * m);
+        const Py_ssize_t n_max = m + R, q_max = 3 * R, N_max = n_max + nb + 1;
+        size_t nd = (size_t)(2 * N_max * n_max + 2 * N_max + 12 * N_max + q_max * n_max + q_max +
+                             n_max + m * m);
         double *buf = malloc(nd * sizeof(double));
-        int *ibuf = malloc((size_t)(R + 3 * q_max + N_max + 1) * sizeof(int));
+        int *ibuf = malloc((size_t)(R + 2 * q_max + N_max) * sizeof(int));
         int64_t *last = malloc((size_t)(n_sid + 1) * sizeof(int64_t));
         if (buf == NULL || ibuf == NULL || last == NULL) {
             PyErr_NoMemory();
         } else {
             ElasticWork w;
-            w.K = buf;
-            w.K0 = w.K + N_max * N_max;
-            w.rhs = w.K0 + N_max * N_max;
-            w.sol = w.rhs + N_max;
-            w.res = w.sol + N_max;
-            w.D = w.res + N_max;
+            w.A = buf; /* the working rows, N_max x n_max */
+            w.M = w.A + N_max * n_max; /* their QR, columns of n_max */
+            w.tau = w.M + N_max * n_max;
+            w.p = w.tau + N_max;
+            w.D = w.p + N_max;
             w.e = w.D + q_max * n_max;
             w.x = w.e + q_max;
             w.L = w.x + n_max;
@@ -889,8 +889,7 @@ static PyObject *elastic_py(PyObject *self, PyObject *args) {
             w.n_vec = N_max;
             w.rows = ibuf;
             w.act = w.rows + R;
-            w.kind = w.act + q_max;
-            w.slot = w.kind + q_max;
+            w.slot = w.act + q_max;
             w.ord = w.slot + q_max;
             w.last = last;
             for (Py_ssize_t i = 0; i < n_sid; ++i) last[i] = -1;

@@ -46,7 +46,7 @@ the same rows and objective as in u-space so the same minimiser, solved exactly 
 of rows (started from the rows the active set last held active for the sample and the previous
 infeasible sample's: consecutive samples bind the same rows, so one working-set solve instead of
 two or three): compiled, all infeasible samples of a group in one call, each working set's QP by
-a primal active set (:data:`COMPILED_ELASTIC`, :func:`_diagnose_compiled`); otherwise by
+a primal active set (:data:`COMPILED_ELASTIC`, :func:`_elastic_compiled`); otherwise by
 quadprog, each QP taken from the sample's QP over all rows, built in batch for the group's
 infeasible samples (:func:`_elastic_qp`). A total slack above the reporting
 tolerance makes the sample infeasible, its elastic torques the closest ones, and the batched
@@ -912,15 +912,29 @@ def _diagnose_infeasible(
     (``hint``, :class:`_GroupSolve`). ``tols``: the KKT tolerance of the working-set check and
     the reporting tolerance. A total
     slack above the latter (the reference diagnosis's test) makes a sample infeasible: its
-    elastic f replaces ``f[s]`` (a diagnosis, ``info["qp_infeasible"]``; ``n_it[s]`` gains
-    quadprog's iterations). The others (feasible, or not decided here) are returned for the
-    solver's QP.
+    elastic f replaces ``f[s]`` (a diagnosis, ``info["qp_infeasible"]``; ``n_it[s]`` gains the
+    solve's iterations). The others (feasible, or not decided here) are returned for the
+    solver's QP. The QPs are solved compiled (:func:`_elastic_compiled`, ``closest_status``
+    "active_set") where the module is built and :data:`COMPILED_ELASTIC`; those it gives up, or
+    all without it, by quadprog (``closest_status`` "quadprog"), each working set started from
+    ``hint`` and the final set of the stance set's previous infeasible sample solved here.
     """
     kkt_tol, slack_tol = tols
     C, l_in, u_in, hint = rows
+    rest: list[int] = []
     if COMPILED_ELASTIC and _compiled_rounds is not None:
-        return _diagnose_compiled(p, f, rows, need, tols, n_it, infos)
-    rest = []
+        out_f, slack, iters, solved = _elastic_compiled(p, f, rows, need, tols)
+        for j in np.flatnonzero(solved).tolist():
+            s = int(need[j])
+            if slack[j] <= slack_tol:
+                rest.append(s)
+                continue
+            f[s] = out_f[j]
+            n_it[s] += int(iters[j])
+            infos[s] = _elastic_info(float(slack[j]), "active_set")
+        need = need[~solved]
+        if not need.size:
+            return np.array(sorted(rest), dtype=int)
     el = _ElasticRows.build(p, C, l_in, u_in, need, f)
     # the working set of the stance set's last infeasible sample (same rows, same legs), with
     # the rows the active set held active for this sample
@@ -935,7 +949,7 @@ def _diagnose_infeasible(
         f[s] = res[0]
         n_it[s] += res[2]
         infos[s] = _elastic_info(res[1], "quadprog")
-    return np.array(rest, dtype=int)
+    return np.array(sorted(rest), dtype=int)
 
 
 def _elastic_info(slack: float, status: str) -> dict[str, Any]:
@@ -949,26 +963,24 @@ def _elastic_info(slack: float, status: str) -> dict[str, Any]:
     }
 
 
-def _diagnose_compiled(
+def _elastic_compiled(
     p: _GroupProblem,
     f: np.ndarray,
     rows: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     need: np.ndarray,
     tols: tuple[float, float],
-    n_it: np.ndarray,
-    infos: list[dict[str, Any]],
-) -> np.ndarray:
-    """:func:`_diagnose_infeasible` with the samples' elastic QPs in one compiled call.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The elastic QPs of the samples ``need`` in one compiled call: ``(f, slack, iters, solved)``.
 
-    The compiled solve (``_active_set.elastic``) runs the working-set rounds of
-    :func:`_elastic_qp` on the same rows from the same starting working sets, each working set's
-    QP by a primal active set with an exact KKT check instead of quadprog: the QP is strictly
-    convex (the same positive-definiteness test as quadprog's), so both find its one minimiser,
-    to round-off. ``n_it`` gains the active set's iterations (``closest_status`` "active_set").
-    A problem it gives up (a cost not positive definite, nearly dependent working rows, a KKT
-    residual above :data:`_KKT_RESIDUAL`, the iterations spent) is solved by :func:`_elastic_qp`,
-    after the others: its working set starts without the stance set's previous infeasible
-    sample's where that one came later, a start, not a result.
+    Shapes (J, m), (J,), (J,) int, (J,) bool, J = ``need.size``, started from ``f[need]``. The
+    compiled solve (``_active_set.elastic``) runs the working-set rounds of :func:`_elastic_qp`
+    on the same rows from the same starting working sets, each working set's QP by a primal
+    active set with an exact KKT check instead of quadprog: the QP is strictly convex (the same
+    positive-definiteness test as quadprog's), so both find its one minimiser, to round-off.
+    ``iters``: the active set's iterations. A problem it gives up (``solved`` False: a cost not
+    positive definite, nearly dependent working rows, a KKT residual above
+    :data:`_KKT_RESIDUAL`, the iterations spent) is left to :func:`_diagnose_infeasible`'s
+    quadprog path.
     """
     kernel = _compiled_rounds
     assert kernel is not None  # _diagnose_infeasible calls this only where it is built
@@ -980,7 +992,7 @@ def _diagnose_compiled(
     out_f = np.zeros((J, m))
     slack = np.zeros(J)
     iters = np.zeros(J, dtype=np.int64)
-    status = np.zeros(J, dtype=bool)
+    solved = np.zeros(J, dtype=bool)
     work = np.zeros((J, R), dtype=bool)
     sid = np.ascontiguousarray(p.sid[need], dtype=np.int64)
     c = np.ascontiguousarray
@@ -989,33 +1001,11 @@ def _diagnose_compiled(
         np.where(hi, u_n, np.inf), np.where(lo, l_n, -np.inf),
         1.0 + np.where(hi, np.abs(u_n), 0.0) + np.where(lo, np.abs(l_n), 0.0),
         c(f[need]), c(~p.eq_pad[need]), c(hint[need]), sid,
-        out_f, slack, iters, status, work,
+        out_f, slack, iters, solved, work,
         int(sid.max(initial=-1)) + 1, float(kkt_tol), float(slack_tol), ELASTIC_ROUNDS,
         _ELASTIC_INNER_ROUNDS, _KKT_RESIDUAL,
     )  # fmt: skip
-    infeasible = status & (slack > slack_tol)
-    for j in np.flatnonzero(infeasible).tolist():
-        s = int(need[j])
-        f[s] = out_f[j]
-        n_it[s] += int(iters[j])
-        infos[s] = _elastic_info(float(slack[j]), "active_set")
-    rest = need[status & ~infeasible].tolist()
-    given_up = np.flatnonzero(~status)
-    if given_up.size:
-        el = _ElasticRows.build(p, C, l_in, u_in, need[given_up], f)
-        for jj, j in enumerate(given_up.tolist()):
-            s = int(need[j])
-            before = np.flatnonzero(infeasible[:j] & (sid[:j] == sid[j]))
-            work0 = hint[s] | work[before[-1]] if before.size else hint[s]
-            res = _elastic_qp(el, jj, kkt_tol, work0)
-            if res is None or res[1] <= slack_tol:
-                rest.append(s)
-                continue
-            infeasible[j], work[j] = True, res[3]
-            f[s] = res[0]
-            n_it[s] += res[2]
-            infos[s] = _elastic_info(res[1], "quadprog")
-    return np.array(sorted(rest), dtype=int)
+    return out_f, slack, iters, solved
 
 
 def _solver_qps(
@@ -1060,7 +1050,7 @@ def _solver_qps(
 ELASTIC_ROUNDS = 8
 
 #: Active-set iterations of one working set's QP in the compiled elastic solve before the
-#: problem is left to quadprog (:func:`_diagnose_compiled`; 3.5–6.5 on the benchmark walks).
+#: problem is left to quadprog (:func:`_elastic_compiled`; 3.5–6.5 on the benchmark walks).
 _ELASTIC_INNER_ROUNDS = 60
 
 
