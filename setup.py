@@ -1,24 +1,36 @@
-"""The compiled part of the package: the active-set rounds and the diagnosis's elastic QPs.
+"""The compiled parts of the package: the active set's rounds and the leg IK's iterations.
 
-Both are described in docs/performance.md; everything else is declared in pyproject.toml. The
-extension is optional: where no C compiler is found the build goes on without it, and the
-engine runs the same rounds in numpy and the elastic QPs by quadprog (the same results to
-round-off; tests/test_active_set_kernel.py, tests/test_elastic_kernel.py).
+``quadruped_dyn.solvers._active_set`` holds the active-set rounds and the diagnosis's elastic
+QPs, ``planners._leg_newton`` the leg IK's Newton iterations.
+
+All are described in docs/performance.md; everything else is declared in pyproject.toml. The
+extensions are optional: where no C compiler is found the build goes on without them, and the
+engine runs the same rounds in numpy, the elastic QPs by quadprog and the Newton iterations in
+numpy (the same results to round-off; tests/test_active_set_kernel.py,
+tests/test_elastic_kernel.py, tests/test_leg_newton.py).
 ``-ffp-contract=off``: the elastic QPs' twice-precision sums need every product and sum rounded
-as written, not fused.
+as written, not fused (and the Newton iterations keep numpy's roundings so).
 """
 
 import os
 
 from setuptools import Extension, setup
 
+_FLAGS = ["/O2"] if os.name == "nt" else ["-O3", "-ffp-contract=off"]
+
 setup(
     ext_modules=[
         Extension(
             "quadruped_dyn.solvers._active_set",
             sources=["quadruped_dyn/solvers/_active_set.c"],
-            extra_compile_args=["/O2"] if os.name == "nt" else ["-O3", "-ffp-contract=off"],
+            extra_compile_args=_FLAGS,
             optional=True,
-        )
+        ),
+        Extension(
+            "planners._leg_newton",
+            sources=["planners/_leg_newton.c"],
+            extra_compile_args=_FLAGS,
+            optional=True,
+        ),
     ]
 )

@@ -56,6 +56,25 @@ CRAWL_SHIFT = "crawl-shift"
 """The benchmark name of the crawl planned with ``roll="shift"`` (:func:`walk_problem`)."""
 
 
+def walk_spec(robot: Robot, gait: str, *, samples_per_cycle: int, cycles: int = 1) -> Any:
+    """The :class:`planners.wholebody.WalkSpec` of a benchmark walk (:func:`walk_problem`)."""
+    import math
+
+    from planners.wholebody import WalkSpec, leg_length
+
+    scale = leg_length(robot) / 0.3
+    planned, roll = ("crawl", "shift") if gait == CRAWL_SHIFT else (gait, "pendulum")
+    return WalkSpec(
+        gait=planned,
+        roll=roll,
+        period=0.8 * math.sqrt(scale),
+        stride=0.1 * scale,
+        swing_height=0.03 * scale,
+        samples_per_cycle=samples_per_cycle,
+        cycles=cycles,
+    )
+
+
 def walk_problem(
     robot: Robot, gait: str, *, samples_per_cycle: int, cycles: int = 1, name: str = ""
 ) -> ProblemSet:
@@ -68,23 +87,10 @@ def walk_problem(
     planner's torque-feasible point-foot crawl; the plain crawl's samples are partly
     infeasible there).
     """
-    import math
+    from planners.wholebody import plan_walk
 
-    from planners.wholebody import WalkSpec, leg_length, plan_walk
-
-    scale = leg_length(robot) / 0.3
-    planned, roll = ("crawl", "shift") if gait == CRAWL_SHIFT else (gait, "pendulum")
     plan = plan_walk(
-        robot,
-        WalkSpec(
-            gait=planned,
-            roll=roll,
-            period=0.8 * math.sqrt(scale),
-            stride=0.1 * scale,
-            swing_height=0.03 * scale,
-            samples_per_cycle=samples_per_cycle,
-            cycles=cycles,
-        ),
+        robot, walk_spec(robot, gait, samples_per_cycle=samples_per_cycle, cycles=cycles)
     )
     return ProblemSet(
         name or f"{robot.name}-{gait}", robot, plan.q, plan.v, plan.a, plan.contact, "plan_walk"

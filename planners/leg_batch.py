@@ -42,19 +42,58 @@ a plan's own solve is unpolished (the sequential solve's iterates, as before).
 
 from __future__ import annotations
 
+import warnings
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from quadruped_dyn.exceptions import UnreachableTarget
+from quadruped_dyn.exceptions import QuadrupedDynWarning, UnreachableTarget
 from quadruped_dyn.robot import Robot
 
-__all__ = ["IK_MAX_ITER", "IK_TOL", "SINGULAR_TOL", "LegBatch", "cross"]
+__all__ = ["COMPILED_NEWTON", "IK_MAX_ITER", "IK_TOL", "SINGULAR_TOL", "LegBatch", "cross"]
 
 IK_TOL = 1e-12  # [m, rad] Newton stops below this task error
 IK_MAX_ITER = 50
+IK_STEP_MAX = 0.3  # [rad] largest Newton step per joint
 SINGULAR_TOL = 1e-4  # relative smallest singular value of a leg Jacobian called singular
+
+#: The interface of :mod:`planners._leg_newton` this module calls (its ``INTERFACE_VERSION``).
+_NEWTON_INTERFACE = 1
+
+
+def _load_compiled_newton() -> ModuleType | None:
+    """The compiled Newton iterations, or None where not built or built from another version.
+
+    An editable install keeps the module it built until it is rebuilt: one from an older
+    ``_leg_newton.c`` would be called with the wrong arguments, so it is not used (a
+    :class:`~quadruped_dyn.exceptions.QuadrupedDynWarning` says how to rebuild) and the
+    iterations run in numpy.
+    """
+    try:  # built by setup.py where a C compiler is found
+        from planners import _leg_newton
+    except ImportError:  # pragma: no cover - exercised on machines without a compiler
+        return None
+    version = getattr(_leg_newton, "INTERFACE_VERSION", None)
+    if version != _NEWTON_INTERFACE:
+        warnings.warn(
+            f"{_leg_newton.__file__} was built from another version of _leg_newton.c "
+            f"(interface {version}, this package needs {_NEWTON_INTERFACE}): the leg IK runs "
+            "in numpy, slower, until it is rebuilt (python -m pip install -e .)",
+            QuadrupedDynWarning,
+            stacklevel=2,
+        )
+        return None
+    return _leg_newton
+
+
+_compiled_newton = _load_compiled_newton()
+
+#: Run the leg IK's Newton iterations of plain chains compiled (:mod:`planners._leg_newton`)
+#: when built; False: in numpy (:meth:`LegBatch._newton_numpy`), the reference the compiled
+#: iterations are tested against. Chains that are not plain always iterate in numpy.
+COMPILED_NEWTON = _compiled_newton is not None
 _AXES = {"RX": 0, "RY": 1, "RZ": 2}
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -170,6 +209,9 @@ class LegBatch:
         for li, fid in enumerate(robot.foot_frame_ids):
             F = model.frames[int(fid)].placement
             self.Rf[li], self.tf[li] = F.rotation, F.translation
+        # the compiled iterations' constants: the sole's z axis in the last joint frame, the axes
+        self._rfz = np.ascontiguousarray(self.Rf[:, :, 2])
+        self._axes = np.array([-1 if i is None else i for i in self._plain], dtype=np.int64)
         self.qidx = np.array(
             [[model.joints[j].idx_q for j in chain] for chain in chains], dtype=np.intp
         )
@@ -370,30 +412,108 @@ class LegBatch:
         """
         M, L = q0.shape[0], self.L
         q = np.array(q0, dtype=float)
-        leg = np.tile(np.arange(L), M)
+        leg = np.tile(np.arange(L, dtype=np.int64), M)
         base = np.repeat(q[:, :3], L, axis=0)
-        tg = np.asarray(targets, dtype=float).reshape(M * L, 3)
+        tg = np.ascontiguousarray(np.asarray(targets, dtype=float).reshape(M * L, 3))
         qleg = q[:, self.qidx].reshape(M * L, self.n)
-        active = np.arange(M * L)
-        for _ in range(IK_MAX_ITER):
-            pose = self._pose(qleg[active], base[active], leg[active])
-            err = self._error(pose, tg[active])
-            keep = np.max(np.abs(err), axis=1) >= IK_TOL
-            if polish:  # every active pair steps, those below the tolerance for the last time
-                qleg[active] += self._steps(pose.J, err)
-                active = active[keep]
-                if not active.size:
-                    break
-                continue
-            if not keep.any():
-                break
-            active = active[keep]
-            qleg[active] += self._steps(pose.J[keep], err[keep])
+        left = np.full(M * L, IK_MAX_ITER, dtype=np.int64)  # Newton steps each pair may take
+        if COMPILED_NEWTON and None not in self._plain:
+            active = self._newton_compiled(qleg, base, leg, tg, left, polish)
+        else:
+            active = np.arange(M * L)
+        if active.size:
+            self._newton_numpy(qleg, base, leg, tg, active, left, polish)
         pose = self._pose(qleg, base, leg)
         q[:, self.qidx] = qleg.reshape(M, L, self.n)
         if check:
             self._check(q, pose, tg, t)
         return q, pose
+
+    def _newton_numpy(
+        self,
+        qleg: np.ndarray,
+        base: np.ndarray,
+        leg: np.ndarray,
+        tg: np.ndarray,
+        active: np.ndarray,
+        left: np.ndarray,
+        polish: bool,
+    ) -> None:
+        """The Newton iterations of the pairs ``active`` in numpy, all at once, in place.
+
+        Each pair takes at most ``left`` more steps (counted down here). Plain: a pair stops at
+        the first iterate whose task error is below ``IK_TOL``; polished: every iterate steps,
+        the first below the tolerance for the last time.
+
+        Args:
+            qleg: Joint angles [rad] of all K pairs, shape (K, n) (updated).
+            base: Base positions [m], shape (K, 3).
+            leg: Leg indices, shape (K,).
+            tg: Foot targets [m], shape (K, 3).
+            active: The pairs to iterate (indices into K).
+            left: Steps left per pair, shape (K,) (updated).
+            polish: Polished solves (:meth:`solve`).
+        """
+        while active.size:
+            pose = self._pose(qleg[active], base[active], leg[active])
+            err = self._error(pose, tg[active])
+            keep = np.max(np.abs(err), axis=1) >= IK_TOL
+            if not polish:  # the pairs below the tolerance are done before their step
+                if not keep.any():
+                    return
+                active, J, err = active[keep], pose.J[keep], err[keep]
+                keep = np.ones(active.size, dtype=bool)
+            else:
+                J = pose.J
+            qleg[active] += self._steps(J, err)
+            left[active] -= 1
+            active = active[keep & (left[active] > 0)]
+
+    def _newton_compiled(
+        self,
+        qleg: np.ndarray,
+        base: np.ndarray,
+        leg: np.ndarray,
+        tg: np.ndarray,
+        left: np.ndarray,
+        polish: bool,
+    ) -> np.ndarray:
+        """:meth:`_newton_numpy` of every pair by :mod:`planners._leg_newton` (plain chains).
+
+        Returns:
+            The pairs the compiled iterations left to numpy (an LU step it does not take:
+            an exactly singular Jacobian, or a step beyond 1e6 rad or not finite, where
+            :meth:`_steps` takes ``lstsq``'s), with ``left`` their steps left.
+        """
+        assert _compiled_newton is not None
+        K, n = qleg.shape
+        q = np.ascontiguousarray(qleg)
+        iters = np.empty(K, dtype=np.int64)
+        status = np.empty(K, dtype=np.uint8)
+        _compiled_newton.newton(
+            K,
+            n,
+            self.L,
+            self.r,
+            np.ascontiguousarray(base),
+            tg,
+            self.c0,
+            self.tp,
+            self.tf,
+            self._rfz,
+            leg,
+            self._axes,
+            q,
+            iters,
+            status,
+            IK_TOL,
+            IK_MAX_ITER,
+            IK_STEP_MAX,
+            polish,
+        )
+        qleg[:] = q
+        left -= iters
+        return np.flatnonzero(status == 2)
 
     @staticmethod
     def _steps(J: np.ndarray, err: np.ndarray) -> np.ndarray:
@@ -414,8 +534,8 @@ class LegBatch:
         for k in np.flatnonzero(~(step <= 1e6)).tolist():  # also NaN
             dq[k] = np.linalg.lstsq(J[k], err[k], rcond=None)[0]
             step[k] = np.max(np.abs(dq[k]))
-        big = step > 0.3
-        dq[big] *= (0.3 / step[big])[:, None]
+        big = step > IK_STEP_MAX
+        dq[big] *= (IK_STEP_MAX / step[big])[:, None]
         return dq
 
     def _check(self, q: np.ndarray, pose: _Pose, tg: np.ndarray, t: np.ndarray) -> None:
@@ -423,12 +543,22 @@ class LegBatch:
         L = self.L
         e = np.max(np.abs(self._error(pose, tg)), axis=1)
         # σ_min / σ_max ≥ |det J| / ‖J‖_F^n (σ_min σ_max^(n-1) ≥ |det|, σ_max ≤ ‖J‖_F): only
-        # the legs this bound does not clear (with a factor 2 for round-off) need their SVD
+        # the legs this bound does not clear (with a factor 2 for round-off) need more. Then
+        # σ_min / σ_max ≥ 1 / (‖J⁻¹‖_F ‖J‖_F) (σ_min = 1 / ‖J⁻¹‖_2), which clears every leg of
+        # condition number below ~1 / (2 n SINGULAR_TOL) (the n^(n/2) of the first bound is what
+        # leaves all of a 5-joint leg's pairs to it); only what neither clears takes its SVD.
         J = pose.J
         n = J.shape[2]
-        fro = np.einsum("kij,kij->k", J, J) ** (n / 2)
+        fro2 = np.einsum("kij,kij->k", J, J)
         det = _det3(J) if n == 3 else np.linalg.det(J)
-        doubt = np.flatnonzero(~(np.abs(det) >= 2 * SINGULAR_TOL * fro))
+        doubt = np.flatnonzero(~(np.abs(det) >= 2 * SINGULAR_TOL * fro2 ** (n / 2)))
+        if doubt.size:
+            try:
+                Ji = np.linalg.inv(J[doubt])
+                bound = 1.0 / np.sqrt(np.einsum("kij,kij->k", Ji, Ji) * fro2[doubt])
+            except np.linalg.LinAlgError:  # an exactly singular leg among them
+                bound = np.zeros(doubt.size)
+            doubt = doubt[~(bound >= 2 * SINGULAR_TOL)]
         sv = np.ones((J.shape[0], n))
         if doubt.size:
             sv[doubt] = np.linalg.svd(J[doubt], compute_uv=False)

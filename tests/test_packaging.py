@@ -35,6 +35,7 @@ from quadruped_dyn import Robot
 from planners.wholebody import _urdf_meta
 from quadruped_dyn.data import repository_root
 from quadruped_dyn.solvers import wrench
+from planners import leg_batch
 robot = Robot.collie2()
 root = repository_root()
 print(json.dumps({
@@ -46,6 +47,8 @@ print(json.dumps({
     "meta_urdf": _urdf_meta(robot),
     "compiled": wrench.COMPILED_ROUNDS,
     "compiled_file": getattr(wrench._compiled_rounds, "__file__", None),
+    "compiled_newton": leg_batch.COMPILED_NEWTON,
+    "newton_file": getattr(leg_batch._compiled_newton, "__file__", None),
 }))
 """
 
@@ -117,10 +120,13 @@ def test_wheel_holds_every_package_and_the_shipped_files(build):
     for name in (*DATA, "__init__.py", "generate_collie2.py"):
         assert f"quadruped_dyn/_urdf/{name}" in names
     assert {"quadruped_dyn/py.typed", "planners/py.typed"} <= names
-    assert "quadruped_dyn/solvers/_active_set.pyi" in names
-    if compiler_found():  # the compiled active-set rounds (setup.py), a platform wheel
-        ext = [n for n in names if n.startswith("quadruped_dyn/solvers/_active_set.")]
-        assert any(n.endswith((".so", ".pyd")) for n in ext), ext
+    stems = ("quadruped_dyn/solvers/_active_set", "planners/_leg_newton")
+    assert {f"{stem}.pyi" for stem in stems} <= names
+    assert not {f"{stem}.c" for stem in stems} & names  # the modules, not their sources
+    if compiler_found():  # the compiled modules (setup.py), a platform wheel
+        for stem in stems:
+            ext = [n for n in names if n.startswith(f"{stem}.")]
+            assert any(n.endswith((".so", ".pyd")) for n in ext), ext
         assert not wheel.name.endswith("-none-any.whl"), wheel.name
     with zipfile.ZipFile(wheel) as zf:
         for name in DATA:  # the package data are the repository's files, byte for byte
@@ -145,9 +151,10 @@ def test_wheel_install_builds_collie2_outside_the_tree(build, tmp_path):
     assert (out["nq"], out["nv"], out["k"]) == (25, 25, 20)
     # the same bytes give the same model: the mass of the install under test, bit for bit
     assert out["mass"] == Robot.collie2().mass
-    assert out["compiled"] == compiler_found()
+    assert out["compiled"] == out["compiled_newton"] == compiler_found()
     if out["compiled"]:
         assert Path(out["compiled_file"]).resolve().is_relative_to(venv)
+        assert Path(out["newton_file"]).resolve().is_relative_to(venv)
 
 
 def test_editable_install_finds_the_files_with_importlib_resources(build, tmp_path):
@@ -163,4 +170,5 @@ def test_editable_install_finds_the_files_with_importlib_resources(build, tmp_pa
     assert out["meta_urdf"] == "urdf/collie2.urdf"  # relative to the checkout's root
     assert (out["nq"], out["nv"]) == (25, 25)
     assert out["mass"] == Robot.collie2().mass
-    assert out["compiled"] == compiler_found()  # built in place by the editable install
+    # built in place by the editable install
+    assert out["compiled"] == out["compiled_newton"] == compiler_found()
