@@ -1,15 +1,15 @@
-"""The compiled parts of the package: the active set's rounds and the leg IK's iterations.
+"""The compiled parts of the package: the active set's rounds and the leg kinematics.
 
 ``quadruped_dyn.solvers._active_set`` holds the active-set rounds and the diagnosis's elastic
-QPs, ``planners._leg_newton`` the leg IK's Newton iterations.
+QPs, ``planners._legs`` the leg IK's Newton iterations, pose and rates.
 
 All are described in docs/performance.md; everything else is declared in pyproject.toml. The
 extensions are optional: where no C compiler is found the build goes on without them, and the
-engine runs the same rounds in numpy, the elastic QPs by quadprog and the Newton iterations in
+engine runs the same rounds in numpy, the elastic QPs by quadprog and the leg kinematics in
 numpy (the same results to round-off; tests/test_active_set_kernel.py,
-tests/test_elastic_kernel.py, tests/test_leg_newton.py).
+tests/test_elastic_kernel.py, tests/test_legs_kernel.py).
 ``-ffp-contract=off``: the elastic QPs' twice-precision sums need every product and sum rounded
-as written, not fused (and the Newton iterations keep numpy's roundings so).
+as written, not fused (and the leg kinematics keep numpy's roundings so).
 """
 
 import os
@@ -27,8 +27,8 @@ setup(
             optional=True,
         ),
         Extension(
-            "planners._leg_newton",
-            sources=["planners/_leg_newton.c"],
+            "planners._legs",
+            sources=["planners/_legs.c"],
             extra_compile_args=_FLAGS,
             optional=True,
         ),

@@ -2,10 +2,10 @@
 
 For each benchmark walk (``common.walk_spec``: one cycle, the robots at Collie-2's Froude
 number), the minimum over ``--repeats`` runs of ``time.process_time`` of ``plan_walk`` [µs per
-sample] with ``planners.leg_batch.COMPILED_NEWTON`` True and False, the two alternated in one
+sample] with ``planners.leg_batch.COMPILED_LEGS`` True and False, the two alternated in one
 process (the machine may be shared: alternation and CPU time keep the ratio honest), and the
 ratio; then the largest difference of the two plans' q, v and a (the compiled iterations agree
-with numpy's to round-off, tests/test_leg_newton.py). The reference is the engine's own numpy
+with numpy's to round-off, tests/test_legs_kernel.py). The reference is the engine's own numpy
 path, the one every machine without a C compiler runs. BLAS threads pinned to 1. Writes JSON
 (default ``benchmarks/results/planning_cpu.json``) and prints a markdown table::
 
@@ -50,15 +50,15 @@ def _row(name: str, gait: str, n: int, repeats: int) -> dict[str, Any]:
     best = {True: np.inf, False: np.inf}
     plans = {}
     for flag in (True, False):  # warm-up, and the plans to compare
-        leg_batch.COMPILED_NEWTON = flag
+        leg_batch.COMPILED_LEGS = flag
         plans[flag] = plan_walk(robot, spec)
     for _ in range(repeats):
         for flag in (True, False):
-            leg_batch.COMPILED_NEWTON = flag
+            leg_batch.COMPILED_LEGS = flag
             t0 = time.process_time()
             plan_walk(robot, spec)
             best[flag] = min(best[flag], time.process_time() - t0)
-    leg_batch.COMPILED_NEWTON = leg_batch._compiled_newton is not None
+    leg_batch.COMPILED_LEGS = leg_batch._compiled_legs is not None
     diff = max(
         float(np.max(np.abs(getattr(plans[True], k) - getattr(plans[False], k))))
         for k in ("q", "v", "a")
@@ -83,8 +83,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--out", type=Path, default=RESULTS_DIR / "planning_cpu.json")
     args = parser.parse_args()
-    if leg_batch._compiled_newton is None:
-        sys.exit("planning_cpu.py: planners._leg_newton is not built here; nothing to compare")
+    if leg_batch._compiled_legs is None:
+        sys.exit("planning_cpu.py: planners._legs is not built here; nothing to compare")
     info = machine_info()
     rows = [
         _row(name, gait, n, args.repeats)

@@ -52,48 +52,51 @@ import pinocchio as pin
 from quadruped_dyn.exceptions import QuadrupedDynWarning, UnreachableTarget
 from quadruped_dyn.robot import Robot
 
-__all__ = ["COMPILED_NEWTON", "IK_MAX_ITER", "IK_TOL", "SINGULAR_TOL", "LegBatch", "cross"]
+__all__ = ["COMPILED_LEGS", "IK_MAX_ITER", "IK_TOL", "SINGULAR_TOL", "LegBatch", "cross"]
 
 IK_TOL = 1e-12  # [m, rad] Newton stops below this task error
 IK_MAX_ITER = 50
 IK_STEP_MAX = 0.3  # [rad] largest Newton step per joint
 SINGULAR_TOL = 1e-4  # relative smallest singular value of a leg Jacobian called singular
 
-#: The interface of :mod:`planners._leg_newton` this module calls (its ``INTERFACE_VERSION``).
-_NEWTON_INTERFACE = 1
+#: The interface of :mod:`planners._legs` this module calls (its ``INTERFACE_VERSION``).
+_LEGS_INTERFACE = 2
 
 
-def _load_compiled_newton() -> ModuleType | None:
-    """The compiled Newton iterations, or None where not built or built from another version.
+def _load_compiled_legs() -> ModuleType | None:
+    """The compiled leg kinematics, or None where not built or built from another version.
 
     An editable install keeps the module it built until it is rebuilt: one from an older
-    ``_leg_newton.c`` would be called with the wrong arguments, so it is not used (a
+    ``_legs.c`` would be called with the wrong arguments, so it is not used (a
     :class:`~quadruped_dyn.exceptions.QuadrupedDynWarning` says how to rebuild) and the
-    iterations run in numpy.
+    leg kinematics run in numpy.
     """
     try:  # built by setup.py where a C compiler is found
-        from planners import _leg_newton
+        from planners import _legs
     except ImportError:  # pragma: no cover - exercised on machines without a compiler
         return None
-    version = getattr(_leg_newton, "INTERFACE_VERSION", None)
-    if version != _NEWTON_INTERFACE:
+    version = getattr(_legs, "INTERFACE_VERSION", None)
+    if version != _LEGS_INTERFACE:
         warnings.warn(
-            f"{_leg_newton.__file__} was built from another version of _leg_newton.c "
-            f"(interface {version}, this package needs {_NEWTON_INTERFACE}): the leg IK runs "
-            "in numpy, slower, until it is rebuilt (python -m pip install -e .)",
+            f"{_legs.__file__} was built from another version of _legs.c "
+            f"(interface {version}, this package needs {_LEGS_INTERFACE}): the leg kinematics "
+            "run in numpy, slower, until it is rebuilt (python -m pip install -e .)",
             QuadrupedDynWarning,
             stacklevel=2,
         )
         return None
-    return _leg_newton
+    return _legs
 
 
-_compiled_newton = _load_compiled_newton()
+_compiled_legs = _load_compiled_legs()
 
-#: Run the leg IK's Newton iterations of plain chains compiled (:mod:`planners._leg_newton`)
-#: when built; False: in numpy (:meth:`LegBatch._newton_numpy`), the reference the compiled
-#: iterations are tested against. Chains that are not plain always iterate in numpy.
-COMPILED_NEWTON = _compiled_newton is not None
+#: Run the batched leg kinematics compiled (:mod:`planners._legs`) when built: the IK's Newton
+#: iterations and the pose of plain chains, the rates of every chain. False: in numpy
+#: (:meth:`LegBatch._newton_numpy`, :meth:`LegBatch._pose_plain`, :meth:`LegBatch.rates`'
+#: solves), the reference the compiled code is tested against. Chains that are not plain
+#: always iterate and take their pose in numpy.
+COMPILED_LEGS = _compiled_legs is not None
+
 _AXES = {"RX": 0, "RY": 1, "RZ": 2}
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -293,7 +296,40 @@ class LegBatch:
         """Chains of the pairs: joint angles (K, n), base positions (K, 3), leg indices (K,)."""
         if None in self._plain:
             return self._pose_general(qleg, base, leg)
+        if COMPILED_LEGS:
+            return self._pose_compiled(qleg, base, leg)
         return self._pose_plain(qleg, base, leg)
+
+    def _pose_compiled(self, qleg: np.ndarray, base: np.ndarray, leg: np.ndarray) -> _Pose:
+        """:meth:`_pose_plain` by :mod:`planners._legs`.
+
+        The same products and sums; sin and cos are the C library's (tests/test_legs_kernel.py).
+        """
+        assert _compiled_legs is not None
+        K, n, r = qleg.shape[0], self.n, self.r
+        P, Z = np.empty((K, n, 3)), np.empty((K, n, 3))
+        foot, R, J = np.empty((K, 3)), np.empty((K, 3, 3)), np.empty((K, r, n))
+        leg = np.ascontiguousarray(leg, dtype=np.int64)
+        _compiled_legs.pose(
+            K,
+            n,
+            self.L,
+            r,
+            np.ascontiguousarray(base, dtype=float),
+            self.c0,
+            self.tp,
+            self.tf,
+            leg,
+            self._axes,
+            np.ascontiguousarray(qleg, dtype=float),
+            P,
+            Z,
+            foot,
+            R,
+            J,
+        )
+        Rf_leg = self.Rf[leg]
+        return _Pose(P, Z, foot, lambda: R @ Rf_leg, J)
 
     def _pose_plain(self, qleg: np.ndarray, base: np.ndarray, leg: np.ndarray) -> _Pose:
         """:meth:`_pose` of chains whose joints all have identity placements and shared axes.
@@ -417,7 +453,7 @@ class LegBatch:
         tg = np.ascontiguousarray(np.asarray(targets, dtype=float).reshape(M * L, 3))
         qleg = q[:, self.qidx].reshape(M * L, self.n)
         left = np.full(M * L, IK_MAX_ITER, dtype=np.int64)  # Newton steps each pair may take
-        if COMPILED_NEWTON and None not in self._plain:
+        if COMPILED_LEGS and None not in self._plain:
             active = self._newton_compiled(qleg, base, leg, tg, left, polish)
         else:
             active = np.arange(M * L)
@@ -478,19 +514,19 @@ class LegBatch:
         left: np.ndarray,
         polish: bool,
     ) -> np.ndarray:
-        """:meth:`_newton_numpy` of every pair by :mod:`planners._leg_newton` (plain chains).
+        """:meth:`_newton_numpy` of every pair by :mod:`planners._legs` (plain chains).
 
         Returns:
             The pairs the compiled iterations left to numpy (an LU step it does not take:
             an exactly singular Jacobian, or a step beyond 1e6 rad or not finite, where
             :meth:`_steps` takes ``lstsq``'s), with ``left`` their steps left.
         """
-        assert _compiled_newton is not None
+        assert _compiled_legs is not None
         K, n = qleg.shape
         q = np.ascontiguousarray(qleg)
         iters = np.empty(K, dtype=np.int64)
         status = np.empty(K, dtype=np.uint8)
-        _compiled_newton.newton(
+        _compiled_legs.newton(
             K,
             n,
             self.L,
@@ -626,6 +662,8 @@ class LegBatch:
         M, L, n, r = v.shape[0], self.L, self.n, self.r
         task = np.zeros((M * L, r))
         task[:, :3] = (np.asarray(foot_v, dtype=float) - v[:, None, :3]).reshape(M * L, 3)
+        if COMPILED_LEGS and self._rates_compiled(pose, v, a, task, foot_a):
+            return v, a
         qd = np.linalg.solve(pose.J, task[..., None])[..., 0]
         v[:, self.vidx] = qd.reshape(M, L, n)
         drift = self._drift(pose, qd)
@@ -634,6 +672,42 @@ class LegBatch:
         task -= drift[:, :r]
         a[:, self.vidx] = np.linalg.solve(pose.J, task[..., None])[..., 0].reshape(M, L, n)
         return v, a
+
+    def _rates_compiled(
+        self, pose: _Pose, v: np.ndarray, a: np.ndarray, task_v: np.ndarray, foot_a: np.ndarray
+    ) -> bool:
+        """:meth:`rates` by :mod:`planners._legs` (one LU per pair for both solves).
+
+        Returns:
+            False, with v and a untouched, where a pair's Jacobian is exactly singular: numpy's
+            solve then raises as it always did.
+        """
+        assert _compiled_legs is not None
+        M, L, n, r = v.shape[0], self.L, self.n, self.r
+        K = M * L
+        task_a = np.zeros((K, r))
+        task_a[:, :3] = (np.asarray(foot_a, dtype=float) - a[:, None, :3]).reshape(K, 3)
+        qd, qdd = np.empty((K, n)), np.empty((K, n))
+        status = np.empty(K, dtype=np.uint8)
+        _compiled_legs.rates(
+            K,
+            n,
+            r,
+            np.ascontiguousarray(pose.p, dtype=float),
+            np.ascontiguousarray(pose.z, dtype=float),
+            np.ascontiguousarray(pose.foot, dtype=float),
+            np.ascontiguousarray(pose.J, dtype=float),
+            task_v,
+            task_a,
+            qd,
+            qdd,
+            status,
+        )
+        if status.any():
+            return False
+        v[:, self.vidx] = qd.reshape(M, L, n)
+        a[:, self.vidx] = qdd.reshape(M, L, n)
+        return True
 
     def _drift(self, pose: _Pose, qd: np.ndarray) -> np.ndarray:
         """Classical foot acceleration (linear, angular) at zero accelerations, shape (K, 6)."""

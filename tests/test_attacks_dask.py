@@ -240,9 +240,9 @@ def test_a_worker_without_this_package_is_one_line(tmp_path, scheduler, package,
     assert not (tmp_path / "s" / RESULTS_FILE).exists() or not scan_journal(tmp_path / "s").records
 
 
-def _grid(periods: str, strides: str = "0.05,0.1") -> list[str]:
+def _grid(periods: str, strides: str = "0.05,0.1", samples: int = 16) -> list[str]:
     return ["sweep", "--gaits", "trot", "--periods", periods, "--strides", strides,
-            "--samples-per-cycle", "16", "--no-progress"]  # fmt: skip
+            "--samples-per-cycle", str(samples), "--no-progress"]  # fmt: skip
 
 
 def test_a_scheduler_killed_mid_sweep_keeps_the_finished_points(tmp_path, cluster, short_timeout):
@@ -270,7 +270,10 @@ def test_a_scheduler_killed_mid_sweep_keeps_the_finished_points(tmp_path, cluste
 
     killer = threading.Thread(target=kill_after_first_point, daemon=True)
     killer.start()
-    grid = _grid("0.5,0.7,0.9")
+    # points long enough (~0.1 s each) that the sweep is still running when the killer,
+    # polling every 50 ms, sees the first one: at 16 samples the six took ~0.1 s in all, and
+    # a sweep that ends first leaves no journal to see
+    grid = _grid("0.5,0.7,0.9", samples=1000)
     o = run_cli([*grid, "--out", str(out), f"--scheduler={address}"], seconds=60)
     killer.join(timeout=5)
     assert proc.poll() is not None, "the scheduler was not killed"

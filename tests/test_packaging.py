@@ -47,8 +47,8 @@ print(json.dumps({
     "meta_urdf": _urdf_meta(robot),
     "compiled": wrench.COMPILED_ROUNDS,
     "compiled_file": getattr(wrench._compiled_rounds, "__file__", None),
-    "compiled_newton": leg_batch.COMPILED_NEWTON,
-    "newton_file": getattr(leg_batch._compiled_newton, "__file__", None),
+    "compiled_legs": leg_batch.COMPILED_LEGS,
+    "legs_file": getattr(leg_batch._compiled_legs, "__file__", None),
 }))
 """
 
@@ -120,7 +120,7 @@ def test_wheel_holds_every_package_and_the_shipped_files(build):
     for name in (*DATA, "__init__.py", "generate_collie2.py"):
         assert f"quadruped_dyn/_urdf/{name}" in names
     assert {"quadruped_dyn/py.typed", "planners/py.typed"} <= names
-    stems = ("quadruped_dyn/solvers/_active_set", "planners/_leg_newton")
+    stems = ("quadruped_dyn/solvers/_active_set", "planners/_legs")
     assert {f"{stem}.pyi" for stem in stems} <= names
     assert not {f"{stem}.c" for stem in stems} & names  # the modules, not their sources
     if compiler_found():  # the compiled modules (setup.py), a platform wheel
@@ -151,10 +151,10 @@ def test_wheel_install_builds_collie2_outside_the_tree(build, tmp_path):
     assert (out["nq"], out["nv"], out["k"]) == (25, 25, 20)
     # the same bytes give the same model: the mass of the install under test, bit for bit
     assert out["mass"] == Robot.collie2().mass
-    assert out["compiled"] == out["compiled_newton"] == compiler_found()
+    assert out["compiled"] == out["compiled_legs"] == compiler_found()
     if out["compiled"]:
         assert Path(out["compiled_file"]).resolve().is_relative_to(venv)
-        assert Path(out["newton_file"]).resolve().is_relative_to(venv)
+        assert Path(out["legs_file"]).resolve().is_relative_to(venv)
 
 
 def test_editable_install_finds_the_files_with_importlib_resources(build, tmp_path):
@@ -171,4 +171,4 @@ def test_editable_install_finds_the_files_with_importlib_resources(build, tmp_pa
     assert (out["nq"], out["nv"]) == (25, 25)
     assert out["mass"] == Robot.collie2().mass
     # built in place by the editable install
-    assert out["compiled"] == out["compiled_newton"] == compiler_found()
+    assert out["compiled"] == out["compiled_legs"] == compiler_found()

@@ -1,11 +1,14 @@
-"""The compiled Newton iterations of the batched leg IK (planners._leg_newton) against numpy.
+"""The compiled leg kinematics of the batched leg IK (planners._legs) against numpy.
 
-The reference is :meth:`LegBatch._newton_numpy`, the path without the module; the solutions
-are also checked on Pinocchio's forward kinematics, independently of both. The two agree to
-round-off: the sums are written in numpy's order (bitwise equal iterates on most walks), but
-sin and cos are the C library's, and an iterate that lands at the tolerance by an ulp can take
-one more step on one side (the root is the same to ~C·IK_TOL², C of order 5; the polished
-solves to round-off).
+The references are the paths without the module: :meth:`LegBatch._newton_numpy` for the
+Newton iterations, :meth:`LegBatch._pose_plain` for the pose, numpy's solves and
+:meth:`LegBatch._drift` for the rates. The solutions are also checked on Pinocchio's forward
+kinematics, independently of both (and tests/test_leg_batch.py checks the pose and rates, now
+the compiled ones, against Pinocchio's Jacobians, velocities and accelerations). The two agree
+to round-off: the sums are written in numpy's order (bitwise equal iterates on most walks), but
+sin and cos are the C library's and the LU is not LAPACK's, and an iterate that lands at the
+tolerance by an ulp can take one more step on one side (the root is the same to ~C·IK_TOL², C
+of order 5; the polished solves to round-off).
 """
 
 from __future__ import annotations
@@ -36,39 +39,39 @@ ROBOTS = [name for name in robot_names() if _is_plain(name)]
 """The registry robots of plain chains, which the compiled iterations serve (all but HyQ)."""
 
 
-def test_compiled_newton_built_where_a_compiler_is():
+def test_compiled_legs_built_where_a_compiler_is():
     """Where the interpreter's C compiler is on PATH the install must have built the module
     (setup.py's optional extension fails silently, so this is where a broken build shows)."""
     if compiler_found():
-        from planners import _leg_newton
+        from planners import _legs
 
-        assert leg_batch.COMPILED_NEWTON
-        assert leg_batch._compiled_newton is _leg_newton
+        assert leg_batch.COMPILED_LEGS
+        assert leg_batch._compiled_legs is _legs
     else:
-        assert not leg_batch.COMPILED_NEWTON
-        assert leg_batch._compiled_newton is None
+        assert not leg_batch.COMPILED_LEGS
+        assert leg_batch._compiled_legs is None
 
 
 def test_a_module_built_from_another_version_is_not_called(monkeypatch):
-    """A module from an older _leg_newton.c (another INTERFACE_VERSION, or none) is not used,
+    """A module from an older _legs.c (another INTERFACE_VERSION, or none) is not used,
     and a warning says how to rebuild."""
     import planners
 
-    for stale in ({"INTERFACE_VERSION": leg_batch._NEWTON_INTERFACE - 1}, {}):
-        fake = types.ModuleType("planners._leg_newton")
-        fake.__file__ = "/old/_leg_newton.so"
+    for stale in ({"INTERFACE_VERSION": leg_batch._LEGS_INTERFACE - 1}, {}):
+        fake = types.ModuleType("planners._legs")
+        fake.__file__ = "/old/_legs.so"
         fake.__dict__.update(stale)
-        monkeypatch.setattr(planners, "_leg_newton", fake, raising=False)
-        monkeypatch.setitem(sys.modules, "planners._leg_newton", fake)
+        monkeypatch.setattr(planners, "_legs", fake, raising=False)
+        monkeypatch.setitem(sys.modules, "planners._legs", fake)
         with pytest.warns(QuadrupedDynWarning, match="built from another version.*pip install -e"):
-            assert leg_batch._load_compiled_newton() is None
+            assert leg_batch._load_compiled_legs() is None
     monkeypatch.undo()
     if compiler_found():
-        assert leg_batch._load_compiled_newton() is leg_batch._compiled_newton is not None
+        assert leg_batch._load_compiled_legs() is leg_batch._compiled_legs is not None
 
 
 requires_compiled = pytest.mark.skipif(
-    leg_batch._compiled_newton is None and not compiler_found(),
+    leg_batch._compiled_legs is None and not compiler_found(),
     reason="no C compiler: the module is not built here (the numpy iterations are tested)",
 )
 
@@ -106,7 +109,7 @@ def _both(batch, q0, targets, polish, monkeypatch):
     """The solve with the compiled iterations and with numpy's, and each one's steps per pair."""
     out = {}
     for compiled in (True, False):
-        monkeypatch.setattr(leg_batch, "COMPILED_NEWTON", compiled)
+        monkeypatch.setattr(leg_batch, "COMPILED_LEGS", compiled)
         lefts = []
         numpy_newton = LegBatch._newton_numpy
 
@@ -171,7 +174,7 @@ def test_planned_walks_equal_with_either_iterations(name, gait, monkeypatch):
     robot = get_robot(name)
     spec = WalkSpec(gait=gait, period=0.8, stride=0.06, samples_per_cycle=20, cycles=2)
     fast = plan_walk(robot, spec)
-    monkeypatch.setattr(leg_batch, "COMPILED_NEWTON", False)
+    monkeypatch.setattr(leg_batch, "COMPILED_LEGS", False)
     slow = plan_walk(robot, spec)
     for key in ("q", "v", "a"):
         np.testing.assert_allclose(getattr(fast, key), getattr(slow, key), rtol=0, atol=1e-12)
@@ -250,7 +253,7 @@ def test_chains_that_are_not_plain_iterate_in_numpy(monkeypatch):
 def test_wrong_buffers_raise_value_error():
     """Buffers of the wrong size, a leg index out of range, an axis not 0-2 or sizes other than
     n = r = 3 or 5: ValueError, nothing written."""
-    from planners import _leg_newton
+    from planners import _legs
 
     K, n, L = 2, 3, 4
     args = dict(
@@ -269,7 +272,7 @@ def test_wrong_buffers_raise_value_error():
 
     def call(sizes=(K, n, L, 3), **over):
         a = {**args, **over}
-        _leg_newton.newton(*sizes, *a.values(), IK_TOL, IK_MAX_ITER, 0.3, False)
+        _legs.newton(*sizes, *a.values(), IK_TOL, IK_MAX_ITER, 0.3, False)
 
     call()  # the right buffers run
     with pytest.raises(ValueError, match="tp has"):
@@ -286,3 +289,104 @@ def test_wrong_buffers_raise_value_error():
     with pytest.raises(ValueError):
         call(q=q, leg=np.array([-1, 0], dtype=np.int64))
     np.testing.assert_array_equal(q, 1.0)
+
+
+@requires_compiled
+@pytest.mark.parametrize("name", ROBOTS)
+def test_compiled_pose_equals_the_plain_chain_product(name):
+    """Random joint angles, base positions and legs: the compiled pose's joint origins, axes,
+    foot, foot frame and Jacobian equal numpy's column form to 1e-15 (m, -; the C library's sin
+    and cos against numpy's, an ulp at most)."""
+    robot, batch = _batch(name)
+    rng = np.random.default_rng(4)
+    K = 16 * batch.L
+    qleg = rng.uniform(-2.0, 2.0, (K, batch.n))
+    base = rng.uniform(-1.0, 1.0, (K, 3))
+    leg = rng.integers(0, batch.L, K)
+    compiled, plain = batch._pose_compiled(qleg, base, leg), batch._pose_plain(qleg, base, leg)
+    for key in ("p", "z", "foot", "Rf", "J"):
+        np.testing.assert_allclose(
+            getattr(compiled, key), getattr(plain, key), rtol=0, atol=1e-15, err_msg=key
+        )
+
+
+def _states(robot, batch, rng, m=6):
+    """Bent legs near standing with base and foot velocities and accelerations."""
+    q, _ = _problem(robot, batch, rng, m=m)
+    v = np.zeros((m, robot.nv))
+    a = np.zeros((m, robot.nv))
+    v[:, :3] = rng.normal(0.0, 1.0, (m, 3))
+    a[:, :3] = rng.normal(0.0, 1.0, (m, 3))
+    foot_v = rng.normal(0.0, 1.0, (m, batch.L, 3))
+    foot_a = rng.normal(0.0, 5.0, (m, batch.L, 3))
+    return q, v, a, foot_v, foot_a
+
+
+@requires_compiled
+@pytest.mark.parametrize("name", [*ROBOTS, "hyq"])
+def test_compiled_rates_equal_numpy_s(name, monkeypatch):
+    """The joint velocities and accelerations of random states, the same pose: compiled (one LU
+    per pair) and numpy's (two LAPACK solves and the drift) agree to 1e-12 relative to the
+    largest rate; HyQ's chains, not plain, included (the rates need no plain chain)."""
+    robot = get_robot(name)
+    batch = LegBatch.build(robot)
+    q, v0, a0, foot_v, foot_a = _states(robot, batch, np.random.default_rng(6))
+    monkeypatch.setattr(leg_batch, "COMPILED_LEGS", False)
+    pose = batch.pose(q)
+    vn, an = batch.rates(pose, v0.copy(), a0.copy(), foot_v, foot_a)
+    monkeypatch.setattr(leg_batch, "COMPILED_LEGS", True)
+    vc, ac = batch.rates(pose, v0.copy(), a0.copy(), foot_v, foot_a)
+    np.testing.assert_allclose(vc, vn, rtol=0, atol=1e-12 * np.max(np.abs(vn)))
+    np.testing.assert_allclose(ac, an, rtol=0, atol=1e-12 * np.max(np.abs(an)))
+
+
+@requires_compiled
+def test_a_singular_jacobian_leaves_the_rates_to_numpy():
+    """A pair whose Jacobian is exactly singular: the compiled rates write nothing and report
+    it, and rates() then raises numpy's LinAlgError, as without the module."""
+    robot, batch = _batch("solo12")
+    q, v, a, foot_v, foot_a = _states(robot, batch, np.random.default_rng(8), m=2)
+    pose = batch.pose(q)
+    pose.J[3] = 0.0  # one pair's Jacobian exactly singular
+    v0, a0 = v.copy(), a.copy()
+    task = np.zeros((2 * batch.L, batch.r))
+    task[:, :3] = (foot_v - v[:, None, :3]).reshape(-1, 3)
+    assert not batch._rates_compiled(pose, v, a, task, foot_a)
+    np.testing.assert_array_equal(v, v0)
+    np.testing.assert_array_equal(a, a0)
+    with pytest.raises(np.linalg.LinAlgError):
+        batch.rates(pose, v, a, foot_v, foot_a)
+
+
+@requires_compiled
+def test_pose_and_rates_reject_wrong_buffers():
+    """pose() and rates(): buffers of the wrong size, a leg index out of range or sizes other
+    than n = r = 3 or 5 raise ValueError."""
+    from planners import _legs
+
+    K, n, L = 2, 3, 4
+    f = np.zeros
+    pose_args = [f((K, 3)), f(3), f((L, n, 3)), f((L, 3)), f(K, dtype=np.int64)]
+    pose_args += [np.zeros(n, dtype=np.int64), f((K, n)), f((K, n, 3)), f((K, n, 3)), f((K, 3))]
+    pose_args += [f((K, 3, 3)), f((K, 3, n))]
+    _legs.pose(K, n, L, 3, *pose_args)  # the right buffers run
+    bad = list(pose_args)
+    bad[11] = f((K, 3, n + 1))
+    with pytest.raises(ValueError, match="pose: J has"):
+        _legs.pose(K, n, L, 3, *bad)
+    bad = list(pose_args)
+    bad[4] = np.array([0, L], dtype=np.int64)
+    with pytest.raises(ValueError, match="leg indices"):
+        _legs.pose(K, n, L, 3, *bad)
+    with pytest.raises(ValueError, match="n = r"):
+        _legs.pose(K, n, L, 5, *pose_args)
+    rates_args = [f((K, n, 3)), f((K, n, 3)), f((K, 3)), np.tile(np.eye(3), (K, 1, 1))]
+    rates_args += [f((K, 3)), f((K, 3)), f((K, n)), f((K, n)), np.ones(K, dtype=np.uint8)]
+    _legs.rates(K, n, 3, *rates_args)
+    np.testing.assert_array_equal(rates_args[-1], 0)  # identity Jacobians: solved
+    bad = list(rates_args)
+    bad[8] = np.zeros(K, dtype=np.int64)
+    with pytest.raises(ValueError, match="rates: status has"):
+        _legs.rates(K, n, 3, *bad)
+    with pytest.raises(ValueError, match="n = r"):
+        _legs.rates(K, n, 5, *rates_args)
