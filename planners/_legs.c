@@ -1,14 +1,14 @@
 /*
  * The batched leg kinematics of planners.leg_batch.LegBatch, compiled: the Newton iterations of
- * its IK and the chain's pose for plain chains (every leg a chain of revolute joints with
- * identity placements, joint k about the same coordinate axis on every leg: LegBatch._plain; the
- * foot frame on the last joint, a level base, R0 = I), and the legs' rates for any chain.
+ * its IK, the chains' pose and the legs' rates, for every chain LegBatch.build accepts (revolute
+ * joints about their own x, y or z axis hanging from a level base, R0 = I, the foot frame on the
+ * last joint).
  *
  * newton(): for each of K (sample, leg) pairs, one after the other, the iteration of
  * LegBatch._newton_numpy (the reference, and the fallback where this module is not built):
- *   pose of q (LegBatch._pose_plain's chain product), task error e = target - foot (then, for a
- *   level sole, z_sole x e_z's x and y), the Newton step J dq = e by LU with partial pivoting
- *   (the first largest pivot, as LAPACK's dgetf2), the step limited to step_max per joint.
+ *   pose of q (the chain product, below), task error e = target - foot (then, for a level sole,
+ *   z_sole x e_z's x and y), the Newton step J dq = e by LU with partial pivoting (the first
+ *   largest pivot, as LAPACK's dgetf2), the step limited to step_max per joint.
  * Plain: stop at the first iterate with max|e| < tol (before its step). Polished: every iterate
  * steps, the first below tol for the last time (LegBatch.solve's "polished solves").
  * A pair whose LU meets an exactly zero pivot, or whose step is beyond 1e6 rad or not finite,
@@ -16,20 +16,23 @@
  * lstsq's (LegBatch._steps). Status 0: converged (plain) or polished; 1: the iterations spent.
  * iters counts the steps taken.
  *
- * pose(): LegBatch._pose_plain of K pairs: joint origins P (K,n,3) and axes Z (K,n,3), the
- * foot's position (K,3), the last joint's rotation R (K,3,3) and the task Jacobian J (K,r,n).
+ * pose(): the chain product of K pairs (LegBatch._pose_plain, and LegBatch._pose_general for
+ * joints with a rotated placement): joint origins P (K,n,3) and axes Z (K,n,3), the foot's
+ * position (K,3), the last joint's rotation R (K,3,3) and the task Jacobian J (K,r,n).
  *
- * rates(): LegBatch.rates' solves for K pairs of any chain, from their pose (P, Z, foot, J):
+ * rates(): LegBatch.rates' solves for K pairs, from their pose (P, Z, foot, J):
  * qd = J^-1 task_v, the foot's acceleration drift at qd (LegBatch._drift), then
  * qdd = J^-1 (task_a - drift), one LU per pair; status 1 where a pivot is exactly zero (the
  * caller then takes numpy's solve, which raises).
  *
  * Arguments are C-contiguous buffers (the callers in leg_batch.py make them; here only their
- * byte sizes are checked):
+ * byte sizes, the leg indices and the axes are checked):
  *   float64  base (K,3) [m], target (K,3) [m], c0 (3,) [m], tp (L,n,3) [m], tf (L,3) [m],
- *            rfz (L,3) (the foot frame's z axis in the last joint's frame), task_v (K,r) [m/s],
- *            task_a (K,r) [m/s^2], P, Z, foot, J as pose() writes them
- *   int64    leg (K,) (each in [0, L)), axes (n,) (each 0, 1 or 2: RX, RY, RZ)
+ *            rfz (L,3) (the foot frame's z axis in the last joint's frame), Rp (L,n,3,3) (the
+ *            joints' placement rotations), task_v (K,r) [m/s], task_a (K,r) [m/s^2], P, Z,
+ *            foot, J as pose() writes them
+ *   uint8    placed (L,n) (1: the placement rotation is not the identity)
+ *   int64    leg (K,) (each in [0, L)), axes (L,n) (each 0, 1 or 2: RX, RY, RZ)
  *   out      q (K,n) float64 (in: the starting joint angles [rad]), iters (K,) int64,
  *            status (K,) uint8; pose(): P, Z, foot, R, J; rates(): qd, qdd (K,n), status
  *   scalars  r (task rows: 3, point foot, or 5 = n, level sole), tol, max_iter, step_max, polish
@@ -94,8 +97,9 @@ static int lu_solve(double *A, double *b, int n) {
 typedef struct {
     Py_ssize_t K, n, L;
     int r;
-    const double *base, *target, *c0, *tp, *tf, *rfz;
+    const double *base, *target, *c0, *tp, *tf, *rfz, *Rp;
     const int64_t *leg, *axes;
+    const uint8_t *placed;
     double *q;
     int64_t *iters;
     uint8_t *status;
@@ -115,12 +119,16 @@ static double max_abs(const double *x, int n) {
 }
 
 /* The chain of pair k at joint angles q (n): joint origins P, axes Z, the foot, the last joint's
- * rotation by its columns cols[c][a] (row a of column c), in LegBatch._pose_plain's order. */
+ * rotation by its columns cols[c][a] (row a of column c), in LegBatch._pose_plain's order. A joint
+ * with a rotated placement (placed) first turns the frame by it, as LegBatch._pose_general does;
+ * a joint with an identity placement skips that product (exact: R I = R). */
 static void chain(const Batch *b, Py_ssize_t k, const double *q, double P[][3], double Z[][3],
                   double foot[3], double cols[3][3]) {
     const int n = (int)b->n;
     const int64_t leg = b->leg[k];
-    const double *tp = b->tp + leg * b->n * 3;
+    const double *tp = b->tp + leg * b->n * 3, *Rp = b->Rp + leg * b->n * 9;
+    const int64_t *axes = b->axes + leg * b->n;
+    const uint8_t *placed = b->placed + leg * b->n;
     double t[3];
     for (int c = 0; c < 3; ++c)
         for (int a = 0; a < 3; ++a) cols[c][a] = c == a ? 1.0 : 0.0;
@@ -131,7 +139,16 @@ static void chain(const Batch *b, Py_ssize_t k, const double *q, double P[][3], 
             for (int a = 0; a < 3; ++a)
                 t[a] = t[a] + ((cols[0][a] * tk[0] + cols[1][a] * tk[1]) + cols[2][a] * tk[2]);
         }
-        const int i = (int)b->axes[j], jj = (i + 1) % 3, m = (i + 2) % 3;
+        if (placed[j]) { /* R = R Rp: column c of the product is sum_e R[:, e] Rp[e][c] */
+            const double *M = Rp + j * 9;
+            double turned[3][3];
+            for (int c = 0; c < 3; ++c)
+                for (int a = 0; a < 3; ++a)
+                    turned[c][a] = (cols[0][a] * M[0 * 3 + c] + cols[1][a] * M[1 * 3 + c]) +
+                                   cols[2][a] * M[2 * 3 + c];
+            memcpy(cols, turned, sizeof turned);
+        }
+        const int i = (int)axes[j], jj = (i + 1) % 3, m = (i + 2) % 3;
         const double c = cos(q[j]), s = sin(q[j]);
         for (int a = 0; a < 3; ++a) {
             Z[j][a] = cols[i][a];
@@ -276,7 +293,19 @@ static int get(PyObject *obj, Py_buffer *view, Py_ssize_t n_items, Py_ssize_t it
     return 0;
 }
 
-#define N_BUF 11
+/* Leg indices in [0, L) and axes in {0, 1, 2}; else ValueError and 0. */
+static int check_chain(const char *func, const int64_t *leg, Py_ssize_t K, Py_ssize_t L,
+                       const int64_t *axes, Py_ssize_t n) {
+    int ok = 1;
+    for (Py_ssize_t k = 0; k < K && ok; ++k) ok = leg[k] >= 0 && leg[k] < L;
+    for (Py_ssize_t j = 0; j < L * n && ok; ++j) ok = axes[j] >= 0 && axes[j] <= 2;
+    if (!ok)
+        PyErr_Format(PyExc_ValueError, "%s: leg indices must be in [0, L) and axes in {0, 1, 2}",
+                     func);
+    return ok;
+}
+
+#define N_BUF 13
 
 static PyObject *newton_py(PyObject *self, PyObject *args) {
     (void)self;
@@ -284,112 +313,120 @@ static PyObject *newton_py(PyObject *self, PyObject *args) {
     int r, max_iter, polish;
     double tol, step_max;
     PyObject *o[N_BUF];
-    if (!PyArg_ParseTuple(args, "nnniOOOOOOOOOOOdidp", &K, &n, &L, &r, &o[0], &o[1], &o[2],
-                          &o[3], &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &tol,
-                          &max_iter, &step_max, &polish))
+    if (!PyArg_ParseTuple(args, "nnniOOOOOOOOOOOOOdidp", &K, &n, &L, &r, &o[0], &o[1], &o[2],
+                          &o[3], &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11],
+                          &o[12], &tol, &max_iter, &step_max, &polish))
         return NULL;
     if (K < 0 || L < 1 || !((n == 3 && r == 3) || (n == 5 && r == 5)) || max_iter < 0) {
         PyErr_SetString(PyExc_ValueError,
                         "newton: sizes must be K >= 0, L >= 1, n = r = 3 or n = r = 5");
         return NULL;
     }
-    static const char *names[N_BUF] = {"base", "target", "c0",   "tp",    "tf",    "rfz",
-                                       "leg",  "axes",   "q",    "iters", "status"};
-    const Py_ssize_t items[N_BUF] = {K * 3, K * 3, 3, L * n * 3, L * 3, L * 3,
-                                     K,     n,     K * n, K,     K};
-    const Py_ssize_t sizes[N_BUF] = {8, 8, 8, 8, 8, 8, 8, 8, 8, 8, 1};
+    static const char *names[N_BUF] = {"base", "target", "c0",   "tp", "tf",    "rfz",   "Rp",
+                                       "placed", "leg",  "axes", "q",  "iters", "status"};
+    const Py_ssize_t items[N_BUF] = {K * 3, K * 3, 3,     L * n * 3, L * 3, L * 3, L * n * 9,
+                                     L * n, K,     L * n, K * n,     K,     K};
+    const Py_ssize_t sizes[N_BUF] = {8, 8, 8, 8, 8, 8, 8, 1, 8, 8, 8, 8, 1};
     Py_buffer v[N_BUF];
     int got = 0;
     for (; got < N_BUF; ++got) {
-        if (get(o[got], &v[got], items[got], sizes[got], got >= 8, "newton", names[got]) < 0) break;
+        if (get(o[got], &v[got], items[got], sizes[got], got >= 10, "newton", names[got]) < 0)
+            break;
     }
     PyObject *result = NULL;
-    if (got == N_BUF) {
-        const int64_t *leg = v[6].buf, *axes = v[7].buf;
-        int ok = 1;
-        for (Py_ssize_t k = 0; k < K && ok; ++k) ok = leg[k] >= 0 && leg[k] < L;
-        for (Py_ssize_t j = 0; j < n && ok; ++j) ok = axes[j] >= 0 && axes[j] <= 2;
-        if (!ok) {
-            PyErr_SetString(PyExc_ValueError,
-                            "newton: leg indices must be in [0, L) and axes in {0, 1, 2}");
-        } else {
-            Batch b = {K,        n,         L,         r,         v[0].buf, v[1].buf,
-                       v[2].buf, v[3].buf,  v[4].buf,  v[5].buf,  leg,      axes,
-                       v[8].buf, v[9].buf,  v[10].buf, tol,       step_max, max_iter,
-                       polish};
-            Py_BEGIN_ALLOW_THREADS;
-            for (Py_ssize_t k = 0; k < K; ++k) solve_pair(&b, k);
-            Py_END_ALLOW_THREADS;
-            Py_INCREF(Py_None);
-            result = Py_None;
-        }
+    if (got == N_BUF && check_chain("newton", v[8].buf, K, L, v[9].buf, n)) {
+        Batch b;
+        memset(&b, 0, sizeof b);
+        b.K = K;
+        b.n = n;
+        b.L = L;
+        b.r = r;
+        b.base = v[0].buf;
+        b.target = v[1].buf;
+        b.c0 = v[2].buf;
+        b.tp = v[3].buf;
+        b.tf = v[4].buf;
+        b.rfz = v[5].buf;
+        b.Rp = v[6].buf;
+        b.placed = v[7].buf;
+        b.leg = v[8].buf;
+        b.axes = v[9].buf;
+        b.q = v[10].buf;
+        b.iters = v[11].buf;
+        b.status = v[12].buf;
+        b.tol = tol;
+        b.step_max = step_max;
+        b.max_iter = max_iter;
+        b.polish = polish;
+        Py_BEGIN_ALLOW_THREADS;
+        for (Py_ssize_t k = 0; k < K; ++k) solve_pair(&b, k);
+        Py_END_ALLOW_THREADS;
+        Py_INCREF(Py_None);
+        result = Py_None;
     }
     for (int i = 0; i < got; ++i) PyBuffer_Release(&v[i]);
     return result;
 }
 
-#define N_POSE 12
+#define N_POSE 14
 
 static PyObject *pose_py(PyObject *self, PyObject *args) {
     (void)self;
     Py_ssize_t K, n, L;
     int r;
     PyObject *o[N_POSE];
-    if (!PyArg_ParseTuple(args, "nnniOOOOOOOOOOOO", &K, &n, &L, &r, &o[0], &o[1], &o[2], &o[3],
-                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11]))
+    if (!PyArg_ParseTuple(args, "nnniOOOOOOOOOOOOOO", &K, &n, &L, &r, &o[0], &o[1], &o[2],
+                          &o[3], &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11],
+                          &o[12], &o[13]))
         return NULL;
     if (K < 0 || L < 1 || !((n == 3 && r == 3) || (n == 5 && r == 5))) {
         PyErr_SetString(PyExc_ValueError, "pose: sizes must be K >= 0, L >= 1, n = r = 3 or 5");
         return NULL;
     }
-    static const char *names[N_POSE] = {"base", "c0", "tp", "tf",   "leg", "axes",
-                                        "q",    "P",  "Z",  "foot", "R",   "J"};
-    const Py_ssize_t items[N_POSE] = {K * 3,     3,         L * n * 3, L * 3, K,     n,
-                                      K * n,     K * n * 3, K * n * 3, K * 3, K * 9, K * r * n};
+    static const char *names[N_POSE] = {"base", "c0", "tp", "tf", "Rp",   "placed", "leg",
+                                        "axes", "q",  "P",  "Z",  "foot", "R",      "J"};
+    const Py_ssize_t items[N_POSE] = {K * 3, 3,     L * n * 3, L * 3,     L * n * 9, L * n, K,
+                                      L * n, K * n, K * n * 3, K * n * 3, K * 3,     K * 9,
+                                      K * r * n};
+    const Py_ssize_t sizes[N_POSE] = {8, 8, 8, 8, 8, 1, 8, 8, 8, 8, 8, 8, 8, 8};
     Py_buffer v[N_POSE];
     int got = 0;
     for (; got < N_POSE; ++got) {
-        if (get(o[got], &v[got], items[got], 8, got >= 7, "pose", names[got]) < 0) break;
+        if (get(o[got], &v[got], items[got], sizes[got], got >= 9, "pose", names[got]) < 0)
+            break;
     }
     PyObject *result = NULL;
-    if (got == N_POSE) {
-        const int64_t *leg = v[4].buf, *axes = v[5].buf;
-        int ok = 1;
-        for (Py_ssize_t k = 0; k < K && ok; ++k) ok = leg[k] >= 0 && leg[k] < L;
-        for (Py_ssize_t j = 0; j < n && ok; ++j) ok = axes[j] >= 0 && axes[j] <= 2;
-        if (!ok) {
-            PyErr_SetString(PyExc_ValueError,
-                            "pose: leg indices must be in [0, L) and axes in {0, 1, 2}");
-        } else {
-            Batch b;
-            memset(&b, 0, sizeof b);
-            b.K = K;
-            b.n = n;
-            b.L = L;
-            b.r = r;
-            b.base = v[0].buf;
-            b.c0 = v[1].buf;
-            b.tp = v[2].buf;
-            b.tf = v[3].buf;
-            b.leg = leg;
-            b.axes = axes;
-            const double *q = v[6].buf;
-            double *P = v[7].buf, *Z = v[8].buf, *foot = v[9].buf, *R = v[10].buf,
-                   *J = v[11].buf;
-            Py_BEGIN_ALLOW_THREADS;
-            for (Py_ssize_t k = 0; k < K; ++k) {
-                double Pk[N_MAX][3], Zk[N_MAX][3], cols[3][3];
-                chain(&b, k, q + k * n, Pk, Zk, foot + k * 3, cols);
-                jacobian((int)n, r, Pk, Zk, foot + k * 3, J + k * r * n);
-                memcpy(P + k * n * 3, Pk, sizeof(double) * (size_t)(n * 3));
-                memcpy(Z + k * n * 3, Zk, sizeof(double) * (size_t)(n * 3));
-                for (int a = 0; a < 3; ++a)
-                    for (int c = 0; c < 3; ++c) R[k * 9 + a * 3 + c] = cols[c][a];
-            }
-            Py_END_ALLOW_THREADS;
-            Py_INCREF(Py_None);
-            result = Py_None;
+    if (got == N_POSE && check_chain("pose", v[6].buf, K, L, v[7].buf, n)) {
+        Batch b;
+        memset(&b, 0, sizeof b);
+        b.K = K;
+        b.n = n;
+        b.L = L;
+        b.r = r;
+        b.base = v[0].buf;
+        b.c0 = v[1].buf;
+        b.tp = v[2].buf;
+        b.tf = v[3].buf;
+        b.Rp = v[4].buf;
+        b.placed = v[5].buf;
+        b.leg = v[6].buf;
+        b.axes = v[7].buf;
+        const double *q = v[8].buf;
+        double *P = v[9].buf, *Z = v[10].buf, *foot = v[11].buf, *R = v[12].buf,
+               *J = v[13].buf;
+        Py_BEGIN_ALLOW_THREADS;
+        for (Py_ssize_t k = 0; k < K; ++k) {
+            double Pk[N_MAX][3], Zk[N_MAX][3], cols[3][3];
+            chain(&b, k, q + k * n, Pk, Zk, foot + k * 3, cols);
+            jacobian((int)n, r, Pk, Zk, foot + k * 3, J + k * r * n);
+            memcpy(P + k * n * 3, Pk, sizeof(double) * (size_t)(n * 3));
+            memcpy(Z + k * n * 3, Zk, sizeof(double) * (size_t)(n * 3));
+            for (int a = 0; a < 3; ++a)
+                for (int c = 0; c < 3; ++c) R[k * 9 + a * 3 + c] = cols[c][a];
         }
+        Py_END_ALLOW_THREADS;
+        Py_INCREF(Py_None);
+        result = Py_None;
     }
     for (int i = 0; i < got; ++i) PyBuffer_Release(&v[i]);
     return result;
@@ -441,12 +478,12 @@ static PyObject *rates_py(PyObject *self, PyObject *args) {
 
 static PyMethodDef methods[] = {
     {"newton", newton_py, METH_VARARGS,
-     "newton(K, n, L, r, base, target, c0, tp, tf, rfz, leg, axes, q, iters, status, tol, "
-     "max_iter, step_max, polish): the leg IK's Newton iterations of K (sample, leg) pairs of "
-     "plain chains, in place (see planners.leg_batch.LegBatch.solve)."},
+     "newton(K, n, L, r, base, target, c0, tp, tf, rfz, Rp, placed, leg, axes, q, iters, status, "
+     "tol, max_iter, step_max, polish): the leg IK's Newton iterations of K (sample, leg) pairs, "
+     "in place (see planners.leg_batch.LegBatch.solve)."},
     {"pose", pose_py, METH_VARARGS,
-     "pose(K, n, L, r, base, c0, tp, tf, leg, axes, q, P, Z, foot, R, J): the chain's pose of K "
-     "pairs of plain chains, into P, Z, foot, R, J (see planners.leg_batch.LegBatch._pose)."},
+     "pose(K, n, L, r, base, c0, tp, tf, Rp, placed, leg, axes, q, P, Z, foot, R, J): the chains' "
+     "pose of K pairs, into P, Z, foot, R, J (see planners.leg_batch.LegBatch._pose)."},
     {"rates", rates_py, METH_VARARGS,
      "rates(K, n, r, P, Z, foot, J, task_v, task_a, qd, qdd, status): the joint rates of K "
      "pairs from their pose, in place (see planners.leg_batch.LegBatch.rates)."},
@@ -459,7 +496,7 @@ static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_legs",
 /* The interface's version: leg_batch.py uses the module only when it has the version it was
  * written for (an editable install keeps a module built from an older _legs.c until it is
  * rebuilt). Raise it with every change of the functions' arguments or meaning. */
-#define INTERFACE_VERSION 2
+#define INTERFACE_VERSION 3
 
 PyMODINIT_FUNC PyInit__legs(void) {
     PyObject *mod = PyModule_Create(&module);

@@ -4,7 +4,10 @@ r"""Leg kinematics of many samples at once, for a level base (the walk planner's
 Newton's method on each leg's own Jacobian, the singularity and joint-limit checks, and the
 exact differential kinematics ``J_leg q̇_leg = ṗ_foot − ṗ_base`` and
 ``J_leg q̈_leg = p̈_foot − p̈_base − h(q, v)`` — on stacks of (sample, leg) pairs with numpy, so
-that the Python cost is paid per Newton iteration of a whole cycle instead of per sample.
+that the Python cost is paid per Newton iteration of a whole cycle instead of per sample. The
+Newton iterations, the pose and the rates also run compiled, one C call each for all pairs
+(:mod:`planners._legs`, :data:`COMPILED_LEGS`; docs/performance.md, "Planning: the compiled
+leg kinematics"); the numpy code is their reference and the path without a C compiler.
 
 It is built only for the chains it reproduces exactly (:meth:`LegBatch.build` returns ``None``
 otherwise and the planner keeps the per-sample path): every leg a chain of revolute joints
@@ -60,7 +63,7 @@ IK_STEP_MAX = 0.3  # [rad] largest Newton step per joint
 SINGULAR_TOL = 1e-4  # relative smallest singular value of a leg Jacobian called singular
 
 #: The interface of :mod:`planners._legs` this module calls (its ``INTERFACE_VERSION``).
-_LEGS_INTERFACE = 2
+_LEGS_INTERFACE = 3
 
 
 def _load_compiled_legs() -> ModuleType | None:
@@ -91,10 +94,10 @@ def _load_compiled_legs() -> ModuleType | None:
 _compiled_legs = _load_compiled_legs()
 
 #: Run the batched leg kinematics compiled (:mod:`planners._legs`) when built: the IK's Newton
-#: iterations and the pose of plain chains, the rates of every chain. False: in numpy
-#: (:meth:`LegBatch._newton_numpy`, :meth:`LegBatch._pose_plain`, :meth:`LegBatch.rates`'
-#: solves), the reference the compiled code is tested against. Chains that are not plain
-#: always iterate and take their pose in numpy.
+#: iterations, the chains' pose and the legs' rates. False: in numpy
+#: (:meth:`LegBatch._newton_numpy`, :meth:`LegBatch._pose_plain` or
+#: :meth:`LegBatch._pose_general`, :meth:`LegBatch.rates`' solves), the reference the compiled
+#: code is tested against.
 COMPILED_LEGS = _compiled_legs is not None
 
 _AXES = {"RX": 0, "RY": 1, "RZ": 2}
@@ -212,9 +215,11 @@ class LegBatch:
         for li, fid in enumerate(robot.foot_frame_ids):
             F = model.frames[int(fid)].placement
             self.Rf[li], self.tf[li] = F.rotation, F.translation
-        # the compiled iterations' constants: the sole's z axis in the last joint frame, the axes
+        # the compiled kinematics' constants: the sole's z axis in the last joint frame, the axes
+        # and which placements turn the frame
         self._rfz = np.ascontiguousarray(self.Rf[:, :, 2])
-        self._axes = np.array([-1 if i is None else i for i in self._plain], dtype=np.int64)
+        self._axes = np.ascontiguousarray(self.ax, dtype=np.int64)
+        self._placed = (self.Rp != np.eye(3)).any(axis=(2, 3)).astype(np.uint8)
         self.qidx = np.array(
             [[model.joints[j].idx_q for j in chain] for chain in chains], dtype=np.intp
         )
@@ -294,16 +299,17 @@ class LegBatch:
     # ------------------------------------------------------------------ forward kinematics
     def _pose(self, qleg: np.ndarray, base: np.ndarray, leg: np.ndarray) -> _Pose:
         """Chains of the pairs: joint angles (K, n), base positions (K, 3), leg indices (K,)."""
-        if None in self._plain:
-            return self._pose_general(qleg, base, leg)
         if COMPILED_LEGS:
             return self._pose_compiled(qleg, base, leg)
+        if None in self._plain:
+            return self._pose_general(qleg, base, leg)
         return self._pose_plain(qleg, base, leg)
 
     def _pose_compiled(self, qleg: np.ndarray, base: np.ndarray, leg: np.ndarray) -> _Pose:
-        """:meth:`_pose_plain` by :mod:`planners._legs`.
+        """:meth:`_pose` by :mod:`planners._legs`, for every chain.
 
-        The same products and sums; sin and cos are the C library's (tests/test_legs_kernel.py).
+        The products and sums of :meth:`_pose_plain` (and of :meth:`_pose_general` where a
+        placement turns the frame); sin and cos are the C library's (tests/test_legs_kernel.py).
         """
         assert _compiled_legs is not None
         K, n, r = qleg.shape[0], self.n, self.r
@@ -319,6 +325,8 @@ class LegBatch:
             self.c0,
             self.tp,
             self.tf,
+            self.Rp,
+            self._placed,
             leg,
             self._axes,
             np.ascontiguousarray(qleg, dtype=float),
@@ -453,7 +461,7 @@ class LegBatch:
         tg = np.ascontiguousarray(np.asarray(targets, dtype=float).reshape(M * L, 3))
         qleg = q[:, self.qidx].reshape(M * L, self.n)
         left = np.full(M * L, IK_MAX_ITER, dtype=np.int64)  # Newton steps each pair may take
-        if COMPILED_LEGS and None not in self._plain:
+        if COMPILED_LEGS:
             active = self._newton_compiled(qleg, base, leg, tg, left, polish)
         else:
             active = np.arange(M * L)
@@ -514,7 +522,7 @@ class LegBatch:
         left: np.ndarray,
         polish: bool,
     ) -> np.ndarray:
-        """:meth:`_newton_numpy` of every pair by :mod:`planners._legs` (plain chains).
+        """:meth:`_newton_numpy` of every pair by :mod:`planners._legs`.
 
         Returns:
             The pairs the compiled iterations left to numpy (an LU step it does not take:
@@ -537,6 +545,8 @@ class LegBatch:
             self.tp,
             self.tf,
             self._rfz,
+            self.Rp,
+            self._placed,
             leg,
             self._axes,
             q,

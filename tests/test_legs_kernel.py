@@ -30,13 +30,8 @@ from quadruped_dyn.registry import get_robot, robot_names
 GAITS = ("trot", "pace", "crawl", "bound")
 
 
-def _is_plain(name: str) -> bool:
-    batch = LegBatch.build(get_robot(name))
-    return batch is not None and None not in batch._plain
-
-
-ROBOTS = [name for name in robot_names() if _is_plain(name)]
-"""The registry robots of plain chains, which the compiled iterations serve (all but HyQ)."""
+ROBOTS = robot_names()
+"""Every registry robot: plain chains, and HyQ's, whose joint placements are rotated."""
 
 
 def test_compiled_legs_built_where_a_compiler_is():
@@ -79,7 +74,7 @@ requires_compiled = pytest.mark.skipif(
 def _batch(name: str) -> tuple:
     robot = get_robot(name)
     batch = LegBatch.build(robot)
-    assert batch is not None and None not in batch._plain, f"{name}: not a plain chain"
+    assert batch is not None, f"{name}: no batch"
     return robot, batch
 
 
@@ -166,7 +161,7 @@ def test_compiled_iterations_take_numpy_s_steps(name, monkeypatch):
 
 @requires_compiled
 @pytest.mark.parametrize("gait", GAITS)
-@pytest.mark.parametrize("name", ["collie2", "solo12", "go2", "anymal_b", "a1"])
+@pytest.mark.parametrize("name", ["collie2", "solo12", "go2", "anymal_b", "hyq"])
 def test_planned_walks_equal_with_either_iterations(name, gait, monkeypatch):
     """plan_walk with the compiled iterations equals plan_walk with numpy's: q, v, a to 1e-12
     (in units of rad, rad/s, rad/s²; the balancing sway's polished solves of point feet
@@ -232,21 +227,13 @@ def test_iterations_spent_are_returned_as_they_are():
     np.testing.assert_allclose(qc, qn, rtol=0, atol=1e-9)
 
 
-def test_chains_that_are_not_plain_iterate_in_numpy(monkeypatch):
-    """HyQ's legs have placement rotations (not plain chains): the compiled iterations are not
-    called, numpy's run and the feet reach their targets."""
-    robot = get_robot("hyq")
-    batch = LegBatch.build(robot)
-    assert batch is not None and None in batch._plain
-
-    def fail(*args, **kwargs):
-        raise AssertionError("compiled iterations called for a chain that is not plain")
-
-    monkeypatch.setattr(LegBatch, "_newton_compiled", fail)
-    q0, targets = _problem(robot, batch, np.random.default_rng(2), m=3)
-    q, _ = batch.solve(q0, targets, np.arange(3) * 0.01, check=True)
-    for qi, tg in zip(q, targets, strict=True):
-        np.testing.assert_allclose(_feet(robot, qi), tg, rtol=0, atol=1e-11)
+def test_hyq_s_chains_are_not_plain():
+    """HyQ's joint placements are rotated: the case of the compiled chain product that turns
+    the frame at a joint (``placed``), which the other registry robots do not reach."""
+    batch = LegBatch.build(get_robot("hyq"))
+    assert batch is not None and None in batch._plain and batch._placed.any()
+    others = [n for n in robot_names() if n != "hyq"]
+    assert not any(LegBatch.build(get_robot(n))._placed.any() for n in others)
 
 
 @requires_compiled
@@ -263,8 +250,10 @@ def test_wrong_buffers_raise_value_error():
         tp=np.zeros((L, n, 3)),
         tf=np.zeros((L, 3)),
         rfz=np.zeros((L, 3)),
+        Rp=np.tile(np.eye(3), (L, n, 1, 1)),
+        placed=np.zeros((L, n), dtype=np.uint8),
         leg=np.zeros(K, dtype=np.int64),
-        axes=np.zeros(n, dtype=np.int64),
+        axes=np.zeros((L, n), dtype=np.int64),
         q=np.ones((K, n)),
         iters=np.zeros(K, dtype=np.int64),
         status=np.zeros(K, dtype=np.uint8),
@@ -282,7 +271,9 @@ def test_wrong_buffers_raise_value_error():
     with pytest.raises(ValueError, match="leg indices"):
         call(leg=np.array([0, L], dtype=np.int64))
     with pytest.raises(ValueError, match="axes"):
-        call(axes=np.array([0, 1, 3], dtype=np.int64))
+        call(axes=np.full((L, n), 3, dtype=np.int64))
+    with pytest.raises(ValueError, match="placed has"):
+        call(placed=np.zeros((L, n), dtype=np.int64))
     with pytest.raises(ValueError, match="n = r"):
         call(sizes=(K, n, L, 5))
     q = np.ones((K, n))
@@ -293,20 +284,24 @@ def test_wrong_buffers_raise_value_error():
 
 @requires_compiled
 @pytest.mark.parametrize("name", ROBOTS)
-def test_compiled_pose_equals_the_plain_chain_product(name):
+def test_compiled_pose_equals_numpy_s_chain_product(name):
     """Random joint angles, base positions and legs: the compiled pose's joint origins, axes,
-    foot, foot frame and Jacobian equal numpy's column form to 1e-15 (m, -; the C library's sin
-    and cos against numpy's, an ulp at most)."""
+    foot, foot frame and Jacobian equal numpy's chain product (the column form of plain chains,
+    the general product of HyQ's) to 1e-15 (m, -; the C library's sin and cos against numpy's,
+    an ulp at most; HyQ's placement products summed in another order)."""
     robot, batch = _batch(name)
     rng = np.random.default_rng(4)
     K = 16 * batch.L
     qleg = rng.uniform(-2.0, 2.0, (K, batch.n))
     base = rng.uniform(-1.0, 1.0, (K, 3))
     leg = rng.integers(0, batch.L, K)
-    compiled, plain = batch._pose_compiled(qleg, base, leg), batch._pose_plain(qleg, base, leg)
+    compiled = batch._pose_compiled(qleg, base, leg)
+    numpy_pose = (batch._pose_general if None in batch._plain else batch._pose_plain)(
+        qleg, base, leg
+    )
     for key in ("p", "z", "foot", "Rf", "J"):
         np.testing.assert_allclose(
-            getattr(compiled, key), getattr(plain, key), rtol=0, atol=1e-15, err_msg=key
+            getattr(compiled, key), getattr(numpy_pose, key), rtol=0, atol=1e-15, err_msg=key
         )
 
 
@@ -323,11 +318,11 @@ def _states(robot, batch, rng, m=6):
 
 
 @requires_compiled
-@pytest.mark.parametrize("name", [*ROBOTS, "hyq"])
+@pytest.mark.parametrize("name", ROBOTS)
 def test_compiled_rates_equal_numpy_s(name, monkeypatch):
     """The joint velocities and accelerations of random states, the same pose: compiled (one LU
     per pair) and numpy's (two LAPACK solves and the drift) agree to 1e-12 relative to the
-    largest rate; HyQ's chains, not plain, included (the rates need no plain chain)."""
+    largest rate."""
     robot = get_robot(name)
     batch = LegBatch.build(robot)
     q, v0, a0, foot_v, foot_a = _states(robot, batch, np.random.default_rng(6))
@@ -366,16 +361,16 @@ def test_pose_and_rates_reject_wrong_buffers():
 
     K, n, L = 2, 3, 4
     f = np.zeros
-    pose_args = [f((K, 3)), f(3), f((L, n, 3)), f((L, 3)), f(K, dtype=np.int64)]
-    pose_args += [np.zeros(n, dtype=np.int64), f((K, n)), f((K, n, 3)), f((K, n, 3)), f((K, 3))]
-    pose_args += [f((K, 3, 3)), f((K, 3, n))]
+    pose_args = [f((K, 3)), f(3), f((L, n, 3)), f((L, 3)), np.tile(np.eye(3), (L, n, 1, 1))]
+    pose_args += [f((L, n), dtype=np.uint8), f(K, dtype=np.int64), f((L, n), dtype=np.int64)]
+    pose_args += [f((K, n)), f((K, n, 3)), f((K, n, 3)), f((K, 3)), f((K, 3, 3)), f((K, 3, n))]
     _legs.pose(K, n, L, 3, *pose_args)  # the right buffers run
     bad = list(pose_args)
-    bad[11] = f((K, 3, n + 1))
+    bad[13] = f((K, 3, n + 1))
     with pytest.raises(ValueError, match="pose: J has"):
         _legs.pose(K, n, L, 3, *bad)
     bad = list(pose_args)
-    bad[4] = np.array([0, L], dtype=np.int64)
+    bad[6] = np.array([0, L], dtype=np.int64)
     with pytest.raises(ValueError, match="leg indices"):
         _legs.pose(K, n, L, 3, *bad)
     with pytest.raises(ValueError, match="n = r"):
