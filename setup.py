@@ -23,12 +23,16 @@ setup(
         Extension(
             "quadruped_dyn.solvers._active_set",
             sources=["quadruped_dyn/solvers/_active_set.c"],
+            include_dirs=["csrc"],
+            depends=["csrc/small.h"],
             extra_compile_args=_FLAGS,
             optional=True,
         ),
         Extension(
             "planners._legs",
             sources=["planners/_legs.c"],
+            include_dirs=["csrc"],
+            depends=["csrc/small.h"],
             extra_compile_args=_FLAGS,
             optional=True,
         ),

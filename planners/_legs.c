@@ -27,12 +27,12 @@
  *
  * Arguments are C-contiguous buffers (the callers in leg_batch.py make them; here only their
  * byte sizes, the leg indices and the axes are checked):
- *   float64  base (K,3) [m], target (K,3) [m], c0 (3,) [m], tp (L,n,3) [m], tf (L,3) [m],
- *            rfz (L,3) (the foot frame's z axis in the last joint's frame), Rp (L,n,3,3) (the
- *            joints' placement rotations), task_v (K,r) [m/s], task_a (K,r) [m/s^2], P, Z,
- *            foot, J as pose() writes them
- *   uint8    placed (L,n) (1: the placement rotation is not the identity)
- *   int64    leg (K,) (each in [0, L)), axes (L,n) (each 0, 1 or 2: RX, RY, RZ)
+ *   the chains (the first arguments of newton() and pose(), in this order): base (K,3) [m],
+ *            c0 (3,) [m], tp (L,n,3) [m], tf (L,3) [m] float64, Rp (L,n,3,3) float64 (the
+ *            joints' placement rotations), placed (L,n) uint8 (1: Rp is not the identity),
+ *            leg (K,) int64 (each in [0, L)), axes (L,n) int64 (each 0, 1 or 2: RX, RY, RZ)
+ *   float64  target (K,3) [m], rfz (L,3) (the foot frame's z axis in the last joint's frame),
+ *            task_v (K,r) [m/s], task_a (K,r) [m/s^2], P, Z, foot, J as pose() writes them
  *   out      q (K,n) float64 (in: the starting joint angles [rad]), iters (K,) int64,
  *            status (K,) uint8; pose(): P, Z, foot, R, J; rates(): qd, qdd (K,n), status
  *   scalars  r (task rows: 3, point foot, or 5 = n, level sole), tol, max_iter, step_max, polish
@@ -52,47 +52,7 @@
 
 #define N_MAX 5 /* joints per leg (LegBatch.build accepts 3 or 5) */
 
-/* LU with partial pivoting and the solve of A y = b in place (A n x n, row-major); returns 1 when
- * a pivot is exactly zero (LAPACK's info > 0, where numpy.linalg.solve raises). */
-static int lu_solve(double *A, double *b, int n) {
-    for (int k = 0; k < n; ++k) {
-        int p = k;
-        double best = fabs(A[k * n + k]);
-        for (int i = k + 1; i < n; ++i) {
-            double v = fabs(A[i * n + k]);
-            if (v > best) {
-                best = v;
-                p = i;
-            }
-        }
-        if (A[p * n + k] == 0.0) return 1;
-        if (p != k) {
-            for (int j = 0; j < n; ++j) {
-                double t = A[k * n + j];
-                A[k * n + j] = A[p * n + j];
-                A[p * n + j] = t;
-            }
-            double t = b[k];
-            b[k] = b[p];
-            b[p] = t;
-        }
-        double inv = 1.0 / A[k * n + k];
-        for (int i = k + 1; i < n; ++i) {
-            double l = A[i * n + k] * inv;
-            A[i * n + k] = l;
-            if (l != 0.0) {
-                for (int j = k + 1; j < n; ++j) A[i * n + j] -= l * A[k * n + j];
-            }
-            b[i] -= l * b[k];
-        }
-    }
-    for (int i = n - 1; i >= 0; --i) {
-        double s = b[i];
-        for (int j = i + 1; j < n; ++j) s -= A[i * n + j] * b[j];
-        b[i] = s / A[i * n + i];
-    }
-    return 0;
-}
+#include "small.h"
 
 typedef struct {
     Py_ssize_t K, n, L;
@@ -281,76 +241,104 @@ static int rates_pair(int n, int r, const double *P, const double *Z, const doub
     return lu_solve(A, qdd, n);
 }
 
-static int get(PyObject *obj, Py_buffer *view, Py_ssize_t n_items, Py_ssize_t itemsize,
-               int writable, const char *func, const char *name) {
-    if (PyObject_GetBuffer(obj, view, writable ? PyBUF_WRITABLE : PyBUF_SIMPLE) < 0) return -1;
-    if (view->len != n_items * itemsize) {
-        PyErr_Format(PyExc_ValueError, "%s: %s has %zd bytes, expected %zd", func, name, view->len,
-                     n_items * itemsize);
-        PyBuffer_Release(view);
-        return -1;
-    }
-    return 0;
+/* The buffers of a call's arguments (o[0..count)), those from first_out on writable; returns
+ * how many were got (count when all were; the caller releases them). */
+static int get_all(PyObject *const *o, Py_buffer *v, int count, const Py_ssize_t *items,
+                   const Py_ssize_t *sizes, int first_out, const char *func,
+                   const char *const *names) {
+    int got = 0;
+    while (got < count &&
+           get(o[got], &v[got], items[got], sizes[got], got >= first_out, func, names[got]) == 0)
+        ++got;
+    return got;
 }
 
-/* Leg indices in [0, L) and axes in {0, 1, 2}; else ValueError and 0. */
-static int check_chain(const char *func, const int64_t *leg, Py_ssize_t K, Py_ssize_t L,
-                       const int64_t *axes, Py_ssize_t n) {
+static void release_all(Py_buffer *v, int got) {
+    for (int i = 0; i < got; ++i) PyBuffer_Release(&v[i]);
+}
+
+/* The chains' constants, the first N_CHAIN arguments of newton() and pose(): base (K,3), c0 (3,),
+ * tp (L,n,3), tf (L,3), Rp (L,n,3,3), placed (L,n) uint8, leg (K,) int64, axes (L,n) int64. */
+#define N_CHAIN 8
+
+static void chain_items(Py_ssize_t K, Py_ssize_t n, Py_ssize_t L, Py_ssize_t *items,
+                        Py_ssize_t *sizes) {
+    const Py_ssize_t it[N_CHAIN] = {K * 3, 3, L * n * 3, L * 3, L * n * 9, L * n, K, L * n};
+    const Py_ssize_t sz[N_CHAIN] = {8, 8, 8, 8, 8, 1, 8, 8};
+    memcpy(items, it, sizeof it);
+    memcpy(sizes, sz, sizeof sz);
+}
+
+/* A Batch on the chains' constants v[0..N_CHAIN); 0 with ValueError where a leg index is not in
+ * [0, L) or an axis not in {0, 1, 2}. */
+static int chain_batch(const char *func, Py_ssize_t K, Py_ssize_t n, Py_ssize_t L, int r,
+                       const Py_buffer *v, Batch *b) {
+    const int64_t *leg = v[6].buf, *axes = v[7].buf;
     int ok = 1;
     for (Py_ssize_t k = 0; k < K && ok; ++k) ok = leg[k] >= 0 && leg[k] < L;
     for (Py_ssize_t j = 0; j < L * n && ok; ++j) ok = axes[j] >= 0 && axes[j] <= 2;
-    if (!ok)
+    if (!ok) {
         PyErr_Format(PyExc_ValueError, "%s: leg indices must be in [0, L) and axes in {0, 1, 2}",
                      func);
-    return ok;
+        return 0;
+    }
+    memset(b, 0, sizeof *b);
+    b->K = K;
+    b->n = n;
+    b->L = L;
+    b->r = r;
+    b->base = v[0].buf;
+    b->c0 = v[1].buf;
+    b->tp = v[2].buf;
+    b->tf = v[3].buf;
+    b->Rp = v[4].buf;
+    b->placed = v[5].buf;
+    b->leg = leg;
+    b->axes = axes;
+    return 1;
 }
 
-#define N_BUF 13
+/* 1 for sizes n = r = 3 or 5 and K >= 0, L >= 1; else ValueError and 0. */
+static int check_sizes(const char *func, Py_ssize_t K, Py_ssize_t n, Py_ssize_t L, int r) {
+    if (K < 0 || L < 1 || !((n == 3 && r == 3) || (n == 5 && r == 5))) {
+        PyErr_Format(PyExc_ValueError, "%s: sizes must be K >= 0, L >= 1, n = r = 3 or 5", func);
+        return 0;
+    }
+    return 1;
+}
+
+#define N_NEWTON (N_CHAIN + 5)
 
 static PyObject *newton_py(PyObject *self, PyObject *args) {
     (void)self;
     Py_ssize_t K, n, L;
     int r, max_iter, polish;
     double tol, step_max;
-    PyObject *o[N_BUF];
+    PyObject *o[N_NEWTON];
     if (!PyArg_ParseTuple(args, "nnniOOOOOOOOOOOOOdidp", &K, &n, &L, &r, &o[0], &o[1], &o[2],
                           &o[3], &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11],
                           &o[12], &tol, &max_iter, &step_max, &polish))
         return NULL;
-    if (K < 0 || L < 1 || !((n == 3 && r == 3) || (n == 5 && r == 5)) || max_iter < 0) {
-        PyErr_SetString(PyExc_ValueError,
-                        "newton: sizes must be K >= 0, L >= 1, n = r = 3 or n = r = 5");
+    if (!check_sizes("newton", K, n, L, r)) return NULL;
+    if (max_iter < 0) {
+        PyErr_SetString(PyExc_ValueError, "newton: max_iter must be >= 0");
         return NULL;
     }
-    static const char *names[N_BUF] = {"base", "target", "c0",   "tp", "tf",    "rfz",   "Rp",
-                                       "placed", "leg",  "axes", "q",  "iters", "status"};
-    const Py_ssize_t items[N_BUF] = {K * 3, K * 3, 3,     L * n * 3, L * 3, L * 3, L * n * 9,
-                                     L * n, K,     L * n, K * n,     K,     K};
-    const Py_ssize_t sizes[N_BUF] = {8, 8, 8, 8, 8, 8, 8, 1, 8, 8, 8, 8, 1};
-    Py_buffer v[N_BUF];
-    int got = 0;
-    for (; got < N_BUF; ++got) {
-        if (get(o[got], &v[got], items[got], sizes[got], got >= 10, "newton", names[got]) < 0)
-            break;
-    }
+    static const char *const names[N_NEWTON] = {"base", "c0",     "tp",  "tf", "Rp",
+                                                "placed", "leg",  "axes", "target", "rfz",
+                                                "q",    "iters", "status"};
+    Py_ssize_t items[N_NEWTON], sizes[N_NEWTON];
+    chain_items(K, n, L, items, sizes);
+    const Py_ssize_t it[] = {K * 3, L * 3, K * n, K, K}, sz[] = {8, 8, 8, 8, 1};
+    memcpy(items + N_CHAIN, it, sizeof it);
+    memcpy(sizes + N_CHAIN, sz, sizeof sz);
+    Py_buffer v[N_NEWTON];
+    const int got = get_all(o, v, N_NEWTON, items, sizes, N_CHAIN + 2, "newton", names);
     PyObject *result = NULL;
-    if (got == N_BUF && check_chain("newton", v[8].buf, K, L, v[9].buf, n)) {
-        Batch b;
-        memset(&b, 0, sizeof b);
-        b.K = K;
-        b.n = n;
-        b.L = L;
-        b.r = r;
-        b.base = v[0].buf;
-        b.target = v[1].buf;
-        b.c0 = v[2].buf;
-        b.tp = v[3].buf;
-        b.tf = v[4].buf;
-        b.rfz = v[5].buf;
-        b.Rp = v[6].buf;
-        b.placed = v[7].buf;
-        b.leg = v[8].buf;
-        b.axes = v[9].buf;
+    Batch b;
+    if (got == N_NEWTON && chain_batch("newton", K, n, L, r, v, &b)) {
+        b.target = v[8].buf;
+        b.rfz = v[9].buf;
         b.q = v[10].buf;
         b.iters = v[11].buf;
         b.status = v[12].buf;
@@ -364,11 +352,11 @@ static PyObject *newton_py(PyObject *self, PyObject *args) {
         Py_INCREF(Py_None);
         result = Py_None;
     }
-    for (int i = 0; i < got; ++i) PyBuffer_Release(&v[i]);
+    release_all(v, got);
     return result;
 }
 
-#define N_POSE 14
+#define N_POSE (N_CHAIN + 6)
 
 static PyObject *pose_py(PyObject *self, PyObject *args) {
     (void)self;
@@ -379,38 +367,20 @@ static PyObject *pose_py(PyObject *self, PyObject *args) {
                           &o[3], &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11],
                           &o[12], &o[13]))
         return NULL;
-    if (K < 0 || L < 1 || !((n == 3 && r == 3) || (n == 5 && r == 5))) {
-        PyErr_SetString(PyExc_ValueError, "pose: sizes must be K >= 0, L >= 1, n = r = 3 or 5");
-        return NULL;
-    }
-    static const char *names[N_POSE] = {"base", "c0", "tp", "tf", "Rp",   "placed", "leg",
-                                        "axes", "q",  "P",  "Z",  "foot", "R",      "J"};
-    const Py_ssize_t items[N_POSE] = {K * 3, 3,     L * n * 3, L * 3,     L * n * 9, L * n, K,
-                                      L * n, K * n, K * n * 3, K * n * 3, K * 3,     K * 9,
-                                      K * r * n};
-    const Py_ssize_t sizes[N_POSE] = {8, 8, 8, 8, 8, 1, 8, 8, 8, 8, 8, 8, 8, 8};
+    if (!check_sizes("pose", K, n, L, r)) return NULL;
+    static const char *const names[N_POSE] = {"base", "c0", "tp", "tf",   "Rp", "placed", "leg",
+                                              "axes", "q",  "P",  "Z",    "foot", "R",    "J"};
+    Py_ssize_t items[N_POSE], sizes[N_POSE];
+    chain_items(K, n, L, items, sizes);
+    const Py_ssize_t it[] = {K * n, K * n * 3, K * n * 3, K * 3, K * 9, K * r * n};
+    const Py_ssize_t sz[] = {8, 8, 8, 8, 8, 8};
+    memcpy(items + N_CHAIN, it, sizeof it);
+    memcpy(sizes + N_CHAIN, sz, sizeof sz);
     Py_buffer v[N_POSE];
-    int got = 0;
-    for (; got < N_POSE; ++got) {
-        if (get(o[got], &v[got], items[got], sizes[got], got >= 9, "pose", names[got]) < 0)
-            break;
-    }
+    const int got = get_all(o, v, N_POSE, items, sizes, N_CHAIN + 1, "pose", names);
     PyObject *result = NULL;
-    if (got == N_POSE && check_chain("pose", v[6].buf, K, L, v[7].buf, n)) {
-        Batch b;
-        memset(&b, 0, sizeof b);
-        b.K = K;
-        b.n = n;
-        b.L = L;
-        b.r = r;
-        b.base = v[0].buf;
-        b.c0 = v[1].buf;
-        b.tp = v[2].buf;
-        b.tf = v[3].buf;
-        b.Rp = v[4].buf;
-        b.placed = v[5].buf;
-        b.leg = v[6].buf;
-        b.axes = v[7].buf;
+    Batch b;
+    if (got == N_POSE && chain_batch("pose", K, n, L, r, v, &b)) {
         const double *q = v[8].buf;
         double *P = v[9].buf, *Z = v[10].buf, *foot = v[11].buf, *R = v[12].buf,
                *J = v[13].buf;
@@ -428,7 +398,7 @@ static PyObject *pose_py(PyObject *self, PyObject *args) {
         Py_INCREF(Py_None);
         result = Py_None;
     }
-    for (int i = 0; i < got; ++i) PyBuffer_Release(&v[i]);
+    release_all(v, got);
     return result;
 }
 
@@ -442,21 +412,14 @@ static PyObject *rates_py(PyObject *self, PyObject *args) {
     if (!PyArg_ParseTuple(args, "nniOOOOOOOOO", &K, &n, &r, &o[0], &o[1], &o[2], &o[3], &o[4],
                           &o[5], &o[6], &o[7], &o[8]))
         return NULL;
-    if (K < 0 || !((n == 3 && r == 3) || (n == 5 && r == 5))) {
-        PyErr_SetString(PyExc_ValueError, "rates: sizes must be K >= 0, n = r = 3 or 5");
-        return NULL;
-    }
-    static const char *names[N_RATES] = {"P",      "Z",      "foot", "J",     "task_v",
-                                         "task_a", "qd",     "qdd",  "status"};
+    if (!check_sizes("rates", K, n, 1, r)) return NULL;
+    static const char *const names[N_RATES] = {"P",      "Z",  "foot", "J",     "task_v",
+                                               "task_a", "qd", "qdd",  "status"};
     const Py_ssize_t items[N_RATES] = {K * n * 3, K * n * 3, K * 3, K * r * n, K * r,
                                        K * r,     K * n,     K * n, K};
     const Py_ssize_t sizes[N_RATES] = {8, 8, 8, 8, 8, 8, 8, 8, 1};
     Py_buffer v[N_RATES];
-    int got = 0;
-    for (; got < N_RATES; ++got) {
-        if (get(o[got], &v[got], items[got], sizes[got], got >= 6, "rates", names[got]) < 0)
-            break;
-    }
+    const int got = get_all(o, v, N_RATES, items, sizes, 6, "rates", names);
     PyObject *result = NULL;
     if (got == N_RATES) {
         const double *P = v[0].buf, *Z = v[1].buf, *foot = v[2].buf, *J = v[3].buf,
@@ -472,13 +435,13 @@ static PyObject *rates_py(PyObject *self, PyObject *args) {
         Py_INCREF(Py_None);
         result = Py_None;
     }
-    for (int i = 0; i < got; ++i) PyBuffer_Release(&v[i]);
+    release_all(v, got);
     return result;
 }
 
 static PyMethodDef methods[] = {
     {"newton", newton_py, METH_VARARGS,
-     "newton(K, n, L, r, base, target, c0, tp, tf, rfz, Rp, placed, leg, axes, q, iters, status, "
+     "newton(K, n, L, r, base, c0, tp, tf, Rp, placed, leg, axes, target, rfz, q, iters, status, "
      "tol, max_iter, step_max, polish): the leg IK's Newton iterations of K (sample, leg) pairs, "
      "in place (see planners.leg_batch.LegBatch.solve)."},
     {"pose", pose_py, METH_VARARGS,

@@ -45,14 +45,14 @@ a plan's own solve is unpolished (the sequential solve's iterates, as before).
 
 from __future__ import annotations
 
-import warnings
 from types import ModuleType
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from quadruped_dyn.exceptions import QuadrupedDynWarning, UnreachableTarget
+from quadruped_dyn._compiled import load_compiled
+from quadruped_dyn.exceptions import UnreachableTarget
 from quadruped_dyn.robot import Robot
 
 __all__ = ["COMPILED_LEGS", "IK_MAX_ITER", "IK_TOL", "SINGULAR_TOL", "LegBatch", "cross"]
@@ -69,26 +69,9 @@ _LEGS_INTERFACE = 3
 def _load_compiled_legs() -> ModuleType | None:
     """The compiled leg kinematics, or None where not built or built from another version.
 
-    An editable install keeps the module it built until it is rebuilt: one from an older
-    ``_legs.c`` would be called with the wrong arguments, so it is not used (a
-    :class:`~quadruped_dyn.exceptions.QuadrupedDynWarning` says how to rebuild) and the
-    leg kinematics run in numpy.
+    :func:`quadruped_dyn._compiled.load_compiled`: then the numpy path runs.
     """
-    try:  # built by setup.py where a C compiler is found
-        from planners import _legs
-    except ImportError:  # pragma: no cover - exercised on machines without a compiler
-        return None
-    version = getattr(_legs, "INTERFACE_VERSION", None)
-    if version != _LEGS_INTERFACE:
-        warnings.warn(
-            f"{_legs.__file__} was built from another version of _legs.c "
-            f"(interface {version}, this package needs {_LEGS_INTERFACE}): the leg kinematics "
-            "run in numpy, slower, until it is rebuilt (python -m pip install -e .)",
-            QuadrupedDynWarning,
-            stacklevel=2,
-        )
-        return None
-    return _legs
+    return load_compiled("planners._legs", _LEGS_INTERFACE, "the leg kinematics run in numpy")
 
 
 _compiled_legs = _load_compiled_legs()
@@ -321,14 +304,7 @@ class LegBatch:
             n,
             self.L,
             r,
-            np.ascontiguousarray(base, dtype=float),
-            self.c0,
-            self.tp,
-            self.tf,
-            self.Rp,
-            self._placed,
-            leg,
-            self._axes,
+            *self._chain(base, leg),
             np.ascontiguousarray(qleg, dtype=float),
             P,
             Z,
@@ -338,6 +314,19 @@ class LegBatch:
         )
         Rf_leg = self.Rf[leg]
         return _Pose(P, Z, foot, lambda: R @ Rf_leg, J)
+
+    def _chain(self, base: np.ndarray, leg: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The chains' arguments of :mod:`planners._legs`' ``newton`` and ``pose``, in order."""
+        return (
+            np.ascontiguousarray(base, dtype=float),
+            self.c0,
+            self.tp,
+            self.tf,
+            self.Rp,
+            self._placed,
+            np.ascontiguousarray(leg, dtype=np.int64),
+            self._axes,
+        )
 
     def _pose_plain(self, qleg: np.ndarray, base: np.ndarray, leg: np.ndarray) -> _Pose:
         """:meth:`_pose` of chains whose joints all have identity placements and shared axes.
@@ -539,16 +528,9 @@ class LegBatch:
             n,
             self.L,
             self.r,
-            np.ascontiguousarray(base),
+            *self._chain(base, leg),
             tg,
-            self.c0,
-            self.tp,
-            self.tf,
             self._rfz,
-            self.Rp,
-            self._placed,
-            leg,
-            self._axes,
             q,
             iters,
             status,

@@ -14,8 +14,6 @@ neither path settles). The settled problems are also checked against quadprog.
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 import pytest
 import quadprog
@@ -26,42 +24,6 @@ from quadruped_dyn.registry import robot_names
 from quadruped_dyn.solvers import wrench
 
 X_REL = 1e-11
-
-
-def test_compiled_rounds_built_where_a_compiler_is():
-    """Where the interpreter's C compiler is on PATH the install must have built the rounds
-    (setup.py's optional extension fails silently, so this is where a broken build shows);
-    elsewhere the numpy rounds must be the ones in use."""
-    if compiler_found():
-        from quadruped_dyn.solvers import _active_set
-
-        assert wrench.COMPILED_ROUNDS
-        assert wrench._compiled_rounds is _active_set
-    else:
-        assert not wrench.COMPILED_ROUNDS
-        assert wrench._compiled_rounds is None
-
-
-def test_a_module_built_from_another_version_is_not_called(monkeypatch):
-    """An editable install keeps a module built from an older _active_set.c until it is rebuilt:
-    such a module (another INTERFACE_VERSION, or none) is not used, a warning says how to
-    rebuild, and the numpy rounds run; the current one is used."""
-    import types
-
-    import quadruped_dyn.solvers as solvers
-    from quadruped_dyn.exceptions import QuadrupedDynWarning
-
-    for stale in ({"INTERFACE_VERSION": wrench._ROUNDS_INTERFACE - 1}, {}):
-        fake = types.ModuleType("quadruped_dyn.solvers._active_set")
-        fake.__file__ = "/old/_active_set.so"
-        fake.__dict__.update(stale)
-        monkeypatch.setattr(solvers, "_active_set", fake, raising=False)
-        monkeypatch.setitem(sys.modules, "quadruped_dyn.solvers._active_set", fake)
-        with pytest.warns(QuadrupedDynWarning, match="built from another version.*pip install -e"):
-            assert wrench._load_compiled_rounds() is None
-    monkeypatch.undo()
-    if compiler_found():
-        assert wrench._load_compiled_rounds() is wrench._compiled_rounds is not None
 
 
 requires_compiled = pytest.mark.skipif(

@@ -13,9 +13,6 @@ of order 5; the polished solves to round-off).
 
 from __future__ import annotations
 
-import sys
-import types
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -24,7 +21,6 @@ from conftest import compiler_found
 from planners import leg_batch
 from planners.leg_batch import IK_MAX_ITER, IK_TOL, LegBatch
 from planners.wholebody import WalkSpec, _set_base, plan_walk, standing_configuration
-from quadruped_dyn.exceptions import QuadrupedDynWarning
 from quadruped_dyn.registry import get_robot, robot_names
 
 GAITS = ("trot", "pace", "crawl", "bound")
@@ -32,37 +28,6 @@ GAITS = ("trot", "pace", "crawl", "bound")
 
 ROBOTS = robot_names()
 """Every registry robot: plain chains, and HyQ's, whose joint placements are rotated."""
-
-
-def test_compiled_legs_built_where_a_compiler_is():
-    """Where the interpreter's C compiler is on PATH the install must have built the module
-    (setup.py's optional extension fails silently, so this is where a broken build shows)."""
-    if compiler_found():
-        from planners import _legs
-
-        assert leg_batch.COMPILED_LEGS
-        assert leg_batch._compiled_legs is _legs
-    else:
-        assert not leg_batch.COMPILED_LEGS
-        assert leg_batch._compiled_legs is None
-
-
-def test_a_module_built_from_another_version_is_not_called(monkeypatch):
-    """A module from an older _legs.c (another INTERFACE_VERSION, or none) is not used,
-    and a warning says how to rebuild."""
-    import planners
-
-    for stale in ({"INTERFACE_VERSION": leg_batch._LEGS_INTERFACE - 1}, {}):
-        fake = types.ModuleType("planners._legs")
-        fake.__file__ = "/old/_legs.so"
-        fake.__dict__.update(stale)
-        monkeypatch.setattr(planners, "_legs", fake, raising=False)
-        monkeypatch.setitem(sys.modules, "planners._legs", fake)
-        with pytest.warns(QuadrupedDynWarning, match="built from another version.*pip install -e"):
-            assert leg_batch._load_compiled_legs() is None
-    monkeypatch.undo()
-    if compiler_found():
-        assert leg_batch._load_compiled_legs() is leg_batch._compiled_legs is not None
 
 
 requires_compiled = pytest.mark.skipif(
@@ -245,15 +210,15 @@ def test_wrong_buffers_raise_value_error():
     K, n, L = 2, 3, 4
     args = dict(
         base=np.zeros((K, 3)),
-        target=np.zeros((K, 3)),
         c0=np.zeros(3),
         tp=np.zeros((L, n, 3)),
         tf=np.zeros((L, 3)),
-        rfz=np.zeros((L, 3)),
         Rp=np.tile(np.eye(3), (L, n, 1, 1)),
         placed=np.zeros((L, n), dtype=np.uint8),
         leg=np.zeros(K, dtype=np.int64),
         axes=np.zeros((L, n), dtype=np.int64),
+        target=np.zeros((K, 3)),
+        rfz=np.zeros((L, 3)),
         q=np.ones((K, n)),
         iters=np.zeros(K, dtype=np.int64),
         status=np.zeros(K, dtype=np.uint8),

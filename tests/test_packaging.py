@@ -25,6 +25,7 @@ from quadruped_dyn import Robot
 ROOT = Path(__file__).resolve().parents[1]
 SOURCES = (
     "pyproject.toml", "setup.py", "README.md", "LICENSE", "quadruped_dyn", "planners", "urdf",
+    "csrc",  # the compiled modules' shared header
 )  # fmt: skip
 DATA = ("collie2.urdf", "collie2_params.toml")
 

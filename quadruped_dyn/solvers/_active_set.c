@@ -40,49 +40,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* LU with partial pivoting (the first largest |pivot| of the column, as LAPACK's dgetf2) and the
- * solve of A y = b, in place (the row swaps applied to b as they are made); returns 1 when a
- * pivot is exactly zero (LAPACK's info > 0, where numpy.linalg.solve raises). A is n x n,
- * row-major. */
-static int lu_solve(double *A, double *b, int n) {
-    for (int k = 0; k < n; ++k) {
-        int p = k;
-        double best = fabs(A[k * n + k]);
-        for (int i = k + 1; i < n; ++i) {
-            double v = fabs(A[i * n + k]);
-            if (v > best) {
-                best = v;
-                p = i;
-            }
-        }
-        if (A[p * n + k] == 0.0) return 1;
-        if (p != k) {
-            for (int j = 0; j < n; ++j) {
-                double t = A[k * n + j];
-                A[k * n + j] = A[p * n + j];
-                A[p * n + j] = t;
-            }
-            double t = b[k];
-            b[k] = b[p];
-            b[p] = t;
-        }
-        double inv = 1.0 / A[k * n + k];
-        for (int i = k + 1; i < n; ++i) {
-            double l = A[i * n + k] * inv;
-            A[i * n + k] = l;
-            if (l != 0.0) {
-                for (int j = k + 1; j < n; ++j) A[i * n + j] -= l * A[k * n + j];
-            }
-            b[i] -= l * b[k];
-        }
-    }
-    for (int i = n - 1; i >= 0; --i) {
-        double s = b[i];
-        for (int j = i + 1; j < n; ++j) s -= A[i * n + j] * b[j];
-        b[i] = s / A[i * n + i];
-    }
-    return 0;
-}
+#include "small.h"
 
 typedef struct {
     Py_ssize_t B, m, nb, R;
@@ -722,18 +680,6 @@ static void solve_elastic(const Elastic *el, Py_ssize_t j, ElasticWork *w) {
     }
 }
 
-static int get(PyObject *obj, Py_buffer *view, Py_ssize_t n_items, Py_ssize_t itemsize,
-               int writable, const char *name) {
-    if (PyObject_GetBuffer(obj, view, writable ? PyBUF_WRITABLE : PyBUF_SIMPLE) < 0) return -1;
-    if (view->len != n_items * itemsize) {
-        PyErr_Format(PyExc_ValueError, "rounds: %s has %zd bytes, expected %zd", name, view->len,
-                     n_items * itemsize);
-        PyBuffer_Release(view);
-        return -1;
-    }
-    return 0;
-}
-
 #define N_BUF 17
 
 static PyObject *rounds_py(PyObject *self, PyObject *args) {
@@ -763,7 +709,8 @@ static PyObject *rounds_py(PyObject *self, PyObject *args) {
     Py_buffer v[N_BUF];
     int got = 0;
     for (; got < N_BUF; ++got) {
-        if (get(o[got], &v[got], items[got], sizes[got], got >= 13, names[got]) < 0) break;
+        if (get(o[got], &v[got], items[got], sizes[got], got >= 13, "rounds", names[got]) < 0)
+            break;
     }
     PyObject *result = NULL;
     if (got == N_BUF) {
@@ -858,7 +805,8 @@ static PyObject *elastic_py(PyObject *self, PyObject *args) {
     Py_buffer v[N_EL];
     int got = 0;
     for (; got < N_EL; ++got) {
-        if (get(o[got], &v[got], items[got], sizes[got], got >= 12, names[got]) < 0) break;
+        if (get(o[got], &v[got], items[got], sizes[got], got >= 12, "elastic", names[got]) < 0)
+            break;
     }
     PyObject *result = NULL;
     if (got == N_EL) {

@@ -66,7 +66,6 @@ diagnosis.
 from __future__ import annotations
 
 import functools
-import warnings
 from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Any
@@ -74,6 +73,7 @@ from typing import Any
 import numpy as np
 import quadprog
 
+from quadruped_dyn._compiled import load_compiled
 from quadruped_dyn.contact import (
     ContactSettings,
     Violation,
@@ -81,7 +81,6 @@ from quadruped_dyn.contact import (
     contact_inequalities,
 )
 from quadruped_dyn.dynamics import TrajectoryTerms, contact_rows, stance_groups
-from quadruped_dyn.exceptions import QuadrupedDynWarning
 from quadruped_dyn.robot import CONTACT_COMPONENTS, Robot
 from quadruped_dyn.solvers.base import TorqueSolver, WrenchQP, torque_bounds
 from quadruped_dyn.typing import BoolArray, FloatArray, IntArray
@@ -140,28 +139,13 @@ _ROUNDS_INTERFACE = 3
 
 
 def _load_compiled_rounds() -> ModuleType | None:
-    """The compiled rounds, or None where they are not built or built from another version.
+    """The compiled rounds, or None where not built or built from another version.
 
-    An editable install keeps the module it built until it is rebuilt: one from an older
-    ``_active_set.c`` would be called with the wrong arguments, so it is not used (a
-    :class:`~quadruped_dyn.exceptions.QuadrupedDynWarning` says how to rebuild) and the numpy
-    rounds run.
+    :func:`quadruped_dyn._compiled.load_compiled`: then the numpy rounds run.
     """
-    try:  # built by setup.py where a C compiler is found
-        from quadruped_dyn.solvers import _active_set
-    except ImportError:  # pragma: no cover - exercised on machines without a compiler
-        return None
-    version = getattr(_active_set, "INTERFACE_VERSION", None)
-    if version != _ROUNDS_INTERFACE:
-        warnings.warn(
-            f"{_active_set.__file__} was built from another version of _active_set.c "
-            f"(interface {version}, this package needs {_ROUNDS_INTERFACE}): the active set "
-            "runs in numpy, slower, until it is rebuilt (python -m pip install -e .)",
-            QuadrupedDynWarning,
-            stacklevel=2,
-        )
-        return None
-    return _active_set
+    return load_compiled(
+        "quadruped_dyn.solvers._active_set", _ROUNDS_INTERFACE, "the active set runs in numpy"
+    )
 
 
 _compiled_rounds = _load_compiled_rounds()
