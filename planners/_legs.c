@@ -459,7 +459,7 @@ static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_legs",
 /* The interface's version: leg_batch.py uses the module only when it has the version it was
  * written for (an editable install keeps a module built from an older _legs.c until it is
  * rebuilt). Raise it with every change of the functions' arguments or meaning. */
-#define INTERFACE_VERSION 3
+#define INTERFACE_VERSION 4
 
 PyMODINIT_FUNC PyInit__legs(void) {
     PyObject *mod = PyModule_Create(&module);

@@ -63,7 +63,7 @@ IK_STEP_MAX = 0.3  # [rad] largest Newton step per joint
 SINGULAR_TOL = 1e-4  # relative smallest singular value of a leg Jacobian called singular
 
 #: The interface of :mod:`planners._legs` this module calls (its ``INTERFACE_VERSION``).
-_LEGS_INTERFACE = 3
+_LEGS_INTERFACE = 4
 
 
 def _load_compiled_legs() -> ModuleType | None:
