@@ -55,6 +55,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 from scipy.linalg.lapack import dgesv as _dgesv
+from scipy.linalg.lapack import dgetrf as _dgetrf
+from scipy.linalg.lapack import dgetrs as _dgetrs
 
 from planners.gaits import Gait, GaitRecord, RollModel, gait_record, make_gait, walking_speed
 from planners.leg_batch import IK_MAX_ITER as _IK_MAX_ITER
@@ -725,6 +727,29 @@ def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     """
     x, info = _dgesv(A, b)[2:]
     return x if info == 0 else np.linalg.solve(A, b)
+
+
+class _LU:
+    """LAPACK's LU of a square matrix (``getrf``) for the solves of several right-hand sides.
+
+    The sway's chord steps solve with one Jacobian until they stop contracting: the
+    factorisation is made once (O(n³); 2.7 ms at 400 samples, a step's solve after it 0.05 ms)
+    instead of a ``gesv`` per step. ``gesv`` is ``getrf`` then ``getrs``, so the steps are
+    :func:`_solve`'s to round-off (bitwise below ~100 unknowns here; OpenBLAS's blocked ``gesv``
+    of larger systems sums in another order). A singular matrix goes to ``np.linalg.solve`` at
+    each solve, which raises ``LinAlgError`` as :func:`_solve` does.
+    """
+
+    def __init__(self, A: np.ndarray) -> None:
+        self.A = A
+        self.lu, self.piv, info = _dgetrf(A)
+        self.singular = info != 0
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """``A x = b`` [the units of b over A's] for b of shape (n,)."""
+        if self.singular:
+            return np.linalg.solve(self.A, b)
+        return _dgetrs(self.lu, self.piv, b)[0]
 
 
 def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
@@ -1560,8 +1585,12 @@ def _balance_sway(
     per sample from
     :meth:`_Sway.partials`, chained with the spline's derivative matrices, and kept for the next
     step while each step shrinks the residual at least 100x (then the chord step converges as
-    fast as Newton's from ~1e-3 of mg·l down; a slower step recomputes them). On the samples
-    the balance then holds to round-off; the QP sees no ``dynamics`` violation.
+    fast as Newton's from ~1e-3 of mg·l down; a slower step recomputes them; the Jacobian's LU
+    is kept with it, :class:`_LU`). On the samples the balance then holds to round-off (1e-11
+    of mg·l), the QP sees no ``dynamics`` violation; where round-off stops the iteration above
+    that but within the acceptance of 1e-8 of mg·l (a step that does not halve the residual:
+    seen at 400 samples with four-foot samples, whose smoothest-sway system is ill-conditioned,
+    at ~1e-10 of mg·l), it stops there instead of spending its iterations.
 
     Returns:
         ``(y, (q, v, a))``: the sway, its value, rate and acceleration at the samples, shape
@@ -1578,23 +1607,31 @@ def _balance_sway(
     D1, D2 = _spline_derivatives(t.tobytes(), float(T))
     scale = robot.mass * 9.81 * leg_length(robot)
     r, q = sway.residual(y, q0)
-    J, last = None, math.inf
+    J, lu, last = None, None, math.inf
+    W = None
+    if two.size < N:  # four-foot samples are free: the smoothest sway, least ∫ ÿ² over the cycle
+        G = D2.T @ D2
+        W = G + 1e-9 * np.trace(G) / N * np.eye(N)
     for _ in range(12):
         worst = float(np.max(np.abs(r)))
         if worst < 1e-11 * scale:
             break
+        if worst < 1e-8 * scale and worst > 0.5 * last:
+            break  # the floor of round-off, where the last step did not halve the residual
         if J is None or worst > 1e-2 * last:  # keep the Jacobian while it contracts 100x a step
             dr = sway.partials(q)
             J = dr[0][:, None] * np.eye(N)[two] + dr[1][:, None] * D1[two]
             J += dr[2][:, None] * D2[two]
+            if W is None:
+                lu = _LU(J)
+            else:
+                lu = _LU(np.block([[W, J.T], [J, np.zeros((two.size, two.size))]]))
         last = worst
+        assert lu is not None
         if two.size == N:
-            dy = _solve(J, -r)
-        else:  # four-foot samples are free: the smoothest sway, least ∫ ÿ² over the cycle
-            W = D2.T @ D2 + 1e-9 * np.trace(D2.T @ D2) / N * np.eye(N)
-            kkt = np.block([[W, J.T], [J, np.zeros((two.size, two.size))]])
-            rhs = np.concatenate([np.zeros(N), J @ y[0] - r])
-            dy = _solve(kkt, rhs)[:N] - y[0]
+            dy = lu.solve(-r)
+        else:
+            dy = lu.solve(np.concatenate([np.zeros(N), J @ y[0] - r]))[:N] - y[0]
         y = y + np.vstack([dy, D1 @ dy, D2 @ dy])
         r, q = sway.residual(y, sway.predict(q, dy))
     if np.max(np.abs(r)) > 1e-8 * scale:
