@@ -735,9 +735,10 @@ class _LU:
     The sway's chord steps solve with one Jacobian until they stop contracting: the
     factorisation is made once (O(n³); 2.7 ms at 400 samples, a step's solve after it 0.05 ms)
     instead of a ``gesv`` per step. ``gesv`` is ``getrf`` then ``getrs``, so the steps are
-    :func:`_solve`'s to round-off (bitwise below ~100 unknowns here; OpenBLAS's blocked ``gesv``
-    of larger systems sums in another order). A singular matrix goes to ``np.linalg.solve`` at
-    each solve, which raises ``LinAlgError`` as :func:`_solve` does.
+    :func:`_solve`'s: bitwise with one BLAS thread (seen up to 800 unknowns), to round-off with
+    OpenBLAS's threads, whose ``gesv`` of a large system sums in another order. A singular
+    matrix goes to ``np.linalg.solve`` at each solve, which raises ``LinAlgError`` as
+    :func:`_solve` does.
     """
 
     def __init__(self, A: np.ndarray) -> None:

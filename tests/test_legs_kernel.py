@@ -1,7 +1,8 @@
 """The compiled leg kinematics of the batched leg IK (planners._legs) against numpy.
 
 The references are the paths without the module: :meth:`LegBatch._newton_numpy` for the
-Newton iterations, :meth:`LegBatch._pose_plain` for the pose, numpy's solves and
+Newton iterations, :meth:`LegBatch._pose_plain` for the pose (:meth:`LegBatch._pose_general`
+for HyQ's rotated joint placements), numpy's solves and
 :meth:`LegBatch._drift` for the rates. The solutions are also checked on Pinocchio's forward
 kinematics, independently of both (and tests/test_leg_batch.py checks the pose and rates, now
 the compiled ones, against Pinocchio's Jacobians, velocities and accelerations). The two agree
