@@ -4,6 +4,13 @@ Checked by what it is for, in fresh processes: the page faults of a loop of larg
 temporaries, counted by the kernel (``ru_minflt``), which are the same on a loaded and on an idle
 machine. Without the padding, glibc returns the freed heap top to the kernel each time and every
 iteration faults all its pages in again; with it, none does.
+
+The processes without the package's settings (the controls) start with glibc's initial mmap
+threshold held (:data:`GLIBC_INITIAL`): glibc raises its threshold to the largest mmapped block
+freed so far, so a control whose imports had freed one larger than the loop's temporaries kept
+them in its heap and faulted nothing (seen once in CI: 0 faults a step where 498 are usual; a
+3 MB block freed before the loop does it every time). Held, every control faults each step; the
+package's own settings set the threshold themselves and are checked from the same start.
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ pytestmark = pytest.mark.skipif(
 _LOOP = """
 import resource
 import numpy as np
+{before}
 import quadruped_dyn
 C = np.random.default_rng(0).random((100, 47, 15))
 rows = np.concatenate([np.arange(40), np.arange(20, 47)])
@@ -37,15 +45,26 @@ print(faults)
 """
 
 
-def _faults_per_step(env: dict[str, str]) -> tuple[float, str]:
-    """Page faults per step of the loop in a fresh process with ``env``; and its stderr."""
+GLIBC_INITIAL = {"MALLOC_MMAP_THRESHOLD_": "131072"}
+"""glibc's initial mmap threshold (128 kB), held: the heap history its adaptation follows left out
+(module docstring)."""
+
+
+def _faults_per_step(
+    env: dict[str, str], *, hold: bool = True, before: str = ""
+) -> tuple[float, str]:
+    """Page faults per step of the loop in a fresh process with ``env``; and its stderr.
+
+    ``hold``: glibc's initial mmap threshold held (:data:`GLIBC_INITIAL`); ``before``: code run
+    before the package is imported (a heap history).
+    """
     base = {
         k: v
         for k, v in os.environ.items()
-        if k not in ("MALLOC_TOP_PAD_", "QUADRUPED_DYN_HEAP_PAD")
-    }
+        if k not in ("MALLOC_TOP_PAD_", "QUADRUPED_DYN_HEAP_PAD", "MALLOC_MMAP_THRESHOLD_")
+    } | (GLIBC_INITIAL if hold else {})
     out = subprocess.run(
-        [sys.executable, "-c", _LOOP],
+        [sys.executable, "-c", _LOOP.format(before=before)],
         env=base | env,
         capture_output=True,
         text=True,
@@ -66,10 +85,14 @@ def test_importing_the_package_keeps_the_heap_top_for_the_next_temporaries():
 
 def test_the_padding_holds_whatever_the_heap_did_before_the_import():
     """Setting M_TOP_PAD freezes glibc's adaptive mmap threshold where the process's history
-    left it; this environment (one more variable, nothing that reads it) left it at 128 kB, so
-    with the top padding alone every step mmapped its 0.8 MB afresh (394 faults a step, seen in
-    CI). With the threshold set too, none."""
+    left it. At glibc's initial 128 kB (held in every process here; an environment with one more
+    variable once left it there unheld), the top padding alone mmapped every 0.8 MB temporary
+    afresh (394 faults a step, seen in CI). With the threshold set too, none; nor after a history
+    that raised the threshold (a 3 MB block freed before the import), unheld."""
     faults, _ = _faults_per_step({"QUADRUPED_DYN_REQUIRE_BROWSER": "1"})
+    assert faults < 1
+    raised = "x = np.ones(3_000_000 // 8); del x  # an mmapped block freed: the threshold rises"
+    faults, _ = _faults_per_step({}, hold=False, before=raised)
     assert faults < 1
 
 
