@@ -298,7 +298,6 @@ class LegBatch:
         K, n, r = qleg.shape[0], self.n, self.r
         P, Z = np.empty((K, n, 3)), np.empty((K, n, 3))
         foot, R, J = np.empty((K, 3)), np.empty((K, 3, 3)), np.empty((K, r, n))
-        leg = np.ascontiguousarray(leg, dtype=np.int64)
         _compiled_legs.pose(
             K,
             n,
